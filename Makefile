@@ -1,0 +1,30 @@
+# weave-sim: the two commands of the README.
+#   make demo   install everything, then run the furthest pipeline stage on a sample
+#   make test   install everything, then run the test suite
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DEMO   := demo_out
+SAMPLE := wif_samples/plain.wif
+
+.PHONY: setup demo test bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml scripts/setup.sh
+	bash scripts/setup.sh
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/weave-sim info $(SAMPLE)
+	$(BIN)/weave-sim geometry $(SAMPLE) -o $(DEMO)/plain_tile.ply --preview $(DEMO)/plain_tile.png
+	@echo "demo: tile and its picture in $(DEMO)/"
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python bench/run_all.py
+
+clean:
+	rm -rf $(DEMO) .pytest_cache

@@ -1,0 +1,28 @@
+"""Shared fixtures: the public data beside the checkout, and the Mitsuba variant."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = REPO.parent / "shared" / "data"
+SAMPLES = REPO / "wif_samples"
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """``../shared/data`` (CI always has it); skip, saying why, when it is absent."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"public test data not found at {SHARED_DATA} (tests that read it need ../shared beside the repo)")
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def mi():
+    """Mitsuba with the CPU variant (``$WEAVE_SIM_VARIANT`` overrides, e.g. cuda_ad_mono)."""
+    from sim.variant import set_variant
+
+    return set_variant(os.environ.get("WEAVE_SIM_VARIANT", "llvm_ad_mono"))

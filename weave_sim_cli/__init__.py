@@ -1,0 +1,1 @@
+"""The ``weave-sim`` command line: a thin layer over ``weave``, ``sim`` and ``fit``."""
