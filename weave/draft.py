@@ -50,8 +50,9 @@ class Draft:
         Other header facts (source program, version, date, ...).
     extra_sections : dict of str -> list of (key, value)
         Sections that WIF 1.1 does not define (kept verbatim, otherwise ignored).
-    private : dict of str -> str
-        Keys of the ``[PRIVATE WEAVE-SIM]`` section (yarn optics, unevenness), lower-cased keys.
+    private : dict of str -> (str, int)
+        The ``[PRIVATE WEAVE-SIM]`` section: lower-cased key -> (value string, 1-based line
+        number). ``weave.private.settings`` turns it into typed, validated settings.
     source : str
         Where the draft came from (file name), for messages.
     """
