@@ -47,9 +47,12 @@ class Draft:
     title : str
         From ``[TEXT] Title``.
     meta : dict
-        Other header facts (source program, version, date, ...).
+        Other header facts: ``"wif"`` (the ``[WIF]`` entries: version, source program, date...),
+        ``"text"`` (the ``[TEXT]`` entries), ``"color_range"`` (the palette's (low, high)) and
+        ``"units"`` (the ``Units`` each system was given in), as read.
     extra_sections : dict of str -> list of (key, value)
-        Sections that WIF 1.1 does not define (kept verbatim, otherwise ignored).
+        Sections the reader does not interpret (``[NOTES]``, PRIVATE and program-specific
+        ones, v1.2's ``[YARNS]``...), kept verbatim in file order, otherwise ignored.
     private : dict of str -> (str, int)
         The ``[PRIVATE WEAVE-SIM]`` section: lower-cased key -> (value string, 1-based line
         number). ``weave.private.settings`` turns it into typed, validated settings.
@@ -80,26 +83,49 @@ class Draft:
 
     def lifts(self) -> list:
         """Shafts raised (rising shed) or lowered (sinking) for each pick: list of sets."""
+        matrix = self.lift_matrix()
+        return [set(np.flatnonzero(row).tolist()) for row in matrix]
+
+    def lift_matrix(self) -> np.ndarray:
+        """(picks, shafts + 1) bool: True where the pick lifts (rising) or lowers (sinking) the shaft.
+
+        Column ``s`` is shaft ``s`` (1-based; column 0 is never set). The liftplan wins
+        when present; otherwise each pick unites the tie-up rows of its treadles
+        (treadles past the tie-up are ignored). Without either, nothing is lifted.
+        """
+        width = 1 + max([self.shafts] + [max(r) for r in self.threading if r]
+                        + [max(r) for r in (self.liftplan or []) + (self.tieup or []) if r])
+        out = np.zeros((self.picks, width), dtype=bool)
         if self.liftplan is not None:
-            return [set(p) for p in self.liftplan]
+            rows, cols = _pairs(self.liftplan)
+            out[rows, cols] = True
+            return out
         if self.tieup is None or self.treadling is None:
-            return [set() for _ in range(self.picks)]
-        out = []
-        for treadles in self.treadling:
-            s: set = set()
-            for t in treadles:
-                if 1 <= t <= len(self.tieup):
-                    s.update(self.tieup[t - 1])
-            out.append(s)
-        return out
+            return out
+        tieup = np.zeros((len(self.tieup) + 1, width), dtype=bool)  # row 0: "no treadle"
+        rows, cols = _pairs(self.tieup)
+        tieup[rows + 1, cols] = True
+        pressed = np.zeros((self.picks, len(self.tieup) + 1), dtype=bool)
+        rows, cols = _pairs(self.treadling)
+        keep = cols <= len(self.tieup)
+        pressed[rows[keep], cols[keep]] = True
+        return (pressed.astype(np.int32) @ tieup.astype(np.int32)) > 0
 
     def interlacement(self) -> np.ndarray:
         """(picks, ends) bool: True where the warp end is on the face (+z)."""
-        lifts = self.lifts()
+        lifted = self.lift_matrix()
         out = np.zeros((self.picks, self.ends), dtype=bool)
-        for j, lifted in enumerate(lifts):
-            for i, shafts in enumerate(self.threading):
-                out[j, i] = any(s in lifted for s in shafts)
+        rows, cols = _pairs(self.threading)  # rows: end index, cols: shaft
+        if rows.size:  # an end on several shafts shows when any of them is lifted
+            np.logical_or.at(out.T, rows, lifted[:, cols].T)
         if not self.rising_shed:
             out = ~out
         return out
+
+
+def _pairs(lists) -> tuple[np.ndarray, np.ndarray]:
+    """(position, value) index arrays of every value in a list of tuples (None counts as empty)."""
+    lengths = np.fromiter((len(x or ()) for x in lists), dtype=np.int64, count=len(lists))
+    rows = np.repeat(np.arange(len(lists)), lengths)
+    cols = np.fromiter((v for x in lists for v in (x or ())), dtype=np.int64, count=int(lengths.sum()))
+    return rows, cols

@@ -1,0 +1,319 @@
+"""The periodic yarn tile of a weave: centrelines, sections, separation, meshes, PLY output.
+
+``build_tile`` turns one repeat of an interlacement plus per-thread thickness and
+spacing into a :class:`weave.tile.Tile` (frame and contract in :mod:`weave.tile`):
+
+1. Threads sit in cells of their spacing (:func:`weave.centerline.thread_centres`):
+   warp end ``i`` at ``x_i``, pick ``j`` at ``y_j``; the tile is ``Lx = sum(warp
+   spacing)`` by ``Ly = sum(weft spacing)``.
+2. Sections (:mod:`weave.section`): elliptical with the area of the round yarn; round,
+   or flattened most where a crossing thread presses on the yarn; never wider than the
+   room the neighbours leave; scaled along the yarn by a seeded periodic random radius
+   for uneven yarns.
+3. Crimp (:mod:`weave.centerline`): each yarn's centre height is ``+-amplitude`` over and
+   under its crossings, flat over a plateau of ``PLATEAU_FRACTION`` of the crossing
+   thread's half-width, joined by C1 cosine ramps. Warp and weft amplitudes are
+   ``alpha S`` and ``(1 - alpha) S`` with ``alpha = b_weft / (b_warp + b_weft)`` (the
+   thinner system bends more), and the separation ``S`` is the smallest that keeps the
+   yarns, grown by the tolerance, apart (:mod:`weave.clearance`). ``crimp=False`` puts
+   every warp end at ``+alpha S`` and every pick at ``-(1 - alpha) S``: straight,
+   non-overlapping cylinders (the uncrimped limit).
+4. Meshes (:mod:`weave.mesh`) within ``tolerance_mm`` of the ideal surface (default 1 %
+   of the thinnest yarn), each yarn closed by caps in the tile-edge planes, then checked
+   for overlap once more: every vertex and face centroid of one system against the
+   implicit volume of the other (:func:`weave.clearance.mesh_overlap_depth`). Should
+   that find a point the sampled crossings missed, the crimp is raised by twice the
+   depth and the tile meshed again (at most :data:`MAX_SEPARATION_RAISES` times).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from weave.atomic import atomic_path
+from weave.centerline import CrimpProfile, neighbour_pitches, thread_centres
+from weave.clearance import CrossingSamples, mesh_overlap_depth
+from weave.errors import InputError
+from weave.mesh import tessellate
+from weave.section import FILL, RadiusField
+from weave.tile import Tile, Yarn
+from weave.yarn_model import YarnSystem
+
+#: Default tolerance as a fraction of the thinnest yarn's thickness.
+DEFAULT_TOLERANCE_FRACTION = 0.01
+#: Keywords of build_tile that tile_from_draft accepts as overrides.
+_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "seed", "crimp", "flatten")
+#: How often the crimp may be raised when the mesh check finds an overlap the samples missed.
+MAX_SEPARATION_RAISES = 3
+#: Plateau half-length around a crossing, as a fraction of the crossing thread's half-width.
+PLATEAU_FRACTION = 0.5
+
+
+@dataclass
+class GeometryReport:
+    """What building a tile took and reached.
+
+    Attributes
+    ----------
+    triangles : dict of str -> int
+        Triangles per system (``"warp"``, ``"weft"``), caps included.
+    segments_around : dict of str -> int
+        Points around every section, per system.
+    stations : dict of str -> int
+        Sections along all yarns of each system, in total.
+    tolerance_mm : float
+        The tolerance asked for (the design bound).
+    tolerance_reached_mm : float
+        Largest measured distance between mesh and ideal surface (edge and quad midpoints).
+    separation_mm : float
+        Vertical distance between warp and weft centrelines at a crossing.
+    overlap_depth_mm : float
+        Deepest point of one system's meshes inside the other's ideal volume (<= 0: none).
+    separation_raises : int
+        How often the mesh check made the crimp rise (0 when the sampled crossings sufficed).
+    seconds : dict of str -> float
+        Wall time of each stage.
+    """
+
+    triangles: dict = field(default_factory=dict)
+    segments_around: dict = field(default_factory=dict)
+    stations: dict = field(default_factory=dict)
+    tolerance_mm: float = 0.0
+    tolerance_reached_mm: float = 0.0
+    separation_mm: float = 0.0
+    overlap_depth_mm: float = 0.0
+    separation_raises: int = 0
+    seconds: dict = field(default_factory=dict)
+
+
+def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
+               tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, seed=0,
+               crimp=True, flatten=True) -> Tile:
+    """The periodic yarn tile of one repeat (module docstring); see :func:`build_tile_report`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> plain = np.array([[True, False], [False, True]])
+    >>> tile = build_tile(plain, [0.3, 0.3], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5])
+    >>> tile.period.tolist(), len(tile.yarns)
+    ([1.0, 1.0], 4)
+    """
+    return build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm,
+                             weft_spacing_mm, tolerance_mm=tolerance_mm, warp_cv=warp_cv, weft_cv=weft_cv,
+                             correlation_length_mm=correlation_length_mm, seed=seed, crimp=crimp,
+                             flatten=flatten)[0]
+
+
+def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
+                      tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, seed=0,
+                      crimp=True, flatten=True) -> tuple[Tile, GeometryReport]:
+    """Build the tile and say what it took.
+
+    Parameters
+    ----------
+    interlacement : (picks, ends) bool
+        One repeat; True where the warp end lies on the face (+z).
+    warp_thickness_mm, warp_spacing_mm : (ends,) float, mm
+        Diameter and centre-to-centre spacing of each end.
+    weft_thickness_mm, weft_spacing_mm : (picks,) float, mm
+        The same for each pick.
+    tolerance_mm : float, optional
+        Bound on the distance between mesh and ideal surface; default 1 % of the
+        thinnest yarn.
+    warp_cv, weft_cv : float or array, default 0
+        Coefficient of variation of the radius along each yarn (scalar or per thread).
+    correlation_length_mm : float or (2,) float, default 1.0
+        Correlation length of that variation; a pair gives (warp, weft).
+    seed : int, default 0
+        Seed of the unevenness.
+    crimp, flatten : bool, default True
+        ``False, False`` gives straight round cylinders, warp above weft.
+
+    Returns
+    -------
+    Tile, GeometryReport
+
+    Raises
+    ------
+    InputError
+        For inconsistent sizes, non-positive lengths, or yarns that cannot be kept apart.
+    """
+    clock = time.perf_counter()
+    report = GeometryReport()
+    inter = np.asarray(interlacement)
+    if inter.ndim != 2 or inter.size == 0:
+        raise InputError(f"interlacement must be a non-empty (picks, ends) array, got shape {inter.shape}")
+    inter = inter.astype(bool)
+    picks, ends = inter.shape
+    warp_d = _lengths(warp_thickness_mm, ends, "warp thickness")
+    warp_s = _lengths(warp_spacing_mm, ends, "warp spacing")
+    weft_d = _lengths(weft_thickness_mm, picks, "weft thickness")
+    weft_s = _lengths(weft_spacing_mm, picks, "weft spacing")
+    cv_w = _fractions(warp_cv, ends, "warp CV")
+    cv_f = _fractions(weft_cv, picks, "weft CV")
+    ell_w, ell_f = np.broadcast_to(np.asarray(correlation_length_mm, dtype=float), (2,))
+    if not (np.isfinite([ell_w, ell_f]).all() and min(ell_w, ell_f) > 0):
+        raise InputError(f"correlation length must be positive, got {correlation_length_mm}")
+    tol = DEFAULT_TOLERANCE_FRACTION * min(warp_d.min(), weft_d.min()) if tolerance_mm is None else float(tolerance_mm)
+    if not (np.isfinite(tol) and tol > 0):
+        raise InputError(f"tolerance must be a positive length in mm, got {tolerance_mm}")
+
+    warp = _system("warp", warp_d, warp_s, cv_w, ell_w, weft_s, seed, flatten)
+    weft = _system("weft", weft_d, weft_s, cv_f, ell_f, warp_s, seed, flatten)
+    over = np.where(inter.T, 1.0, -1.0) if crimp else np.ones((ends, picks))
+    warp.profile = CrimpProfile.build(over, weft.lateral, warp.length, PLATEAU_FRACTION * weft.max_half_width())
+    weft.profile = CrimpProfile.build(-over.T, warp.lateral, weft.length, PLATEAU_FRACTION * warp.max_half_width())
+
+    hw, hf = warp.max_half_height().max(), weft.max_half_height().max()
+    alpha = hf / (hw + hf)
+    separation = CrossingSamples(warp, weft, inflate_mm=tol).separation(alpha)
+    report.seconds["sections and crimp"] = time.perf_counter() - clock
+
+    for _ in range(MAX_SEPARATION_RAISES + 1):
+        warp.amplitude = alpha * separation
+        weft.amplitude = (1.0 - alpha) * separation
+        yarns = _mesh_yarns((warp, weft), tol, report)
+        clock = time.perf_counter()
+        depth = max(mesh_overlap_depth(_probe_points(yarns, "warp"), weft),
+                    mesh_overlap_depth(_probe_points(yarns, "weft"), warp))
+        report.seconds["overlap check"] = report.seconds.get("overlap check", 0.0) + time.perf_counter() - clock
+        if depth <= 0.0:
+            break
+        # The sampled crossings missed a spot the meshes reach: raise the crimp and remesh.
+        separation += 2.0 * depth + tol
+        report.separation_raises += 1
+    else:
+        raise RuntimeError(f"warp and weft meshes still overlap by {depth:.3g} mm after raising the crimp")
+    report.separation_mm = separation
+    report.overlap_depth_mm = depth
+    report.tolerance_mm = tol
+
+    z = np.concatenate([y.mesh.vertices[:, 2] for y in yarns])
+    tile = Tile(yarns=yarns, period=np.array([weft.length, warp.length]),
+                z_range=np.array([z.min(), z.max()]), interlacement=inter, tolerance_mm=tol)
+    return tile, report
+
+
+def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:
+    """Keyword arguments of :func:`build_tile` for the minimal repeat of ``draft``.
+
+    The repeat is :func:`weave.analysis.minimal_repeat`; unevenness (CV and correlation
+    length per system, seed) comes from the draft's ``[PRIVATE WEAVE-SIM]`` section
+    (:func:`weave.private.settings`). ``overrides`` (any keyword of :func:`build_tile`
+    other than the arrays) win over both.
+    """
+    from weave.analysis import minimal_repeat
+    from weave.private import settings
+
+    unknown = set(overrides) - set(_OVERRIDABLE)
+    if unknown:
+        raise TypeError(f"unknown override(s) {sorted(unknown)}; allowed: {', '.join(_OVERRIDABLE)}")
+    ends, picks = minimal_repeat(draft)
+    private = settings(draft)
+    args = dict(
+        interlacement=draft.interlacement()[:picks, :ends],
+        warp_thickness_mm=draft.warp_thickness_mm[:ends], warp_spacing_mm=draft.warp_spacing_mm[:ends],
+        weft_thickness_mm=draft.weft_thickness_mm[:picks], weft_spacing_mm=draft.weft_spacing_mm[:picks],
+        tolerance_mm=tolerance_mm, warp_cv=private.warp.thickness_cv, weft_cv=private.weft.thickness_cv,
+        correlation_length_mm=(private.warp.correlation_length_mm, private.weft.correlation_length_mm),
+        seed=private.seed, crimp=True, flatten=True,
+    )
+    args.update(overrides)
+    return args
+
+
+def tile_from_draft(draft, *, tolerance_mm=None, **overrides) -> Tile:
+    """The tile of the minimal repeat of ``draft`` (see :func:`draft_tile_arguments`)."""
+    return build_tile(**draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **overrides))
+
+
+def _mesh_yarns(systems, tol: float, report: GeometryReport) -> list:
+    """Tessellate every yarn of ``systems`` into :class:`Yarn` objects, filling ``report``."""
+    clock = time.perf_counter()
+    yarns = []
+    report.tolerance_reached_mm = 0.0
+    for system in systems:
+        meshes, m, along, error = tessellate(system, tol)
+        for thread, (verts, faces, caps) in enumerate(meshes):
+            mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False, validate=False)
+            yarns.append(Yarn(mesh=mesh, system=system.name, thread=thread, cap_faces=caps))
+        report.segments_around[system.name] = m
+        report.stations[system.name] = int(sum(len(s) for s in along))
+        report.triangles[system.name] = int(sum(len(f) for _, f, _ in meshes))
+        report.tolerance_reached_mm = max(report.tolerance_reached_mm, error)
+    report.seconds["meshes"] = time.perf_counter() - clock
+    return yarns
+
+
+def _lengths(values, n: int, name: str) -> np.ndarray:
+    """Validated (n,) array of positive, finite lengths."""
+    a = np.asarray(values, dtype=float).reshape(-1)
+    if a.shape != (n,):
+        raise InputError(f"{name} needs {n} values (one per thread of the repeat), got {a.size}")
+    if not (np.isfinite(a).all() and (a > 0).all()):
+        raise InputError(f"{name} must be positive and finite (mm), got min {a.min():g}")
+    return a
+
+
+def _fractions(values, n: int, name: str) -> np.ndarray:
+    """Validated (n,) array of coefficients of variation in [0, 1)."""
+    a = np.broadcast_to(np.asarray(values, dtype=float), (n,))
+    if not (np.isfinite(a).all() and (a >= 0).all() and (a < 1).all()):
+        raise InputError(f"{name} must lie in [0, 1), got {np.unique(a)[:3]}")
+    return np.array(a)
+
+
+def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten) -> YarnSystem:
+    """A yarn system without its crimp profile yet (sizes, cells, unevenness)."""
+    lateral, width = thread_centres(spacing)
+    _, length = thread_centres(crossing_spacing)
+    before, after = neighbour_pitches(lateral, width)
+    half_room = 0.5 * FILL * np.minimum(spacing, np.minimum(before, after))
+    radius = RadiusField.draw(len(thickness), length, cv, ell, seed, name) if cv.any() else None
+    system = YarnSystem(name=name, lateral=lateral, cell_edges=np.concatenate([[0.0], np.cumsum(spacing)]),
+                        length=length, thickness=thickness, half_room=half_room, flatten=flatten,
+                        profile=None, radius=radius)
+    if not flatten and np.any(system.max_half_width() >= 0.5 * spacing):
+        raise InputError(f"round {name} yarns are as wide as their spacing (they would touch or be cut); "
+                         "use flattened sections or thinner yarns")
+    return system
+
+
+def _probe_points(yarns, system: str) -> np.ndarray:
+    """Vertices and face centroids of every mesh of one system, mm."""
+    parts = []
+    for y in yarns:
+        if y.system == system:
+            parts.append(y.mesh.vertices)
+            parts.append(y.mesh.vertices[y.mesh.faces].mean(axis=1))
+    return np.concatenate(parts)
+
+
+def save_ply(tile: Tile, path) -> None:
+    """Write all yarns of ``tile`` to one binary PLY, atomically.
+
+    Faces carry integer attributes ``yarn`` (index into ``tile.yarns``), ``system``
+    (0 warp, 1 weft), ``thread`` and ``cap`` (1 on the tile-edge caps), and a colour
+    per system, so the file alone says which yarn every triangle belongs to.
+    """
+    offsets = np.cumsum([0] + [len(y.mesh.vertices) for y in tile.yarns])
+    vertices = np.concatenate([y.mesh.vertices for y in tile.yarns])
+    faces = np.concatenate([y.mesh.faces + o for y, o in zip(tile.yarns, offsets)])
+    counts = [len(y.mesh.faces) for y in tile.yarns]
+    cap = np.concatenate([np.isin(np.arange(len(y.mesh.faces)), y.cap_faces) for y in tile.yarns])
+    system = np.repeat([0 if y.system == "warp" else 1 for y in tile.yarns], counts)
+    colours = np.array([[70, 110, 170, 255], [200, 140, 60, 255]], dtype=np.uint8)[system]
+    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, face_colors=colours, process=False, validate=False)
+    mesh.face_attributes = {
+        "yarn": np.repeat(np.arange(len(tile.yarns)), counts).astype(np.int32),
+        "system": system.astype(np.int32),
+        "thread": np.repeat([y.thread for y in tile.yarns], counts).astype(np.int32),
+        "cap": cap.astype(np.int32),
+    }
+    with atomic_path(path) as tmp:
+        mesh.export(tmp, file_type="ply", encoding="binary")

@@ -1,0 +1,173 @@
+"""The ``[PRIVATE WEAVE-SIM]`` WIF section: what a sample needs that WIF cannot say.
+
+Other weaving programs ignore PRIVATE sections, so a draft stays a valid WIF file.
+Keys are case-insensitive, ``;`` starts a comment, every key is optional:
+
+============================  =====================================================  =======
+key                           meaning                                                default
+============================  =====================================================  =======
+``Warp Sigma_t``              yarn extinction coefficient σ_t, 1/mm (> 0)            4.0
+``Warp Albedo``               single-scattering albedo, [0, 1]                       0.9
+``Warp G``                    Henyey–Greenstein asymmetry g, (-1, 1)                 0.7
+``Warp Thickness CV``         coefficient of variation of the yarn radius along      0
+                              each yarn, [0, 1) (0 = uniform)
+``Warp Correlation Length``   correlation length of that variation, mm (> 0)         1.0
+``Weft ...``                  the same five for the weft
+``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
+============================  =====================================================  =======
+
+Example::
+
+    [PRIVATE WEAVE-SIM]
+    Weft Thickness CV=0.15      ; material B: uneven weft
+    Weft Correlation Length=2.0
+    Seed=7
+
+:func:`settings` turns ``Draft.private`` into typed, validated :class:`WeaveSimSettings`;
+command-line overrides go through :func:`override` (or :func:`dataclasses.replace` + :func:`validated`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import warnings
+from dataclasses import dataclass
+
+from weave.draft import Draft
+from weave.errors import InputError
+from weave.wif_format import PRIVATE_SECTION
+
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
+@dataclass(frozen=True)
+class YarnSettings:
+    """Optical and unevenness settings of one yarn system.
+
+    Attributes
+    ----------
+    sigma_t_per_mm : float
+        Extinction coefficient σ_t of the yarn material, 1/mm, > 0.
+    albedo : float
+        Single-scattering albedo, in [0, 1].
+    g : float
+        Henyey–Greenstein asymmetry parameter, in (-1, 1).
+    thickness_cv : float
+        Coefficient of variation of the yarn radius along each yarn, in [0, 1); 0 = uniform.
+    correlation_length_mm : float
+        Correlation length of the radius variation along the yarn, mm, > 0.
+    """
+
+    sigma_t_per_mm: float = 4.0
+    albedo: float = 0.9
+    g: float = 0.7
+    thickness_cv: float = 0.0
+    correlation_length_mm: float = 1.0
+
+
+@dataclass(frozen=True)
+class WeaveSimSettings:
+    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings` and the seed."""
+
+    warp: YarnSettings = YarnSettings()
+    weft: YarnSettings = YarnSettings()
+    seed: int = 0
+
+
+#: YarnSettings field -> (key suffix as written, test, allowed range in words).
+_YARN_FIELDS = {
+    "sigma_t_per_mm": ("Sigma_t", lambda v: 0 < v < math.inf, "> 0 (1/mm)"),
+    "albedo": ("Albedo", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "g": ("G", lambda v: -1 < v < 1, "in (-1, 1)"),
+    "thickness_cv": ("Thickness CV", lambda v: 0 <= v < 1, "in [0, 1)"),
+    "correlation_length_mm": ("Correlation Length", lambda v: 0 < v < math.inf, "> 0 (mm)"),
+}
+_SEED_MAX = 2 ** 32
+
+#: lower-cased key -> (system or None, field) for every key the section knows.
+_KEYS = {f"{system} {suffix.lower()}": (system, name)
+         for system in ("warp", "weft") for name, (suffix, _, _) in _YARN_FIELDS.items()}
+_KEYS["seed"] = (None, "seed")
+
+
+def display_key(key: str) -> str:
+    """How the writer spells a known lower-cased key (``"warp g" -> "Warp G"``); others as given."""
+    if key == "seed":
+        return "Seed"
+    if key in _KEYS:
+        system, name = _KEYS[key]
+        return f"{system.capitalize()} {_YARN_FIELDS[name][0]}"
+    return key
+
+
+def settings(draft: Draft) -> WeaveSimSettings:
+    """Typed, validated settings from ``draft.private`` (defaults for absent keys).
+
+    Raises
+    ------
+    InputError
+        Naming the file, the section ``PRIVATE WEAVE-SIM``, the line and the allowed range.
+        Unknown keys only warn (a newer weave-sim may know them).
+    """
+    values: dict = {"warp": {}, "weft": {}}
+    seed = 0
+    for key, (text, line) in draft.private.items():
+        if key not in _KEYS:
+            warnings.warn(str(InputError(f"unknown key {key!r} ignored (known: {', '.join(map(display_key, _KEYS))})",
+                                         file=draft.source, section=PRIVATE_SECTION, line=line)), stacklevel=2)
+            continue
+        system, name = _KEYS[key]
+        where = {"file": draft.source, "section": PRIVATE_SECTION, "line": line}
+        if system is None:
+            seed = _seed(text, display_key(key), where)
+        else:
+            values[system][name] = _number(text, display_key(key), where)
+    result = WeaveSimSettings(warp=YarnSettings(**values["warp"]), weft=YarnSettings(**values["weft"]), seed=seed)
+    return validated(result, file=draft.source, lines={k: v[1] for k, v in draft.private.items()})
+
+
+def validated(value: WeaveSimSettings, file: str | None = None, lines: dict | None = None) -> WeaveSimSettings:
+    """``value`` if every field is in range, else :class:`InputError` (use after CLI overrides).
+
+    ``lines`` maps lower-cased keys to the line they came from, for the message.
+    """
+    lines = lines or {}
+    for system in ("warp", "weft"):
+        yarn = getattr(value, system)
+        for name, (suffix, ok, allowed) in _YARN_FIELDS.items():
+            number = getattr(yarn, name)
+            if not ok(number):
+                key = f"{system} {suffix.lower()}"
+                raise InputError(f"{display_key(key)}={number!r} must be {allowed}", file=file,
+                                 section=PRIVATE_SECTION if key in lines else None, line=lines.get(key))
+    if not (isinstance(value.seed, int) and 0 <= value.seed < _SEED_MAX):
+        raise InputError(f"Seed={value.seed!r} must be an integer in [0, {_SEED_MAX})", file=file,
+                         section=PRIVATE_SECTION if "seed" in lines else None, line=lines.get("seed"))
+    return value
+
+
+def override(value: WeaveSimSettings, system: str, **fields) -> WeaveSimSettings:
+    """``value`` with some fields of one system replaced (None = keep), validated.
+
+    Examples
+    --------
+    >>> override(WeaveSimSettings(), "weft", thickness_cv=0.2).weft.thickness_cv
+    0.2
+    """
+    changes = {k: v for k, v in fields.items() if v is not None}
+    yarn = dataclasses.replace(getattr(value, system), **changes)
+    return validated(dataclasses.replace(value, **{system: yarn}))
+
+
+def _number(text: str, key: str, where: dict) -> float:
+    if not _NUMBER.fullmatch(text):
+        raise InputError(f"{key}={text!r} is not a number", **where)
+    return float(text)
+
+
+def _seed(text: str, key: str, where: dict) -> int:
+    if not re.fullmatch(r"\d+", text) or int(text) >= _SEED_MAX:
+        raise InputError(f"{key}={text!r} must be an integer in [0, {_SEED_MAX})", **where)
+    return int(text)

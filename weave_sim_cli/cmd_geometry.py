@@ -1,0 +1,65 @@
+"""``weave-sim geometry``: the periodic yarn tile of a draft's minimal repeat, as a PLY mesh."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from weave.errors import InputError
+from weave.geometry import build_tile_report, draft_tile_arguments, save_ply
+from weave.wif import read_wif
+from weave_sim_cli.messages import warnings_on_stderr
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "geometry",
+        help="build the periodic yarn tile of a draft and write it as a PLY mesh",
+        description="Build the yarn-level geometry of the draft's minimal repeat: crimped, flattened "
+                    "yarns (uneven where the draft's [PRIVATE WEAVE-SIM] section says so), one closed "
+                    "mesh per yarn, exactly periodic in x and y, warp and weft never overlapping. "
+                    "Prints triangle counts, the tolerance reached, the period and the thickness.",
+        epilog="Example: weave-sim geometry wif_samples/plain.wif -o out/plain_tile.ply --preview out/plain_tile.png",
+    )
+    p.add_argument("wif", metavar="FABRIC.wif", help="the draft (WIF 1.1)")
+    p.add_argument("-o", "--output", metavar="TILE.ply", required=True, help="where to write the mesh (PLY)")
+    p.add_argument("--preview", metavar="TILE.png", help="also write a picture of the tile")
+    p.add_argument("--tolerance", metavar="MM", type=float,
+                   help="largest distance between mesh and ideal yarn surface, mm (default 1%% of the "
+                        "thinnest yarn)")
+    p.add_argument("--no-crimp", action="store_true", help="straight yarns: warp above weft, no interlacing")
+    p.add_argument("--no-flatten", action="store_true", help="round sections instead of flattened ones")
+    p.add_argument("--warp-cv", type=float, metavar="CV", help="override the warp's radius variation (CV)")
+    p.add_argument("--weft-cv", type=float, metavar="CV", help="override the weft's radius variation (CV)")
+    p.add_argument("--seed", type=int, help="override the seed of the unevenness")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    if args.tolerance is not None and not (math.isfinite(args.tolerance) and args.tolerance > 0):
+        raise InputError(f"--tolerance must be a positive length in mm, got {args.tolerance}")
+    if Path(args.output).suffix.lower() != ".ply":
+        raise InputError(f"{args.output}: the tile is written as PLY; name the file *.ply", section="-o")
+    overrides = {"crimp": not args.no_crimp, "flatten": not args.no_flatten}
+    for key in ("warp_cv", "weft_cv", "seed"):
+        if getattr(args, key) is not None:
+            overrides[key] = getattr(args, key)
+    with warnings_on_stderr():
+        draft = read_wif(args.wif)
+        kwargs = draft_tile_arguments(draft, tolerance_mm=args.tolerance, **overrides)
+    tile, report = build_tile_report(**kwargs)
+    save_ply(tile, args.output)
+    ends, picks = tile.interlacement.shape[1], tile.interlacement.shape[0]
+    print(f"tile: {ends} ends × {picks} picks, period {tile.period[0]:.4g} × {tile.period[1]:.4g} mm, "
+          f"thickness {tile.z_range[1] - tile.z_range[0]:.4g} mm (z {tile.z_range[0]:.4g} to {tile.z_range[1]:.4g})")
+    print(f"triangles: {tile.triangle_count} (warp {report.triangles['warp']}, weft {report.triangles['weft']}; "
+          f"{report.segments_around['warp']}/{report.segments_around['weft']} around each section)")
+    print(f"tolerance: {report.tolerance_reached_mm:.4g} mm reached (asked {report.tolerance_mm:.4g} mm); "
+          f"warp-weft separation {report.separation_mm:.4g} mm, no overlap")
+    print(f"wrote {args.output}")
+    if args.preview:
+        from weave.preview import render_tile
+
+        render_tile(tile, args.preview, warp_colors=draft.warp_colors[:ends], weft_colors=draft.weft_colors[:picks])
+        print(f"wrote {args.preview}")
+    return 0
