@@ -1,0 +1,106 @@
+"""Benchmark 3 of issue 3: a full OGM-3 sweep of ``wif_samples/plain.wif`` at ``--rel-error 0.02``.
+
+Runs ``weave-sim simulate`` in-process (exactly what a user runs) and reports the wall
+time with its breakdown (JIT = the first batch's excess over a typical batch, tracing,
+ballistic, Mitsuba start + geometry + scene, I/O), the error reached, the throughput and the peak
+resident memory. Goals (issue 3): 20 s or less on the 2-core CPU machine, 4 GB or less.
+
+Usage::
+
+    .venv/bin/python bench/bench_sweep.py [--fabric F.wif] [--rel-error 0.02] [--variant V] [--json OUT.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+GOAL_SECONDS = 20.0
+GOAL_MEMORY_GB = 4.0
+
+
+def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> dict:
+    """One sweep; the figures as a dict."""
+    from weave_sim_cli import cmd_simulate
+    from weave_sim_cli.main import build_parser
+
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = ["simulate", str(fabric), "-o", str(Path(tmp) / "sweep.csv"), "--rel-error", str(rel_error),
+                "--seed", str(seed), "--no-progress"]
+        if variant:
+            argv += ["--variant", variant]
+        args = build_parser().parse_args(argv)
+        load = os.getloadavg()[0]
+        cpu0, start = _cpu_seconds(), time.perf_counter()
+        result, _, timings = cmd_simulate.execute(args)
+        wall, cpu = time.perf_counter() - start, _cpu_seconds() - cpu0
+    t = result.timings
+    segments = result.meta["segments"]
+    peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    import mitsuba as mi
+
+    return {
+        "fabric": str(fabric), "preset": result.preset.name, "rows": len(result), "variant": mi.variant(),
+        "machine": f"{platform.processor() or platform.machine()}, {_cpus()} CPUs",
+        "rel_error_target": rel_error, "median_rel_error": result.median_rel_error, "converged": result.converged,
+        "photons_per_light": result.photons, "batches": result.batches,
+        "wall_s": wall, "cpu_s": cpu, "load_average_at_start": load,
+        "breakdown_s": {"jit": t["jit"], "tracing": t["tracing"], "ballistic": t["ballistic"],
+                        "start+geometry+scene": timings["start"] + timings["geometry"] + timings["scene"],
+                        "io": timings["read"] + timings["write"]},
+        "segments": segments, "segments_per_s": segments / t["tracing"] if t["tracing"] > 0 else None,
+        "peak_memory_gb": peak_kb / 2**20,
+        "goal_s": GOAL_SECONDS, "goal_memory_gb": GOAL_MEMORY_GB,
+    }
+
+
+def _cpu_seconds() -> float:
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _cpus() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def report(fig: dict) -> str:
+    b = fig["breakdown_s"]
+    lines = [f"OGM-3 sweep of {fig['fabric']} ({fig['rows']} rows, {fig['variant']}, {fig['machine']})",
+             f"  wall {fig['wall_s']:.1f} s (goal <= {fig['goal_s']:g} s), CPU {fig['cpu_s']:.1f} s, "
+             f"load average {fig['load_average_at_start']:.1f} at the start   "
+             f"peak memory {fig['peak_memory_gb']:.2f} GB (goal <= {fig['goal_memory_gb']:g} GB)",
+             "  " + ", ".join(f"{k} {v:.2f} s" for k, v in b.items()) + f"; dominated by {max(b, key=b.get)}",
+             f"  median rel. error {fig['median_rel_error']:.4f} (target {fig['rel_error_target']:g}) after "
+             f"{fig['batches']} batches, {fig['photons_per_light']} photons per light direction",
+             f"  {fig['segments']:.3g} segments, {fig['segments_per_s'] or 0:.3g} segments/s while tracing"]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--fabric", type=Path, default=REPO / "wif_samples" / "plain.wif")
+    parser.add_argument("--rel-error", type=float, default=0.02)
+    parser.add_argument("--variant", default=None)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", type=Path, help="also write the figures here")
+    args = parser.parse_args(argv)
+    fig = run(args.fabric, args.rel_error, args.variant, args.seed)
+    print(report(fig))
+    if args.json:
+        from weave.atomic import write_text
+
+        write_text(args.json, json.dumps(fig, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(REPO))
+    sys.exit(main())

@@ -1,0 +1,68 @@
+"""Ballistic (unscattered) transmittance T_b, computed without sampling collisions.
+
+For each light direction a deterministic set of N straight rays enters the cloth
+from the front along ``-light_dir``; each contributes exp(−optical depth) along its
+whole straight path to the back (:func:`sim.shadow.transmittance`, wrapped
+periodically across tile edges: gaps give 1, yarns exp(−σ_t × chord)). T_b is
+their mean: a quadrature of the tile-averaged unscattered transmittance, with no
+Monte Carlo noise.
+
+The entry points form a rank-1 (golden-ratio, Fibonacci) lattice over the tile,
+``x_i = (i + ½) / N · Lx``, ``y_i = frac((i + ½) / φ) · Ly``: unlike an n × n grid,
+whose rows alias with yarn edges parallel to them (an error up to 1/√N), every
+point has its own x and y, so edges along either axis are resolved to about 1/N
+(and no point falls on the rational positions where yarn edges tend to lie).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.segment import PeriodicGeometry
+from sim.shadow import transmittance
+from sim.tracer import check_unit_dirs, dirs_to_vector3f
+from weave.errors import InputError
+
+#: 1/φ, the golden ratio's inverse: the lattice's second coordinate steps by it.
+INV_GOLDEN = (5 ** 0.5 - 1) / 2
+
+
+def ballistic_transmittance(scene, light_dirs, rays_per_light: int = 16384) -> np.ndarray:
+    """Unscattered transmittance T_b per light direction.
+
+    Parameters
+    ----------
+    scene : sim.scene.TracerScene
+    light_dirs : (L, 3) float
+        Unit vectors from the sample towards each light (z > 0).
+    rays_per_light : int
+        Lattice points N per light. The default resolves T_b of a 2 × 2 plain tile
+        to 1e-4 of its value (against 2^19 points); cost grows linearly.
+
+    Returns
+    -------
+    (L,) float
+        T_b in [0, 1].
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    light_dirs = check_unit_dirs(light_dirs, "light_dirs", front=True)
+    if int(rays_per_light) < 1:
+        raise InputError(f"rays_per_light must be >= 1, got {rays_per_light}", section="rays_per_light")
+    per = int(rays_per_light)
+    n_lights = len(light_dirs)
+    geo = PeriodicGeometry(scene)
+    lx, ly = geo.period
+
+    idx = dr.arange(mi.UInt32, n_lights * per)
+    light, cell = idx // per, idx % per
+    # Golden-ratio lattice over [0, Lx) × [0, Ly); the fractional part in double precision
+    k = mi.Float64(cell)
+    x = mi.Float((k + 0.5) * (lx / per))
+    t = (k + 0.5) * INV_GOLDEN
+    y = mi.Float((t - dr.floor(t)) * ly)
+    d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
+    tr, _ = transmittance(geo, mi.Point3f(x, y, geo.z_top), d, mi.UInt32(geo.empty), mi.Bool(True))
+    dr.eval(tr)
+    return tr.numpy().astype(np.float64).reshape(n_lights, per).mean(axis=1)

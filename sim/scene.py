@@ -1,0 +1,173 @@
+"""The tracer's scene: the yarn tile as one Mitsuba mesh plus per-face medium tables.
+
+Periodicity
+-----------
+The tile-edge caps (:attr:`weave.tile.Yarn.cap_faces`) are dropped and the open yarn
+meshes are replicated on a ``replicas × replicas`` grid of tile copies centred on the
+tile, so that yarns continue seamlessly across tile edges. The tracer keeps every ray
+origin inside the central tile (positions are wrapped by modulo, never by a signed
+lateral distance) and limits each ray segment to the replicated region; a segment that
+reaches the region's edge is continued from the wrapped end point with its medium
+unchanged.
+
+Medium lookup
+-------------
+All copies of all yarns form ONE Mitsuba mesh (one acceleration structure). Each
+triangle carries the index of its yarn's medium (:attr:`TracerScene.face_medium`) and
+its outward unit normal; a ray hitting a face with ``dot(d, n) > 0`` leaves that
+medium, with ``dot(d, n) < 0`` it enters it. Index ``TracerScene.empty`` (the last
+table entry, σ_t = 0) is the empty space between yarns. Boundaries are index-matched
+(no refraction, no Fresnel reflection).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sim.optics import YarnOptics
+from weave.errors import InputError
+from weave.tile import Tile
+
+
+@dataclass(frozen=True)
+class TracerScene:
+    """Everything the Dr.Jit kernels need about a tile.
+
+    Attributes
+    ----------
+    mi_scene : mitsuba.Scene
+        One mesh: the open yarn surfaces of all tile copies.
+    face_medium : mitsuba.UInt32, (F,)
+        Medium index of each triangle.
+    face_normal : mitsuba.Vector3f, (F,)
+        Outward unit normal of each triangle.
+    sigma_t, albedo, g : mitsuba.Float, (M + 1,)
+        Medium tables (1/mm, -, -); entry ``M`` (= :attr:`empty`) is the empty gap.
+    media : list of (str, int)
+        ``(system, thread)`` of medium ``k``.
+    period : (2,) float, mm
+        Lateral tile period.
+    z_range : (2,) float, mm
+        Back and front faces of the cloth.
+    replicas : int
+        Odd number of tile copies per lateral axis in :attr:`mi_scene`.
+    """
+
+    mi_scene: object
+    face_medium: object
+    face_normal: object
+    sigma_t: object
+    albedo: object
+    g: object
+    media: list
+    period: np.ndarray
+    z_range: np.ndarray
+    replicas: int
+
+    @property
+    def empty(self) -> int:
+        """Medium index of the empty space between yarns."""
+        return len(self.media)
+
+    def with_optics(self, optics: dict, per_thread: dict | None = None) -> "TracerScene":
+        """The same geometry (and Mitsuba scene, so no new kernel) with other media."""
+        sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread)
+        return replace(self, sigma_t=sigma_t, albedo=albedo, g=g)
+
+
+def _medium_tables(media, optics, per_thread):
+    """Dr.Jit tables (σ_t, albedo, g) of the media plus the empty entry."""
+    import mitsuba as mi
+
+    per_thread = per_thread or {}
+    rows = []
+    for system, thread in media:
+        o = per_thread.get((system, thread)) or optics.get(system)
+        if o is None:
+            raise InputError(f"no optical properties for the {system} yarns", section="optics")
+        if not isinstance(o, YarnOptics):
+            raise InputError(f"optics for {system} {thread} must be a YarnOptics, got {type(o).__name__}",
+                             section="optics")
+        rows.append((o.sigma_t_per_mm, o.albedo, o.g))
+    rows.append((0.0, 0.0, 0.0))  # the empty gap
+    table = np.asarray(rows, dtype=np.float32)
+    # Evaluated arrays (data, not literals baked into the kernel): new optics reuse compiled kernels.
+    return tuple(mi.Float(np.ascontiguousarray(table[:, k])) for k in range(3))
+
+
+def _open_replicated_mesh(tile: Tile, replicas: int):
+    """Vertices, faces and per-face medium index of all open yarn copies."""
+    lx, ly = (float(v) for v in tile.period)
+    half = (replicas - 1) // 2
+    shifts = np.array([(i * lx, j * ly, 0.0) for i in range(-half, half + 1) for j in range(-half, half + 1)])
+    verts, faces, medium = [], [], []
+    offset = 0
+    for k, yarn in enumerate(tile.yarns):
+        keep = np.ones(len(yarn.mesh.faces), dtype=bool)
+        keep[np.asarray(yarn.cap_faces, dtype=np.int64)] = False
+        f = np.asarray(yarn.mesh.faces, dtype=np.int64)[keep]
+        v = np.asarray(yarn.mesh.vertices, dtype=np.float64)
+        for s in shifts:  # a few copies per yarn; the triangles themselves are handled as arrays
+            verts.append(v + s)
+            faces.append(f + offset)
+            medium.append(np.full(len(f), k, dtype=np.uint32))
+            offset += len(v)
+    return np.concatenate(verts), np.concatenate(faces), np.concatenate(medium)
+
+
+def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 3) -> TracerScene:
+    """Build the tracer scene of a periodic tile.
+
+    Parameters
+    ----------
+    tile : weave.tile.Tile
+        Closed, outward-oriented yarn meshes, caps on the tile edges listed in ``cap_faces``.
+    optics : dict of str -> YarnOptics
+        Media of the ``"warp"`` and ``"weft"`` systems.
+    per_thread : dict of (str, int) -> YarnOptics, optional
+        Overrides for single threads, keyed ``(system, thread)``.
+    replicas : int
+        Odd number >= 3 of tile copies per lateral axis.
+
+    Returns
+    -------
+    TracerScene
+
+    Notes
+    -----
+    A Mitsuba variant must be set (:func:`sim.variant.set_variant`). Yarn surfaces
+    may touch along lines or points but must not share faces (:mod:`sim.segment`).
+    """
+    import mitsuba as mi
+
+    if replicas < 3 or replicas % 2 == 0:
+        raise InputError(f"replicas must be an odd number >= 3, got {replicas}", section="scene")
+    if not tile.yarns:
+        raise InputError("the tile has no yarns", section="scene")
+    period = np.asarray(tile.period, dtype=float)
+    z_range = np.asarray(tile.z_range, dtype=float)
+    if not (np.all(np.isfinite(period)) and np.all(period > 0)):
+        raise InputError(f"tile period must be positive, got {period}", section="scene")
+    if not z_range[1] > z_range[0]:
+        raise InputError(f"tile z_range must be increasing, got {z_range}", section="scene")
+    media = [(y.system, int(y.thread)) for y in tile.yarns]
+    sigma_t, albedo, g = _medium_tables(media, optics, per_thread)
+
+    verts, faces, face_medium = _open_replicated_mesh(tile, replicas)
+    normals = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
+    area2 = np.linalg.norm(normals, axis=1)
+    good = area2 > 0  # degenerate triangles are never hit; dropping them keeps the normals finite
+    faces, face_medium, normals = faces[good], face_medium[good], normals[good] / area2[good, None]
+
+    mesh = mi.Mesh("yarns", len(verts), len(faces))
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = mi.Float(np.ravel(verts).astype(np.float32))
+    params["faces"] = mi.UInt32(np.ravel(faces).astype(np.uint32))
+    params.update()
+    mi_scene = mi.load_dict({"type": "scene", "yarns": mesh})
+    face_normal = mi.Vector3f(*(mi.Float(np.ascontiguousarray(normals[:, k], dtype=np.float32)) for k in range(3)))
+    return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
+                       sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period, z_range=z_range,
+                       replicas=replicas)

@@ -1,0 +1,76 @@
+"""Transmittance along a straight ray from a point in the cloth to outside it.
+
+Exp(−optical depth) along the ray, which crosses yarns and empty gaps and wraps across
+tile edges (:mod:`sim.segment`), until it leaves through the front or back escape
+plane. Used by next-event estimation (shadow rays to each camera) and by the
+exact ballistic transmittance. The transmittance is a product of exp(−σ_t × segment length),
+each factor in [0, 1], so it lies in [0, 1].
+"""
+
+from __future__ import annotations
+
+from sim.variant import prepare_llvm
+
+prepare_llvm()  # before Dr.Jit loads: it must pick libLLVM >= 16
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+#: Without roulette, rays stop once their transmittance falls below this (optical depth 40):
+#: far below any tally's resolution.
+TR_CUTOFF = float(np.exp(-40.0))
+
+
+@dr.syntax
+def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0.0):
+    """Transmittance from ``p`` (in ``medium``) along unit ``d`` to outside the cloth.
+
+    Parameters
+    ----------
+    geo : sim.segment.PeriodicGeometry
+    p : Point3f, mm
+        Start points in the central tile.
+    d : Vector3f
+        Unit directions.
+    medium : UInt32
+        Medium index at ``p``.
+    active : Bool
+        Lanes to trace.
+    rng : mitsuba.PCG32, optional
+        With ``roulette_below > 0``: Russian roulette on the ray. Once its
+        transmittance falls below ``roulette_below`` it goes on with probability
+        ``tr / roulette_below`` carrying ``roulette_below`` (else 0): unbiased, and
+        rays deep in the cloth stop early. Without it the result is deterministic.
+    roulette_below : float
+        Threshold of the roulette (fixed while the kernel is traced).
+
+    Returns
+    -------
+    tr : Float
+        Transmittance in [0, 1] (0 for inactive lanes); with roulette an unbiased
+        estimate of it, in [0, 1] as well.
+    segments : UInt32
+        Ray segments traced per lane.
+    """
+    tr = dr.select(mi.Bool(active), mi.Float(1.0), mi.Float(0.0))  # transmittance so far
+    segments = mi.UInt32(0)           # ray-scene intersections
+    alive = mi.Bool(active)           # still inside the cloth and not yet opaque
+    while alive:
+        t_end, seg_medium, next_medium, hit, escaped, n_hit = geo.segment(p, d, medium, alive)
+        tr *= dr.exp(-dr.gather(mi.Float, geo.sigma_t, seg_medium, alive) * t_end)
+        segments += 1
+        p = geo.advance(p, d, t_end, hit, n_hit)
+        medium = next_medium
+        alive &= ~escaped
+        if dr.hint(rng is not None and roulette_below > 0, mode="scalar"):
+            # Russian roulette: E[tr] is unchanged, the ray rarely goes deep
+            roulette = alive & (tr < roulette_below)
+            survive = rng.next_float32(roulette) * roulette_below < tr
+            tr = dr.select(roulette, dr.select(survive, roulette_below, 0.0), tr)
+            alive &= ~roulette | survive
+        else:
+            opaque = tr < TR_CUTOFF
+            tr = dr.select(opaque, 0.0, tr)
+            alive &= ~opaque
+    return tr, segments

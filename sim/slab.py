@@ -1,0 +1,136 @@
+"""The validation case: the same tracer on a homogeneous, laterally infinite slab.
+
+The slab is a single box medium 1 mm thick (so σ_t in 1/mm equals the optical
+depth), index-matched (n = 1 inside and out), wrapped periodically in x and y: the
+box's side faces are the tile-edge caps that the scene drops. Its geometry is built
+once per Mitsuba variant and only the medium table changes between calls, so a grid
+of slab runs compiles the kernels once.
+
+Angles here are polar angles from the slab normal (the convention of
+adding–doubling), not SPEC elevations: ``incidence_deg = 0`` is normal incidence.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+from sim.ballistic import ballistic_transmittance
+from sim.optics import YarnOptics
+from sim.scene import build_scene
+from sim.tracer import trace
+from sim.variant import set_variant
+from weave.errors import InputError
+from weave.tile import Tile, Yarn
+
+#: Thickness of the slab, mm (σ_t = optical depth / thickness).
+THICKNESS_MM = 1.0
+#: Lateral period of the wrapped box, mm (large against the thickness: few wraps).
+PERIOD_MM = 4.0
+
+_SCENES: dict = {}
+
+
+def slab_tile() -> Tile:
+    """The slab as a one-yarn tile: a box whose side faces are tile-edge caps."""
+    box = trimesh.creation.box(extents=(PERIOD_MM, PERIOD_MM, THICKNESS_MM))
+    box.apply_translation((PERIOD_MM / 2, PERIOD_MM / 2, THICKNESS_MM / 2))
+    caps = np.flatnonzero(np.abs(box.face_normals[:, 2]) < 0.5)
+    return Tile(yarns=[Yarn(mesh=box, system="weft", thread=0, cap_faces=caps)],
+                period=np.array([PERIOD_MM, PERIOD_MM]), z_range=np.array([0.0, THICKNESS_MM]),
+                interlacement=np.ones((1, 1), dtype=bool))
+
+
+def slab_scene(optics: YarnOptics, variant: str | None = None):
+    """The slab's :class:`~sim.scene.TracerScene` with ``optics`` (geometry cached per variant)."""
+    mi = set_variant(variant)
+    key = mi.variant()
+    if key not in _SCENES:
+        _SCENES[key] = build_scene(slab_tile(), {"weft": optics})
+    return _SCENES[key].with_optics({"weft": optics})
+
+
+def _camera_ring(polar_deg, n_azimuth: int, back: bool) -> np.ndarray:
+    """(len(polar) * n_azimuth, 3) unit vectors at the given polar angles, azimuths evenly spread."""
+    th = np.radians(np.repeat(np.asarray(polar_deg, dtype=float), n_azimuth))
+    ph = np.tile(2 * np.pi * (np.arange(n_azimuth) + 0.5) / n_azimuth, len(polar_deg))
+    z = np.cos(th) * (-1.0 if back else 1.0)
+    return np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), z], axis=1)
+
+
+def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float, photons: int = 100_000,
+             seed: int = 0, variant: str | None = None, camera_polar_deg=None, n_azimuth: int = 8,
+             estimator: str = "nee", absorption: str = "weight") -> dict:
+    """Reflectance, transmittance and absorptance of a homogeneous slab.
+
+    Parameters
+    ----------
+    optical_depth : float
+        Normal optical depth τ >= 0 (σ_t × thickness).
+    albedo, g : float
+        Single-scattering albedo in [0, 1] and HG asymmetry in (-1, 1).
+    incidence_deg : float
+        Polar angle of incidence from the normal, degrees, in [0, 90).
+    photons : int
+        Photons traced.
+    seed : int
+        Random seed.
+    variant : str, optional
+        Mitsuba variant (default: :func:`sim.variant.set_variant`'s).
+    camera_polar_deg : sequence of float, optional
+        Polar angles (degrees, in [0, 90)) at which to estimate the azimuth-averaged
+        scattered radiance factors ``f_R`` and ``f_T`` (sr⁻¹), each averaged over
+        ``n_azimuth`` camera azimuths.
+    n_azimuth : int
+        Camera azimuths per polar angle.
+    estimator, absorption : str
+        Passed to :func:`sim.tracer.trace`.
+
+    Returns
+    -------
+    dict
+        ``R``, ``T`` (total: scattered + ballistic), ``T_scattered``, ``T_ballistic``
+        (exact, exp(−τ / cos θ_i) up to float32), ``T_ballistic_sampled``, ``A``,
+        ``R_stderr``, ``T_stderr``, ``A_stderr``, ``photons``, ``segments``, ``seconds``
+        and, with ``camera_polar_deg``, ``camera_polar_deg``, ``f_R``, ``f_T``,
+        ``f_R_stderr``, ``f_T_stderr`` (lists; the stderr of an azimuth average is
+        bounded conservatively by the mean of the per-azimuth errors).
+    """
+    if not (math.isfinite(optical_depth) and optical_depth >= 0):
+        raise InputError(f"optical depth must be finite and >= 0, got {optical_depth}", section="--optical-depth")
+    if not 0.0 <= incidence_deg < 90.0:
+        raise InputError(f"incidence must lie in [0, 90) degrees from the normal, got {incidence_deg}",
+                         section="--incidence")
+    if int(photons) < 2:
+        raise InputError(f"photons must be >= 2, got {photons}", section="--photons")
+    optics = YarnOptics(sigma_t_per_mm=optical_depth / THICKNESS_MM, albedo=albedo, g=g)
+    scene = slab_scene(optics, variant)
+    th = math.radians(incidence_deg)
+    light = np.array([[math.sin(th), 0.0, math.cos(th)]])
+    polar = np.asarray([] if camera_polar_deg is None else camera_polar_deg, dtype=float)
+    if np.any((polar < 0) | (polar >= 90)):
+        raise InputError("camera polar angles must lie in [0, 90) degrees", section="camera_polar_deg")
+    if len(polar):
+        cams = np.concatenate([_camera_ring(polar, n_azimuth, back=False), _camera_ring(polar, n_azimuth, back=True)])
+    else:
+        cams = np.array([[0.0, 0.0, -1.0]])
+    tally = trace(scene, light, cams, int(photons), int(seed), estimator=estimator, absorption=absorption)
+    t_ball = float(ballistic_transmittance(scene, light, rays_per_light=16)[0])
+    out = {
+        "optical_depth": float(optical_depth), "albedo": float(albedo), "g": float(g),
+        "incidence_deg": float(incidence_deg),
+        "R": float(tally.R[0]), "T": float(tally.T[0]) + t_ball, "T_scattered": float(tally.T[0]),
+        "T_ballistic": t_ball, "T_ballistic_sampled": float(tally.T_ballistic_sampled[0]), "A": float(tally.A[0]),
+        "R_stderr": float(tally.R_stderr[0]), "T_stderr": float(tally.T_stderr[0]),
+        "A_stderr": float(tally.A_stderr[0]),
+        "photons": int(photons), "seed": int(seed), "segments": int(tally.segments), "seconds": float(tally.seconds),
+    }
+    if len(polar):
+        f = tally.f_scattered[0].reshape(2, len(polar), n_azimuth)
+        e = tally.f_stderr[0].reshape(2, len(polar), n_azimuth)
+        out.update({"camera_polar_deg": polar.tolist(),
+                    "f_R": f[0].mean(axis=1).tolist(), "f_T": f[1].mean(axis=1).tolist(),
+                    "f_R_stderr": e[0].mean(axis=1).tolist(), "f_T_stderr": e[1].mean(axis=1).tolist()})
+    return out

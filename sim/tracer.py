@@ -1,0 +1,334 @@
+"""Monte Carlo transport of a parallel beam through the periodic yarn tile.
+
+One Dr.Jit kernel traces all photons of all light directions at once (lane ``i``
+belongs to light ``i // photons_per_light``), each as a symbolic loop over its
+collisions (measured: as fast as the same loop in Dr.Jit's evaluated/wavefront
+mode, and it compiles to a single kernel):
+
+1. **Free flight** to the next collision, in an inner loop over segments
+   (:mod:`sim.segment`): per segment a distance is drawn from the segment medium's
+   σ_t (memoryless, so a fresh draw per segment is exact); gaps (σ_t = 0) are
+   crossed without collision. Yarn boundaries are index-matched: a ray crosses
+   them unbent. Keeping the flight apart from step 2 means every lane that reaches
+   the next-event estimation has collided (SIMD lanes stay busy).
+2. **Next-event estimation** (``estimator="nee"``): at every collision, for every
+   camera direction ω_o, the expected scattered radiance
+   ``w · albedo · p(d · ω_o) · Tr(x → out along ω_o) / |cos θ_o|`` is added to the
+   photon's tally (:mod:`sim.shadow`; shadow rays deeper than a transmittance of
+   ``shadow_roulette`` play unbiased Russian roulette). With N photons per light
+   spread uniformly over the tile, ``f(ω_o) = (1/N) Σ`` this, in sr⁻¹ (SPEC:
+   f = dL_o / (L_i cos θ_i dω_i)). ``estimator="bins"`` instead counts scattered
+   photons leaving within the instrument's aperture cone around ω_o, divided by its
+   solid angle and |cos θ_o| (the baseline the benchmark beats).
+3. **Absorption.** ``absorption="weight"`` multiplies the weight by the albedo and
+   books ``w (1 − albedo)`` as absorbed, with Russian roulette below weight
+   :data:`RR_WEIGHT` (survivors get weight ``RR_WEIGHT``: unbiased).
+   ``absorption="survival"`` absorbs the whole photon with probability 1 − albedo,
+   so every photon ends in exactly one of R, T, T_b, A.
+4. **Scattering** by Henyey–Greenstein sampling (:mod:`sim.phase`).
+
+Walks are bounded: a photon still alive after ``max_collisions`` collisions is
+booked as absorbed and reported in :attr:`Tally.truncated`. Photons leaving through
+the front are reflection R, through the back transmission: T if scattered at least
+once, :attr:`Tally.T_ballistic_sampled` if not. Per photon,
+R + T + T_b + A = 1 exactly with ``absorption="survival"`` and in expectation with
+``"weight"`` (Russian roulette).
+
+Each photon tallies into its own row of a (photons, cameras) array (no atomic
+contention between lanes); the rows give the means and the photon-to-photon
+standard errors.
+
+Random numbers: one :class:`mitsuba.PCG32` stream per lane, the state and sequence
+derived from ``seed`` (same seed and variant -> same numbers).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from sim.variant import prepare_llvm
+
+prepare_llvm()  # before Dr.Jit loads: it must pick libLLVM >= 16
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from sim.phase import hg_eval, hg_sample
+from sim.segment import PeriodicGeometry
+from sim.shadow import transmittance
+from weave.errors import InputError
+
+#: Weight below which Russian roulette plays (absorption="weight").
+RR_WEIGHT = 0.1
+#: Default transmittance below which shadow rays play Russian roulette.
+SHADOW_ROULETTE = 0.1
+#: Default bound on collisions per photon.
+MAX_COLLISIONS = 20000
+#: Largest photons × cameras of one launch (its per-photon tally: 1 GiB of float32).
+MAX_TALLY = 2**28
+ESTIMATORS = ("nee", "bins")
+ABSORPTION_MODES = ("weight", "survival")
+
+
+@dataclass
+class Tally:
+    """Result of :func:`trace`.
+
+    Attributes
+    ----------
+    f_scattered : (L, C) float, sr⁻¹
+        Scattered BSSTDF (camera z < 0) / BRDF (camera z > 0) per light and camera.
+    f_stderr : (L, C) float, sr⁻¹
+        Its standard error from the photon-to-photon spread (photons are independent).
+    R, T, A : (L,) float
+        Hemispherical reflectance, scattered transmittance, absorptance.
+    T_ballistic_sampled : (L,) float
+        Fraction of photons that left through the back without a collision.
+    R_stderr, T_stderr, A_stderr : (L,) float
+        Standard errors of R, T (scattered) and A.
+    truncated : (L,) float
+        Weight of walks cut at ``max_collisions`` (included in A).
+    photons : int
+        Photons per light direction.
+    segments : int
+        Ray segments (ray-scene intersections) traced in all, shadow rays included.
+    seconds : float
+        Wall time of the kernel (compilation included on a first call).
+    """
+
+    f_scattered: np.ndarray
+    f_stderr: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    A: np.ndarray
+    T_ballistic_sampled: np.ndarray
+    R_stderr: np.ndarray
+    T_stderr: np.ndarray
+    A_stderr: np.ndarray
+    truncated: np.ndarray
+    photons: int
+    segments: int
+    seconds: float
+
+
+def check_unit_dirs(v, name: str, front: bool | None) -> np.ndarray:
+    """Validate an (n, 3) array of unit vectors; ``front`` True: z > 0 required, None: z != 0."""
+    v = np.asarray(v, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise InputError(f"{name} must be a non-empty (n, 3) array, got shape {v.shape}", section=name)
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{name} must be finite", section=name)
+    if not np.allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-6):
+        raise InputError(f"{name} must be unit vectors", section=name)
+    if front and not np.all(v[:, 2] > 1e-6):
+        raise InputError(f"{name} must point to the front side (z > 0)", section=name)
+    if front is None and not np.all(np.abs(v[:, 2]) > 1e-6):
+        raise InputError(f"{name} must not lie in the sample plane (|z| > 0)", section=name)
+    return v
+
+
+def _splitmix64(x: int) -> int:
+    """A 64-bit mix of ``x`` (decorrelates PCG32 seeds of neighbouring integers)."""
+    x = (x + 0x9E3779B97F4A7C15) & 0xFFFFFFFFFFFFFFFF
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & 0xFFFFFFFFFFFFFFFF
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & 0xFFFFFFFFFFFFFFFF
+    return x ^ (x >> 31)
+
+
+def _rng(n: int, seed: int):
+    """Per-lane PCG32 streams whose state and sequence both depend on ``seed``."""
+    state = dr.opaque(mi.UInt64, _splitmix64(2 * seed))
+    seq = dr.opaque(mi.UInt64, _splitmix64(2 * seed + 1))
+    return mi.PCG32(n, state, seq)
+
+
+def dirs_to_vector3f(v: np.ndarray):
+    """(n, 3) numpy directions as an evaluated Dr.Jit Vector3f (data, not literals in the kernel)."""
+    return mi.Vector3f(*(mi.Float(np.ascontiguousarray(v[:, axis], dtype=np.float32)) for axis in range(3)))
+
+
+@dr.syntax
+def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_aperture, max_collisions,
+          shadow_roulette):
+    """Trace the photons to their ends; return per-lane (R, T, T_b, A, truncated, segments).
+
+    ``estimator``, ``absorption``, ``cos_aperture``, ``max_collisions`` and
+    ``shadow_roulette`` are fixed while the kernel is traced; everything else is a
+    Dr.Jit array.
+    """
+    lane = dr.arange(mi.UInt32, dr.width(p))
+    inv_cone = 1.0 / (2.0 * np.pi * (1.0 - cos_aperture))
+    medium = mi.UInt32(geo.empty)      # medium the photon is in (starts above the cloth)
+    w = mi.Float(1.0)                  # photon weight
+    depth = mi.UInt32(0)               # collisions so far
+    active = mi.Bool(True)             # still travelling
+    R = mi.Float(0.0)                  # weight left through the front
+    T = mi.Float(0.0)                  # weight left through the back after scattering
+    Tb = mi.Float(0.0)                 # weight left through the back unscattered
+    A = mi.Float(0.0)                  # weight absorbed
+    trunc = mi.Float(0.0)              # weight cut at max_collisions (part of A)
+    segs = mi.UInt32(0)                # ray segments traced by this lane
+
+    while dr.hint(active, label="photon walk"):
+        # Free flight to the next collision, across as many segments as it takes (gaps: none)
+        collide = mi.Bool(False)
+        flying = mi.Bool(active)
+        while dr.hint(flying, label="free flight"):
+            t_end, seg_medium, next_medium, hit, escaped, n_hit = geo.segment(p, d, medium, flying)
+            segs += 1
+            sigma = dr.gather(mi.Float, geo.sigma_t, seg_medium, flying)
+            u = rng.next_float32(flying)
+            t_coll = dr.select(sigma > 0, -dr.log(1.0 - u) * dr.rcp(sigma), dr.inf)
+            here = t_coll < t_end
+
+            # Escape: front = reflection, back = transmission (ballistic if never scattered)
+            esc = ~here & escaped
+            R = dr.select(esc & (d.z > 0), R + w, R)
+            T = dr.select(esc & (d.z < 0) & (depth > 0), T + w, T)
+            Tb = dr.select(esc & (d.z < 0) & (depth == 0), Tb + w, Tb)
+            if dr.hint(estimator == "bins", mode="scalar"):
+                # Baseline: scattered photons leaving inside an aperture cone, per cone solid angle
+                count = esc & (depth > 0)
+                c = dr.select(count, 0, n_cams)
+                while dr.hint(c < n_cams, label="bins"):
+                    o = dr.gather(mi.Vector3f, cams, c)
+                    inside = dr.dot(d, o) >= cos_aperture
+                    dr.scatter_add(tally, w * inv_cone / dr.abs(o.z), lane * n_cams + c, inside)
+                    c += 1
+
+            p = dr.select(here, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit))
+            medium = dr.select(here, seg_medium, next_medium)
+            collide |= here
+            flying &= ~here & ~esc
+        active &= collide
+
+        albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
+        g = dr.gather(mi.Float, geo.g, medium, collide)
+
+        if dr.hint(estimator == "nee", mode="scalar"):
+            # Next-event estimation: expected scattered radiance towards every camera
+            c = dr.select(collide, 0, n_cams)
+            while dr.hint(c < n_cams, label="nee"):
+                o = dr.gather(mi.Vector3f, cams, c)
+                tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
+                segs += s
+                value = w * albedo * hg_eval(dr.dot(d, o), g) * tr / dr.abs(o.z)
+                dr.scatter_add(tally, value, lane * n_cams + c, value > 0)
+                c += 1
+
+        # Absorption, and Russian roulette on low weights (unbiased: survivors carry RR_WEIGHT)
+        depth = dr.select(collide, depth + 1, depth)
+        if dr.hint(absorption == "weight", mode="scalar"):
+            A = dr.select(collide, A + w * (1.0 - albedo), A)
+            w = dr.select(collide, w * albedo, w)
+            roulette = collide & (w < RR_WEIGHT)
+            survive = rng.next_float32(roulette) * RR_WEIGHT < w
+            w = dr.select(roulette, dr.select(survive, RR_WEIGHT, 0.0), w)
+            alive = ~roulette | survive
+        else:
+            alive = ~collide | (rng.next_float32(collide) < albedo)
+            A = dr.select(alive, A, A + w)
+        cut = collide & alive & (depth >= max_collisions)
+        A = dr.select(cut, A + w, A)
+        trunc = dr.select(cut, trunc + w, trunc)
+        scatter = collide & alive & ~cut
+        active &= alive & ~cut
+
+        # Scattering: a new direction from the HG phase function
+        u1 = rng.next_float32(scatter)
+        u2 = rng.next_float32(scatter)
+        d = dr.select(scatter, hg_sample(d, g, u1, u2), d)
+
+    return R, T, Tb, A, trunc, segs
+
+
+def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
+          absorption: str = "weight", aperture_half_angle_deg: float = 1.0,
+          max_collisions: int = MAX_COLLISIONS, shadow_roulette: float = SHADOW_ROULETTE) -> Tally:
+    """Shoot a uniform parallel beam per light direction through the tile; tally the cameras.
+
+    Parameters
+    ----------
+    scene : sim.scene.TracerScene
+    light_dirs : (L, 3) float
+        Unit vectors from the sample towards each light (front: z > 0). The beam
+        travels along ``-light_dir``.
+    camera_dirs : (C, 3) float
+        Unit vectors from the sample towards each camera: z < 0 transmission (back),
+        z > 0 reflection (front).
+    photons_per_light : int
+        Photons per light direction, spread uniformly over the tile.
+    seed : int
+        Random seed (>= 0).
+    estimator : {"nee", "bins"}
+        Next-event estimation at every collision, or the bin-counting baseline.
+    absorption : {"weight", "survival"}
+        Albedo as a weight (with Russian roulette) or as a survival probability.
+    aperture_half_angle_deg : float
+        Cone half-angle of the bin-counting baseline, degrees.
+    max_collisions : int
+        Bound on collisions per photon.
+    shadow_roulette : float
+        Transmittance below which shadow rays play Russian roulette
+        (:func:`sim.shadow.transmittance`); 0 traces them to the end.
+
+    Returns
+    -------
+    Tally
+
+    Examples
+    --------
+    >>> tally = trace(scene, [[0, 0, 1]], [[0, 0, -1]], 4096, seed=1)  # doctest: +SKIP
+    >>> tally.f_scattered.shape
+    (1, 1)
+    """
+    light_dirs = check_unit_dirs(light_dirs, "light_dirs", front=True)
+    camera_dirs = check_unit_dirs(camera_dirs, "camera_dirs", front=None)
+    if estimator not in ESTIMATORS:
+        raise InputError(f"estimator must be one of {ESTIMATORS}, got {estimator!r}", section="estimator")
+    if absorption not in ABSORPTION_MODES:
+        raise InputError(f"absorption must be one of {ABSORPTION_MODES}, got {absorption!r}", section="absorption")
+    if int(photons_per_light) < 2:
+        raise InputError(f"photons_per_light must be >= 2, got {photons_per_light}", section="photons")
+    if int(seed) < 0:
+        raise InputError(f"seed must be >= 0, got {seed}", section="seed")
+    if not 0.0 < aperture_half_angle_deg < 90.0:
+        raise InputError(f"aperture half-angle must lie in (0, 90) degrees, got {aperture_half_angle_deg}",
+                         section="aperture")
+    if not 0.0 <= shadow_roulette < 1.0:
+        raise InputError(f"shadow_roulette must lie in [0, 1), got {shadow_roulette}", section="shadow_roulette")
+    if int(max_collisions) < 1:
+        raise InputError(f"max_collisions must be >= 1, got {max_collisions}", section="max_collisions")
+    n_lights, n_cams_py, per = len(light_dirs), len(camera_dirs), int(photons_per_light)
+    n = n_lights * per
+    if n * n_cams_py > MAX_TALLY:
+        raise InputError(f"{n} photons × {n_cams_py} cameras exceed one launch ({MAX_TALLY} tallies); use batches",
+                         section="photons")
+
+    start = time.perf_counter()
+    geo = PeriodicGeometry(scene)
+    rng = _rng(n, int(seed))
+    light = dr.arange(mi.UInt32, n) // per
+    d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
+    lx, ly = geo.period
+    p = mi.Point3f(rng.next_float32() * lx, rng.next_float32() * ly, geo.z_top)
+    cams = dirs_to_vector3f(camera_dirs)
+    n_cams = dr.opaque(mi.UInt32, n_cams_py)
+    tally = dr.zeros(mi.Float, n * n_cams_py)
+    outs = _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption,
+                 float(np.cos(np.radians(aperture_half_angle_deg))), int(max_collisions), float(shadow_roulette))
+    dr.eval(tally, *outs)
+    R, T, Tb, A, trunc = (o.numpy().reshape(n_lights, per).astype(np.float64) for o in outs[:5])
+    segments = int(outs[5].numpy().astype(np.int64).sum())
+    f = tally.numpy().reshape(n_lights, per, n_cams_py).astype(np.float64)
+    seconds = time.perf_counter() - start
+
+    def mean_err(x):
+        return x.mean(axis=1), x.std(axis=1, ddof=1) / np.sqrt(per)
+
+    (f_mean, f_err), (R_m, R_e), (T_m, T_e), (A_m, A_e) = (mean_err(x) for x in (f, R, T, A))
+    return Tally(f_scattered=f_mean, f_stderr=f_err, R=R_m, T=T_m, A=A_m, T_ballistic_sampled=Tb.mean(axis=1),
+                 R_stderr=R_e, T_stderr=T_e, A_stderr=A_e, truncated=trunc.mean(axis=1), photons=per,
+                 segments=segments, seconds=seconds)

@@ -1,0 +1,78 @@
+"""A stand-in for ``sim.tracer.trace`` with known truth and known noise (for the sweep tests).
+
+Each call is one independent batch: the scattered value of every (light, camera) pair is
+drawn from a gamma distribution with mean ``truth`` and relative standard deviation
+``noise(truth) / sqrt(photons_per_light)``, seeded by ``seed`` alone, so the same seed
+gives the same numbers and the exact standard error of a batch mean is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Tally:
+    f_scattered: np.ndarray
+    R: np.ndarray
+    T: np.ndarray
+    A: np.ndarray
+    T_ballistic_sampled: np.ndarray
+    photons: int
+    segments: int
+    seconds: float
+
+
+def lobe(light_dirs, camera_dirs, g=0.6, scale=0.2):
+    """A forward HG lobe about the straight-through direction s = -light (sr^-1), (L, C)."""
+    mu = -np.asarray(light_dirs) @ np.asarray(camera_dirs).T
+    return scale * (1 - g * g) / (4 * np.pi * (1 + g * g - 2 * g * mu) ** 1.5)
+
+
+def nothing(light_dirs, camera_dirs):
+    return np.zeros((len(light_dirs), len(camera_dirs)))
+
+
+def ballistic(scene, light_dirs, rays_per_light=None):
+    """T_b = 0.3 sin(elevation): a known value per light direction."""
+    return 0.3 * np.asarray(light_dirs)[:, 2]
+
+
+class StandInTracer:
+    """Callable with the signature of ``sim.tracer.trace``.
+
+    Parameters
+    ----------
+    truth : callable (light_dirs, camera_dirs) -> (L, C)
+    noise : float
+        Relative standard deviation of one photon's worth of estimate.
+    faint_noise : float, optional
+        The same for points below 1 % of the peak truth (default ``noise``).
+    negative : bool
+        Return one negative value (a tracer bug).
+    """
+
+    def __init__(self, truth=lobe, noise=1.0, faint_noise=None, negative=False):
+        self.truth, self.noise, self.negative = truth, noise, negative
+        self.faint_noise = noise if faint_noise is None else faint_noise
+        self.seeds = []
+
+    def __call__(self, scene, light_dirs, camera_dirs, photons_per_light, seed, estimator="nee"):
+        self.seeds.append(seed)
+        rng = np.random.default_rng(seed)
+        mu = self.truth(light_dirs, camera_dirs)
+        faint = mu < 0.01 * mu.max() if mu.max() > 0 else np.ones(mu.shape, bool)
+        rel = np.where(faint, self.faint_noise, self.noise) / np.sqrt(photons_per_light)
+        shape = 1.0 / rel**2
+        f = np.where(mu > 0, rng.gamma(shape, np.where(mu > 0, mu, 1.0) / shape), 0.0)
+        if self.negative:
+            f[0, 0] = -1e-3
+        n_l = len(light_dirs)
+        # like sim.tracer: T is the scattered transmittance, R + T + T_b + A = 1 per batch
+        t = 0.4 + 0.01 * rng.standard_normal(n_l)
+        r = 0.2 + 0.01 * rng.standard_normal(n_l)
+        t_b = ballistic(None, light_dirs)
+        return Tally(f_scattered=f, R=r, T=t, A=1 - r - t - t_b, T_ballistic_sampled=t_b,
+                     photons=photons_per_light * n_l, segments=10 * photons_per_light * n_l, seconds=0.0)
