@@ -27,6 +27,9 @@ class SweepData:
         Standard errors (Monte Carlo), None when the data carry none.
     clipped : (n,) bool
         Saturated points: the true value is at least ``value`` (censored).
+    below_floor : (n,) bool or None
+        Points read at the exposure's floor: the true value is at most ``value`` (censored
+        from above); None when the source has no such flag.
     side : str
         ``"T"`` or ``"R"``.
     light_elevation_deg, light_azimuth_deg, camera_elevation_deg, camera_azimuth_deg : (n,) float
@@ -60,6 +63,7 @@ class SweepData:
     incident_weights: np.ndarray | None = None
     ballistic: dict | None = None
     source: str = ""
+    below_floor: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
