@@ -139,8 +139,9 @@ class _Reader:
 
     def positive(self, section: Section, entry: Entry) -> float:
         text = self.value(entry)
-        if not _FLOAT.fullmatch(text) or not float(text) > 0:
-            raise self.error(f"{entry.key}: {text!r} must be a positive number", section, entry)
+        # the upper bound keeps unit conversion finite (1e300 inches would overflow to inf)
+        if not _FLOAT.fullmatch(text) or not 0 < float(text) < 1e12:
+            raise self.error(f"{entry.key}: {text!r} must be a positive number below 1e12", section, entry)
         return float(text)
 
     def integers(self, section: Section, entry: Entry) -> tuple:
