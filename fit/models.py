@@ -1,0 +1,426 @@
+"""Macroscopic BSSTDF models: the paper's eq. 3, its identifiable forms, and a reflection lobe.
+
+Conventions (SPEC.md): ``incident`` (n, 3) are unit vectors towards the light (z > 0),
+``outgoing`` (n, 3) towards the camera (z < 0 in transmission). s = −incident is the
+straight-through direction, μ = ω_o · s, p(μ; g) the HG function (:mod:`fit.hg`).
+Every model returns the BSSTDF in sr⁻¹.
+
+| name | f_t | parameters |
+| --- | --- | --- |
+| ``paper`` | ρ [k_d e^{−τ} p(μ; g_d) + k_s (1 − e^{−τ}) p(μ; g_s)] | ρ, k_d, k_s, τ, g_d, g_s |
+| ``two-lobe`` | A_d p(μ; g_d) + A_s p(μ; g_s) | A_d, g_d, A_s, g_s |
+| ``two-lobe-path`` | A_d e^{−τ₀/cosθ_i} p(μ; g_d) + A_s (1 − e^{−τ₀/cosθ_i}) p(μ; g_s) | A_d, g_d, A_s, g_s, tau0 |
+| ``two-lobe-aniso`` | two-lobe with both lobes stretched by η along weft/warp (:mod:`fit.lobes`) | A_d, g_d, A_s, g_s, eta |
+| ``reflect-lobe`` | A_l/π + A_r p(ω_o · ω_i; g_r), a lobe about the light direction | A_l, A_r, g_r |
+
+In ``paper`` only A_d = ρ k_d e^{−τ}, A_s = ρ k_s (1 − e^{−τ}), g_d, g_s are determined
+by one sweep (its Jacobian has rank 4 of 6); ``two-lobe-path`` keeps the paper's split of
+diffuse (e^{−τ}) and directional (1 − e^{−τ}) but lets τ grow with the path through the
+cloth, which the light elevations separate.
+
+Each parameter has physical bounds and a smooth internal coordinate for the optimiser:
+``log`` (θ = eˣ) for amplitudes and depths, ``tanh`` (g = G_MAX · tanh x) for
+asymmetries, ``linear`` for the stretch η; the internal box is finite, so every start
+evaluates to finite numbers.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from fit.lobes import hemispherical_lobe, lobe
+
+G_MAX = 0.9995
+"""Asymmetry scale of the tanh coordinate; physical g bounds stay inside ±0.999."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One model parameter.
+
+    Attributes
+    ----------
+    name : str
+    lower, upper : float
+        Physical bounds.
+    transform : {"log", "tanh", "linear"}
+        Internal coordinate (see module docstring).
+    start : (float, float)
+        Physical range multi-start points are drawn from. For ``amplitude`` parameters it
+        is relative to the data's scale (4π × median value, sr⁻¹·sr).
+    amplitude : bool
+        True when the parameter scales the BSSTDF (its start range scales with the data).
+    description : str
+    """
+
+    name: str
+    lower: float
+    upper: float
+    transform: str
+    start: tuple[float, float]
+    amplitude: bool = False
+    description: str = ""
+
+    def to_internal(self, value):
+        """Physical value(s) -> internal coordinate."""
+        value = np.asarray(value, dtype=float)
+        if self.transform == "log":
+            return np.log(value)
+        if self.transform == "tanh":
+            return np.arctanh(value / G_MAX)
+        return value
+
+    def to_physical(self, x):
+        """Internal coordinate(s) -> physical value."""
+        x = np.asarray(x, dtype=float)
+        if self.transform == "log":
+            return np.exp(x)
+        if self.transform == "tanh":
+            return G_MAX * np.tanh(x)
+        return x
+
+    def dphysical(self, x):
+        """d(physical)/d(internal) at ``x``."""
+        x = np.asarray(x, dtype=float)
+        if self.transform == "log":
+            return np.exp(x)
+        if self.transform == "tanh":
+            return G_MAX / np.cosh(x) ** 2
+        return np.ones_like(x)
+
+    def at_bound(self, value, tol: float = 1e-3) -> bool:
+        """True where a physical value lies within ``tol`` of a bound (an optimiser may stall there)."""
+        return bool(min(abs(value - self.lower), abs(value - self.upper)) < tol)
+
+    @property
+    def internal_bounds(self) -> tuple[float, float]:
+        return float(self.to_internal(self.lower)), float(self.to_internal(self.upper))
+
+
+def _amplitude(name, description):
+    return Parameter(name, 1e-10, 1e4, "log", (1e-3, 3.0), True, description)
+
+
+def _asymmetry(name, description, start):
+    return Parameter(name, -0.999, 0.999, "tanh", start, False, description)
+
+
+A_D = _amplitude("A_d", "diffuse-lobe amplitude (hemispherical share, dimensionless)")
+A_S = _amplitude("A_s", "directional-lobe amplitude (hemispherical share, dimensionless)")
+G_D = _asymmetry("g_d", "diffuse-lobe HG asymmetry", (-0.3, 0.7))
+G_S = _asymmetry("g_s", "directional-lobe HG asymmetry", (0.3, 0.99))
+
+
+class Model:
+    """Base of all models: parameters, coordinates, Jacobians, hemispherical integral.
+
+    Subclasses implement :meth:`evaluate_with_jacobian` and :meth:`components`.
+    """
+
+    name: str = ""
+    side: str = "T"
+    parameters: tuple[Parameter, ...] = ()
+    symmetric_lobes: bool = False  # True where (A_d, g_d) <-> (A_s, g_s) swap gives the same model
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    @property
+    def bounds(self) -> list[tuple[float, float]]:
+        """Physical bounds per parameter."""
+        return [(p.lower, p.upper) for p in self.parameters]
+
+    def __repr__(self) -> str:
+        return f"<Model {self.name} ({', '.join(self.param_names)})>"
+
+    # -- evaluation -------------------------------------------------------------------
+    def evaluate(self, theta, incident, outgoing) -> np.ndarray:
+        """BSSTDF (n,), sr⁻¹, at physical parameters ``theta`` (p,)."""
+        return self.evaluate_with_jacobian(theta, incident, outgoing, jacobian=False)[0]
+
+    def jacobian(self, theta, incident, outgoing) -> np.ndarray:
+        """Analytic ∂f/∂θ (n, p) with respect to the physical parameters."""
+        return self.evaluate_with_jacobian(theta, incident, outgoing, jacobian=True)[1]
+
+    def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
+        """(f (n,), ∂f/∂θ (n, p) or None)."""
+        raise NotImplementedError
+
+    # -- integrals --------------------------------------------------------------------
+    def components(self, theta, incident):
+        """The model as a sum of lobes: list of (weight (m,), axis (m, 3), g, eta), and a Lambertian weight (m,)."""
+        raise NotImplementedError
+
+    def hemispherical(self, theta, incident, warn: bool = True) -> np.ndarray:
+        """Directional-hemispherical integral ∫ f |cos θ_o| dω_o over the model's side, (m,).
+
+        Warns (RuntimeWarning) where it exceeds 1: such parameters create energy.
+        """
+        incident = np.atleast_2d(np.asarray(incident, dtype=float))
+        lobes, lambert = self.components(np.asarray(theta, dtype=float), incident)
+        total = np.array(lambert, dtype=float, copy=True)
+        for weight, axis, g, eta in lobes:
+            total += weight * hemispherical_lobe(axis, g, eta, side=self.side)
+        if warn and np.any(total > 1.0 + 1e-9):
+            warnings.warn(f"model {self.name}: directional-hemispherical integral up to {total.max():.4g} > 1 "
+                          "(the parameters create energy)", RuntimeWarning, stacklevel=2)
+        return total
+
+    # -- coordinates ------------------------------------------------------------------
+    def to_internal(self, theta) -> np.ndarray:
+        return np.array([p.to_internal(v) for p, v in zip(self.parameters, theta)], dtype=float)
+
+    def to_physical(self, x) -> np.ndarray:
+        return np.array([p.to_physical(v) for p, v in zip(self.parameters, x)], dtype=float)
+
+    def dphysical(self, x) -> np.ndarray:
+        return np.array([p.dphysical(v) for p, v in zip(self.parameters, x)], dtype=float)
+
+    def canonical(self, theta) -> np.ndarray:
+        """The same model with lobes in a fixed order (g_d ≤ g_s) where the lobes can swap."""
+        theta = np.array(theta, dtype=float)
+        if self.symmetric_lobes:
+            i = {n: k for k, n in enumerate(self.param_names)}
+            if theta[i["g_d"]] > theta[i["g_s"]]:
+                for a, b in (("A_d", "A_s"), ("g_d", "g_s")):
+                    theta[i[a]], theta[i[b]] = theta[i[b]], theta[i[a]]
+        return theta
+
+    def restarts(self, theta) -> list[np.ndarray]:
+        """Physical points worth a second local run after one converged at ``theta``.
+
+        An asymmetry stuck at its bound, or an amplitude switched off (under 10⁻³ of the
+        largest), leaves a lobe almost without gradient: offer the point with such asymmetries
+        moved to the middle of their start ranges and such amplitudes raised to the largest.
+        """
+        theta = np.asarray(theta, dtype=float)
+        moved = theta.copy()
+        amplitudes = [k for k, p in enumerate(self.parameters) if p.amplitude]
+        top = max((theta[k] for k in amplitudes), default=0.0)
+        for k, p in enumerate(self.parameters):
+            if p.transform == "tanh" and p.at_bound(theta[k]):
+                moved[k] = 0.5 * sum(p.start)
+            if p.amplitude and theta[k] < 1e-3 * top:
+                moved[k] = top
+        return [] if np.array_equal(moved, theta) else [moved]
+
+
+_COS_REF = np.array([0.8])
+"""cos θ_i of a middle light elevation, where restarts compare the lobes' weights."""
+
+
+class _LobePair(Model):
+    """Two HG lobes about the straight-through direction with weights set by the subclass."""
+
+    anisotropic = False
+
+    def weights(self, theta, cos_i):
+        """(w_d (n,), w_s (n,), ∂w_d/∂θ (n, p), ∂w_s/∂θ (n, p))."""
+        raise NotImplementedError
+
+    def _eta(self, theta):
+        return float(theta[self.param_names.index("eta")]) if self.anisotropic else None
+
+    def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
+        theta = np.asarray(theta, dtype=float)
+        incident = np.asarray(incident, dtype=float)
+        outgoing = np.asarray(outgoing, dtype=float)
+        names = self.param_names
+        axis = -incident
+        cos_i = np.clip(incident[:, 2], 1e-6, 1.0)
+        eta = self._eta(theta)
+        w_d, w_s, dw_d, dw_s = self.weights(theta, cos_i)
+        p_d, dpd_dg, dpd_deta = lobe(outgoing, axis, float(theta[names.index("g_d")]), eta)
+        p_s, dps_dg, dps_deta = lobe(outgoing, axis, float(theta[names.index("g_s")]), eta)
+        f = w_d * p_d + w_s * p_s
+        if not jacobian:
+            return f, None
+        jac = dw_d * p_d[:, None] + dw_s * p_s[:, None]
+        jac[:, names.index("g_d")] += w_d * dpd_dg
+        jac[:, names.index("g_s")] += w_s * dps_dg
+        if eta is not None:
+            jac[:, names.index("eta")] += w_d * dpd_deta + w_s * dps_deta
+        return f, jac
+
+    def _shared(self, theta, total: float) -> np.ndarray:
+        """``theta`` with amplitudes set so that each lobe carries ``total``/2 of weight at cos θ_i = 0.8."""
+        i = {n: k for k, n in enumerate(self.param_names)}
+        amp = ("A_d", "A_s") if "A_d" in i else ("k_d", "k_s")
+        unit = np.array(theta, dtype=float)
+        unit[i[amp[0]]] = unit[i[amp[1]]] = 1.0
+        u_d, u_s, _, _ = self.weights(unit, _COS_REF)
+        unit[i[amp[0]]], unit[i[amp[1]]] = 0.5 * total / u_d[0], 0.5 * total / u_s[0]
+        return unit
+
+    def restarts(self, theta) -> list[np.ndarray]:
+        """Local optima worth leaving: an asymmetry at its bound, or one lobe switched off through τ
+        (both plateaus where a lobe gets almost no gradient), and, where the lobes' roles are not
+        interchangeable, lobes the wrong way round. Offers g moved to the middle of its start
+        range with the live lobe's weight shared equally, τ reset to 1 likewise, and the
+        swapped lobes."""
+        theta = np.asarray(theta, dtype=float)
+        i = {n: k for k, n in enumerate(self.param_names)}
+        w_d, w_s, _, _ = self.weights(theta, _COS_REF)
+        out = []
+        for g, live in (("g_d", w_s[0]), ("g_s", w_d[0])):
+            p = self.parameters[i[g]]
+            if p.at_bound(theta[i[g]]):
+                moved = theta.copy()
+                moved[i[g]] = 0.5 * sum(p.start)
+                out.append(self._shared(moved, live))
+        if self.symmetric_lobes:
+            return out
+        amp = ("A_d", "A_s") if "A_d" in i else ("k_d", "k_s")
+        swapped = theta.copy()
+        for a, b in (amp, ("g_d", "g_s")):
+            swapped[i[a]], swapped[i[b]] = theta[i[b]], theta[i[a]]
+        out.append(swapped)
+        if min(w_d[0], w_s[0]) < 1e-3 * (w_d[0] + w_s[0]):  # one lobe switched off
+            reset = theta.copy()
+            reset[i["tau0" if "tau0" in i else "tau"]] = 1.0
+            out.append(self._shared(reset, w_d[0] + w_s[0]))
+        return out
+
+    def components(self, theta, incident):
+        names = self.param_names
+        w_d, w_s, _, _ = self.weights(theta, np.clip(incident[:, 2], 1e-6, 1.0))
+        axis = -incident
+        eta = self._eta(theta)
+        lobes = [(w_d, axis, float(theta[names.index("g_d")]), eta),
+                 (w_s, axis, float(theta[names.index("g_s")]), eta)]
+        return lobes, np.zeros(len(incident))
+
+
+class TwoLobe(_LobePair):
+    """f = A_d p(μ; g_d) + A_s p(μ; g_s): the identifiable form of the paper's eq. 3."""
+
+    name = "two-lobe"
+    parameters = (A_D, G_D, A_S, G_S)
+    symmetric_lobes = True
+
+    def weights(self, theta, cos_i):
+        n = len(cos_i)
+        dw_d = np.zeros((n, len(theta)))
+        dw_s = np.zeros((n, len(theta)))
+        dw_d[:, 0] = 1.0
+        dw_s[:, 2] = 1.0
+        return np.full(n, theta[0]), np.full(n, theta[2]), dw_d, dw_s
+
+
+class TwoLobeAniso(TwoLobe):
+    """Two-lobe with both lobes stretched along weft/warp by the log factor η (energy-preserving)."""
+
+    name = "two-lobe-aniso"
+    parameters = (A_D, G_D, A_S, G_S,
+                  Parameter("eta", -2.0, 2.0, "linear", (-0.5, 0.5), False,
+                            "log stretch of both lobes: > 0 wider along weft (x), < 0 along warp (y)"))
+    anisotropic = True
+
+
+class TwoLobePath(_LobePair):
+    """Paper's split with a path-length optical depth τ(θ_i) = τ₀ / cos θ_i."""
+
+    name = "two-lobe-path"
+    parameters = (Parameter("A_d", 1e-10, 1e4, "log", (1e-3, 3.0), True, "diffuse-lobe amplitude ρ k_d"),
+                  G_D,
+                  Parameter("A_s", 1e-10, 1e4, "log", (1e-3, 3.0), True, "directional-lobe amplitude ρ k_s"),
+                  G_S,
+                  Parameter("tau0", 1e-4, 50.0, "log", (0.05, 3.0), False, "optical depth at normal incidence"))
+
+    def weights(self, theta, cos_i):
+        a_d, a_s, tau0 = theta[0], theta[2], theta[4]
+        att = np.exp(-tau0 / cos_i)
+        n = len(cos_i)
+        dw_d = np.zeros((n, 5))
+        dw_s = np.zeros((n, 5))
+        dw_d[:, 0] = att
+        dw_s[:, 2] = -np.expm1(-tau0 / cos_i)
+        dw_d[:, 4] = -a_d * att / cos_i
+        dw_s[:, 4] = a_s * att / cos_i
+        return a_d * att, a_s * dw_s[:, 2], dw_d, dw_s
+
+
+class Paper(_LobePair):
+    """The paper's eq. 3 exactly: f = ρ [k_d e^{−τ} p(μ; g_d) + k_s (1 − e^{−τ}) p(μ; g_s)]."""
+
+    name = "paper"
+    parameters = (Parameter("rho", 1e-4, 1e3, "log", (0.3, 1.0), False, "yarn density (cover)"),
+                  Parameter("k_d", 1e-10, 1e4, "log", (1e-3, 3.0), True, "diffuse-transmission coefficient"),
+                  Parameter("k_s", 1e-10, 1e4, "log", (1e-3, 3.0), True, "directional-transmission coefficient"),
+                  Parameter("tau", 1e-4, 50.0, "log", (0.1, 3.0), False, "optical depth"),
+                  G_D, G_S)
+
+    def weights(self, theta, cos_i):
+        rho, k_d, k_s, tau = theta[:4]
+        att, gain = np.exp(-tau), -np.expm1(-tau)
+        n = len(cos_i)
+        dw_d = np.zeros((n, 6))
+        dw_s = np.zeros((n, 6))
+        dw_d[:, :4] = [k_d * att, rho * att, 0.0, -rho * k_d * att]
+        dw_s[:, :4] = [k_s * gain, 0.0, rho * gain, rho * k_s * att]
+        return np.full(n, rho * k_d * att), np.full(n, rho * k_s * gain), dw_d, dw_s
+
+    def canonical(self, theta) -> np.ndarray:
+        """Lobes ordered g_d ≤ g_s: swapping (k_d e^{−τ}, g_d) with (k_s (1 − e^{−τ}), g_s) gives the same f."""
+        theta = np.array(theta, dtype=float)
+        rho, k_d, k_s, tau, g_d, g_s = theta
+        if g_d > g_s:
+            ratio = np.expm1(tau)  # (1 − e^{−τ}) / e^{−τ}
+            theta[1:3] = k_s * ratio, k_d / ratio
+            theta[4:6] = g_s, g_d
+        return theta
+
+
+class ReflectLobe(Model):
+    """Reflection side: f_r = A_l / π + A_r p(ω_o · ω_i; g_r), a lobe about the light direction ω_i.
+
+    g_r > 0 reflects back towards the light (retro-reflection); g_r < 0 is the same as a
+    forward-scattering lobe about the straight-through direction s = −ω_i, which in the front
+    hemisphere grows towards grazing cameras opposite the light, as light scattered forwards
+    in the yarns' first layers does (the simulated plain weave: log₁₀ RMS 0.096 against 0.21
+    for a lobe about the mirror direction).
+    """
+
+    name = "reflect-lobe"
+    side = "R"
+    parameters = (Parameter("A_l", 1e-10, 1e4, "log", (1e-3, 3.0), True, "Lambertian reflectance"),
+                  Parameter("A_r", 1e-10, 1e4, "log", (1e-3, 3.0), True, "lobe amplitude"),
+                  _asymmetry("g_r", "lobe HG asymmetry about the light direction (< 0: forwards)", (-0.9, 0.9)))
+
+    def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
+        a_l, a_r, g_r = (float(v) for v in theta)
+        p, dp_dg, _ = lobe(np.asarray(outgoing, dtype=float), np.asarray(incident, dtype=float), g_r)
+        f = a_l / np.pi + a_r * p
+        if not jacobian:
+            return f, None
+        return f, np.stack([np.full_like(p, 1.0 / np.pi), p, a_r * dp_dg], axis=1)
+
+    def components(self, theta, incident):
+        a_l, a_r, g_r = (float(v) for v in theta)
+        return [(np.full(len(incident), a_r), np.asarray(incident, dtype=float), g_r, None)], np.full(len(incident), a_l)
+
+
+_MODELS = {cls.name: cls for cls in (Paper, TwoLobe, TwoLobePath, TwoLobeAniso, ReflectLobe)}
+MODEL_NAMES: tuple[str, ...] = tuple(_MODELS)
+"""Names accepted by :func:`get_model` (``auto`` is handled by :mod:`fit.selection`)."""
+
+
+def get_model(name: str) -> Model:
+    """The model called ``name`` (one of :data:`MODEL_NAMES`).
+
+    Raises
+    ------
+    InputError
+        For an unknown name, listing the known ones.
+    """
+    from weave.errors import InputError
+
+    try:
+        return _MODELS[name]()
+    except KeyError:
+        raise InputError(f"unknown model {name!r}; choose one of {', '.join(MODEL_NAMES)}",
+                         section="--model") from None

@@ -1,0 +1,47 @@
+"""PARAMS.json: write a fit whole-or-nothing, read it back as a model that can be evaluated."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from fit.models import get_model
+from fit.result import FitResult, FittedModel
+from weave.atomic import write_text
+from weave.errors import InputError
+
+
+def write_params(result: FitResult, path) -> None:
+    """Write ``result.to_dict()`` as indented JSON to ``path`` atomically."""
+    write_text(path, json.dumps(result.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
+
+
+def read_params(path) -> FittedModel:
+    """The fitted model of a PARAMS.json (its ``evaluation_model`` when the document has one).
+
+    Raises
+    ------
+    InputError
+        Unreadable JSON, an unknown model, or a parameter without a numeric value.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read parameters: {exc}", file=str(path)) from None
+    if not isinstance(doc, dict) or "model" not in doc or not isinstance(doc.get("parameters"), dict):
+        raise InputError("not a PARAMS.json document (needs 'model' and 'parameters')", file=str(path))
+    try:
+        model = get_model(doc.get("evaluation_model", doc["model"]))
+    except InputError as exc:
+        raise InputError(exc.message, file=str(path), section="model") from None
+    theta = []
+    for name in model.param_names:
+        entry = doc["parameters"].get(name)
+        value = entry.get("value") if isinstance(entry, dict) else None
+        if not isinstance(value, (int, float)):
+            raise InputError(f"parameter {name} has no numeric value", file=str(path), section="parameters")
+        theta.append(float(value))
+    return FittedModel(name=str(doc["model"]), model=model, theta=np.array(theta))

@@ -1,0 +1,137 @@
+"""Fitted models: what can be evaluated again (:class:`FittedModel`) and the full fit record (:class:`FitResult`)."""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from fit.data import SweepData
+from fit.models import Model
+from fit.prediction import predict
+
+
+@dataclass
+class FittedModel:
+    """A model with parameter values: enough to evaluate it anywhere.
+
+    Attributes
+    ----------
+    name : str
+        The model the user asked for (e.g. ``paper``).
+    model : Model
+        The model evaluated (``two-lobe`` for a ``paper`` fit whose ρ, k_d, k_s, τ are undetermined).
+    theta : (p,) float
+        Physical parameter values in ``model.param_names`` order.
+    """
+
+    name: str
+    model: Model
+    theta: np.ndarray
+
+    @property
+    def values(self) -> dict[str, float]:
+        return {n: float(v) for n, v in zip(self.model.param_names, self.theta)}
+
+    def evaluate(self, incident, outgoing) -> np.ndarray:
+        """BSSTDF (n,), sr⁻¹, at unit direction pairs (SPEC frame)."""
+        return self.model.evaluate(self.theta, incident, outgoing)
+
+    def predict(self, data: SweepData) -> np.ndarray:
+        """Prediction (n,) for each point of ``data``: averaged over its quadratures, ballistic peak added."""
+        return predict(self.model, self.theta, data)
+
+    def hemispherical(self, incident) -> np.ndarray:
+        """Directional-hemispherical transmittance (or reflectance) (m,) at unit incident directions."""
+        return self.model.hemispherical(self.theta, incident)
+
+
+def file_sha256(path) -> str | None:
+    """Hex SHA-256 of a file, None when it cannot be read."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def _num(x):
+    """JSON-safe float (None for inf/nan)."""
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+@dataclass
+class FitResult(FittedModel):
+    """Everything one fit found (see :meth:`to_dict` for the PARAMS.json layout).
+
+    Attributes
+    ----------
+    stderr : (p,) float
+        Standard errors in physical units (inf where undetermined, nan where fixed).
+    fixed : dict name -> str
+        Fixed parameters and where their value came from.
+    undetermined : tuple of str
+        Parameters of ``name`` not determined by the data and not fixed (reported as null).
+    derived : dict name -> (value, stderr)
+        Identifiable combinations reported beside the parameters (e.g. A_d, A_s of ``paper``).
+    correlation : (k, k) float
+        Correlations of the free parameters (``free_names`` order).
+    metrics, identifiability, fit_info : dict
+    source : str
+        The input file.
+    candidates : list of dict
+        ``auto`` only: each candidate's figures.
+    selection : dict
+        ``auto`` only: the rule and why the winner won.
+    notes : list of str
+    """
+
+    stderr: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    fixed: dict = field(default_factory=dict)
+    undetermined: tuple = ()
+    derived: dict = field(default_factory=dict)
+    free_names: tuple = ()
+    correlation: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    metrics: dict = field(default_factory=dict)
+    identifiability: dict = field(default_factory=dict)
+    fit_info: dict = field(default_factory=dict)
+    side: str = "T"
+    source: str = ""
+    candidates: list = field(default_factory=list)
+    selection: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
+
+    def parameter_table(self) -> dict:
+        """name -> {value, stderr, ...} as in PARAMS.json."""
+        table = {n: {"value": None, "stderr": None, "determined": False} for n in self.undetermined}
+        for n, v, e in zip(self.model.param_names, self.theta, self.stderr):
+            entry = {"value": float(v), "stderr": None if n in self.fixed else _num(e)}
+            if n in self.fixed:
+                entry.update(fixed=True, source=self.fixed[n])
+            table[n] = entry
+        for n, (v, e) in self.derived.items():
+            table.setdefault(n, {"value": float(v), "stderr": _num(e), "derived": True})
+        return table
+
+    def to_dict(self) -> dict:
+        """The PARAMS.json document."""
+        doc = {"model": self.name}
+        if self.model.name != self.name:
+            doc["evaluation_model"] = self.model.name
+        doc.update(
+            side=self.side,
+            parameters=self.parameter_table(),
+            correlation={"parameters": list(self.free_names),
+                         "matrix": [[round(float(c), 6) for c in row] for row in self.correlation]},
+            metrics=self.metrics,
+            identifiability=self.identifiability,
+            fit=self.fit_info,
+            source={"file": self.source, "sha256": file_sha256(self.source) if self.source else None},
+        )
+        if self.candidates:
+            doc["candidates"] = self.candidates
+            doc["selection"] = self.selection
+        if self.notes:
+            doc["notes"] = list(self.notes)
+        return doc

@@ -1,0 +1,161 @@
+"""``--model auto``: the smallest model whose held-out error is not significantly worse than the best.
+
+Each candidate is fitted to the whole sweep (multi-start), then cross-validated by
+leaving out one light direction at a time (groups of them where there are more than
+``MAX_FOLDS``, or ``MAX_FOLDS_PATCH_AVERAGED`` for patch-averaged data): the fit is
+redone without that direction's points (one local run from the full-data optimum) and
+its log₁₀ error on them recorded.
+With e_{m,f} the held-out mean squared log₁₀ error of model m on fold f and b the model
+with the lowest mean, model m is *not significantly worse* when the mean paired
+difference mean_f(e_m − e_b) is at most ``SE_RULE`` standard errors of that mean above
+zero (or under ``REL_TOL`` of the best's error). Of those, the one with the fewest free
+parameters wins (ties: lower BIC).
+BIC = m ln(RSS/m) + k ln m on the weighted residuals is recorded beside it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fit.data import SweepData
+from fit.fitting import FitSettings, local_optimizer, run_optimizer, TrackedObjective, fit_model
+from fit.models import get_model
+from fit.objective import Objective, ObjectiveOptions, censored_points, usable_points
+from fit.prediction import predict_points
+from fit.result import FitResult
+from weave.errors import InputError
+
+TRANSMISSION_CANDIDATES = ("two-lobe", "two-lobe-path", "two-lobe-aniso")
+REFLECTION_CANDIDATES = ("reflect-lobe",)
+SE_RULE = 2.0
+MAX_FOLDS = 48
+"""At most this many cross-validation folds (the OGM-3 sweep's 48 light directions: one each)."""
+MAX_FOLDS_PATCH_AVERAGED = 12
+"""Fewer folds for patch-averaged data, where each refit costs the quadrature's node count
+(Klems front T to 50°, 93 light patches: 48 folds took 560 s for three candidates; the cost
+scales with the number of folds)."""
+CV_MAX_EVAL = 200
+"""Evaluation cap of each fold's refit (it starts at the full-data optimum, a few steps away)."""
+REL_TOL = 0.02
+"""A difference under 2 % of the best model's held-out mean squared error is never called
+significant (≈ 1 % in RMS): below what matters for a renderer, however small its standard error."""
+
+
+def light_folds(data: SweepData, max_folds: int = MAX_FOLDS) -> list[np.ndarray]:
+    """Boolean masks (n,): one per distinct light direction, or, where there are more than
+    ``max_folds`` directions (Klems: 145 incident patches), ``max_folds`` groups of them dealt
+    out round-robin in file order (so each group spans the incidence range)."""
+    keys = np.round(data.incident, 6)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    order = np.argsort(np.argsort(first))  # rank of each direction in file order
+    group = order % max_folds if len(first) > max_folds else order
+    return [group[inverse] == k for k in range(group.max() + 1)]
+
+
+def cross_validate(result: FitResult, data: SweepData, options: ObjectiveOptions,
+                   settings: FitSettings, max_folds: int = MAX_FOLDS) -> np.ndarray:
+    """Held-out mean squared log₁₀ error per light direction (folds,), refitting without each."""
+    model = result.model
+    use = usable_points(data, options) & ~censored_points(data)
+    errors = []
+    for fold in light_folds(data, max_folds):
+        held = fold & use
+        if not held.any():
+            continue
+        objective = Objective(model, data, {n: result.theta[i] for i, n in enumerate(model.param_names)
+                                            if n in result.fixed}, options, subset=~fold)
+        lower, upper = objective.internal_bounds()
+        x0 = np.clip(objective.x_free(result.theta), lower, upper)
+        opt = local_optimizer(settings, lower, upper)
+        opt.set_maxeval(min(settings.local_max_eval, CV_MAX_EVAL))
+        x, _, _ = run_optimizer(opt, TrackedObjective(objective), x0)
+        theta = objective.theta(x)
+        pred = predict_points(model, theta, objective.points)[0][held]
+        d = np.log10(np.maximum(pred, 1e-300)) - np.log10(data.value[held])
+        errors.append(float(np.mean(d * d)))
+    return np.array(errors)
+
+
+def bic(result: FitResult) -> float:
+    """Bayesian information criterion of a fit from its weighted residual sum of squares."""
+    m = result.metrics["points"]
+    k = len(result.free_names)
+    rss = 2.0 * result.fit_info["loss"]
+    return float(m * np.log(max(rss, 1e-300) / m) + k * np.log(m))
+
+
+def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | None = None,
+                 settings: FitSettings | None = None) -> FitResult:
+    """Fit every candidate, cross-validate, and return the chosen fit with all candidates' figures.
+
+    Parameters
+    ----------
+    data : SweepData
+    candidates : sequence of str, optional
+        Model names; defaults to the transmission or reflection candidates for ``data.side``.
+    options, settings : optional
+        Objective and optimiser settings shared by all candidates.
+
+    Returns
+    -------
+    FitResult
+        The winner, with ``candidates`` (each one's parameters count, log₁₀ RMS, held-out
+        RMS, paired difference to the best and its standard error, BIC) and ``selection``.
+    """
+    options = options or ObjectiveOptions()
+    settings = settings or FitSettings()
+    names = tuple(candidates or (TRANSMISSION_CANDIDATES if data.side == "T" else REFLECTION_CANDIDATES))
+    if "auto" in names or "paper" in names:
+        raise InputError("auto candidates must be models with identifiable parameters (not auto or paper)",
+                         section="--model")
+    fits = {n: fit_model(data, get_model(n), options=options, settings=settings) for n in names}
+    if len(names) == 1:
+        only = fits[names[0]]
+        only.selection = {"rule": "single candidate", "chosen": names[0],
+                          "reason": f"{names[0]} is the only candidate for side {data.side}"}
+        only.candidates = [{"model": names[0], "parameters": len(only.free_names),
+                            "log10_rms": only.metrics["log10_rms"], "bic": bic(only), "values": only.values}]
+        return only
+    patch_averaged = data.outgoing_quadrature is not None or data.incident_quadrature is not None
+    folds = MAX_FOLDS_PATCH_AVERAGED if patch_averaged else MAX_FOLDS
+    cv = {n: cross_validate(r, data, options, settings, folds) for n, r in fits.items()}
+    best = min(cv, key=lambda n: cv[n].mean())
+    rows = []
+    for n, r in fits.items():
+        diff = cv[n] - cv[best]
+        se = float(diff.std(ddof=1) / np.sqrt(len(diff))) if len(diff) > 1 else 0.0
+        rows.append({
+            "model": n,
+            "parameters": len(r.free_names),
+            "log10_rms": r.metrics["log10_rms"],
+            "cv_log10_rms": float(np.sqrt(cv[n].mean())),
+            "cv_mse_minus_best": float(diff.mean()),
+            "cv_mse_minus_best_stderr": se,
+            "not_worse_than_best": bool(diff.mean() <= max(SE_RULE * se, REL_TOL * cv[best].mean())),
+            "bic": bic(r),
+            "folds": int(len(diff)),
+            "fit_seconds": r.fit_info["seconds"],
+            "converged": r.fit_info["converged"],
+            "values": r.values,
+        })
+    eligible = [row for row in rows if row["not_worse_than_best"]]
+    winner = min(eligible, key=lambda row: (row["parameters"], row["bic"]))
+    reason = (f"{winner['model']} ({winner['parameters']} parameters): held-out log10 RMS "
+              f"{winner['cv_log10_rms']:.4f} against the best, {best}, {rows[names.index(best)]['cv_log10_rms']:.4f}")
+    if winner["model"] != best:
+        reason += (f"; the difference in held-out mean squared error, {winner['cv_mse_minus_best']:.3g} ± "
+                   f"{winner['cv_mse_minus_best_stderr']:.3g}, is within {SE_RULE:g} standard errors (or "
+                   f"{100 * REL_TOL:g} % of the best's), so the smaller model is kept")
+    else:
+        smaller = [row["model"] for row in rows if row["parameters"] < winner["parameters"]]
+        reason += "; it has the lowest held-out error" + (
+            f" and every smaller model ({', '.join(smaller)}) is significantly worse" if smaller else "")
+    result = fits[winner["model"]]
+    result.name = winner["model"]
+    result.candidates = rows
+    result.selection = {"rule": f"smallest model whose leave-one-light-direction-out error is within "
+                                f"{SE_RULE:g} standard errors (or {100 * REL_TOL:g} %) of the best's "
+                                f"(ties: lower BIC)",
+                        "chosen": winner["model"], "best_held_out": best, "reason": reason}
+    return result
