@@ -17,14 +17,13 @@ $(STAMP): pyproject.toml scripts/setup.sh
 
 demo: $(STAMP)
 	$(BIN)/weave-sim info $(SAMPLE)
-	$(BIN)/weave-sim geometry $(SAMPLE) -o $(DEMO)/plain_tile.ply --preview $(DEMO)/plain_tile.png
-	@echo "demo: tile and its picture in $(DEMO)/"
+	$(BIN)/weave-sim run $(SAMPLE) -o $(DEMO)/plain
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/python bench/run_all.py
+	$(BIN)/python bench/run_all.py --out bench/results
 
 clean:
 	rm -rf $(DEMO) .pytest_cache

@@ -106,6 +106,7 @@ def execute(args):
     variant = set_variant(args.variant).variant()  # checks --variant, starts Mitsuba
     timings["start"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    from weave.analysis import cover_factor
     from weave.private import override, settings
     from weave.wif import read_wif
 
@@ -136,7 +137,9 @@ def execute(args):
 
     t0 = time.perf_counter()
     metadata = {
-        "fabric": {"file": str(fabric), "title": draft.title, "ends": draft.ends, "picks": draft.picks},
+        "fabric": {"file": str(fabric), "title": draft.title, "ends": draft.ends, "picks": draft.picks,
+                   # what the `paper` model's ρ and τ are fixed from (fit/fitting.py: paper_fixes)
+                   "cover": float(cover_factor(draft)["total"]), "optical_depth": _optical_depth(draft, optics)},
         "parameters": {"optics": {s: dataclasses.asdict(o) for s, o in optics.items()},
                        "settings": dataclasses.asdict(config),
                        "tile": {"period_mm": [float(v) for v in tile.period],
@@ -153,6 +156,12 @@ def execute(args):
         paths["png"] = Path(args.plot)
     timings["write"] = time.perf_counter() - t0
     return result, paths, timings
+
+
+def _optical_depth(draft, optics) -> float:
+    """Mean optical depth across one yarn, σ_t × mean thickness, averaged over warp and weft."""
+    thickness = {"warp": draft.warp_thickness_mm.mean(), "weft": draft.weft_thickness_mm.mean()}
+    return float(sum(optics[s].sigma_t_per_mm * thickness[s] for s in thickness) / 2.0)
 
 
 def _check_output(path: Path, suffix: str, option: str) -> None:

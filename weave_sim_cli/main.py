@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import traceback
 
@@ -20,7 +21,8 @@ from weave.errors import InputError
 COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "run")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The full parser, or with ``only`` just that subcommand (so a run imports one command's code)."""
     parser = argparse.ArgumentParser(
         prog="weave-sim",
         description="Derive how woven cloth transmits light from its weaving draft (WIF).",
@@ -28,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name in COMMANDS:
+    for name in (only,) if only in COMMANDS else COMMANDS:
         try:
             module = importlib.import_module(f"weave_sim_cli.cmd_{name}")
         except ModuleNotFoundError as exc:  # subcommand not built yet
@@ -42,7 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Run the command line; return the exit status instead of exiting."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
@@ -54,6 +58,9 @@ def main(argv=None) -> int:
             traceback.print_exc()
         print(f"weave-sim: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `weave-sim info x.wif | head`: the reader left, nothing to report
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except KeyboardInterrupt:
         print("weave-sim: interrupted", file=sys.stderr)
         return 1

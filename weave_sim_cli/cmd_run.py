@@ -1,0 +1,93 @@
+"""``weave-sim run``: the whole pipeline on one draft, with sensible defaults.
+
+Stages, each the same code as its own subcommand (so they cannot drift apart):
+
+1. ``info --json``      -> ``DIR/info.json`` and ``DIR/drawdown.png``
+2. ``geometry``         -> ``DIR/tile.ply`` and ``DIR/tile.png``
+3. ``simulate``         -> ``DIR/sweep.csv`` (+ ``.json``, ``.exr``) and ``DIR/sweep.png``
+4. ``fit --model auto`` -> ``DIR/params.json`` and ``DIR/fit.png``
+5. ``export --format md`` -> ``DIR/params.md``
+
+Every file is written whole or not at all; a failing stage stops the run with its
+own message and exit status, leaving the earlier stages' files in place.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import time
+from pathlib import Path
+
+from weave.atomic import write_text
+from weave.errors import InputError
+
+EPILOG = """examples:
+  weave-sim run wif_samples/plain.wif -o out/plain
+  weave-sim run wif_samples/twill_2x2.wif -o out/twill --rel-error 0.05 --seed 2
+"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("run", help="the whole pipeline: draft -> tile -> sweep -> fitted model",
+                              description=__doc__.splitlines()[0], epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("fabric", metavar="FABRIC.wif", help="the weaving draft")
+    p.add_argument("-o", "--output", metavar="DIR", help="output folder (default out/<draft name>)")
+    p.add_argument("--rel-error", type=float, default=0.03, metavar="E",
+                   help="median relative standard error the sweep stops at (default 0.03)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
+    p.add_argument("--model", default="auto", help="macroscopic model to fit (default auto)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def stage_arguments(fabric: Path, out: Path, args) -> list:
+    """The subcommand lines of the pipeline, in order: list of (name, argv)."""
+    simulate = ["simulate", str(fabric), "-o", str(out / "sweep.csv"), "--rel-error", str(args.rel_error),
+                "--seed", str(args.seed), "--plot", str(out / "sweep.png")]
+    if args.variant:
+        simulate += ["--variant", args.variant]
+    if args.no_progress:
+        simulate.append("--no-progress")
+    return [
+        ("drawdown", ["drawdown", str(fabric), "-o", str(out / "drawdown.png")]),
+        ("geometry", ["geometry", str(fabric), "-o", str(out / "tile.ply"), "--preview", str(out / "tile.png")]),
+        ("simulate", simulate),
+        ("fit", ["fit", str(out / "sweep.csv"), "-o", str(out / "params.json"), "--model", args.model,
+                 "--plot", str(out / "fit.png")]),
+        ("export", ["export", str(out / "params.json"), "--format", "md", "-o", str(out / "params.md")]),
+    ]
+
+
+def run(args) -> int:
+    from weave_sim_cli.main import build_parser
+
+    fabric = Path(args.fabric)
+    if not fabric.is_file():
+        raise InputError("no such WIF file", file=str(fabric))
+    if not 0 < args.rel_error < 1:
+        raise InputError(f"--rel-error must lie in (0, 1), not {args.rel_error}", section="--rel-error")
+    out = Path(args.output) if args.output else Path("out") / fabric.stem
+    out.mkdir(parents=True, exist_ok=True)
+
+    parser = build_parser()
+    info = parser.parse_args(["info", str(fabric), "--json"])
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer):
+        info.func(info)
+    write_text(out / "info.json", buffer.getvalue())
+    print(f"[1/6] info      -> {out / 'info.json'}")
+
+    for number, (name, argv) in enumerate(stage_arguments(fabric, out, args), start=2):
+        t0 = time.perf_counter()
+        print(f"[{number}/6] {name:<9} weave-sim {' '.join(argv)}", flush=True)
+        stage = parser.parse_args(argv)
+        status = stage.func(stage)
+        if status:
+            return status
+        print(f"          ({time.perf_counter() - t0:.1f} s)", flush=True)
+    print(f"run: all outputs in {out}/ (sweep.png: the sweep; fit.png: the fitted model; params.md: the table)")
+    return 0
