@@ -1,0 +1,294 @@
+"""Fitted parameters as tables (CSV, JSON, Markdown, LaTeX) and as renderer inputs (Mitsuba, Klems).
+
+Every table has one row per PARAMS.json: the fabric (the stem of the file the fit read,
+or of the PARAMS file when that is unknown), the model, the side (T/R), one column
+per parameter that any row has, and the fit's log₁₀ RMS and point count. Values carry
+their standard errors: ``value ± stderr`` in Markdown and LaTeX (the error rounded to
+two significant digits, the value to the same decimal place), separate ``NAME`` and
+``NAME_stderr`` columns in CSV and JSON. A fixed parameter is marked ``(fixed)``; one
+the data do not determine is left empty (``—``), never given an arbitrary value.
+
+Renderer inputs
+---------------
+``mitsuba``
+    A Mitsuba 3 XML fragment with, per row, ``<bsdf type="weave_bsstdf" id="FABRIC_MODEL_SIDE">``
+    holding ``<string name="model">``, ``<string name="side">`` and one
+    ``<float name="PARAM">`` per parameter (SPEC.md's frame: normal +z, weft along x),
+    for the project's renderer plugin of that name (stock Mitsuba has no such plugin),
+    and per fabric ``<bsdf type="mask" id="FABRIC_fallback">`` that stock Mitsuba 3
+    loads: a two-sided ``diffuse`` behind a ``mask`` whose see-through fraction is the
+    models' hemispherical transmittance at normal incidence and whose diffuse part
+    reflects their hemispherical reflectance (the fabric's first fit of each side; 0
+    for a side not fitted). Stock Mitsuba 3 has no diffuse transmitter, so this
+    stand-in keeps the energy but passes transmitted light unscattered.
+``klems``
+    An LBNL BSDF XML file (:func:`fit.klems.write_klems`): the Klems full basis,
+    patch-averaged, Transmission Front/Back and, given a reflection fit,
+    Reflection Front/Back; what Radiance, WINDOW and EnergyPlus read.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from weave.errors import InputError
+
+TABLE_FORMATS = ("csv", "json", "md", "latex")
+FORMATS = (*TABLE_FORMATS, "mitsuba", "klems")
+METRIC_COLUMNS = ("log10_rms", "points")
+_LATEX_NAMES = {"rho": r"\rho", "tau": r"\tau", "tau0": r"\tau_0", "eta": r"\eta"}
+
+
+@dataclass
+class Record:
+    """One PARAMS.json: its document and the model it describes.
+
+    Attributes
+    ----------
+    path : str
+    doc : dict
+        The parsed document.
+    fitted : fit.result.FittedModel
+    """
+
+    path: str
+    doc: dict
+    fitted: object
+
+    @property
+    def fabric(self) -> str:
+        source = (self.doc.get("source") or {}).get("file") if isinstance(self.doc.get("source"), dict) else None
+        return Path(source).stem if source else Path(self.path).stem.removesuffix(".params")
+
+    @property
+    def side(self) -> str:
+        return str(self.doc.get("side", self.fitted.model.side))
+
+    @property
+    def model(self) -> str:
+        return str(self.doc["model"])
+
+
+def load_records(paths) -> list[Record]:
+    """Read PARAMS.json files (InputError naming the file for anything unreadable)."""
+    from fit.params_file import read_params
+
+    records = []
+    for path in paths:
+        fitted = read_params(path)  # validates the document and builds the model
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+        records.append(Record(str(path), doc, fitted))
+    if not records:
+        raise InputError("no PARAMS.json given", section="PARAMS")
+    return records
+
+
+# ---------------------------------------------------------------------------------------
+# Tables
+# ---------------------------------------------------------------------------------------
+def parameter_columns(records) -> list[str]:
+    """Parameter names in order of first appearance over the rows."""
+    names = []
+    for record in records:
+        for name in record.doc["parameters"]:
+            if name not in names:
+                names.append(name)
+    return names
+
+
+def rows(records) -> list[dict]:
+    """One flat dict per record: fabric, model, side, NAME / NAME_stderr / NAME_status, metrics."""
+    columns = parameter_columns(records)
+    out = []
+    for record in records:
+        row = {"fabric": record.fabric, "model": record.model, "side": record.side}
+        for name in columns:
+            entry = record.doc["parameters"].get(name) or {}
+            row[name] = entry.get("value")
+            row[f"{name}_stderr"] = entry.get("stderr")
+            row[f"{name}_status"] = ("fixed" if entry.get("fixed") else "derived" if entry.get("derived")
+                                     else "undetermined" if entry.get("value") is None else "fitted")
+        metrics = record.doc.get("metrics") or {}
+        for name in METRIC_COLUMNS:
+            row[name] = metrics.get(name)
+        out.append(row)
+    return out
+
+
+def format_uncertain(value, stderr, pm: str = " ± ") -> str:
+    """``value ± stderr`` with the error to two significant digits and the value to match.
+
+    >>> format_uncertain(0.0093597, 0.000213)
+    '0.00936 ± 0.00021'
+    >>> format_uncertain(0.962, None)
+    '0.962'
+    """
+    if value is None:
+        return ""
+    if stderr is None or not math.isfinite(stderr) or stderr <= 0:
+        return f"{value:.4g}"
+    decimals = max(0, 1 - int(math.floor(math.log10(stderr))))
+    if decimals > 12 or abs(value) >= 1e6:
+        return f"{value:.3g}{pm}{stderr:.2g}"
+    return f"{value:.{decimals}f}{pm}{stderr:.{decimals}f}"
+
+
+def _cell(row, name, pm=" ± ", missing="—", fixed=" (fixed)") -> str:
+    status = row[f"{name}_status"]
+    if status == "undetermined":
+        return missing
+    text = format_uncertain(row[name], None if status == "fixed" else row[f"{name}_stderr"], pm)
+    return text + fixed if status == "fixed" else text
+
+
+def _metric(value) -> str:
+    return "" if value is None else f"{value:.4f}" if isinstance(value, float) else str(value)
+
+
+def table_csv(records) -> str:
+    buffer = io.StringIO()
+    columns = parameter_columns(records)
+    header = ["fabric", "model", "side"] + [c for n in columns for c in (n, f"{n}_stderr")] + list(METRIC_COLUMNS)
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    for row in rows(records):
+        writer.writerow(["" if row[c] is None else row[c] for c in header])
+    return buffer.getvalue()
+
+
+def table_json(records) -> str:
+    columns = parameter_columns(records)
+    doc = []
+    for row, record in zip(rows(records), records):
+        doc.append({"fabric": row["fabric"], "model": row["model"], "side": row["side"], "params_file": record.path,
+                    "parameters": {n: {"value": row[n], "stderr": row[f"{n}_stderr"], "status": row[f"{n}_status"]}
+                                   for n in columns if n in record.doc["parameters"]},
+                    "metrics": {m: row[m] for m in METRIC_COLUMNS}})
+    return json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
+
+
+def table_markdown(records) -> str:
+    columns = parameter_columns(records)
+    header = ["fabric", "model", "side", *columns, "log₁₀ RMS", "points"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
+    for row in rows(records):
+        cells = [row["fabric"], row["model"], row["side"], *(_cell(row, n) for n in columns),
+                 _metric(row["log10_rms"]), _metric(row["points"])]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _latex_escape(text: str) -> str:
+    for a, b in (("\\", r"\textbackslash{}"), ("_", r"\_"), ("&", r"\&"), ("%", r"\%"), ("#", r"\#"), ("$", r"\$")):
+        text = text.replace(a, b)
+    return text
+
+
+def _latex_name(name: str) -> str:
+    base, _, sub = name.partition("_")
+    symbol = _LATEX_NAMES.get(name) or _LATEX_NAMES.get(base, base)
+    return f"${symbol}_{{{sub}}}$" if sub else f"${symbol}$"
+
+
+def table_latex(records) -> str:
+    columns = parameter_columns(records)
+    lines = [r"\begin{tabular}{lll" + "r" * (len(columns) + 2) + "}", r"\hline",
+             " & ".join(["fabric", "model", "side", *map(_latex_name, columns), r"$\log_{10}$ RMS", "points"])
+             + r" \\", r"\hline"]
+    for row in rows(records):
+        cells = [_latex_escape(row["fabric"]), _latex_escape(row["model"]), row["side"]]
+        for name in columns:
+            cell = _cell(row, name, pm=r" \pm ", missing="--", fixed="")
+            fixed = row[f"{name}_status"] == "fixed"
+            cells.append(f"${cell}$" + (r"\textsuperscript{f}" if fixed else "") if cell != "--" else cell)
+        cells += [_metric(row["log10_rms"]), _metric(row["points"])]
+        lines.append(" & ".join(cells) + r" \\")
+    lines += [r"\hline", r"\end{tabular}", r"% f: fixed, not fitted; --: not determined by the data"]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------------
+# Renderer inputs
+# ---------------------------------------------------------------------------------------
+def _xml_id(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "_-" else "_" for c in text)
+
+
+def _fallback(fabric: str, transmit: float, reflect: float) -> str:
+    """Stock-Mitsuba stand-in: Lambertian reflectance ``reflect``, unscattered transmittance ``transmit``."""
+    # mask: a fraction 1 − opacity passes straight through (null); the rest meets the
+    # two-sided diffuse of albedo ρ, so R = opacity·ρ and T = 1 − opacity
+    opacity = float(np.clip(1.0 - transmit, 1e-6, 1.0))
+    albedo = float(np.clip(reflect / opacity, 0.0, 1.0))
+    return (f'<bsdf type="mask" id="{_xml_id(fabric)}_fallback">\n'
+            f'    <float name="opacity" value="{opacity:.9g}"/>\n'
+            f'    <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="{albedo:.9g}"/></bsdf>'
+            '</bsdf>\n'
+            "</bsdf>")
+
+
+def mitsuba_snippet(records) -> str:
+    """Mitsuba 3 XML fragment (see the module docstring for what it holds)."""
+    normal = np.array([[0.0, 0.0, 1.0]])
+    parts = ["<!-- weave-sim export: fitted BSSTDFs. weave_bsstdf needs the project's renderer plugin; "
+             "each *_fallback (mask over a two-sided diffuse) loads in stock Mitsuba 3. -->"]
+    totals = {}
+    for record in records:
+        fitted = record.fitted
+        values = "\n".join(f'    <float name="{name}" value="{value:.9g}"/>' for name, value in fitted.values.items())
+        parts.append(f'<bsdf type="weave_bsstdf" id="{_xml_id(f"{record.fabric}_{record.model}_{record.side}")}">\n'
+                     f'    <string name="model" value="{fitted.model.name}"/>\n'
+                     f'    <string name="side" value="{record.side}"/>\n{values}\n</bsdf>')
+        sides = totals.setdefault(record.fabric, {})
+        sides.setdefault(record.side, float(np.clip(fitted.hemispherical(normal)[0], 0.0, 1.0)))
+    parts += [_fallback(fabric, sides.get("T", 0.0), sides.get("R", 0.0)) for fabric, sides in totals.items()]
+    return "\n".join(parts) + "\n"
+
+
+def export_klems(records, path, reflection_back=None) -> dict:
+    """Write the Klems XML for one transmission fit and optionally a reflection fit (front, and back).
+
+    Parameters
+    ----------
+    records : list of Record
+        Exactly one with side T, at most one with side R.
+    path : str or Path
+    reflection_back : Record, optional
+        A reflection fit of the back face (fitted to a back block, turned-over frame).
+
+    Returns
+    -------
+    dict
+        The matrices written (:func:`fit.klems.write_klems`).
+    """
+    from fit.klems import write_klems
+
+    by_side = {"T": [r for r in records if r.side == "T"], "R": [r for r in records if r.side == "R"]}
+    if len(by_side["T"]) != 1 or len(by_side["R"]) > 1:
+        raise InputError(f"klems export needs exactly one transmission fit and at most one reflection fit, got "
+                         f"{len(by_side['T'])} T and {len(by_side['R'])} R", section="--format klems")
+    t = by_side["T"][0]
+    r = by_side["R"][0] if by_side["R"] else None
+    describe = "; ".join(f"{rec.side}: {rec.model} {rec.fitted.values} from {rec.path}"
+                         for rec in (t, r, reflection_back) if rec is not None)
+    return write_klems(path, t.fitted.model, t.fitted.theta,
+                       reflection=(r.fitted.model, r.fitted.theta) if r else None,
+                       reflection_back=(reflection_back.fitted.model, reflection_back.fitted.theta)
+                       if reflection_back else None,
+                       name=t.fabric, comment=f"weave-sim export, patch-averaged Klems full basis; {describe}")
+
+
+def export_text(records, fmt: str) -> str:
+    """The text of a table or Mitsuba export."""
+    writers = {"csv": table_csv, "json": table_json, "md": table_markdown, "latex": table_latex,
+               "mitsuba": mitsuba_snippet}
+    if fmt not in writers:
+        raise InputError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}", section="--format")
+    return writers[fmt](records)
