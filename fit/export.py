@@ -114,7 +114,8 @@ def rows(records) -> list[dict]:
             row[name] = entry.get("value")
             row[f"{name}_stderr"] = entry.get("stderr")
             row[f"{name}_status"] = ("fixed" if entry.get("fixed") else "derived" if entry.get("derived")
-                                     else "undetermined" if entry.get("value") is None else "fitted")
+                                     else "undetermined" if entry.get("value") is None
+                                     else "combination" if entry.get("determined") is False else "fitted")
         metrics = record.doc.get("metrics") or {}
         for name in METRIC_COLUMNS:
             row[name] = metrics.get(name)
@@ -140,10 +141,13 @@ def format_uncertain(value, stderr, pm: str = " ± ") -> str:
     return f"{value:.{decimals}f}{pm}{stderr:.{decimals}f}"
 
 
-def _cell(row, name, pm=" ± ", missing="—", fixed=" (fixed)") -> str:
+def _cell(row, name, pm=" ± ", missing="—", fixed=" (fixed)", combination="*") -> str:
+    """A table cell; ``combination`` marks a value only determined together with others."""
     status = row[f"{name}_status"]
     if status == "undetermined":
         return missing
+    if status == "combination":
+        return format_uncertain(row[name], None, pm) + combination
     text = format_uncertain(row[name], None if status == "fixed" else row[f"{name}_stderr"], pm)
     return text + fixed if status == "fixed" else text
 
@@ -182,6 +186,9 @@ def table_markdown(records) -> str:
         cells = [row["fabric"], row["model"], row["side"], *(_cell(row, n) for n in columns),
                  _metric(row["log10_rms"]), _metric(row["points"])]
         lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    if any(line.count("*|") or line.count("* |") for line in lines[2:]):
+        lines += ["", "\\*: determined only together with another parameter (see the fit's identifiability); "
+                      "—: not determined by the data."]
     return "\n".join(lines) + "\n"
 
 
@@ -210,7 +217,8 @@ def table_latex(records) -> str:
             cells.append(f"${cell}$" + (r"\textsuperscript{f}" if fixed else "") if cell != "--" else cell)
         cells += [_metric(row["log10_rms"]), _metric(row["points"])]
         lines.append(" & ".join(cells) + r" \\")
-    lines += [r"\hline", r"\end{tabular}", r"% f: fixed, not fitted; --: not determined by the data"]
+    lines += [r"\hline", r"\end{tabular}",
+              r"% f: fixed, not fitted; --: not determined by the data; *: determined only in combination"]
     return "\n".join(lines) + "\n"
 
 

@@ -18,6 +18,8 @@ RANK_TOL = 1e-7
 """Singular values below RANK_TOL × the largest are exact trade-offs (rank deficiency)."""
 WEAK_TOL = 1e-3
 """Singular values below WEAK_TOL × the largest are reported as weakly determined."""
+POORLY_COEFFICIENT = 0.3
+"""A parameter whose coefficient in a weak or missing direction reaches this is poorly determined."""
 
 
 def _label(parameter) -> str:
@@ -48,21 +50,27 @@ def analyse(jacobian, parameters, theta) -> dict:
     dict
         ``parameters`` (column labels), ``rank``, ``free``, ``condition_number``,
         ``singular_values`` (relative to the largest), ``determined`` and
-        ``weakly_determined`` / ``undetermined`` combinations, as text.
+        ``weakly_determined`` / ``undetermined`` combinations, as text, and
+        ``poorly_determined_parameters``: names of the parameters that enter a weak or
+        missing combination (their values alone mean little; the combination is known).
     """
     labels = [_label(p) for p in parameters]
     scale = np.array([t if p.transform == "log" else 1.0 for p, t in zip(parameters, theta)])
     js = np.asarray(jacobian, dtype=float) * scale[None, :]
     if js.size == 0:
         return {"parameters": labels, "rank": 0, "free": len(labels), "condition_number": None,
-                "singular_values": [], "determined": [], "weakly_determined": [], "undetermined": labels}
+                "singular_values": [], "determined": [], "weakly_determined": [], "undetermined": labels,
+                "poorly_determined_parameters": [p.name for p in parameters]}
     _, sv, vt = np.linalg.svd(js, full_matrices=False)
     rel = sv / sv[0] if sv[0] > 0 else np.zeros_like(sv)
     rank = int(np.sum(rel > RANK_TOL))
     groups = {"determined": [], "weakly_determined": [], "undetermined": []}
+    poorly = np.zeros(len(labels), dtype=bool)
     for r, v in zip(rel, vt):
         key = "determined" if r > WEAK_TOL else "weakly_determined" if r > RANK_TOL else "undetermined"
         groups[key].append(_combination(v, labels))
+        if key != "determined":
+            poorly |= np.abs(v) >= POORLY_COEFFICIENT
     return {
         "parameters": labels,
         "rank": rank,
@@ -70,6 +78,8 @@ def analyse(jacobian, parameters, theta) -> dict:
         "condition_number": float(sv[0] / sv[-1]) if sv[-1] > 0 else None,  # None: exactly singular
         "singular_values": [float(x) for x in rel],
         **groups,
+        # parameters that enter a weak or missing direction: only their combination is known
+        "poorly_determined_parameters": [p.name for p, bad in zip(parameters, poorly) if bad],
     }
 
 

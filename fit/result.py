@@ -105,10 +105,13 @@ class FitResult(FittedModel):
     def parameter_table(self) -> dict:
         """name -> {value, stderr, ...} as in PARAMS.json."""
         table = {n: {"value": None, "stderr": None, "determined": False} for n in self.undetermined}
+        poorly = set(self.identifiability.get("poorly_determined_parameters", ()))
         for n, v, e in zip(self.model.param_names, self.theta, self.stderr):
             entry = {"value": float(v), "stderr": None if n in self.fixed else _num(e)}
             if n in self.fixed:
                 entry.update(fixed=True, source=self.fixed[n])
+            elif n in poorly:  # kept for evaluation, but only a combination with others is known
+                entry.update(determined=False, see="identifiability.weakly_determined")
             table[n] = entry
         for n, (v, e) in self.derived.items():
             table.setdefault(n, {"value": float(v), "stderr": _num(e), "derived": True})

@@ -60,6 +60,25 @@ def test_paper_reports_fixed_and_derived_parameters():
     assert result.identifiability["full_model"]["free"] == 6
 
 
+def test_thin_path_limit_flags_amplitude_and_depth_as_a_combination():
+    """τ₀ → 0 in two-lobe-path: the directional lobe is A_s τ₀ / cos θ_i, so A_s and τ₀ trade off.
+
+    The fit must say so (both flagged, their product recovered), not present A_s alone as a result;
+    a well-conditioned two-lobe-path fit flags nothing.
+    """
+    a_d, g_d, a_s, g_s, tau0 = 0.3, 0.2, 4000.0, 0.9, 1e-4  # directional lobe ≈ 0.4 / cos θ_i
+    data = synthetic_sweep("two-lobe-path", [a_d, g_d, a_s, g_s, tau0], 0.01, 3)
+    doc = fit_sweep(data, "two-lobe-path").to_dict()
+    assert set(doc["identifiability"]["poorly_determined_parameters"]) == {"A_s", "tau0"}
+    for name in ("A_s", "tau0"):
+        assert doc["parameters"][name]["determined"] is False
+    assert "determined" not in doc["parameters"]["A_d"]
+    product = doc["parameters"]["A_s"]["value"] * doc["parameters"]["tau0"]["value"]
+    assert product == pytest.approx(a_s * tau0, rel=0.05)
+    assert fit_sweep(_sweep("two-lobe-path", 0.01), "two-lobe-path").to_dict()[
+        "identifiability"]["poorly_determined_parameters"] == []
+
+
 def test_paper_without_geometry_says_what_is_undetermined():
     data = _sweep("paper", 0.01)
     data.meta.clear()

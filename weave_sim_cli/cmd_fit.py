@@ -58,4 +58,8 @@ def run(args) -> int:
     m = result.metrics
     print(f"{result.name}: log10 RMS {m['log10_rms']:.4f} over {m['points']} points, "
           f"{', '.join(f'{k} = {v:.4g}' for k, v in result.values.items())} -> {args.output}")
+    poorly = result.identifiability.get("poorly_determined_parameters")
+    if poorly:
+        print(f"  not determined one by one: {', '.join(poorly)} (only their combination is; "
+              f"see identifiability in {args.output})")
     return 0
