@@ -1,0 +1,26 @@
+"""End to end: simulated sweeps of real samples are fitted by the two-lobe model (issue 4).
+
+The simulator and the fitter meet only through the sweep files, as a user's would; the
+fit of the plain and twill sweeps must reach log10 RMS < 0.1 over all 1920 points.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import SAMPLES
+from weave_sim_cli.main import main
+
+
+@pytest.mark.parametrize("sample", ["plain", "twill_2x2"])
+def test_simulated_sweep_fits_two_lobe_within_log10_rms_0_1(sample, tmp_path, mi):
+    sweep, params = tmp_path / "sweep.csv", tmp_path / "params.json"
+    assert main(["simulate", str(SAMPLES / f"{sample}.wif"), "-o", str(sweep), "--photons", "2048",
+                 "--seed", "3", "--no-progress"]) == 0
+    assert main(["fit", str(sweep), "-o", str(params), "--model", "two-lobe"]) == 0
+    doc = json.loads(params.read_text())
+    assert doc["metrics"]["points"] == 1920
+    assert doc["metrics"]["log10_rms"] < 0.1
+    assert doc["fit"]["converged"]
