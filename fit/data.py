@@ -6,7 +6,7 @@ Every source (simulated sweep CSV, measured CSV, Klems BSDF XML) is turned into 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -68,3 +68,11 @@ class SweepData:
 
     def __len__(self) -> int:
         return len(self.value)
+
+    def subset(self, keep) -> "SweepData":
+        """The points where ``keep`` ((n,) bool) is True; per-point arrays sliced, the rest shared."""
+        keep = np.asarray(keep, dtype=bool)
+        n = len(self)
+        sliced = {f.name: getattr(self, f.name)[keep] for f in fields(self)
+                  if isinstance(getattr(self, f.name), np.ndarray) and len(getattr(self, f.name)) == n}
+        return replace(self, **sliced)

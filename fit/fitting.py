@@ -14,7 +14,8 @@ Global stages (``global_``):
 After each local run the model may offer restarts (:meth:`fit.models.Model.restarts`:
 an asymmetry stuck at its bound, a lobe switched off through τ, lobes the wrong way
 round); the lower of the runs is kept. For patch-averaged data (Klems) the global stage
-runs on patch centres and only the polish on the patch averages.
+runs on patch centres, the polish on coarse patch averages and only a last local run on the
+full patch averages (:func:`_optimise_patch_averaged`).
 
 Local algorithms (``local``): gradient-based ``LD_LBFGS`` (default), ``LD_SLSQP``,
 ``LD_MMA``, ``LD_TNEWTON_PRECOND_RESTART``, or derivative-free ``LN_BOBYQA``,
@@ -39,7 +40,7 @@ from fit.data import SweepData
 from fit.identifiability import analyse, correlation, covariance
 from fit.models import Model, get_model
 from fit.objective import ROBUST_LOSSES, Objective, ObjectiveOptions, censored_points, usable_points
-from fit.prediction import predict_points
+from fit.prediction import evaluation_points, predict_points
 from fit.result import FitResult
 from weave.errors import InputError
 
@@ -298,19 +299,42 @@ def _optimise(objective: Objective, settings: FitSettings, scale: float, x_start
     return x_best, f_best, info
 
 
+COARSE_BEYOND_DEG = 20.0
+"""Patch-averaged data: during the search, points farther than this from the peak are
+evaluated at patch centres (:func:`fit.prediction.evaluation_points`; Mecho front T: 5 times
+fewer nodes, log₁₀ predictions within 0.007 RMS of the full averages)."""
+
+
+FINAL_FTOL_REL = 1e-7
+"""Stopping tolerance of the last run on the full patch averages: it starts within 0.2 % of
+the optimum's loss, and a tighter stop costs twice the (expensive) evaluations for a change
+in the loss of 10⁻⁶ (Mecho front T, two-lobe-streak)."""
+
+
+def coarse_objective(objective: Objective) -> Objective:
+    """The same objective with far-from-peak points at their patch centres (for the search)."""
+    return Objective(objective.model, objective.data, objective.fixed, objective.options, objective.subset,
+                     points=evaluation_points(objective.data, COARSE_BEYOND_DEG))
+
+
 def _optimise_patch_averaged(objective: Objective, settings: FitSettings, scale: float):
-    """Patch-averaged data: the global stage on patch centres (one node per point, k times cheaper),
-    then a local polish of its best optimum on the patch averages themselves."""
+    """Patch-averaged data in three stages of rising cost per evaluation: the global stage on
+    patch centres (one node per point), a local polish with restarts on the coarse averages
+    (:data:`COARSE_BEYOND_DEG`), and a last local run on the full patch averages."""
     centres = replace(objective.data, outgoing_quadrature=None, quadrature_weights=None,
                       incident_quadrature=None, incident_weights=None)
     cheap = Objective(objective.model, centres, objective.fixed, objective.options)
     x_c, _, info = _optimise(cheap, settings, scale)
     lower, upper = objective.internal_bounds()
-    x_best, f_best, code = _polish(objective, local_optimizer(settings, lower, upper),
-                                   run_optimizer(local_optimizer(settings, lower, upper), TrackedObjective(objective), x_c))
+    coarse = coarse_objective(objective)
+    local = local_optimizer(settings, lower, upper)
+    x_m, _, _ = _polish(coarse, local, run_optimizer(local, TrackedObjective(coarse), x_c))
+    final = local_optimizer(replace(settings, ftol_rel=max(settings.ftol_rel, FINAL_FTOL_REL)), lower, upper)
+    x_best, f_best, code = run_optimizer(final, TrackedObjective(objective), x_m)
     info.update(result_code=code, converged=bool(code in _SUCCESS or code == nlopt.ROUNDOFF_LIMITED),
-                stages="global stage on patch centres, local polish on patch averages",
-                evaluations_patch_centres=cheap.evaluations)
+                stages="global stage on patch centres, local polish on coarse patch averages "
+                       f"(centres beyond {COARSE_BEYOND_DEG:g}° of the peak), last local run on patch averages",
+                evaluations_patch_centres=cheap.evaluations, evaluations_coarse=coarse.evaluations)
     return x_best, f_best, info
 
 

@@ -56,11 +56,20 @@ def lobe(outgoing, axis, g, eta=None):
     """
     c = np.einsum("ij,ij->i", outgoing, axis)
     if eta is None:
+        return lobe_in_frame(None, None, c, g)
+    e1, e2 = lobe_frame(axis)
+    return lobe_in_frame(np.einsum("ij,ij->i", outgoing, e1), np.einsum("ij,ij->i", outgoing, e2), c, g, eta)
+
+
+def lobe_in_frame(a, b, c, g, eta=None):
+    """:func:`lobe` from the outgoing direction's components (a, b, c) in the lobe frame.
+
+    ``a`` and ``b`` may be None for an isotropic lobe (``eta`` None); see
+    :class:`fit.geometry.Geometry`, which computes the components once per sweep.
+    """
+    if eta is None:
         p, _, dp_dg = hg_derivatives(c, g)
         return p, dp_dg, None
-    e1, e2 = lobe_frame(axis)
-    a = np.einsum("ij,ij->i", outgoing, e1)
-    b = np.einsum("ij,ij->i", outgoing, e2)
     ka, kb = np.exp(-2.0 * eta), np.exp(2.0 * eta)
     q = a * a * ka + b * b * kb + c * c
     dq = -2.0 * a * a * ka + 2.0 * b * b * kb
@@ -73,8 +82,11 @@ def lobe(outgoing, axis, g, eta=None):
     return p * jac, dp_dg * jac, dp_dmu * dmu * jac + p * djac
 
 
-def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96) -> np.ndarray:
-    """∫ lobe(ω) |cos θ_ω| dω over the outgoing hemisphere (back for T, front for R).
+def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96, power: float = 1.0) -> np.ndarray:
+    """∫ lobe(ω) |cos θ_ω|^power dω over the outgoing hemisphere (back for T, front for R).
+
+    ``power`` = 1 gives the directional-hemispherical integral; 1 + κ that of the lobe
+    times an exit mask |cos θ_ω|^κ.
 
     Nodes are placed by the lobe's own distribution (inverse HG CDF at Gauss–Legendre
     points in u, uniform in azimuth about the axis, mapped back through the stretch),
@@ -89,6 +101,8 @@ def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96) -> n
     side : "T" or "R"
     nodes : int
         Nodes per dimension (nodes × 2·nodes per axis).
+    power : float
+        Exponent of |cos θ_ω| in the integrand (> 0).
 
     Returns
     -------
@@ -111,4 +125,6 @@ def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96) -> n
     z = (ca[None] * e1[:, None, None, 2] + cb[None] * e2[:, None, None, 2]
          + cc[None] * axis[:, None, None, 2])
     h = np.where(z < 0.0, -z, 0.0) if side == "T" else np.where(z > 0.0, z, 0.0)
+    if power != 1.0:
+        h = h ** power
     return np.einsum("mij,i->m", h, wu) / (2 * nodes)

@@ -11,6 +11,7 @@ Every model returns the BSSTDF in sr⁻¹.
 | ``two-lobe`` | A_d p(μ; g_d) + A_s p(μ; g_s) | A_d, g_d, A_s, g_s |
 | ``two-lobe-path`` | A_d e^{−τ₀/cosθ_i} p(μ; g_d) + A_s (1 − e^{−τ₀/cosθ_i}) p(μ; g_s) | A_d, g_d, A_s, g_s, tau0 |
 | ``two-lobe-aniso`` | two-lobe with both lobes stretched by η along weft/warp (:mod:`fit.lobes`) | A_d, g_d, A_s, g_s, eta |
+| ``two-lobe-streak`` | (cos θ_o)^κ × [two stretched lobes + yarn streaks (:mod:`fit.streaks`)] | the lobes' + eta_d, eta_s, A_x, w_x, r_x, A_y, w_y, r_y, kappa |
 | ``reflect-lobe`` | A_l/π + A_r p(ω_o · ω_i; g_r), a lobe about the light direction | A_l, A_r, g_r |
 
 In ``paper`` only A_d = ρ k_d e^{−τ}, A_s = ρ k_s (1 − e^{−τ}), g_d, g_s are determined
@@ -20,8 +21,8 @@ cloth, which the light elevations separate.
 
 Each parameter has physical bounds and a smooth internal coordinate for the optimiser:
 ``log`` (θ = eˣ) for amplitudes and depths, ``tanh`` (g = G_MAX · tanh x) for
-asymmetries, ``linear`` for the stretch η; the internal box is finite, so every start
-evaluates to finite numbers.
+asymmetries, ``linear`` for the stretches η and the mask exponent κ; the internal box
+is finite, so every start evaluates to finite numbers.
 """
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fit.lobes import hemispherical_lobe, lobe
+from fit.geometry import Geometry
+from fit.lobes import hemispherical_lobe, lobe_in_frame
+from fit.streaks import YARN_AXES, hemispherical_streak, streak
 
 G_MAX = 0.9995
 """Asymmetry scale of the tanh coordinate; physical g bounds stay inside ±0.999."""
@@ -117,7 +120,8 @@ G_S = _asymmetry("g_s", "directional-lobe HG asymmetry", (0.3, 0.99))
 class Model:
     """Base of all models: parameters, coordinates, Jacobians, hemispherical integral.
 
-    Subclasses implement :meth:`evaluate_with_jacobian` and :meth:`components`.
+    Subclasses implement :meth:`evaluate_geometry` and either :meth:`components` (a sum of
+    HG lobes) or :meth:`hemispherical_terms`.
     """
 
     name: str = ""
@@ -148,6 +152,11 @@ class Model:
 
     def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
         """(f (n,), ∂f/∂θ (n, p) or None)."""
+        return self.evaluate_geometry(theta, Geometry(incident, outgoing), jacobian)
+
+    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
+        """:meth:`evaluate_with_jacobian` on a prepared :class:`~fit.geometry.Geometry`, whose
+        parameter-free quantities are computed once and reused by every evaluation of a fit."""
         raise NotImplementedError
 
     # -- integrals --------------------------------------------------------------------
@@ -161,13 +170,18 @@ class Model:
         Warns (RuntimeWarning) where it exceeds 1: such parameters create energy.
         """
         incident = np.atleast_2d(np.asarray(incident, dtype=float))
-        lobes, lambert = self.components(np.asarray(theta, dtype=float), incident)
-        total = np.array(lambert, dtype=float, copy=True)
-        for weight, axis, g, eta in lobes:
-            total += weight * hemispherical_lobe(axis, g, eta, side=self.side)
+        total = self.hemispherical_terms(np.asarray(theta, dtype=float), incident)
         if warn and np.any(total > 1.0 + 1e-9):
             warnings.warn(f"model {self.name}: directional-hemispherical integral up to {total.max():.4g} > 1 "
                           "(the parameters create energy)", RuntimeWarning, stacklevel=2)
+        return total
+
+    def hemispherical_terms(self, theta, incident) -> np.ndarray:
+        """The integral without the warning (m,): by default the sum over :meth:`components`."""
+        lobes, lambert = self.components(theta, incident)
+        total = np.array(lambert, dtype=float, copy=True)
+        for weight, axis, g, eta in lobes:
+            total += weight * hemispherical_lobe(axis, g, eta, side=self.side)
         return total
 
     # -- coordinates ------------------------------------------------------------------
@@ -225,17 +239,14 @@ class _LobePair(Model):
     def _eta(self, theta):
         return float(theta[self.param_names.index("eta")]) if self.anisotropic else None
 
-    def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
+    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
         theta = np.asarray(theta, dtype=float)
-        incident = np.asarray(incident, dtype=float)
-        outgoing = np.asarray(outgoing, dtype=float)
         names = self.param_names
-        axis = -incident
-        cos_i = np.clip(incident[:, 2], 1e-6, 1.0)
         eta = self._eta(theta)
-        w_d, w_s, dw_d, dw_s = self.weights(theta, cos_i)
-        p_d, dpd_dg, dpd_deta = lobe(outgoing, axis, float(theta[names.index("g_d")]), eta)
-        p_s, dps_dg, dps_deta = lobe(outgoing, axis, float(theta[names.index("g_s")]), eta)
+        w_d, w_s, dw_d, dw_s = self.weights(theta, geometry.cos_incident)
+        a, b, c = geometry.frame_coordinates("straight")
+        p_d, dpd_dg, dpd_deta = lobe_in_frame(a, b, c, float(theta[names.index("g_d")]), eta)
+        p_s, dps_dg, dps_deta = lobe_in_frame(a, b, c, float(theta[names.index("g_s")]), eta)
         f = w_d * p_d + w_s * p_s
         if not jacobian:
             return f, None
@@ -375,6 +386,94 @@ class Paper(_LobePair):
         return theta
 
 
+def _stretch(name, description):
+    return Parameter(name, -2.0, 2.0, "linear", (-0.5, 0.5), False, description)
+
+
+class TwoLobeStreak(Model):
+    """Two stretched lobes, the two yarn systems' streaks, and an exit mask.
+
+    f = |cos θ_o|^κ [A_d L(ω_o; g_d, η_d) + A_s L(ω_o; g_s, η_s) + A_x S_x(ω_o) + A_y S_y(ω_o)]
+
+    * L: HG lobes about s stretched along weft/warp (:func:`fit.lobes.lobe`), each with its
+      own stretch: the diffuse light of an uneven weave spreads along one yarn direction
+      while the light through the gaps between yarns spreads along the other.
+    * S_x, S_y: the cones of light scattered by the weft (x) and warp (y) yarns
+      (:mod:`fit.streaks`), widths w_x, w_y, forwardness round the cone r_x, r_y: the cross
+      through the peak of measured BSDFs.
+    * |cos θ_o|^κ: the yarns' relief hides the sheet's far side from grazing cameras
+      (a Minnaert-type exit factor; κ = 0 switches it off).
+
+    Every term but the mask integrates to its amplitude over the sphere. On the measured
+    Mecho shade fabric (front T to 50°, patch-averaged) it reaches log₁₀ RMS 0.1183 against
+    0.1865 for ``two-lobe-aniso`` and 0.2017 for ``two-lobe`` (``tests/test_fit_mecho.py``).
+    """
+
+    name = "two-lobe-streak"
+    parameters = (A_D, G_D, _stretch("eta_d", "log stretch of the diffuse lobe (> 0 wider along weft x)"),
+                  A_S, G_S, _stretch("eta_s", "log stretch of the directional lobe (> 0 wider along weft x)"),
+                  _amplitude("A_x", "weft-streak amplitude (yarns along x)"),
+                  Parameter("w_x", 0.01, 2.0, "log", (0.05, 0.8), False, "weft-streak width in ω·x"),
+                  _asymmetry("r_x", "weft-streak forwardness round the cone (wrapped Cauchy)", (-0.3, 0.6)),
+                  _amplitude("A_y", "warp-streak amplitude (yarns along y)"),
+                  Parameter("w_y", 0.01, 2.0, "log", (0.05, 0.8), False, "warp-streak width in ω·y"),
+                  _asymmetry("r_y", "warp-streak forwardness round the cone (wrapped Cauchy)", (-0.3, 0.6)),
+                  Parameter("kappa", -0.5, 3.0, "linear", (0.0, 1.0), False,
+                            "exit-mask exponent: f ∝ |cos θ_o|^κ"))
+    _LOBES = (("A_d", "g_d", "eta_d"), ("A_s", "g_s", "eta_s"))
+    _STREAKS = (("A_x", "w_x", "r_x", "x"), ("A_y", "w_y", "r_y", "y"))
+
+    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
+        theta = np.asarray(theta, dtype=float)
+        i = {n: k for k, n in enumerate(self.param_names)}
+        a, b, c = geometry.frame_coordinates("straight")
+        parts = []  # (amplitude index, value, [(index, ∂value/∂parameter)])
+        for amp, g, eta in self._LOBES:
+            value, d_g, d_eta = lobe_in_frame(a, b, c, float(theta[i[g]]), float(theta[i[eta]]))
+            parts.append((i[amp], value, [(i[g], d_g), (i[eta], d_eta)]))
+        for amp, width, forward, axis in self._STREAKS:
+            t, t0, cos_dpsi = geometry.yarn_coordinates(YARN_AXES[axis])
+            value, d_w, d_r = streak(t, t0, float(theta[i[width]]), cos_dpsi, float(theta[i[forward]]))
+            parts.append((i[amp], value, [(i[width], d_w), (i[forward], d_r)]))
+        log_cos = geometry.log_cos_outgoing
+        mask = np.exp(theta[i["kappa"]] * log_cos)
+        base = sum(theta[k] * value for k, value, _ in parts)
+        f = mask * base
+        if not jacobian:
+            return f, None
+        rows = np.empty((len(theta), len(f)))  # ∂f/∂θ_j as rows: contiguous writes, returned transposed
+        for k, value, derivatives in parts:
+            rows[k] = value
+            for j, d in derivatives:
+                np.multiply(d, theta[k], out=rows[j])
+        rows *= mask
+        rows[i["kappa"]] = f * log_cos
+        return f, rows.T
+
+    def hemispherical_terms(self, theta, incident) -> np.ndarray:
+        theta = np.asarray(theta, dtype=float)
+        i = {n: k for k, n in enumerate(self.param_names)}
+        power = 1.0 + theta[i["kappa"]]
+        axis = -incident
+        total = np.zeros(len(incident))
+        for amp, g, eta in self._LOBES:
+            total += theta[i[amp]] * hemispherical_lobe(axis, float(theta[i[g]]), float(theta[i[eta]]),
+                                                        side=self.side, power=power)
+        for amp, width, forward, name in self._STREAKS:
+            total += theta[i[amp]] * hemispherical_streak(name, axis, float(theta[i[width]]), float(theta[i[forward]]),
+                                                          side=self.side, power=power)
+        return total
+
+    def canonical(self, theta) -> np.ndarray:
+        """Lobes ordered g_d ≤ g_s (swapping (A, g, η) of the two lobes gives the same f)."""
+        theta = np.array(theta, dtype=float)
+        i = {n: k for k, n in enumerate(self.param_names)}
+        if theta[i["g_d"]] > theta[i["g_s"]]:
+            for a, b in zip(*self._LOBES):
+                theta[i[a]], theta[i[b]] = theta[i[b]], theta[i[a]]
+        return theta
+
+
 class ReflectLobe(Model):
     """Reflection side: f_r = A_l / π + A_r p(ω_o · ω_i; g_r), a lobe about the light direction ω_i.
 
@@ -391,9 +490,9 @@ class ReflectLobe(Model):
                   Parameter("A_r", 1e-10, 1e4, "log", (1e-3, 3.0), True, "lobe amplitude"),
                   _asymmetry("g_r", "lobe HG asymmetry about the light direction (< 0: forwards)", (-0.9, 0.9)))
 
-    def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
+    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
         a_l, a_r, g_r = (float(v) for v in theta)
-        p, dp_dg, _ = lobe(np.asarray(outgoing, dtype=float), np.asarray(incident, dtype=float), g_r)
+        p, dp_dg, _ = lobe_in_frame(None, None, geometry.frame_coordinates("incident")[2], g_r)
         f = a_l / np.pi + a_r * p
         if not jacobian:
             return f, None
@@ -404,7 +503,7 @@ class ReflectLobe(Model):
         return [(np.full(len(incident), a_r), np.asarray(incident, dtype=float), g_r, None)], np.full(len(incident), a_l)
 
 
-_MODELS = {cls.name: cls for cls in (Paper, TwoLobe, TwoLobePath, TwoLobeAniso, ReflectLobe)}
+_MODELS = {cls.name: cls for cls in (Paper, TwoLobe, TwoLobePath, TwoLobeAniso, TwoLobeStreak, ReflectLobe)}
 MODEL_NAMES: tuple[str, ...] = tuple(_MODELS)
 """Names accepted by :func:`get_model` (``auto`` is handled by :mod:`fit.selection`)."""
 

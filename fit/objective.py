@@ -25,7 +25,7 @@ import numpy as np
 
 from fit.data import SweepData
 from fit.models import Model
-from fit.prediction import evaluation_points, predict_points
+from fit.prediction import EvaluationPoints, evaluation_points, predict_points
 
 LN10 = np.log(10.0)
 TINY = 1e-300
@@ -86,6 +86,9 @@ class Objective:
     options : ObjectiveOptions
     subset : (n,) bool, optional
         Further restrict the points used (cross-validation).
+    points : EvaluationPoints, optional
+        ``evaluation_points(data)`` prepared before (its cached geometry is then shared by
+        every objective on the same data, e.g. the cross-validation folds).
     """
 
     model: Model
@@ -93,6 +96,7 @@ class Objective:
     fixed: dict = field(default_factory=dict)
     options: ObjectiveOptions = field(default_factory=ObjectiveOptions)
     subset: np.ndarray | None = None
+    points: EvaluationPoints | None = None
 
     def __post_init__(self):
         names = self.model.param_names
@@ -102,7 +106,8 @@ class Objective:
         self.free = np.array([n not in self.fixed for n in names])
         self.free_parameters = [p for p, f in zip(self.model.parameters, self.free) if f]
         self.base_theta = np.array([self.fixed.get(n, np.nan) for n in names], dtype=float)
-        self.points = evaluation_points(self.data)
+        if self.points is None:
+            self.points = evaluation_points(self.data)
         use = usable_points(self.data, self.options)
         if self.subset is not None:
             use &= self.subset
@@ -150,8 +155,11 @@ class Objective:
         r = np.where(active, r, 0.0)
         if not jacobian:
             return r, None
-        jr = jac[self.use][:, self.free] / (m * LN10 * self.sigma)[:, None]
-        return r, jr * active[:, None]
+        if not self.use.all():
+            jac = jac[self.use]
+        if not self.free.all():
+            jac = jac[:, self.free]
+        return r, jac * np.where(active, 1.0 / (m * LN10 * self.sigma), 0.0)[:, None]
 
     def _rho(self, z):
         """(ρ(z), ρ'(z)) of the chosen loss at z = r²."""

@@ -3,8 +3,9 @@
 Each candidate is fitted to the whole sweep (multi-start), then cross-validated by
 leaving out one light direction at a time (groups of them where there are more than
 ``MAX_FOLDS``, or ``MAX_FOLDS_PATCH_AVERAGED`` for patch-averaged data): the fit is
-redone without that direction's points (one local run from the full-data optimum) and
-its log₁₀ error on them recorded.
+redone without that direction's points (one local run from the full-data optimum; for
+patch-averaged data on the coarse averages of :func:`fit.fitting.coarse_objective`) and
+its log₁₀ error on them recorded (on the full patch averages).
 With e_{m,f} the held-out mean squared log₁₀ error of model m on fold f and b the model
 with the lowest mean, model m is *not significantly worse* when the mean paired
 difference mean_f(e_m − e_b) is at most ``SE_RULE`` standard errors of that mean above
@@ -18,22 +19,22 @@ from __future__ import annotations
 import numpy as np
 
 from fit.data import SweepData
-from fit.fitting import FitSettings, local_optimizer, run_optimizer, TrackedObjective, fit_model
+from fit.fitting import COARSE_BEYOND_DEG, FitSettings, local_optimizer, run_optimizer, TrackedObjective, fit_model
 from fit.models import get_model
 from fit.objective import Objective, ObjectiveOptions, censored_points, usable_points
-from fit.prediction import predict_points
+from fit.prediction import evaluation_points, predict_points
 from fit.result import FitResult
 from weave.errors import InputError
 
-TRANSMISSION_CANDIDATES = ("two-lobe", "two-lobe-path", "two-lobe-aniso")
+TRANSMISSION_CANDIDATES = ("two-lobe", "two-lobe-path", "two-lobe-aniso", "two-lobe-streak")
 REFLECTION_CANDIDATES = ("reflect-lobe",)
 SE_RULE = 2.0
 MAX_FOLDS = 48
 """At most this many cross-validation folds (the OGM-3 sweep's 48 light directions: one each)."""
 MAX_FOLDS_PATCH_AVERAGED = 12
 """Fewer folds for patch-averaged data, where each refit costs the quadrature's node count
-(Klems front T to 50°, 93 light patches: 48 folds took 560 s for three candidates; the cost
-scales with the number of folds)."""
+(Klems front T to 50°, 93 light patches: 48 folds took 560 s for three candidates; 12 folds
+with refits on the coarse averages take 17 s for the same three, 43 s with two-lobe-streak)."""
 CV_MAX_EVAL = 200
 """Evaluation cap of each fold's refit (it starts at the full-data optimum, a few steps away)."""
 REL_TOL = 0.02
@@ -59,19 +60,22 @@ def cross_validate(result: FitResult, data: SweepData, options: ObjectiveOptions
     model = result.model
     use = usable_points(data, options) & ~censored_points(data)
     errors = []
+    points = evaluation_points(data)  # one geometry for every fold
+    # patch averages: refit on the coarse averages, judge on the full ones (as fit_model does)
+    search = evaluation_points(data, COARSE_BEYOND_DEG) if points.weights is not None else points
     for fold in light_folds(data, max_folds):
         held = fold & use
         if not held.any():
             continue
         objective = Objective(model, data, {n: result.theta[i] for i, n in enumerate(model.param_names)
-                                            if n in result.fixed}, options, subset=~fold)
+                                            if n in result.fixed}, options, subset=~fold, points=search)
         lower, upper = objective.internal_bounds()
         x0 = np.clip(objective.x_free(result.theta), lower, upper)
         opt = local_optimizer(settings, lower, upper)
         opt.set_maxeval(min(settings.local_max_eval, CV_MAX_EVAL))
         x, _, _ = run_optimizer(opt, TrackedObjective(objective), x0)
         theta = objective.theta(x)
-        pred = predict_points(model, theta, objective.points)[0][held]
+        pred = predict_points(model, theta, points)[0][held]
         d = np.log10(np.maximum(pred, 1e-300)) - np.log10(data.value[held])
         errors.append(float(np.mean(d * d)))
     return np.array(errors)

@@ -103,6 +103,19 @@ def test_bad_csv_names_file_line_and_column(tmp_path, sweep_csv, edit, message):
     assert "bad.csv" in str(err.value)
 
 
+def test_incidence_limit_keeps_only_light_directions_near_the_normal(sweep_csv):
+    path, t, _ = sweep_csv
+    full = load_sweep(path, "T")
+    near = load_sweep(path, "T", incidence_max_deg=40.0)  # light elevations 50°, 60°, 70° of 40–70°
+    assert set(np.unique(near.light_elevation_deg)) == {50.0, 60.0, 70.0}
+    assert len(near) == 3 * len(full) // 4
+    keep = full.light_elevation_deg >= 50.0
+    np.testing.assert_array_equal(near.value, full.value[keep])
+    np.testing.assert_array_equal(near.outgoing, full.outgoing[keep])
+    with pytest.raises(InputError, match="no light direction"):
+        load_sweep(path, "T", incidence_max_deg=5.0)
+
+
 def test_unknown_suffix_and_missing_file(tmp_path):
     with pytest.raises(InputError, match="unknown sweep format"):
         load_sweep(tmp_path / "sweep.txt")

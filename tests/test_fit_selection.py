@@ -20,7 +20,7 @@ def test_auto_picks_the_model_the_data_need(truth_model, truth, expected):
     result = fit_sweep(synthetic_sweep(truth_model, truth, 0.03, 11), "auto")
     doc = result.to_dict()
     assert doc["model"] == expected
-    assert {c["model"] for c in doc["candidates"]} == {"two-lobe", "two-lobe-path", "two-lobe-aniso"}
+    assert {c["model"] for c in doc["candidates"]} == {"two-lobe", "two-lobe-path", "two-lobe-aniso", "two-lobe-streak"}
     for c in doc["candidates"]:
         assert {"parameters", "log10_rms", "cv_log10_rms", "bic", "folds"} <= set(c) and c["folds"] == 48
     assert expected in doc["selection"]["reason"]

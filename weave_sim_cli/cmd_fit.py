@@ -9,7 +9,7 @@ from weave.errors import InputError
 
 EPILOG = """examples:
   weave-sim fit plain.csv -o plain.params.json --model auto --plot plain.fit.png
-  weave-sim fit mecho.xml -o mecho.params.json --model two-lobe --side T"""
+  weave-sim fit mecho.xml -o mecho.params.json --model two-lobe-streak --side T --incidence-max 50"""
 
 
 def register(subparsers) -> None:
@@ -33,6 +33,8 @@ def register(subparsers) -> None:
     p.add_argument("--local", default="LD_LBFGS", choices=LOCAL_ALGORITHMS, help="local nlopt algorithm")
     p.add_argument("--global", dest="global_", default="multistart", choices=GLOBAL_ALGORITHMS,
                    help="global stage (default multistart: low-discrepancy starts, each polished locally)")
+    p.add_argument("--incidence-max", type=float, default=None, metavar="DEG",
+                   help="fit only light directions within DEG of the normal (e.g. 50 for a Klems file)")
     p.add_argument("--plot", metavar="PNG", help="also write a data-vs-fit figure")
     p.set_defaults(func=run)
 
@@ -46,7 +48,10 @@ def run(args) -> int:
         raise InputError("no such file", file=args.sweep)
     if args.starts < 1:
         raise InputError(f"--starts must be at least 1, got {args.starts}", section="--starts")
-    data = load_sweep(args.sweep, side=args.side)
+    if args.incidence_max is not None and not 0 <= args.incidence_max <= 90:
+        raise InputError(f"--incidence-max must lie in [0, 90] degrees, got {args.incidence_max}",
+                         section="--incidence-max")
+    data = load_sweep(args.sweep, side=args.side, incidence_max_deg=args.incidence_max)
     result = fit_sweep(data, args.model, robust=args.robust or False, seed=args.seed, starts=args.starts,
                        local=args.local, global_=args.global_)
     write_params(result, args.output)
@@ -60,6 +65,6 @@ def run(args) -> int:
           f"{', '.join(f'{k} = {v:.4g}' for k, v in result.values.items())} -> {args.output}")
     poorly = result.identifiability.get("poorly_determined_parameters")
     if poorly:
-        print(f"  not determined one by one: {', '.join(poorly)} (only their combination is; "
-              f"see identifiability in {args.output})")
+        print(f"  weakly determined (only in combination with other parameters): {', '.join(poorly)} "
+              f"(see identifiability in {args.output})")
     return 0

@@ -1,0 +1,128 @@
+"""The yarn-streak model ``two-lobe-streak``: streak densities, fast patch evaluation, recovery.
+
+Jacobian against finite differences and the hemispherical integral against brute-force
+quadrature run for every model in ``tests/test_fit_models.py``; here the streak's own
+normalisation, the coarse patch evaluation used while fitting, and recovery of known
+parameters from a synthetic sweep.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fit.fitting import fit_sweep
+from fit.geometry import Geometry
+from fit.models import get_model
+from fit.prediction import evaluation_points, predict, predict_points
+from fit.streaks import azimuth_cosine, hemispherical_streak, streak
+from fit.synthetic import synthetic_sweep
+from weave.frame import direction
+
+from test_fit_models import _sphere_grid
+from test_fit_selection import _patch_quadrature
+
+TRUTH = [0.3, 0.2, -0.4, 0.4, 0.9, 0.4, 0.1, 0.3, -0.2, 0.05, 0.15, 0.5, 0.5]
+T_NODES, T_WEIGHTS = np.polynomial.legendre.leggauss(2000)
+
+
+@pytest.mark.parametrize("t0", [0.0, 0.5, -0.95])
+@pytest.mark.parametrize("w", [0.02, 0.2, 1.5])
+def test_streak_cone_profile_integrates_to_one(t0, w):
+    """∫ h dt = 1 over [−1, 1] for any cone position and width (r = 0: N = 1/2π)."""
+    value, _, _ = streak(T_NODES, np.full_like(T_NODES, t0), w, np.zeros_like(T_NODES), 0.0)
+    assert np.sum(value * T_WEIGHTS) * 2 * np.pi == pytest.approx(1.0, rel=1e-6)
+    # the hemispherical integral with power 0 is the back half's share: ½ by symmetry round the axis
+    s = np.array([[0.0, np.sqrt(1 - t0 ** 2), 0.0]])
+    s[0, 0] = t0
+    assert hemispherical_streak("x", s, w, 0.0, power=1e-12)[0] == pytest.approx(0.5, rel=1e-6)
+
+
+@pytest.mark.parametrize("axis", ["x", "y"])
+@pytest.mark.parametrize("r", [-0.5, 0.0, 0.8])
+def test_streak_integrates_to_one_over_the_sphere_and_matches_its_hemispherical_rule(axis, r):
+    """Brute-force quadrature of S over the sphere (total 1) and over the back hemisphere
+    with the |cos θ|^power weight (against :func:`hemispherical_streak`)."""
+    dirs, weights = _sphere_grid(600, 1200)
+    s = -direction(50.0, 30.0)[None]
+    k = {"x": 0, "y": 1}[axis]
+    straight = np.repeat(s, len(dirs), 0)
+    value, _, _ = streak(dirs[:, k], straight[:, k], 0.2, azimuth_cosine(dirs, straight, k), r)
+    assert np.sum(value * weights) == pytest.approx(1.0, rel=2e-3)
+    back = dirs[:, 2] < 0
+    for power in (1.0, 1.5):
+        brute = np.sum((value * weights * np.abs(dirs[:, 2]) ** power)[back])
+        assert hemispherical_streak(axis, s, 0.2, r, power=power)[0] == pytest.approx(brute, rel=2e-3)
+
+
+def test_streak_derivatives_match_finite_differences():
+    t = np.linspace(-1, 1, 41)
+    t0 = np.full_like(t, 0.3)
+    c = np.cos(np.linspace(0, np.pi, 41))
+    _, d_w, d_r = streak(t, t0, 0.25, c, 0.4)
+    h = 1e-6
+    assert np.allclose(d_w, (streak(t, t0, 0.25 + h, c, 0.4)[0] - streak(t, t0, 0.25 - h, c, 0.4)[0]) / (2 * h),
+                       rtol=1e-5, atol=1e-8)
+    assert np.allclose(d_r, (streak(t, t0, 0.25, c, 0.4 + h)[0] - streak(t, t0, 0.25, c, 0.4 - h)[0]) / (2 * h),
+                       rtol=1e-5, atol=1e-8)
+
+
+def test_streak_lies_on_the_yarn_cone():
+    """For light along −z through a weft yarn (x), the streak keeps ω_x = s_x = 0: cameras in the
+    yz plane see it, cameras as far off in the xz plane (ω_x = 0.77, 2.6 widths) barely; the warp
+    streak the other way round."""
+    model = get_model("two-lobe-streak")
+    theta = np.array(TRUTH)
+    theta[[0, 3, 9]] = 1e-9  # weft streak only
+    theta[[8, 11]] = 0.0  # evenly round the cone
+    inc = np.repeat(direction(90.0, 0.0)[None], 2, 0)
+    out = np.stack([direction(40.0, 90.0, back=True), direction(40.0, 0.0, back=True)])
+    f_yz, f_xz = model.evaluate(theta, inc, out)
+    assert f_yz > 10 * f_xz
+    theta[[6, 9]] = theta[[9, 6]]  # warp streak only
+    theta[7], theta[10] = theta[10], theta[7]
+    f_yz, f_xz = model.evaluate(theta, inc, out)
+    assert f_xz > 10 * f_yz
+
+
+def test_geometry_is_reused_and_matches_direct_evaluation():
+    model = get_model("two-lobe-streak")
+    data = synthetic_sweep("two-lobe-streak", TRUTH)
+    points = evaluation_points(data)
+    assert points.geometry is points.geometry  # computed once
+    f, jac = predict_points(model, TRUTH, points, jacobian=True)
+    f2, jac2 = model.evaluate_with_jacobian(TRUTH, data.incident, data.outgoing)
+    assert np.allclose(f, f2) and np.allclose(jac, jac2)
+    assert len(Geometry(data.incident, data.outgoing)) == len(data)
+
+
+def test_coarse_patch_evaluation_keeps_the_peak_and_approximates_the_rest():
+    """Far from the peak the coarse rule takes patch centres; near it the full average."""
+    model = get_model("two-lobe-streak")
+    data = synthetic_sweep("two-lobe-streak", TRUTH)
+    data.outgoing_quadrature, data.quadrature_weights = _patch_quadrature(data)
+    full, coarse = evaluation_points(data), evaluation_points(data, 20.0)
+    assert len(coarse.incident) < 0.5 * len(full.incident)
+    exact = predict_points(model, TRUTH, full)[0]
+    approx, jac = predict_points(model, TRUTH, coarse, jacobian=True)
+    near = coarse.averaged
+    assert np.allclose(approx[near], exact[near], rtol=1e-12)
+    assert np.allclose(approx[~near], model.evaluate(TRUTH, data.incident[~near], data.outgoing[~near]))
+    error = np.log10(approx / exact)  # the narrow warp streak (w = 0.15) varies most across a patch
+    assert np.max(np.abs(error)) < 0.05 and np.sqrt(np.mean(error ** 2)) < 0.01
+    assert jac.shape == (len(data), len(TRUTH))
+    assert np.allclose(predict(model, TRUTH, data), exact)
+
+
+@pytest.mark.parametrize("noise", [0.01, 0.05])
+def test_recovers_known_parameters_within_3_standard_errors(noise):
+    data = synthetic_sweep("two-lobe-streak", TRUTH, noise, 1)
+    result = fit_sweep(data, "two-lobe-streak")
+    z = (result.theta - np.array(TRUTH)) / result.stderr
+    assert np.all(np.abs(z) < 3.0), dict(zip(result.model.param_names, z))
+    assert result.fit_info["converged"]
+    # the 13-parameter landscape has other basins (a streak taking over a lobe): more than one of the
+    # 12 starts, not all, reaches the best (the multi-start is what finds it)
+    assert result.fit_info["starts_at_best"] >= 2
+    assert result.metrics["log10_rms"] == pytest.approx(noise / np.log(10), rel=0.15)
+    assert result.model.hemispherical(result.theta, direction(60.0, 0.0)[None])[0] < 1.0
