@@ -10,7 +10,9 @@ With e_{m,f} the held-out mean squared log₁₀ error of model m on fold f and 
 with the lowest mean, model m is *not significantly worse* when the mean paired
 difference mean_f(e_m − e_b) is at most ``SE_RULE`` standard errors of that mean above
 zero (or under ``REL_TOL`` of the best's error). Of those, the one with the fewest free
-parameters wins (ties: lower BIC).
+parameters wins (ties: lower BIC). Only *identified* candidates take part (best and winner):
+those whose fit leaves at most ``MAX_WEAK_DIRECTIONS`` parameter combinations weakly or not
+determined; the others are reported with their figures and the reason they were passed over.
 BIC = m ln(RSS/m) + k ln m on the weighted residuals is recorded beside it.
 """
 
@@ -37,9 +39,19 @@ MAX_FOLDS_PATCH_AVERAGED = 12
 with refits on the coarse averages take 17 s for the same three, 43 s with two-lobe-streak)."""
 CV_MAX_EVAL = 200
 """Evaluation cap of each fold's refit (it starts at the full-data optimum, a few steps away)."""
+MAX_WEAK_DIRECTIONS = 1
+"""A candidate is eligible only if its fit leaves at most this many parameter combinations weakly
+determined (one named trade-off, e.g. A_s·τ₀ in the thin-path limit, is reported and acceptable;
+more means the model's extra structure is not supported by the data, however low its error)."""
 REL_TOL = 0.02
 """A difference under 2 % of the best model's held-out mean squared error is never called
 significant (≈ 1 % in RMS): below what matters for a renderer, however small its standard error."""
+
+
+def weak_directions(result: FitResult) -> int:
+    """Number of parameter combinations the fit leaves weakly determined or undetermined."""
+    report = result.identifiability
+    return len(report.get("weakly_determined", ())) + len(report.get("undetermined", ()))
 
 
 def light_folds(data: SweepData, max_folds: int = MAX_FOLDS) -> list[np.ndarray]:
@@ -124,7 +136,9 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
     patch_averaged = data.outgoing_quadrature is not None or data.incident_quadrature is not None
     folds = MAX_FOLDS_PATCH_AVERAGED if patch_averaged else MAX_FOLDS
     cv = {n: cross_validate(r, data, options, settings, folds) for n, r in fits.items()}
-    best = min(cv, key=lambda n: cv[n].mean())
+    weak = {n: weak_directions(r) for n, r in fits.items()}
+    pool = [n for n in names if weak[n] <= MAX_WEAK_DIRECTIONS] or list(names)
+    best = min(pool, key=lambda n: cv[n].mean())
     rows = []
     for n, r in fits.items():
         diff = cv[n] - cv[best]
@@ -136,6 +150,8 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
             "cv_log10_rms": float(np.sqrt(cv[n].mean())),
             "cv_mse_minus_best": float(diff.mean()),
             "cv_mse_minus_best_stderr": se,
+            "weak_directions": weak[n],
+            "identified": n in pool,
             "not_worse_than_best": bool(diff.mean() <= max(SE_RULE * se, REL_TOL * cv[best].mean())),
             "bic": bic(r),
             "folds": int(len(diff)),
@@ -143,7 +159,7 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
             "converged": r.fit_info["converged"],
             "values": r.values,
         })
-    eligible = [row for row in rows if row["not_worse_than_best"]]
+    eligible = [row for row in rows if row["not_worse_than_best"] and row["identified"]]
     winner = min(eligible, key=lambda row: (row["parameters"], row["bic"]))
     reason = (f"{winner['model']} ({winner['parameters']} parameters): held-out log10 RMS "
               f"{winner['cv_log10_rms']:.4f} against the best, {best}, {rows[names.index(best)]['cv_log10_rms']:.4f}")
@@ -155,11 +171,17 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
         smaller = [row["model"] for row in rows if row["parameters"] < winner["parameters"]]
         reason += "; it has the lowest held-out error" + (
             f" and every smaller model ({', '.join(smaller)}) is significantly worse" if smaller else "")
+    unidentified = [f"{row['model']} ({row['weak_directions']} weak or missing parameter combinations, "
+                    f"held-out log10 RMS {row['cv_log10_rms']:.4f})" for row in rows if not row["identified"]]
+    if unidentified:
+        reason += ("; not eligible because the data do not determine their parameters: "
+                   + "; ".join(unidentified))
     result = fits[winner["model"]]
     result.name = winner["model"]
     result.candidates = rows
     result.selection = {"rule": f"smallest model whose leave-one-light-direction-out error is within "
                                 f"{SE_RULE:g} standard errors (or {100 * REL_TOL:g} %) of the best's "
-                                f"(ties: lower BIC)",
+                                f"(ties: lower BIC), among candidates whose fit leaves at most "
+                                f"{MAX_WEAK_DIRECTIONS} parameter combination(s) weakly determined",
                         "chosen": winner["model"], "best_held_out": best, "reason": reason}
     return result

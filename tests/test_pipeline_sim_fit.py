@@ -24,3 +24,18 @@ def test_simulated_sweep_fits_two_lobe_within_log10_rms_0_1(sample, tmp_path, mi
     assert doc["metrics"]["points"] == 1920
     assert doc["metrics"]["log10_rms"] < 0.1
     assert doc["fit"]["converged"]
+
+
+def test_auto_passes_over_a_better_fitting_model_whose_parameters_the_data_leave_open(tmp_path, mi):
+    """On the simulated plain sweep the 13-parameter streak model has the lowest held-out error, but
+    its fit leaves several parameter combinations undetermined: auto must report it and not choose it."""
+    sweep, params = tmp_path / "sweep.csv", tmp_path / "params.json"
+    assert main(["simulate", str(SAMPLES / "plain.wif"), "-o", str(sweep), "--photons", "2048",
+                 "--seed", "3", "--no-progress"]) == 0
+    assert main(["fit", str(sweep), "-o", str(params), "--model", "auto"]) == 0
+    doc = json.loads(params.read_text())
+    rows = {row["model"]: row for row in doc["candidates"]}
+    streak = rows["two-lobe-streak"]
+    assert not streak["identified"] and streak["weak_directions"] > 1
+    assert doc["model"] != "two-lobe-streak" and rows[doc["model"]]["identified"]
+    assert "not eligible" in doc["selection"]["reason"]
