@@ -204,6 +204,40 @@ class Model:
                     theta[i[a]], theta[i[b]] = theta[i[b]], theta[i[a]]
         return theta
 
+    optional_terms: tuple[tuple[str, ...], ...] = ()
+    """Terms the model adds to a nested smaller model, each as (amplitude, its shape parameters).
+
+    A multi-start fits the nested model first from each start (:meth:`nested_fixed`: these
+    terms switched off, their shapes held at the start's values) and only then the whole
+    model with the terms switched on (:meth:`switch_on`). Started at once, such terms take
+    over a lobe's role or switch themselves off (plateaus without gradient) from most starts."""
+
+    TERM_SHARE = 0.1
+    """Amplitude an optional term is switched on with, relative to the nested model's total
+    amplitude (two-lobe-streak on its synthetic sweep: 48–49 of 50 starts reach the best
+    optimum for shares 0.03–0.3, 41 for 1)."""
+
+    def nested_fixed(self, theta) -> dict:
+        """Parameters held in the nested model's fit from physical ``theta`` (name -> value):
+        each optional term's amplitude at its lower bound, its shape parameters at ``theta``."""
+        i = {n: k for k, n in enumerate(self.param_names)}
+        fixed = {}
+        for amplitude, *shape in self.optional_terms:
+            fixed[amplitude] = self.parameters[i[amplitude]].lower
+            fixed.update({n: float(theta[i[n]]) for n in shape})
+        return fixed
+
+    def switch_on(self, theta) -> np.ndarray:
+        """``theta`` (the nested model's optimum) with each optional term's amplitude set to
+        :data:`TERM_SHARE` of the other amplitudes' sum."""
+        theta = np.array(theta, dtype=float)
+        i = {n: k for k, n in enumerate(self.param_names)}
+        optional = {term[0] for term in self.optional_terms}
+        total = sum(theta[k] for k, p in enumerate(self.parameters) if p.amplitude and p.name not in optional)
+        for amplitude in optional:
+            theta[i[amplitude]] = self.TERM_SHARE * total
+        return theta
+
     def restarts(self, theta) -> list[np.ndarray]:
         """Physical points worth a second local run after one converged at ``theta``.
 
@@ -422,6 +456,7 @@ class TwoLobeStreak(Model):
                             "exit-mask exponent: f ∝ |cos θ_o|^κ"))
     _LOBES = (("A_d", "g_d", "eta_d"), ("A_s", "g_s", "eta_s"))
     _STREAKS = (("A_x", "w_x", "r_x", "x"), ("A_y", "w_y", "r_y", "y"))
+    optional_terms = tuple(streak[:3] for streak in _STREAKS)
 
     def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
         theta = np.asarray(theta, dtype=float)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fit.fitting import fit_sweep
+from fit.fitting import FitSettings, fit_model, fit_sweep
 from fit.geometry import Geometry
 from fit.models import get_model
 from fit.prediction import evaluation_points, predict, predict_points
@@ -121,8 +121,27 @@ def test_recovers_known_parameters_within_3_standard_errors(noise):
     z = (result.theta - np.array(TRUTH)) / result.stderr
     assert np.all(np.abs(z) < 3.0), dict(zip(result.model.param_names, z))
     assert result.fit_info["converged"]
-    # the 13-parameter landscape has other basins (a streak taking over a lobe): more than one of the
-    # 12 starts, not all, reaches the best (the multi-start is what finds it)
-    assert result.fit_info["starts_at_best"] >= 2
+    # the 13-parameter landscape has other basins (a streak taking over a lobe, or switched off):
+    # fitting the nested lobes-only model first from each start leads all 12 here to the best one
+    # (started at once, 2 of 12 reached it); one start of slack for round-off elsewhere
+    assert result.fit_info["starts_at_best"] >= 11
     assert result.metrics["log10_rms"] == pytest.approx(noise / np.log(10), rel=0.15)
     assert result.model.hemispherical(result.theta, direction(60.0, 0.0)[None])[0] < 1.0
+
+
+def test_streaks_are_switched_on_from_the_nested_lobes_fit_and_user_fixes_are_kept():
+    """The nested model holds each streak off (amplitude at its bound, shape as started); the
+    whole model starts with each streak at a tenth of the lobes' total; a fixed streak width
+    stays what the user fixed through both stages."""
+    model = get_model("two-lobe-streak")
+    i = {n: k for k, n in enumerate(model.param_names)}
+    held = model.nested_fixed(TRUTH)
+    assert set(held) == {"A_x", "w_x", "r_x", "A_y", "w_y", "r_y"}
+    assert held["A_x"] == held["A_y"] == 1e-10 and held["w_y"] == TRUTH[i["w_y"]]
+    on = model.switch_on(TRUTH)
+    assert on[i["A_x"]] == on[i["A_y"]] == pytest.approx(0.1 * (TRUTH[i["A_d"]] + TRUTH[i["A_s"]]))
+    assert np.array_equal(np.delete(on, [i["A_x"], i["A_y"]]), np.delete(TRUTH, [i["A_x"], i["A_y"]]))
+    data = synthetic_sweep("two-lobe-streak", TRUTH, 0.01, 2)
+    result = fit_model(data, model, fixed={"w_x": 0.3}, settings=FitSettings(starts=3))
+    assert result.theta[i["w_x"]] == 0.3 and np.isnan(result.stderr[i["w_x"]])
+    assert result.fit_info["starts_at_best"] == 3
