@@ -481,8 +481,8 @@ class TwoLobeStreak(Model):
             rows[k] = value
             for j, d in derivatives:
                 np.multiply(d, theta[k], out=rows[j])
+        rows[i["kappa"]] = base * log_cos  # ∂f/∂κ = f ln|cos θ_o|; every row is written before the mask
         rows *= mask
-        rows[i["kappa"]] = f * log_cos
         return f, rows.T
 
     def hemispherical_terms(self, theta, incident) -> np.ndarray:
