@@ -41,18 +41,16 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from fit.compare import compare, write_comparison
-    from weave_sim_cli.messages import warnings_on_stderr
 
     if args.starts < 1:
         raise InputError(f"--starts must be at least 1, got {args.starts}", section="--starts")
     if args.incidence_max is not None and not 0 <= args.incidence_max <= 90:
         raise InputError(f"--incidence-max must lie in [0, 90] degrees, got {args.incidence_max}",
                          section="--incidence-max")
-    with warnings_on_stderr():
-        comparison = compare(args.a, args.b, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
-                             klems_averaging=args.klems_averaging, preset=args.preset, starts=args.starts,
-                             seed=args.seed)
-        written = write_comparison(comparison, args.output)
+    comparison = compare(args.a, args.b, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
+                         klems_averaging=args.klems_averaging, preset=args.preset, starts=args.starts,
+                         seed=args.seed)
+    written = write_comparison(comparison, args.output)
     for d in (comparison.a, comparison.b):
         m = d.fit.metrics
         print(f"{d.name}: {d.fit.name}, log10 RMS {m['log10_rms']:.4f} ({m['points']} points)")

@@ -6,7 +6,6 @@ from pathlib import Path
 
 from weave.errors import InputError
 from weave.wif import read_wif
-from weave_sim_cli.messages import warnings_on_stderr
 
 FORMATS = (".png", ".pdf", ".svg")
 
@@ -31,8 +30,7 @@ def run(args) -> int:
         raise InputError(f"output {args.output!r}: the suffix must be one of {', '.join(FORMATS)}")
     if args.dpi <= 0:
         raise InputError(f"--dpi {args.dpi}: must be positive")
-    with warnings_on_stderr():
-        draft = read_wif(args.wif)
+    draft = read_wif(args.wif)
     from weave.drawdown_plot import render_drawdown
 
     render_drawdown(draft, args.output, dpi=args.dpi)

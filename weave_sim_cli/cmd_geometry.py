@@ -8,7 +8,6 @@ from pathlib import Path
 from weave.errors import InputError
 from weave.geometry import build_tile_report, draft_tile_arguments, save_ply
 from weave.wif import read_wif
-from weave_sim_cli.messages import warnings_on_stderr
 
 
 def register(subparsers) -> None:
@@ -44,9 +43,8 @@ def run(args) -> int:
     for key in ("warp_cv", "weft_cv", "seed"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
-    with warnings_on_stderr():
-        draft = read_wif(args.wif)
-        kwargs = draft_tile_arguments(draft, tolerance_mm=args.tolerance, **overrides)
+    draft = read_wif(args.wif)
+    kwargs = draft_tile_arguments(draft, tolerance_mm=args.tolerance, **overrides)
     tile, report = build_tile_report(**kwargs)
     save_ply(tile, args.output)
     ends, picks = tile.interlacement.shape[1], tile.interlacement.shape[0]

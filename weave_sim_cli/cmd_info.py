@@ -8,7 +8,6 @@ import numpy as np
 
 from weave.analysis import describe
 from weave.wif import read_wif
-from weave_sim_cli.messages import warnings_on_stderr
 
 #: Largest repeat side printed as a text drawdown.
 TEXT_DRAWDOWN_MAX = 32
@@ -29,8 +28,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    with warnings_on_stderr():
-        doc = describe(read_wif(args.wif))
+    doc = describe(read_wif(args.wif))
     text = json.dumps(doc, indent=1) if args.json else format_text(doc)
     print(text)
     return 0

@@ -5,7 +5,8 @@ section, no traceback), 1 any other failure. ``--debug`` shows tracebacks.
 
 Each subcommand lives in ``weave_sim_cli/cmd_<name>.py`` and provides
 ``register(subparsers)``, which adds its parser and sets ``func`` to a callable
-``func(args) -> int``.
+``func(args) -> int``. Warnings raised while a command runs are printed here, one line
+each (``weave-sim: warning: ...``), for every command alike.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import sys
 import traceback
 
 from weave.errors import InputError
+from weave_sim_cli.messages import warnings_on_stderr
 
 COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "run")
 
@@ -52,7 +54,8 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
     try:
-        return int(args.func(args) or 0)
+        with warnings_on_stderr():
+            return int(args.func(args) or 0)
     except InputError as exc:
         if args.debug:
             traceback.print_exc()
