@@ -37,9 +37,8 @@ from dataclasses import dataclass
 
 from weave.draft import Draft
 from weave.errors import InputError
-from weave.wif_format import PRIVATE_SECTION
+from weave.wif_format import NUMBER, PRIVATE_SECTION
 
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
 @dataclass(frozen=True)
@@ -162,7 +161,7 @@ def override(value: WeaveSimSettings, system: str, **fields) -> WeaveSimSettings
 
 
 def _number(text: str, key: str, where: dict) -> float:
-    if not _NUMBER.fullmatch(text):
+    if not NUMBER.fullmatch(text):
         raise InputError(f"{key}={text!r} is not a number", **where)
     return float(text)
 

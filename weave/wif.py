@@ -46,7 +46,7 @@ import numpy as np
 
 from weave.draft import Draft
 from weave.errors import InputError
-from weave.wif_format import (BOOLEANS, DEFAULT_COLORS, DEFAULT_SPACING_MM, INTERPRETED, MAX_COUNT,
+from weave.wif_format import (BOOLEANS, DEFAULT_COLORS, DEFAULT_SPACING_MM, INTERPRETED, MAX_COUNT, NUMBER,
                               PRIVATE_SECTION, UNITS_MM, UNKNOWN_COLOR)
 from weave.wif_lexer import Entry, Section, decode, lex, strip_comment, warn
 from weave.wif_writer import save_wif, write_wif
@@ -54,7 +54,6 @@ from weave.wif_writer import save_wif, write_wif
 __all__ = ["parse_wif", "read_wif", "write_wif", "save_wif"]
 
 _INT = re.compile(r"[+-]?\d+")
-_FLOAT = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 _SYSTEMS = ("warp", "weft")
 
 
@@ -140,7 +139,7 @@ class _Reader:
     def positive(self, section: Section, entry: Entry) -> float:
         text = self.value(entry)
         # the upper bound keeps unit conversion finite (1e300 inches would overflow to inf)
-        if not _FLOAT.fullmatch(text) or not 0 < float(text) < 1e12:
+        if not NUMBER.fullmatch(text) or not 0 < float(text) < 1e12:
             raise self.error(f"{entry.key}: {text!r} must be a positive number below 1e12", section, entry)
         return float(text)
 

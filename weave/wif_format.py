@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 #: Millimetres per WIF length unit. A decipoint is a tenth of a printer's point (1/72 in).
 UNITS_MM = {"decipoints": 25.4 / 720.0, "inches": 25.4, "centimeters": 10.0}
 
@@ -18,6 +20,9 @@ INTERPRETED = frozenset({
 
 #: The project's own section (see :mod:`weave.private`).
 PRIVATE_SECTION = "PRIVATE WEAVE-SIM"
+
+NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+"""A decimal number as WIF values write it (no ``inf``/``nan``, no hex, no ``_`` separators)."""
 
 #: Largest ends, picks, shafts or treadles accepted: beyond it a count is taken as corrupt
 #: (a 10 000 × 10 000 interlacement is 100 MB).
