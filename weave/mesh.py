@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from weave.centerline import neighbour_pitches
 from weave.yarn_model import YarnSystem
 
 #: Share of the tolerance given to the chords around and to the chords along a yarn.
@@ -45,7 +46,7 @@ def segments_around(max_semi_axis_mm: float, tol_mm: float) -> int:
 
 def _fine_grid(system: YarnSystem) -> np.ndarray:
     """Uniform grid over [0, L) fine enough to resolve every ramp, mm."""
-    pitch = np.diff(np.concatenate([system.profile.centres, [system.profile.centres[0] + system.length]]))
+    _, pitch = neighbour_pitches(system.profile.centres, system.length)
     n = max(64, int(np.ceil(FINE_PER_PITCH * system.length / pitch.min())))
     return np.linspace(0.0, system.length, n, endpoint=False)
 
@@ -105,10 +106,25 @@ def stations(t: np.ndarray, bound: np.ndarray, length: float, tol_mm: float) -> 
     return out
 
 
-def _ring_points(system: YarnSystem, yarn: np.ndarray, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Points ``(lateral, along, z)`` of the ideal surface at ``(yarn, t, phi)``, all (m,)."""
-    z, _, a, b = system.evaluate(yarn, t)
-    return np.stack([system.lateral[yarn] + a * np.cos(phi), t, z + b * np.sin(phi)], axis=-1)
+def _rings(system: YarnSystem, yarn: np.ndarray, t: np.ndarray, phi: np.ndarray):
+    """Ideal-surface rings ``(lateral, along, z)`` at stations ``(yarn, t)`` and angles ``phi``.
+
+    The yarn model is evaluated once per station (its height and semi-axes do not depend
+    on the angle). ``t`` may reach L: the model is evaluated at ``t mod L`` (the same
+    numbers as t = 0, so opposite caps match exactly) while the along-coordinate keeps ``t``;
+    for 0 <= t < L the modulo is exact.
+
+    Returns
+    -------
+    rings : (stations, len(phi), 3) float, mm
+    z : (stations,) float, mm
+        Centreline heights (for cap centres).
+    """
+    z, _, a, b = system.evaluate(yarn, np.mod(t, system.length))
+    rings = np.stack([system.lateral[yarn][:, None] + a[:, None] * np.cos(phi),
+                      np.broadcast_to(t[:, None], (len(t), len(phi))),
+                      z[:, None] + b[:, None] * np.sin(phi)], axis=-1)
+    return rings, z
 
 
 def _to_tile_frame(system: YarnSystem, local: np.ndarray) -> np.ndarray:
@@ -182,14 +198,7 @@ def _meshes(system: YarnSystem, along: list, m: int) -> list:
     phi = 2.0 * np.pi * np.arange(m) / m
     sizes = np.array([len(s) for s in along])
     yarn = np.repeat(np.arange(system.count), sizes)
-    t_all = np.concatenate(along)
-    # Periodicity: the last ring is evaluated at t = 0 (same numbers as the first) and
-    # only its along-coordinate is L, so opposite caps match exactly after a shift of L.
-    t_eval = np.where(t_all >= system.length, 0.0, t_all)
-    z, _, a, b = system.evaluate(yarn, t_eval)
-    ring = np.stack([system.lateral[yarn][:, None] + a[:, None] * np.cos(phi),
-                     np.broadcast_to(t_all[:, None], (len(t_all), m)),
-                     z[:, None] + b[:, None] * np.sin(phi)], axis=-1)  # (stations, m, 3)
+    ring, z = _rings(system, yarn, np.concatenate(along), phi)  # (stations, m, 3)
     flip = system.name != "warp"  # the x <-> y swap mirrors the frame
     out = []
     start = 0
@@ -221,12 +230,8 @@ def tessellation_error(system: YarnSystem, along: list, m: int) -> float:
     for k, s in enumerate(along):
         t_mid = 0.5 * (s[1:] + s[:-1])
         tt = np.concatenate([s, t_mid])
-        yarn = np.full(len(tt) * (2 * m + 1), k)
         ph = np.concatenate([phi, 0.5 * (phi[1:] + phi[:-1])])
-        t_grid, p_grid = np.meshgrid(tt, ph, indexing="ij")
-        p = _ring_points(system, yarn, np.mod(t_grid.ravel(), system.length), p_grid.ravel())
-        p = p.reshape(len(tt), len(ph), 3)
-        p[..., 1] = t_grid  # along-coordinate as given (t = L at the far end)
+        p, _ = _rings(system, np.full(len(tt), k), tt, ph)  # (len(tt), len(ph), 3)
         n = len(s)
         corner = p[:n, :m + 1]  # mesh vertices (with the seam repeated)
         ideal_around = p[:n, m + 1:]  # ideal points between vertices of a ring
