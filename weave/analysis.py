@@ -68,13 +68,14 @@ def _quantised(mm) -> np.ndarray:
     return np.round(np.asarray(mm, dtype=float) / LENGTH_QUANTUM_MM).astype(np.int64)
 
 
-def minimal_repeat(draft: Draft) -> tuple[int, int]:
+def minimal_repeat(draft: Draft, interlacement: np.ndarray | None = None) -> tuple[int, int]:
     """(ends, picks) of the smallest tile periodic in interlacement, thickness and spacing together.
 
     ``draft.interlacement()[:picks, :ends]`` and the first ``ends``/``picks`` entries of the
     per-thread arrays describe the tile. Colours are not part of it (they do not shape the cloth).
+    ``interlacement`` is ``draft.interlacement()`` when the caller already has it.
     """
-    weave = draft.interlacement().astype(np.int64)
+    weave = (draft.interlacement() if interlacement is None else interlacement).astype(np.int64)
     columns = np.column_stack([weave.T, _quantised(draft.warp_thickness_mm), _quantised(draft.warp_spacing_mm)])
     rows = np.column_stack([weave, _quantised(draft.weft_thickness_mm), _quantised(draft.weft_spacing_mm)])
     return string_period(_row_ids(columns)), string_period(_row_ids(rows))
@@ -231,7 +232,11 @@ def openness(draft: Draft, repeat: tuple[int, int] | None = None) -> float:
     neighbouring picks; for uniform round yarns of diameter d at spacing s it is the
     crossed-cylinder value ((s − d)/s)² of SPEC.md. ``repeat`` as in :func:`cover_factor`.
     """
-    cover = cover_factor(draft, repeat)
+    return _open_fraction(cover_factor(draft, repeat))
+
+
+def _open_fraction(cover: dict) -> float:
+    """``(1 − warp cover)(1 − weft cover)`` from a :func:`cover_factor` result."""
     return (1.0 - cover["warp"]) * (1.0 - cover["weft"])
 
 
@@ -266,8 +271,9 @@ def describe(draft: Draft) -> dict:
     ``colors``, ``floats``, ``cover``, ``openness``.
     """
     weave = draft.interlacement()
-    ends, picks = minimal_repeat(draft)
+    ends, picks = minimal_repeat(draft, weave)
     tile = weave[:picks, :ends]
+    cover = cover_factor(draft, (ends, picks))
     digits = (weave.astype(np.uint8) + ord("0")).tobytes()
     return {
         "title": draft.title,
@@ -287,6 +293,6 @@ def describe(draft: Draft) -> dict:
                            "weft": float(10.0 / np.mean(draft.weft_spacing_mm[:picks]))},
         "colors": {"warp": _palette(draft.warp_colors), "weft": _palette(draft.weft_colors)},
         "floats": float_lengths(tile),
-        "cover": cover_factor(draft, (ends, picks)),
-        "openness": openness(draft, (ends, picks)),
+        "cover": cover,
+        "openness": _open_fraction(cover),
     }

@@ -64,7 +64,6 @@ class CrossingSamples:
         # Identical local configurations (up to rounding) need evaluating only once.
         scale = max(float(np.abs(rows).max()), 1.0)
         _, first = np.unique(np.round(rows / scale, 11), axis=0, return_index=True)
-        self.crossing_index = np.stack([i[first], j[first]], axis=1)
         self.sigma = sigma[first]
         self.dx, self.dy = dx[first], dy[first]
         self.warp = tuple(v.reshape(-1, n)[first] for v in w)

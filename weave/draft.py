@@ -81,11 +81,6 @@ class Draft:
     private: dict = field(default_factory=dict)
     source: str = ""
 
-    def lifts(self) -> list:
-        """Shafts raised (rising shed) or lowered (sinking) for each pick: list of sets."""
-        matrix = self.lift_matrix()
-        return [set(np.flatnonzero(row).tolist()) for row in matrix]
-
     def lift_matrix(self) -> np.ndarray:
         """(picks, shafts + 1) bool: True where the pick lifts (rising) or lowers (sinking) the shaft.
 

@@ -213,10 +213,11 @@ def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:
     unknown = set(overrides) - set(_OVERRIDABLE)
     if unknown:
         raise TypeError(f"unknown override(s) {sorted(unknown)}; allowed: {', '.join(_OVERRIDABLE)}")
-    ends, picks = minimal_repeat(draft)
+    weave = draft.interlacement()
+    ends, picks = minimal_repeat(draft, weave)
     private = settings(draft)
     args = dict(
-        interlacement=draft.interlacement()[:picks, :ends],
+        interlacement=weave[:picks, :ends],
         warp_thickness_mm=draft.warp_thickness_mm[:ends], warp_spacing_mm=draft.warp_spacing_mm[:ends],
         weft_thickness_mm=draft.weft_thickness_mm[:picks], weft_spacing_mm=draft.weft_spacing_mm[:picks],
         tolerance_mm=tolerance_mm, warp_cv=private.warp.thickness_cv, weft_cv=private.weft.thickness_cv,

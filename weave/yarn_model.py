@@ -86,15 +86,13 @@ class YarnSystem:
                          self.profile.contact(t))
         return u, du, a, b
 
-    def evaluate(self, yarn, t, inflate_mm: float = 0.0):
+    def evaluate(self, yarn, t):
         """Centreline and vertical-section semi-axes of yarns ``yarn`` at ``t``.
 
         Parameters
         ----------
         yarn : (m,) int
         t : (m,) float, mm
-        inflate_mm : float
-            Grow the section by this much on every side (a clearance for the overlap check).
 
         Returns
         -------
@@ -104,7 +102,7 @@ class YarnSystem:
         u, du, a, b = self.sections(yarn, t)
         z = self.amplitude * u
         dz = self.amplitude * du
-        return z, dz, a + inflate_mm, b + inflate_mm
+        return z, dz, a, b
 
     def max_half_width(self) -> np.ndarray:
         """Per-yarn upper bound of the lateral semi-axis ``A`` over the whole yarn, mm (full contact)."""
