@@ -349,13 +349,7 @@ class _Reader:
         if entry is not None:
             default = self.color_ref(section, entry, table, UNKNOWN_COLOR, rng)
         out = np.tile(np.asarray(default, dtype=float), (n, 1))
-        name = f"{system.upper()} COLORS"
-        if name in self.sections:
-            values = self.per_thread(name, n, lambda s, e: self.color_ref(s, e, table, default, rng)
-                                     if self.value(e) else None, None)
-            for i, value in enumerate(values):
-                if value is not None:
-                    out[i] = value
+        self.overlay(f"{system.upper()} COLORS", out, lambda s, e: self.color_ref(s, e, table, default, rng))
         if self._past_table:
             section, entry, index = self._past_table[0]
             warn(f"{len(self._past_table)} {system} colour reference(s) past the colour table "
@@ -389,14 +383,17 @@ class _Reader:
             if f"{system.upper()} SPACING" not in self.sections:
                 warn(f"no {system} spacing given; {DEFAULT_SPACING_MM:.4g} mm (12 per inch) assumed",
                      self.source, None, system.upper())
-        name = f"{system.upper()} {what}"
-        if name in self.sections:
-            values = self.per_thread(name, n, lambda s, e: self.positive(s, e) * unit
-                                     if self.value(e) else None, None)
-            for i, value in enumerate(values):
-                if value is not None:
-                    out[i] = value
+        self.overlay(f"{system.upper()} {what}", out, lambda s, e: self.positive(s, e) * unit)
         return out
+
+    def overlay(self, name: str, out: np.ndarray, convert) -> None:
+        """Write the non-empty entries of per-thread section ``name`` over the defaults in ``out``."""
+        if name not in self.sections:
+            return
+        values = self.per_thread(name, len(out), lambda s, e: convert(s, e) if self.value(e) else None, None)
+        for i, value in enumerate(values):
+            if value is not None:
+                out[i] = value
 
     # ---- text, metadata and sections kept as they are -----------------------------------------
 
