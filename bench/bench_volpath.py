@@ -62,7 +62,7 @@ def parse_lights(text: str) -> np.ndarray:
 
 def fabric_setup(fabric: Path, variant: str | None = None):
     """The fabric's tile, yarn optics (from its ``[PRIVATE WEAVE-SIM]`` section) and tracer scene."""
-    from sim.optics import YarnOptics
+    from sim.optics import optics_from_settings
     from sim.scene import build_scene
     from sim.variant import set_variant
     from weave.geometry import tile_from_draft
@@ -72,8 +72,7 @@ def fabric_setup(fabric: Path, variant: str | None = None):
     set_variant(variant)
     draft = read_wif(fabric)
     config = settings(draft)
-    optics = {s: YarnOptics(getattr(config, s).sigma_t_per_mm, getattr(config, s).albedo, getattr(config, s).g)
-              for s in ("warp", "weft")}
+    optics = optics_from_settings(config)
     tile = tile_from_draft(draft)
     return tile, optics, build_scene(tile, optics)
 

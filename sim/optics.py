@@ -43,3 +43,9 @@ class YarnOptics:
             raise InputError(f"albedo must lie in [0, 1], got {self.albedo!r}", section="optics")
         if not (-1.0 < self.g < 1.0):
             raise InputError(f"g must lie in the open interval (-1, 1), got {self.g!r}", section="optics")
+
+
+def optics_from_settings(config) -> dict:
+    """``{"warp": YarnOptics, "weft": YarnOptics}`` from :class:`weave.private.WeaveSimSettings`."""
+    return {system: YarnOptics(getattr(config, system).sigma_t_per_mm, getattr(config, system).albedo,
+                               getattr(config, system).g) for system in ("warp", "weft")}

@@ -142,6 +142,8 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     """
     import mitsuba as mi
 
+    from sim.tracer import dirs_to_vector3f  # loads Dr.Jit: only once a variant is set
+
     if replicas < 3 or replicas % 2 == 0:
         raise InputError(f"replicas must be an odd number >= 3, got {replicas}", section="scene")
     if not tile.yarns:
@@ -167,7 +169,7 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     params["faces"] = mi.UInt32(np.ravel(faces).astype(np.uint32))
     params.update()
     mi_scene = mi.load_dict({"type": "scene", "yarns": mesh})
-    face_normal = mi.Vector3f(*(mi.Float(np.ascontiguousarray(normals[:, k], dtype=np.float32)) for k in range(3)))
+    face_normal = dirs_to_vector3f(normals)
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period, z_range=z_range,
                        replicas=replicas)

@@ -41,8 +41,8 @@ MIN_BATCHES = 4  # fewest batches behind a reported standard error
 DEFAULT_REL_ERROR = 0.02  # the benchmark setting
 DEFAULT_BATCH_PHOTONS = 1024  # photons per light direction per batch
 SIGNAL_FRACTION = 0.01  # points below this fraction of the peak scattered value do not steer --rel-error
-# Rays per light direction of the exact T_b: a 128 x 128 midpoint grid is within ~1e-3 (relative) of a
-# 512 x 512 one on the plain sample, far below the Monte Carlo error, at a quarter of the time of 256 x 256.
+# Rays per light direction of the exact T_b (sim.ballistic's golden-ratio lattice): within 7e-4 (relative)
+# of 262 144 rays on the plain sample, far below the Monte Carlo error, at a quarter of the time of 65 536.
 DEFAULT_BALLISTIC_RAYS = 16384
 SIDES = {"T": ("T",), "R": ("R",), "both": ("T", "R")}
 TALLIED = ("f_scattered", "R", "T", "A", "T_ballistic_sampled")  # tracer Tally fields averaged over batches
@@ -290,7 +290,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
         while True:
             t0 = time.perf_counter()
             tally = trace(scene, light_dirs, camera_dirs, per_batch, seed=batch_seed(seed, f_stats.n),
-                          estimator=estimator)
+                          estimator=estimator, aperture_half_angle_deg=instrument.aperture_deg)
             batch_seconds.append(time.perf_counter() - t0)
             f = np.asarray(tally.f_scattered, dtype=float)
             _check_tally(f, (n_lights, n_cams))

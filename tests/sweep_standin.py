@@ -59,7 +59,8 @@ class StandInTracer:
         self.faint_noise = noise if faint_noise is None else faint_noise
         self.seeds = []
 
-    def __call__(self, scene, light_dirs, camera_dirs, photons_per_light, seed, estimator="nee"):
+    def __call__(self, scene, light_dirs, camera_dirs, photons_per_light, seed, estimator="nee",
+                 aperture_half_angle_deg=1.0):
         self.seeds.append(seed)
         rng = np.random.default_rng(seed)
         mu = self.truth(light_dirs, camera_dirs)

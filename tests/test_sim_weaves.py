@@ -54,12 +54,10 @@ def sample_draft(name):
 
 
 def sample_optics(draft) -> dict:
-    from sim.optics import YarnOptics
+    from sim.optics import optics_from_settings
     from weave.private import settings
 
-    config = settings(draft)
-    return {s: YarnOptics(getattr(config, s).sigma_t_per_mm, getattr(config, s).albedo, getattr(config, s).g)
-            for s in ("warp", "weft")}
+    return optics_from_settings(settings(draft))
 
 
 def sample_tile(name):

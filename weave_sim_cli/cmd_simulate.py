@@ -82,7 +82,7 @@ def execute(args):
         raise InputError("--rel-error and --photons exclude each other: give one budget", section="--rel-error")
     if args.side not in SIDES:
         raise InputError(f"--side must be T, R or both, not {args.side!r}", section="--side")
-    batch_photons = args.batch_photons or DEFAULT_BATCH_PHOTONS
+    batch_photons = DEFAULT_BATCH_PHOTONS if args.batch_photons is None else args.batch_photons
     check_budget(side=args.side, photons=args.photons, rel_error=args.rel_error, seed=args.seed,
                  batch_photons=batch_photons, max_seconds=args.max_seconds)
     fabric, output = Path(args.fabric), Path(args.output)
@@ -117,15 +117,14 @@ def execute(args):
     timings["read"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    from sim.optics import YarnOptics
+    from sim.optics import optics_from_settings
     from sim.scene import build_scene
     from weave.geometry import tile_from_draft
 
     tile = tile_from_draft(draft)
     timings["geometry"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    optics = {system: YarnOptics(getattr(config, system).sigma_t_per_mm, getattr(config, system).albedo,
-                                 getattr(config, system).g) for system in ("warp", "weft")}
+    optics = optics_from_settings(config)
     scene = build_scene(tile, optics)
     timings["scene"] = time.perf_counter() - t0
 
