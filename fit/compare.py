@@ -117,8 +117,9 @@ def load_for_comparison(path, side: str = "T", incidence_max_deg: float | None =
         from fit.klems import read_klems, read_klems_sweep
         from fit.resample import resample_klems
 
-        data = read_klems_sweep(path, side=side, incidence_max_deg=incidence_max_deg, averaging=klems_averaging)
-        return data, resample_klems(read_klems(path), side=side, preset=preset)
+        bsdf = read_klems(path)  # parsed once for both views
+        data = read_klems_sweep(bsdf, side=side, incidence_max_deg=incidence_max_deg, averaging=klems_averaging)
+        return data, resample_klems(bsdf, side=side, preset=preset)
     from fit.sources import load_sweep
 
     data = load_sweep(path, side=side)

@@ -78,13 +78,12 @@ class Record:
 
 def load_records(paths) -> list[Record]:
     """Read PARAMS.json files (InputError naming the file for anything unreadable)."""
-    from fit.params_file import read_params
+    from fit.params_file import fitted_from_doc, read_params_doc
 
     records = []
     for path in paths:
-        fitted = read_params(path)  # validates the document and builds the model
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-        records.append(Record(str(path), doc, fitted))
+        doc = read_params_doc(path)
+        records.append(Record(str(path), doc, fitted_from_doc(doc, path)))  # validates and builds the model
     if not records:
         raise InputError("no PARAMS.json given", section="PARAMS")
     return records

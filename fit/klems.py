@@ -331,7 +331,8 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
 
     Parameters
     ----------
-    path : str or Path
+    path : str, Path or KlemsBSDF
+        The file, or a file already read by :func:`read_klems`.
     side : {"T", "R"}
     face : {"front", "back"}
         Where the light arrives.
@@ -358,7 +359,7 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
         raise InputError(f"face must be front or back, got {face!r}", section="--face")
     if averaging not in ("patch", "centre"):
         raise InputError(f"averaging must be 'patch' or 'centre', got {averaging!r}", section="--averaging")
-    bsdf = read_klems(path)
+    bsdf = path if isinstance(path, KlemsBSDF) else read_klems(path)
     matrix = bsdf.block(side, face, wavelength)
     basis = bsdf.basis
     turned = face == "back"
@@ -396,7 +397,7 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
     return SweepData(incident=incident, outgoing=outgoing, value=matrix[out, inc].copy(), stderr=None,
                      clipped=np.zeros(inc.size, dtype=bool), side=side, light_elevation_deg=light_el,
                      light_azimuth_deg=light_az, camera_elevation_deg=cam_el, camera_azimuth_deg=cam_az,
-                     source=str(path), meta=meta, **extra)
+                     source=bsdf.source, meta=meta, **extra)
 
 
 # ---------------------------------------------------------------------------------------

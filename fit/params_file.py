@@ -26,6 +26,11 @@ def read_params(path) -> FittedModel:
     InputError
         Unreadable JSON, an unknown model, or a parameter without a numeric value.
     """
+    return fitted_from_doc(read_params_doc(path), path)
+
+
+def read_params_doc(path) -> dict:
+    """The PARAMS.json document itself, checked to have ``model`` and ``parameters``."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -33,6 +38,12 @@ def read_params(path) -> FittedModel:
         raise InputError(f"cannot read parameters: {exc}", file=str(path)) from None
     if not isinstance(doc, dict) or "model" not in doc or not isinstance(doc.get("parameters"), dict):
         raise InputError("not a PARAMS.json document (needs 'model' and 'parameters')", file=str(path))
+    return doc
+
+
+def fitted_from_doc(doc: dict, path) -> FittedModel:
+    """The fitted model a checked PARAMS.json document describes (``path`` for messages)."""
+    path = Path(path)
     try:
         model = get_model(doc.get("evaluation_model", doc["model"]))
     except InputError as exc:
