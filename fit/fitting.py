@@ -227,7 +227,8 @@ def paper_fixes(meta: dict) -> dict:
 
 def metrics(result_pred, data: SweepData, options: ObjectiveOptions) -> dict:
     """Residual figures over the points above the noise floor (censored points left out)."""
-    use = usable_points(data, options) & ~censored_points(data)
+    usable = usable_points(data, options)
+    use = usable & ~censored_points(data)
     v, m = data.value[use], np.maximum(result_pred[use], 1e-300)
     d = np.log10(m) - np.log10(v)
     by_elev = {}
@@ -239,7 +240,7 @@ def metrics(result_pred, data: SweepData, options: ObjectiveOptions) -> dict:
         "rel_rms": float(np.sqrt(np.mean(((m - v) / v) ** 2))),
         "max_abs_log10": float(np.max(np.abs(d))),
         "points": int(use.sum()),
-        "points_below_floor": int((~usable_points(data, options)).sum()),
+        "points_below_floor": int((~usable).sum()),
         "points_clipped": int(data.clipped.sum()),
         "points_at_exposure_floor": int(data.below_floor.sum()) if data.below_floor is not None else 0,
         "log10_rms_by_light_elevation": by_elev,

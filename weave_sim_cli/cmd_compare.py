@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from weave.errors import InputError
 
 EPILOG = """examples:
   weave-sim compare plain.csv measured_plain.csv -o cmp/plain
@@ -41,12 +40,9 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from fit.compare import compare, write_comparison
+    from weave_sim_cli.checks import check_fit_options
 
-    if args.starts < 1:
-        raise InputError(f"--starts must be at least 1, got {args.starts}", section="--starts")
-    if args.incidence_max is not None and not 0 <= args.incidence_max <= 90:
-        raise InputError(f"--incidence-max must lie in [0, 90] degrees, got {args.incidence_max}",
-                         section="--incidence-max")
+    check_fit_options(args)
     comparison = compare(args.a, args.b, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
                          klems_averaging=args.klems_averaging, preset=args.preset, starts=args.starts,
                          seed=args.seed)

@@ -43,14 +43,11 @@ def run(args) -> int:
     from fit.fitting import fit_sweep
     from fit.params_file import write_params
     from fit.sources import load_sweep
+    from weave_sim_cli.checks import check_fit_options
 
     if not Path(args.sweep).is_file():
         raise InputError("no such file", file=args.sweep)
-    if args.starts < 1:
-        raise InputError(f"--starts must be at least 1, got {args.starts}", section="--starts")
-    if args.incidence_max is not None and not 0 <= args.incidence_max <= 90:
-        raise InputError(f"--incidence-max must lie in [0, 90] degrees, got {args.incidence_max}",
-                         section="--incidence-max")
+    check_fit_options(args)
     data = load_sweep(args.sweep, side=args.side, incidence_max_deg=args.incidence_max)
     result = fit_sweep(data, args.model, robust=args.robust or False, seed=args.seed, starts=args.starts,
                        local=args.local, global_=args.global_)
