@@ -77,13 +77,17 @@ def run(args) -> int:
     info = parser.parse_args(["info", str(fabric), "--json"])
     buffer = io.StringIO()
     with contextlib.redirect_stdout(buffer):
-        info.func(info)
+        status = info.func(info)
+    if status:
+        return status
     write_text(out / "info.json", buffer.getvalue())
-    print(f"[1/6] info      -> {out / 'info.json'}")
+    stages = stage_arguments(fabric, out, args)
+    total = len(stages) + 1
+    print(f"[1/{total}] info      -> {out / 'info.json'}")
 
-    for number, (name, argv) in enumerate(stage_arguments(fabric, out, args), start=2):
+    for number, (name, argv) in enumerate(stages, start=2):
         t0 = time.perf_counter()
-        print(f"[{number}/6] {name:<9} weave-sim {' '.join(argv)}", flush=True)
+        print(f"[{number}/{total}] {name:<9} weave-sim {' '.join(argv)}", flush=True)
         stage = parser.parse_args(argv)
         status = stage.func(stage)
         if status:
