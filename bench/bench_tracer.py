@@ -10,7 +10,7 @@
    least 1 % of the peak (reference values: the NEE estimate). Goal: at least 100×.
 
 The tile is ``weave.geometry.build_tile`` of a plain weave (0.3 mm yarns at 0.5 mm
-spacing) with the default yarn optics of ``weave.private`` (σ_t 6/mm, albedo 0.95,
+spacing) with the default yarn optics of ``weave.private_settings`` (σ_t 6/mm, albedo 0.95,
 g 0.75). Kernels are compiled by a warm-up launch first; times exclude compilation.
 
 Usage::

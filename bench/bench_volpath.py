@@ -66,7 +66,7 @@ def fabric_setup(fabric: Path, variant: str | None = None):
     from sim.scene import build_scene
     from sim.variant import set_variant
     from weave.geometry import tile_from_draft
-    from weave.private import settings
+    from weave.private_settings import settings
     from weave.wif import read_wif
 
     set_variant(variant)

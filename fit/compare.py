@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from weave.errors import InputError
 
 

@@ -38,7 +38,7 @@ import nlopt
 import numpy as np
 from scipy.stats import qmc
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.identifiability import analyse, correlation, covariance
 from fit.models import Model, get_model
 from fit.objective import ROBUST_LOSSES, Objective, ObjectiveOptions, censored_points, usable_points

@@ -34,7 +34,7 @@ twill survives. A front block's incident patch (θ, φ) is then the light at ele
 90° − θ, azimuth 180° − φ; its outgoing patch the camera at elevation 90° − θ (back side
 for T), azimuth −φ. For a *back* block the light is on −z; :func:`read_klems_sweep`
 turns the sample over (half a turn about the weft, x) so that the light is on +z as
-:class:`fit.data.SweepData` expects. That frame is R itself: light azimuth φ + 180°,
+:class:`fit.sweep_data.SweepData` expects. That frame is R itself: light azimuth φ + 180°,
 camera azimuth φ.
 
 Patch averages or patch centres
@@ -68,7 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.klems_basis import FULL, FULL_NAME, KlemsBasis
 from weave.errors import InputError
 from weave.frame import angles
@@ -323,7 +323,7 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
                      incidence_max_deg: float | None = None, averaging: str = "patch",
                      quadrature: tuple[int, int] = (3, 3),
                      incident_quadrature: tuple[int, int] = (2, 2)) -> SweepData:
-    """One block of a Klems file as :class:`~fit.data.SweepData` in SPEC.md's frame.
+    """One block of a Klems file as :class:`~fit.sweep_data.SweepData` in SPEC.md's frame.
 
     Every (incident patch, outgoing patch) pair is one point, incident patch outer.
     Back blocks are given with the sample turned over about the weft (x) axis, so the

@@ -65,7 +65,7 @@ def lobe_in_frame(a, b, c, g, eta=None):
     """:func:`lobe` from the outgoing direction's components (a, b, c) in the lobe frame.
 
     ``a`` and ``b`` may be None for an isotropic lobe (``eta`` None); see
-    :class:`fit.geometry.Geometry`, which computes the components once per sweep.
+    :class:`fit.direction_pairs.DirectionPairs`, which computes the components once per sweep.
     """
     if eta is None:
         p, _, dp_dg = hg_derivatives(c, g)

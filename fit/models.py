@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fit.geometry import Geometry
+from fit.direction_pairs import DirectionPairs
 from fit.lobes import hemispherical_lobe, lobe_in_frame
 from fit.streaks import YARN_AXES, hemispherical_streak, streak
 
@@ -152,10 +152,10 @@ class Model:
 
     def evaluate_with_jacobian(self, theta, incident, outgoing, jacobian: bool = True):
         """(f (n,), ∂f/∂θ (n, p) or None)."""
-        return self.evaluate_geometry(theta, Geometry(incident, outgoing), jacobian)
+        return self.evaluate_geometry(theta, DirectionPairs(incident, outgoing), jacobian)
 
-    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
-        """:meth:`evaluate_with_jacobian` on a prepared :class:`~fit.geometry.Geometry`, whose
+    def evaluate_geometry(self, theta, geometry: DirectionPairs, jacobian: bool = True):
+        """:meth:`evaluate_with_jacobian` on a prepared :class:`~fit.direction_pairs.DirectionPairs`, whose
         parameter-free quantities are computed once and reused by every evaluation of a fit."""
         raise NotImplementedError
 
@@ -273,7 +273,7 @@ class _LobePair(Model):
     def _eta(self, theta):
         return float(theta[self.param_names.index("eta")]) if self.anisotropic else None
 
-    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
+    def evaluate_geometry(self, theta, geometry: DirectionPairs, jacobian: bool = True):
         theta = np.asarray(theta, dtype=float)
         names = self.param_names
         eta = self._eta(theta)
@@ -458,7 +458,7 @@ class TwoLobeStreak(Model):
     _STREAKS = (("A_x", "w_x", "r_x", "x"), ("A_y", "w_y", "r_y", "y"))
     optional_terms = tuple(streak[:3] for streak in _STREAKS)
 
-    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
+    def evaluate_geometry(self, theta, geometry: DirectionPairs, jacobian: bool = True):
         theta = np.asarray(theta, dtype=float)
         i = {n: k for k, n in enumerate(self.param_names)}
         a, b, c = geometry.frame_coordinates("straight")
@@ -525,7 +525,7 @@ class ReflectLobe(Model):
                   Parameter("A_r", 1e-10, 1e4, "log", (1e-3, 3.0), True, "lobe amplitude"),
                   _asymmetry("g_r", "lobe HG asymmetry about the light direction (< 0: forwards)", (-0.9, 0.9)))
 
-    def evaluate_geometry(self, theta, geometry: Geometry, jacobian: bool = True):
+    def evaluate_geometry(self, theta, geometry: DirectionPairs, jacobian: bool = True):
         a_l, a_r, g_r = (float(v) for v in theta)
         p, dp_dg, _ = lobe_in_frame(None, None, geometry.frame_coordinates("incident")[2], g_r)
         f = a_l / np.pi + a_r * p

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.models import Model
 from fit.prediction import EvaluationPoints, evaluation_points, predict_points
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from weave.atomic import atomic_path
 
 AZIMUTHS_SHOWN = (180.0, 150.0, 90.0, 0.0)

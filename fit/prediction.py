@@ -16,8 +16,8 @@ from functools import cached_property
 import numpy as np
 
 from fit.ballistic import ballistic_peak
-from fit.data import SweepData
-from fit.geometry import Geometry
+from fit.sweep_data import SweepData
+from fit.direction_pairs import DirectionPairs
 from fit.models import Model
 
 
@@ -50,9 +50,9 @@ class EvaluationPoints:
         return len(self.offset)
 
     @cached_property
-    def geometry(self) -> Geometry:
+    def geometry(self) -> DirectionPairs:
         """The nodes' parameter-free geometry, computed on first use and kept for every evaluation."""
-        return Geometry(self.incident, self.outgoing)
+        return DirectionPairs(self.incident, self.outgoing)
 
 
 def ballistic_offset(data: SweepData) -> np.ndarray:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.klems import KlemsBSDF, read_klems, vector_patches
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.models import Model
 from fit.prediction import predict
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.fitting import COARSE_BEYOND_DEG, FitSettings, local_optimizer, run_optimizer, TrackedObjective, fit_model
 from fit.models import get_model
 from fit.objective import Objective, ObjectiveOptions, censored_points, usable_points

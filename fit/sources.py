@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from weave.errors import InputError
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fit.ballistic import DEFAULT_APERTURE_DEG, DEFAULT_SOURCE_DEG
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from weave.errors import InputError
 from weave.frame import direction
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.models import get_model
 from weave.frame import direction
 

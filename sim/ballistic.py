@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.segment import PeriodicGeometry
+from sim.periodic_geometry import PeriodicGeometry
 from sim.shadow import transmittance
 from sim.tracer import check_unit_dirs, dirs_to_vector3f
 from weave.errors import InputError

@@ -46,6 +46,6 @@ class YarnOptics:
 
 
 def optics_from_settings(config) -> dict:
-    """``{"warp": YarnOptics, "weft": YarnOptics}`` from :class:`weave.private.WeaveSimSettings`."""
+    """``{"warp": YarnOptics, "weft": YarnOptics}`` from :class:`weave.private_settings.WeaveSimSettings`."""
     return {system: YarnOptics(getattr(config, system).sigma_t_per_mm, getattr(config, system).albedo,
                                getattr(config, system).g) for system in ("warp", "weft")}

@@ -138,7 +138,7 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     Notes
     -----
     A Mitsuba variant must be set (:func:`sim.variant.set_variant`). Yarn surfaces
-    may touch along lines or points but must not share faces (:mod:`sim.segment`).
+    may touch along lines or points but must not share faces (:mod:`sim.periodic_geometry`).
     """
     import mitsuba as mi
 

@@ -1,7 +1,7 @@
 """Transmittance along a straight ray from a point in the cloth to outside it.
 
 Exp(−optical depth) along the ray, which crosses yarns and empty gaps and wraps across
-tile edges (:mod:`sim.segment`), until it leaves through the front or back escape
+tile edges (:mod:`sim.periodic_geometry`), until it leaves through the front or back escape
 plane. Used by next-event estimation (shadow rays to each camera) and by the
 exact ballistic transmittance. The transmittance is a product of exp(−σ_t × segment length),
 each factor in [0, 1], so it lies in [0, 1].
@@ -28,7 +28,7 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
 
     Parameters
     ----------
-    geo : sim.segment.PeriodicGeometry
+    geo : sim.periodic_geometry.PeriodicGeometry
     p : Point3f, mm
         Start points in the central tile.
     d : Vector3f

@@ -6,7 +6,7 @@ collisions (measured: as fast as the same loop in Dr.Jit's evaluated/wavefront
 mode, and it compiles to a single kernel):
 
 1. **Free flight** to the next collision, in an inner loop over segments
-   (:mod:`sim.segment`): per segment a distance is drawn from the segment medium's
+   (:mod:`sim.periodic_geometry`): per segment a distance is drawn from the segment medium's
    σ_t (memoryless, so a fresh draw per segment is exact); gaps (σ_t = 0) are
    crossed without collision. Yarn boundaries are index-matched: a ray crosses
    them unbent. Keeping the flight apart from step 2 means every lane that reaches
@@ -56,7 +56,7 @@ import mitsuba as mi
 import numpy as np
 
 from sim.phase import hg_eval, hg_sample
-from sim.segment import PeriodicGeometry
+from sim.periodic_geometry import PeriodicGeometry
 from sim.shadow import transmittance
 from weave.errors import InputError
 

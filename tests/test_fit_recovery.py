@@ -11,7 +11,7 @@ import warnings
 import numpy as np
 import pytest
 
-from fit.data import SweepData
+from fit.sweep_data import SweepData
 from fit.fitting import fit_sweep
 from fit.models import get_model
 from fit.objective import Objective, ObjectiveOptions

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fit.fitting import FitSettings, fit_model, fit_sweep
-from fit.geometry import Geometry
+from fit.direction_pairs import Geometry
 from fit.models import get_model
 from fit.prediction import evaluation_points, predict, predict_points
 from fit.streaks import azimuth_cosine, hemispherical_streak, streak

@@ -55,7 +55,7 @@ def sample_draft(name):
 
 def sample_optics(draft) -> dict:
     from sim.optics import optics_from_settings
-    from weave.private import settings
+    from weave.private_settings import settings
 
     return optics_from_settings(settings(draft))
 
@@ -72,7 +72,7 @@ def optical_depths(scene, xy, d) -> np.ndarray:
     import drjit as dr
     import mitsuba as mi
 
-    from sim.segment import PeriodicGeometry
+    from sim.periodic_geometry import PeriodicGeometry
     from sim.shadow import transmittance
 
     geo = PeriodicGeometry(scene)

@@ -77,7 +77,7 @@ def test05_points_nudged_past_a_tile_edge_wrap_by_modulo(scene):
     import drjit as dr
     import mitsuba as mi
 
-    from sim.segment import PeriodicGeometry
+    from sim.periodic_geometry import PeriodicGeometry
     from sim.shadow import transmittance
 
     geo = PeriodicGeometry(scene)

@@ -246,7 +246,7 @@ def test08_media_tracked_through_real_closed_fabrics(mi, interlacement):
 
     from sim.optics import YarnOptics
     from sim.scene import build_scene
-    from sim.segment import PeriodicGeometry
+    from sim.periodic_geometry import PeriodicGeometry
     from sim.shadow import transmittance
     from weave.geometry import build_tile
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from weave.errors import InputError
-from weave.private import WeaveSimSettings, YarnSettings, override, settings, validated
+from weave.private_settings import WeaveSimSettings, YarnSettings, override, settings, validated
 from weave.wif import parse_wif, read_wif, write_wif
 
 SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"

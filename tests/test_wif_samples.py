@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from weave.analysis import describe, openness
-from weave.private import settings
+from weave.private_settings import settings
 from weave.wif import read_wif
 
 SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"

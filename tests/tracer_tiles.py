@@ -68,7 +68,7 @@ def box_layers(gap: float) -> Tile:
     """Two layers of rectangular box yarns, 0.5 mm pitch, 0.2 mm high each, ``gap`` mm apart.
 
     ``gap`` separates neighbours and the two layers; a tiny gap makes a closed fabric
-    (the tracer needs yarn surfaces that do not share faces, see :mod:`sim.segment`).
+    (the tracer needs yarn surfaces that do not share faces, see :mod:`sim.periodic_geometry`).
     """
     pitch, h = 0.5, 0.2
     w = pitch - gap

@@ -55,7 +55,7 @@ class Draft:
         ones, v1.2's ``[YARNS]``...), kept verbatim in file order, otherwise ignored.
     private : dict of str -> (str, int)
         The ``[PRIVATE WEAVE-SIM]`` section: lower-cased key -> (value string, 1-based line
-        number). ``weave.private.settings`` turns it into typed, validated settings.
+        number). ``weave.private_settings.settings`` turns it into typed, validated settings.
     source : str
         Where the draft came from (file name), for messages.
     """

@@ -204,11 +204,11 @@ def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:
 
     The repeat is :func:`weave.analysis.minimal_repeat`; unevenness (CV and correlation
     length per system, seed) comes from the draft's ``[PRIVATE WEAVE-SIM]`` section
-    (:func:`weave.private.settings`). ``overrides`` (any keyword of :func:`build_tile`
+    (:func:`weave.private_settings.settings`). ``overrides`` (any keyword of :func:`build_tile`
     other than the arrays) win over both.
     """
     from weave.analysis import minimal_repeat
-    from weave.private import settings
+    from weave.private_settings import settings
 
     unknown = set(overrides) - set(_OVERRIDABLE)
     if unknown:

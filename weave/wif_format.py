@@ -18,7 +18,7 @@ INTERPRETED = frozenset({
     "WARP SPACING", "WEFT SPACING", "WARP THICKNESS", "WEFT THICKNESS", "PRIVATE WEAVE-SIM",
 })
 
-#: The project's own section (see :mod:`weave.private`).
+#: The project's own section (see :mod:`weave.private_settings`).
 PRIVATE_SECTION = "PRIVATE WEAVE-SIM"
 
 NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")

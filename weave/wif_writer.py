@@ -73,7 +73,7 @@ def write_wif(draft: Draft) -> str:
         for system in ("warp", "weft"):
             sections.append((f"{system.upper()} {what.upper()}", _length_lines(draft, system, what)))
     if draft.private:
-        from weave.private import display_key
+        from weave.private_settings import display_key
 
         sections.append((PRIVATE_SECTION, [(display_key(k), v) for k, (v, _line) in draft.private.items()]))
     sections.extend(draft.extra_sections.items())

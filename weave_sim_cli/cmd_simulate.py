@@ -107,7 +107,7 @@ def execute(args):
     timings["start"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     from weave.analysis import cover_factor
-    from weave.private import override, settings
+    from weave.private_settings import override, settings
     from weave.wif import read_wif
 
     draft = read_wif(fabric)

@@ -20,7 +20,7 @@ from fit.lobes import lobe_frame
 from fit.streaks import azimuth_cosine
 
 
-class Geometry:
+class DirectionPairs:
     """Cached direction quantities of n (incident, outgoing) pairs.
 
     Parameters
