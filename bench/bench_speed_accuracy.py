@@ -1,4 +1,4 @@
-"""Benchmark 5 of issue 3: error against wall time across photon budgets, three weaves, three methods.
+"""Error against wall time across photon budgets, three weaves, three methods.
 
 For ``plain``, ``twill_2x2`` and ``satin_5`` (``wif_samples/``, each with its own optics):
 
@@ -105,10 +105,11 @@ def sweep_run(scene, preset, photons: int, estimator: str, seed: int):
 
 def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[dict]:
     """All budgets of all methods on one fabric."""
-    from bench.bench_volpath import fabric_setup
     from bench.volpath_baseline import build_volpath_scene, render_configurations
+    from sim import prepare_fabric
 
-    tile, optics, scene = fabric_setup(REPO / "wif_samples" / f"{name}.wif", variant)
+    fabric = prepare_fabric(REPO / "wif_samples" / f"{name}.wif", variant=variant)
+    tile, optics, scene = fabric.tile, fabric.optics, fabric.scene
     preset = sub_preset(settings.light_azimuths)
     n_configs = len(preset)
 

@@ -1,9 +1,9 @@
-"""Benchmark 3 of issue 3: a full OGM-3 sweep of ``wif_samples/plain.wif`` at ``--rel-error 0.02``.
+"""A full OGM-3 sweep of ``wif_samples/plain.wif`` at ``--rel-error 0.02``.
 
-Runs ``weave-sim simulate`` in-process (exactly what a user runs) and reports the wall
-time with its breakdown (JIT = the first batch's excess over a typical batch, tracing,
+Runs :func:`sim.simulate_draft` and writes the files (what ``weave-sim simulate`` runs) and reports
+the wall time with its breakdown (JIT = the first batch's excess over a typical batch, tracing,
 ballistic, Mitsuba start + geometry + scene, I/O), the error reached, the throughput and the peak
-resident memory. Goals (issue 3): 20 s or less on the 2-core CPU machine, 4 GB or less.
+resident memory, against the goals of 20 s or less on the 2-core CPU machine and 4 GB or less.
 
 Usage::
 
@@ -28,34 +28,28 @@ GOAL_MEMORY_GB = 4.0
 
 
 def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> dict:
-    """One sweep; the figures as a dict."""
-    from weave_sim_cli import cmd_simulate
-    from weave_sim_cli.main import build_parser
+    """One sweep through :func:`sim.simulate_draft` and :meth:`SweepResult.write` (what ``weave-sim
+    simulate`` runs); the figures as a dict."""
+    from sim import simulate_draft
 
     with tempfile.TemporaryDirectory() as tmp:
-        argv = ["simulate", str(fabric), "-o", str(Path(tmp) / "sweep.csv"), "--rel-error", str(rel_error),
-                "--seed", str(seed), "--no-progress"]
-        if variant:
-            argv += ["--variant", variant]
-        args = build_parser().parse_args(argv)
         load = os.getloadavg()[0]
         cpu0, start = _cpu_seconds(), time.perf_counter()
-        result, _, timings = cmd_simulate.execute(args)
+        result = simulate_draft(fabric, rel_error=rel_error, seed=seed, variant=variant)
+        t0 = time.perf_counter()
+        result.write(Path(tmp) / "sweep.csv")
+        write_s = time.perf_counter() - t0
         wall, cpu = time.perf_counter() - start, _cpu_seconds() - cpu0
     t = result.timings
     segments = result.meta["segments"]
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
-    import mitsuba as mi
-
     return {
-        "fabric": str(fabric), "preset": result.preset.name, "rows": len(result), "variant": mi.variant(),
+        "fabric": str(fabric), "preset": result.preset.name, "rows": len(result), "variant": result.meta["variant"],
         "machine": f"{platform.processor() or platform.machine()}, {_cpus()} CPUs",
         "rel_error_target": rel_error, "median_rel_error": result.median_rel_error, "converged": result.converged,
         "photons_per_light": result.photons, "batches": result.batches,
         "wall_s": wall, "cpu_s": cpu, "load_average_at_start": load,
-        "breakdown_s": {"jit": t["jit"], "tracing": t["tracing"], "ballistic": t["ballistic"],
-                        "start+geometry+scene": timings["start"] + timings["geometry"] + timings["scene"],
-                        "io": timings["read"] + timings["write"]},
+        "breakdown_s": result.time_breakdown(write_s),
         "segments": segments, "segments_per_s": segments / t["tracing"] if t["tracing"] > 0 else None,
         "peak_memory_gb": peak_kb / 2**20,
         "goal_s": GOAL_SECONDS, "goal_memory_gb": GOAL_MEMORY_GB,

@@ -1,4 +1,4 @@
-"""Benchmark 4 of issue 3: the sweep estimator against Mitsuba 3's own ``volpath``, in the same run.
+"""The sweep estimator against Mitsuba 3's own ``volpath``, in the same run.
 
 What a user would otherwise do (:mod:`bench.volpath_baseline`): render each OGM-3
 configuration with an orthographic camera and a directional emitter over a replicated
@@ -10,7 +10,8 @@ Steps, all in one process:
 1. **Convention check** on a homogeneous slab: volpath's ``L / (E cos θ_i)`` against
    :func:`sim.slab.run_slab` (z-scores; an independent implementation of the same physics).
 2. **Our sweep**: the full OGM-3 sweep (1920 points) of the fabric at ``--rel-error``,
-   exactly as ``weave-sim simulate`` runs it (:func:`sim.sweep.simulate_sweep`).
+   on the scene of :func:`sim.prepare_fabric`, as ``weave-sim simulate`` runs it
+   (:func:`sim.sweep.simulate_sweep`).
 3. **volpath** on a subset: every camera elevation for a few light configurations
    (``--lights``), ``--renders`` independent renders of ``--spp`` samples per pixel each.
    Its time per configuration (compilation excluded by a warm-up render) is extrapolated
@@ -60,23 +61,6 @@ def parse_lights(text: str) -> np.ndarray:
     return np.array([[float(e), float(a)] for e, a in pairs])
 
 
-def fabric_setup(fabric: Path, variant: str | None = None):
-    """The fabric's tile, yarn optics (from its ``[PRIVATE WEAVE-SIM]`` section) and tracer scene."""
-    from sim.optics import optics_from_settings
-    from sim.scene import build_scene
-    from sim.variant import set_variant
-    from weave.geometry import tile_from_draft
-    from weave.private_settings import settings
-    from weave.wif import read_wif
-
-    set_variant(variant)
-    draft = read_wif(fabric)
-    config = settings(draft)
-    optics = optics_from_settings(config)
-    tile = tile_from_draft(draft)
-    return tile, optics, build_scene(tile, optics)
-
-
 def subset_index(preset, lights: np.ndarray) -> np.ndarray:
     """Row indices (light configuration) of ``lights`` in the preset's light order."""
     angles = preset.light_angles
@@ -114,10 +98,12 @@ def run(fabric: Path, rel_error: float, lights_text: str, spp: int, renders: int
     import mitsuba as mi
 
     from bench.volpath_baseline import build_volpath_scene, render_configurations
+    from sim import prepare_fabric
     from sim.presets import load_preset
     from sim.sweep import median_relative_error, simulate_sweep
 
-    tile, optics, scene = fabric_setup(fabric, variant)
+    prepared = prepare_fabric(fabric, variant=variant)
+    tile, optics, scene = prepared.tile, prepared.optics, prepared.scene
     slab = slab_check(spp, renders)
 
     preset = load_preset("ogm3")
@@ -196,13 +182,13 @@ def report(fig: dict) -> str:
 
 def write_csv(fig: dict, path: Path) -> None:
     """``path``: one row per subset point (both estimates, errors, z); ``<stem>_summary.csv``: the figures."""
+    from sim.sweepfile import COLUMNS
     from weave.atomic import write_text
 
     p = fig["points"]
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["light_elevation_deg", "light_azimuth_deg", "camera_elevation_deg", "camera_azimuth_deg",
-                "f_ours", "stderr_ours", "f_volpath", "stderr_volpath", "z"])
+    w.writerow([*COLUMNS[:4], "f_ours", "stderr_ours", "f_volpath", "stderr_volpath", "z"])
     for k in range(len(p["z"])):
         w.writerow([*p["light"][k], *p["camera"][k], p["f_ours"][k], p["stderr_ours"][k], p["f_volpath"][k],
                     p["stderr_volpath"][k], p["z"][k]])

@@ -4,7 +4,7 @@ Where a :class:`SweepData` carries quadratures (Klems patches), the prediction f
 is the weighted average Σ_pq w_ip v_iq f(ω_i^p, ω_o^q) over its incident (p) and outgoing
 (q) nodes; otherwise it is f at the point's own directions. Where the data carry a
 ballistic transmittance per light direction, its instrument-smeared peak
-(:func:`fit.ballistic.ballistic_peak`, evaluated at the point's directions) is added as a
+(:meth:`sim.sweepfile.BallisticTable.peak`, evaluated at the point's directions) is added as a
 known offset: the model describes the scattered part only.
 """
 
@@ -15,7 +15,6 @@ from functools import cached_property
 
 import numpy as np
 
-from fit.ballistic import ballistic_peak
 from fit.sweep_data import SweepData
 from fit.direction_pairs import DirectionPairs
 from fit.models import Model
@@ -57,18 +56,9 @@ class EvaluationPoints:
 
 def ballistic_offset(data: SweepData) -> np.ndarray:
     """Instrument-smeared ballistic BSSTDF (n,), sr⁻¹, from ``data.ballistic``; zeros when absent or for R."""
-    b = data.ballistic
-    if not b or data.side != "T":
+    if data.ballistic is None or data.side != "T":
         return np.zeros(len(data))
-    elev = np.asarray(b["light_elevation_deg"], dtype=float)
-    az = np.asarray(b["light_azimuth_deg"], dtype=float) % 360.0
-    # each point takes the T_b of its light direction (nearest tabulated one, within 0.01°)
-    d_el = np.abs(data.light_elevation_deg[:, None] - elev[None, :])
-    d_az = np.abs((data.light_azimuth_deg[:, None] - az[None, :] + 180.0) % 360.0 - 180.0)
-    dist = d_el + d_az
-    k = np.argmin(dist, axis=1)
-    t_b = np.where(dist[np.arange(len(k)), k] < 1e-2, np.asarray(b["T_b"], dtype=float)[k], 0.0)
-    return ballistic_peak(t_b, data.incident, data.outgoing, b.get("aperture_deg", 1.0), b.get("source_deg", 1.0))
+    return data.ballistic.peak(data.light_elevation_deg, data.light_azimuth_deg, data.incident, data.outgoing)
 
 
 def peak_distance_deg(data: SweepData) -> np.ndarray:

@@ -14,6 +14,7 @@ import numpy as np
 
 from fit.sweep_data import SweepData
 from fit.klems import KlemsBSDF, read_klems, vector_patches
+from sim.presets import Preset, load_preset
 
 
 def resample_klems(bsdf: KlemsBSDF | str, side: str = "T", face: str = "front", wavelength: str = "visible",
@@ -35,23 +36,19 @@ def resample_klems(bsdf: KlemsBSDF | str, side: str = "T", face: str = "front", 
         In the preset's row order (light elevation, light azimuth, camera elevation,
         camera azimuth); ``meta`` names the patches each point came from.
     """
-    from sim.presets import Preset, load_preset
-
     if not isinstance(bsdf, KlemsBSDF):
         bsdf = read_klems(bsdf)
     layout = preset if isinstance(preset, Preset) else load_preset(preset)
     matrix = bsdf.block(side, face, wavelength)
     turned = face == "back"
-    lights, cameras = layout.light_angles, layout.camera_angles
-    n_l, n_c = len(lights), len(cameras)
-    light_dirs = np.repeat(layout.light_dirs, n_c, axis=0)
-    camera_dirs = np.tile(layout.camera_dirs(side), (n_l, 1))
+    rows = layout.rows(side)
+    light_dirs, camera_dirs = rows["incident"], rows["outgoing"]
     inc = vector_patches(bsdf.basis, light_dirs, "incident", turned)
     out = vector_patches(bsdf.basis, camera_dirs, "outgoing", turned)
     meta = dict(format="LBNL BSDF XML resampled", preset=layout.name, material=bsdf.name,
                 block=(side, face, wavelength.lower()), incident_patch=inc, outgoing_patch=out)
     return SweepData(incident=light_dirs, outgoing=camera_dirs, value=matrix[out, inc].copy(), stderr=None,
                      clipped=np.zeros(len(inc), dtype=bool), side=side,
-                     light_elevation_deg=np.repeat(lights[:, 0], n_c), light_azimuth_deg=np.repeat(lights[:, 1], n_c),
-                     camera_elevation_deg=np.tile(cameras[:, 0], n_l), camera_azimuth_deg=np.tile(cameras[:, 1], n_l),
+                     light_elevation_deg=rows["light_elevation_deg"], light_azimuth_deg=rows["light_azimuth_deg"],
+                     camera_elevation_deg=rows["camera_elevation_deg"], camera_azimuth_deg=rows["camera_azimuth_deg"],
                      source=bsdf.source, meta=meta)

@@ -1,6 +1,6 @@
 """One entry point for every sweep source: dispatch on the file suffix.
 
-``.csv`` is SPEC.md's sweep layout (:func:`fit.sweep_csv.read_sweep`); ``.xml`` is an
+``.csv`` is SPEC.md's sweep layout (:func:`fit.sweep_csv.read_sweep_data`); ``.xml`` is an
 LBNL Klems BSDF file (:func:`fit.klems.read_klems_sweep`).
 """
 
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from fit.sweep_csv import read_sweep_data
 from fit.sweep_data import SweepData
 from weave.errors import InputError
 
@@ -26,9 +27,7 @@ def load_sweep(path, side: str = "T", incidence_max_deg: float | None = None) ->
     """
     suffix = Path(path).suffix.lower()
     if suffix == ".csv":
-        from fit.sweep_csv import read_sweep
-
-        data = read_sweep(path, side=side)
+        data = read_sweep_data(path, side=side)
         if incidence_max_deg is None:
             return data
         keep = 90.0 - data.light_elevation_deg <= incidence_max_deg + 1e-9

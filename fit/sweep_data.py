@@ -10,6 +10,8 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from sim.sweepfile import BallisticTable
+
 
 @dataclass
 class SweepData:
@@ -39,8 +41,9 @@ class SweepData:
         over which a model must be averaged to compare with ``value``.
     incident_quadrature, incident_weights : (n, p, 3), (n, p) float or None
         The same over the incident patch.
-    ballistic : dict or None
-        Ballistic transmittance per light direction when the source carries it.
+    ballistic : sim.sweepfile.BallisticTable or None
+        Ballistic transmittance T_b per light direction and the instrument that smeared its
+        peak, when the source carries them (a simulated sweep's sidecar).
     source : str
         The file it came from.
     meta : dict
@@ -61,7 +64,7 @@ class SweepData:
     quadrature_weights: np.ndarray | None = None
     incident_quadrature: np.ndarray | None = None
     incident_weights: np.ndarray | None = None
-    ballistic: dict | None = None
+    ballistic: BallisticTable | None = None
     source: str = ""
     below_floor: np.ndarray | None = None
     meta: dict = field(default_factory=dict)

@@ -142,12 +142,12 @@ class Instrument:
         return disc_overlap_area(psi, a, b) / ((np.pi * a**2) * (np.pi * b**2))
 
     def ballistic_peak(self, t_ballistic, light_dirs, camera_dirs) -> np.ndarray:
-        """The instrument's view of the ballistic delta, sr^-1.
+        """The instrument's view of the ballistic delta on a grid of light and camera directions, sr^-1.
 
         Parameters
         ----------
         t_ballistic : (L,) float
-            Ballistic transmittance per light direction.
+            Ballistic transmittance T_b per light direction.
         light_dirs : (L, 3) float
             Unit vectors towards the lights (front).
         camera_dirs : (C, 3) float
@@ -159,10 +159,29 @@ class Instrument:
         """
         s = -np.asarray(light_dirs, dtype=float)  # straight-through directions (SPEC.md)
         cams = np.asarray(camera_dirs, dtype=float)
-        psi = np.arccos(np.clip(s @ cams.T, -1.0, 1.0))
-        back = cams[:, 2] < 0
-        cos_o = np.where(back, np.abs(cams[:, 2]), 1.0)
-        return np.asarray(t_ballistic, dtype=float)[:, None] * self.kernel(psi) * (back / cos_o)[None, :]
+        return self._peak(np.asarray(t_ballistic, dtype=float)[:, None], s @ cams.T, cams[None, :, 2])
+
+    def ballistic_peak_at(self, t_ballistic, incident, outgoing) -> np.ndarray:
+        """:meth:`ballistic_peak` point by point: (n,) sr^-1 for T_b (n,) at direction pairs.
+
+        Parameters
+        ----------
+        t_ballistic : (n,) float
+        incident : (n, 3) float
+            Unit vectors towards the light (front).
+        outgoing : (n, 3) float
+            Unit vectors towards the camera; only back-side ones (z < 0) see the peak.
+        """
+        s = -np.asarray(incident, dtype=float)
+        out = np.asarray(outgoing, dtype=float)
+        return self._peak(np.asarray(t_ballistic, dtype=float), np.einsum("ij,ij->i", s, out), out[:, 2])
+
+    def _peak(self, t_ballistic, cos_psi, camera_z) -> np.ndarray:
+        """T_b K(ψ) / |cos θ_o| on the back side (camera_z < 0), 0 on the front; broadcasting."""
+        psi = np.arccos(np.clip(cos_psi, -1.0, 1.0))
+        back = camera_z < 0
+        cos_o = np.where(back, np.abs(camera_z), 1.0)
+        return t_ballistic * self.kernel(psi) * (back / cos_o)
 
     def to_dict(self) -> dict:
         """JSON-ready description (for sidecar files)."""

@@ -84,6 +84,32 @@ class Preset:
         a = self.camera_angles
         return direction(a[:, 0], a[:, 1], back=(side == "T"))
 
+    def rows(self, side: str) -> dict:
+        """The per-row angles and directions of one side, in SPEC.md row order.
+
+        Row ``k`` is light configuration ``k // C`` and camera configuration ``k % C``.
+
+        Parameters
+        ----------
+        side : {"T", "R"}
+            As in :meth:`camera_dirs`.
+
+        Returns
+        -------
+        dict of str -> array
+            ``light_elevation_deg``, ``light_azimuth_deg``, ``camera_elevation_deg``,
+            ``camera_azimuth_deg`` : (L*C,) float, degrees; ``incident`` (L*C, 3) unit vectors
+            towards the light, ``outgoing`` (L*C, 3) towards the camera.
+        """
+        n_l, n_c = self.n_lights, self.n_cameras
+        lights, cameras = self.light_angles, self.camera_angles
+        return {"light_elevation_deg": np.repeat(lights[:, 0], n_c),
+                "light_azimuth_deg": np.repeat(lights[:, 1], n_c),
+                "camera_elevation_deg": np.tile(cameras[:, 0], n_l),
+                "camera_azimuth_deg": np.tile(cameras[:, 1], n_l),
+                "incident": np.repeat(self.light_dirs, n_c, axis=0),
+                "outgoing": np.tile(self.camera_dirs(side), (n_l, 1))}
+
     @property
     def n_lights(self) -> int:
         return len(self.light_elevation_deg) * len(self.light_azimuth_deg)

@@ -91,8 +91,8 @@ def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float
     Returns
     -------
     dict
-        ``R``, ``T`` (total: scattered + ballistic), ``T_scattered``, ``T_ballistic``
-        (exact, exp(−τ / cos θ_i) up to float32), ``T_ballistic_sampled``, ``A``,
+        ``R``, ``T`` (total: scattered + ballistic), ``T_scattered``, ``T_b``
+        (exact, exp(−τ / cos θ_i) up to float32), ``T_b_sampled``, ``A``,
         ``R_stderr``, ``T_stderr``, ``A_stderr``, ``photons``, ``segments``, ``seconds``
         and, with ``camera_polar_deg``, ``camera_polar_deg``, ``f_R``, ``f_T``,
         ``f_R_stderr``, ``f_T_stderr`` (lists; the stderr of an azimuth average is
@@ -117,12 +117,12 @@ def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float
     else:
         cams = np.array([[0.0, 0.0, -1.0]])
     tally = trace(scene, light, cams, int(photons), int(seed), estimator=estimator, absorption=absorption)
-    t_ball = float(ballistic_transmittance(scene, light, rays_per_light=16)[0])
+    t_ballistic = float(ballistic_transmittance(scene, light, rays_per_light=16)[0])
     out = {
         "optical_depth": float(optical_depth), "albedo": float(albedo), "g": float(g),
         "incidence_deg": float(incidence_deg),
-        "R": float(tally.R[0]), "T": float(tally.T[0]) + t_ball, "T_scattered": float(tally.T[0]),
-        "T_ballistic": t_ball, "T_ballistic_sampled": float(tally.T_ballistic_sampled[0]), "A": float(tally.A[0]),
+        "R": float(tally.R[0]), "T": float(tally.T[0]) + t_ballistic, "T_scattered": float(tally.T[0]),
+        "T_b": t_ballistic, "T_b_sampled": float(tally.t_ballistic_sampled[0]), "A": float(tally.A[0]),
         "R_stderr": float(tally.R_stderr[0]), "T_stderr": float(tally.T_stderr[0]),
         "A_stderr": float(tally.A_stderr[0]),
         "photons": int(photons), "seed": int(seed), "segments": int(tally.segments), "seconds": float(tally.seconds),

@@ -35,19 +35,18 @@ import numpy as np
 
 from sim.instrument import Instrument
 from sim.presets import Preset
+from sim.sweepfile import COLUMNS, SweepFile, sidecar, write_sweep
 from weave.errors import InputError
 
 MIN_BATCHES = 4  # fewest batches behind a reported standard error
-DEFAULT_REL_ERROR = 0.02  # the issue's benchmark setting
+DEFAULT_REL_ERROR = 0.02  # median relative standard error of a default sweep
 DEFAULT_BATCH_PHOTONS = 1024  # photons per light direction per batch
 SIGNAL_FRACTION = 0.01  # points below this fraction of the peak scattered value do not steer --rel-error
 # Rays per light direction of the exact T_b (sim.ballistic's golden-ratio lattice): within 7e-4 (relative)
 # of 262 144 rays on the plain sample, far below the Monte Carlo error, at a quarter of the time of 65 536.
 DEFAULT_BALLISTIC_RAYS = 16384
 SIDES = {"T": ("T",), "R": ("R",), "both": ("T", "R")}
-TALLIED = ("f_scattered", "R", "T", "A", "T_ballistic_sampled")  # tracer Tally fields averaged over batches
-COLUMNS = ("light_elevation_deg", "light_azimuth_deg", "camera_elevation_deg", "camera_azimuth_deg",
-           "side", "bsstdf", "bsstdf_scattered", "stderr")
+TALLIED = ("f_scattered", "R", "T", "A", "t_ballistic_sampled")  # tracer Tally fields averaged over batches
 
 
 @dataclass
@@ -115,6 +114,29 @@ class SweepResult:
 
     def __len__(self) -> int:
         return len(self.columns["bsstdf"])
+
+    def write(self, csv_path, *, exr: bool = True) -> dict:
+        """Write ``SWEEP.csv`` with its sidecar ``SWEEP.json`` and image ``SWEEP.exr``, all or nothing
+        (:func:`sim.sweepfile.write_sweep`).
+
+        Returns
+        -------
+        dict of str -> Path : the files written (``csv``, ``json``, ``exr``).
+        """
+        return write_sweep(self, csv_path, exr=exr)
+
+    def time_breakdown(self, write_seconds: float = 0.0) -> dict:
+        """Where the time went, seconds: ``JIT``, ``tracing``, ``ballistic``, ``start+geometry+scene``
+        (Mitsuba start, the tile, the scene: 0 for a sweep of a ready scene) and ``I/O`` (reading the
+        draft and ``write_seconds`` of writing)."""
+        t = self.timings
+        return {"JIT": t["jit"], "tracing": t["tracing"], "ballistic": t["ballistic"],
+                "start+geometry+scene": t.get("start", 0.0) + t.get("geometry", 0.0) + t.get("scene", 0.0),
+                "I/O": t.get("read", 0.0) + write_seconds}
+
+    def as_sweep_file(self) -> SweepFile:
+        """The sweep as :func:`sim.sweepfile.read_sweep` would read it back from disk (no files written)."""
+        return SweepFile(columns=dict(self.columns), sidecar=sidecar(self, {}))
 
     def side_block(self, name: str, side: str) -> np.ndarray:
         """Column ``name`` of one side as an (L, C) array (light configuration x camera configuration)."""
@@ -337,7 +359,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
     return SweepResult(columns=columns, preset=preset, sides=sides, light_angles=preset.light_angles,
                        t_ballistic=t_ballistic, R=r.mean, T=t.mean + t_ballistic, A=a.mean, T_scattered=t.mean,
                        R_stderr=r.stderr, T_stderr=t.stderr, A_stderr=a.stderr,
-                       t_ballistic_sampled=stats["T_ballistic_sampled"].mean, photons=per_batch * f_stats.n,
+                       t_ballistic_sampled=stats["t_ballistic_sampled"].mean, photons=per_batch * f_stats.n,
                        batches=f_stats.n,
                        seconds=seconds, median_rel_error=rel, converged=converged, timings=timings, meta=meta)
 
@@ -354,17 +376,12 @@ def _table(preset: Preset, sides: tuple, scattered: np.ndarray, stderr: np.ndarr
            instrument: Instrument) -> tuple[dict, float | None]:
     """The per-row columns (side blocks in order, each (L, C) block raveled row-major: SPEC order)
     and the exposure's saturation level, sr^-1 (None without exposure emulation)."""
-    n_l, n_c = preset.n_lights, preset.n_cameras
-    lights = np.repeat(preset.light_angles, n_c, axis=0)  # light outer
-    cams = np.tile(preset.camera_angles, (n_l, 1))  # camera inner
+    rows = preset.rows(sides[0])
     k = len(sides)
     total = scattered + peak
     columns = {
-        "light_elevation_deg": np.tile(lights[:, 0], k),
-        "light_azimuth_deg": np.tile(lights[:, 1], k),
-        "camera_elevation_deg": np.tile(cams[:, 0], k),
-        "camera_azimuth_deg": np.tile(cams[:, 1], k),
-        "side": np.repeat(np.array(sides), n_l * n_c),
+        **{axis: np.tile(rows[axis], k) for axis in COLUMNS[:4]},
+        "side": np.repeat(np.array(sides), len(preset)),
         # (L, k*C) -> side blocks of (L, C), each raveled light-major
         "bsstdf": _side_major(total, k),
         "bsstdf_scattered": _side_major(scattered, k),

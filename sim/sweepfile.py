@@ -1,16 +1,23 @@
-"""Sweep files: the CSV of SPEC.md, its sidecar JSON and an OpenEXR image of the sweep.
+"""Sweep files, one module for the stage that writes them (``sim``) and those that read them (``fit``).
 
 ``SWEEP.csv``
-    Header line, then one row per configuration: :data:`sim.sweep.COLUMNS` in that
-    order, then extras (``clipped``, ``below_floor`` as 0/1). Floats are written in
-    Python's shortest round-trip form, so reading gives back the same numbers.
-``SWEEP.json`` (same stem)
-    Metadata: fabric, parameters, seed, photons, batches, instrument, preset, variant,
-    version, timings; ``ballistic``: per light direction (file order) a record
+    Header line, then one row per configuration: :data:`COLUMNS` in that order (SPEC.md),
+    then extras (``clipped``, ``below_floor`` as 0/1). Floats are written in Python's
+    shortest round-trip form, so reading gives back the same numbers. Reading accepts
+    measured files in the same layout: ``bsstdf_scattered`` and ``stderr`` may be empty
+    (read as NaN), the flag columns may say 0/1, true/false or yes/no (empty reads as 0).
+``SWEEP.json`` (same stem, the *sidecar*)
+    Metadata, its keys named by the ``SIDECAR_*`` constants below: ``fabric`` (file, title,
+    ends, picks, ``cover`` and ``optical_depth``: what the ``paper`` model's ρ and τ are
+    fixed from), ``parameters``, ``seed``, ``photons``, ``batches``, ``instrument``
+    (``aperture_deg``, ``source_radius_deg``), ``preset``, ``variant``, ``version``,
+    ``timings``; ``ballistic``: per light direction (file order) a record
     ``{light_elevation_deg, light_azimuth_deg, T_b, T_b_sampled}`` with the exact ballistic
     transmittance (and the tracer's sampled estimate of it, a cross-check);
     ``hemispherical``: the same records with ``R``, ``T`` (total: ``T_scattered`` + ``T_b``),
     ``T_scattered``, ``A`` and their standard errors ``R_stderr``, ``T_stderr``, ``A_stderr``.
+    A measured sweep may come without a sidecar, or with one that gives only ``ballistic``
+    (``T_b`` per light direction) and ``instrument``.
 ``SWEEP.exr`` (same stem)
     One row per (side, light configuration) in file order, one column per camera
     configuration, so pixel (row, col) is CSV data row ``row * C + col``; float32
@@ -19,7 +26,9 @@
     hold the rows' (side, light elevation, light azimuth) and the columns' (camera
     elevation, camera azimuth) as JSON.
 
-:func:`write_sweep` writes all of them whole or not at all.
+:func:`write_sweep` writes all of them whole or not at all; :func:`read_sweep` reads a CSV
+and its sidecar into a :class:`SweepFile`. The module needs numpy and OpenEXR only (no
+Mitsuba), so ``fit`` reads sweeps with it.
 """
 
 from __future__ import annotations
@@ -28,17 +37,47 @@ import contextlib
 import csv
 import io
 import json
+import math
+from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
 
 import numpy as np
 
-from sim.sweep import COLUMNS, SweepResult
+from sim.instrument import Instrument
 from weave.atomic import atomic_path
 from weave.errors import InputError
 
+COLUMNS = ("light_elevation_deg", "light_azimuth_deg", "camera_elevation_deg", "camera_azimuth_deg",
+           "side", "bsstdf", "bsstdf_scattered", "stderr")
+"""The columns every sweep file starts with, in this order (SPEC.md)."""
+OPTIONAL_COLUMNS = ("bsstdf_scattered", "stderr")
+"""Columns a measured file may leave empty (read as NaN)."""
 FLAG_COLUMNS = ("clipped", "below_floor")
+"""Extra 0/1 columns: ``clipped`` (saturated: the true value is at least ``bsstdf``) and
+``below_floor`` (at the exposure's floor: the true value is at most ``bsstdf``)."""
+FLAG_WORDS = {"0": False, "1": True, "false": False, "true": True, "no": False, "yes": True, "": False}
+"""What a flag cell may say (compared in lower case)."""
+SIDES = ("T", "R")
+ANGLE_RANGES = {"light_elevation_deg": (0.0, 90.0), "camera_elevation_deg": (0.0, 90.0),
+                "light_azimuth_deg": (-360.0, 360.0), "camera_azimuth_deg": (-360.0, 360.0)}
+"""Inclusive ranges of the angle columns, degrees."""
 EXR_CHANNELS = {"total": "bsstdf", "scattered": "bsstdf_scattered", "stderr": "stderr", "clipped": "clipped"}
+
+# Sidecar keys that readers rely on, named once.
+SIDECAR_FABRIC = "fabric"
+FABRIC_COVER = "cover"
+"""Cover factor of the draft (fraction of the sample plane covered by yarn), in ``fabric``."""
+FABRIC_OPTICAL_DEPTH = "optical_depth"
+"""Mean optical depth across one yarn (σ_t × mean thickness, warp and weft averaged), in ``fabric``."""
+SIDECAR_BALLISTIC = "ballistic"
+SIDECAR_HEMISPHERICAL = "hemispherical"
+SIDECAR_INSTRUMENT = "instrument"
+SIDECAR_TIMINGS = "timings"
+LIGHT_ELEVATION = "light_elevation_deg"
+LIGHT_AZIMUTH = "light_azimuth_deg"
+T_B = "T_b"
+T_B_SAMPLED = "T_b_sampled"
 
 
 def sidecar_path(csv_path) -> Path:
@@ -59,21 +98,131 @@ def version() -> str:
         return "unknown"
 
 
-def write_sweep(result: SweepResult, csv_path, *, metadata: dict | None = None, exr: bool = True) -> dict:
-    """Write the CSV, its sidecar JSON and (optionally) the EXR image, all or nothing.
+@dataclass(frozen=True)
+class BallisticTable:
+    """The ballistic transmittance T_b per light direction and the instrument that smears its delta.
+
+    Attributes
+    ----------
+    light_elevation_deg, light_azimuth_deg : (L,) float, degrees
+        The light directions (azimuth in [0, 360)).
+    t_ballistic : (L,) float
+        T_b per light direction: the fraction of the incident power crossing unscattered.
+    instrument : Instrument
+        Aperture and source size of the instrument that recorded the sweep.
+    """
+
+    light_elevation_deg: np.ndarray
+    light_azimuth_deg: np.ndarray
+    t_ballistic: np.ndarray
+    instrument: Instrument = field(default_factory=Instrument)
+
+    @classmethod
+    def from_sidecar(cls, sidecar: dict, where: str = "") -> "BallisticTable | None":
+        """The table of a sidecar's ``ballistic`` records and ``instrument``; None when it has none.
+
+        Raises
+        ------
+        InputError
+            Records that are not ``{light_elevation_deg, light_azimuth_deg, T_b}`` objects with
+            numbers, or an instrument out of range.
+        """
+        records = sidecar.get(SIDECAR_BALLISTIC)
+        if not records:
+            return None
+        try:
+            columns = [np.array([float(r[key]) for r in records]) for key in (LIGHT_ELEVATION, LIGHT_AZIMUTH, T_B)]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"ballistic must be a list of {{{LIGHT_ELEVATION}, {LIGHT_AZIMUTH}, {T_B}}} "
+                             f"records ({type(exc).__name__}: {exc})", file=where, section=SIDECAR_BALLISTIC) from None
+        if not np.all(np.isfinite(columns[2]) & (columns[2] >= 0) & (columns[2] <= 1)):
+            raise InputError(f"{T_B} must lie in [0, 1]", file=where, section=SIDECAR_BALLISTIC)
+        entry = sidecar.get(SIDECAR_INSTRUMENT) or {}
+        default = Instrument()
+        try:
+            instrument = Instrument(aperture_deg=float(entry.get("aperture_deg", default.aperture_deg)),
+                                    source_radius_deg=float(entry.get("source_radius_deg",
+                                                                      default.source_radius_deg)))
+        except (TypeError, ValueError, AttributeError) as exc:
+            raise InputError(f"instrument must give aperture_deg and source_radius_deg as numbers ({exc})",
+                             file=where, section=SIDECAR_INSTRUMENT) from None
+        return cls(columns[0], columns[1] % 360.0, columns[2], instrument)
+
+    def at(self, light_elevation_deg, light_azimuth_deg, tol_deg: float = 1e-2) -> np.ndarray:
+        """T_b (n,) of each point's light direction: the tabulated one within ``tol_deg``, else 0."""
+        el = np.asarray(light_elevation_deg, dtype=float)
+        az = np.asarray(light_azimuth_deg, dtype=float) % 360.0
+        d_el = np.abs(el[:, None] - self.light_elevation_deg[None, :])
+        d_az = np.abs((az[:, None] - self.light_azimuth_deg[None, :] + 180.0) % 360.0 - 180.0)
+        dist = d_el + d_az
+        k = np.argmin(dist, axis=1)
+        return np.where(dist[np.arange(len(k)), k] < tol_deg, self.t_ballistic[k], 0.0)
+
+    def peak(self, light_elevation_deg, light_azimuth_deg, incident, outgoing) -> np.ndarray:
+        """The instrument's view of the ballistic delta (n,), sr^-1, at each point
+        (:meth:`sim.instrument.Instrument.ballistic_peak_at`)."""
+        return self.instrument.ballistic_peak_at(self.at(light_elevation_deg, light_azimuth_deg), incident, outgoing)
+
+    def to_records(self, t_ballistic_sampled=None) -> list:
+        """The sidecar's ``ballistic`` records (with the tracer's sampled T_b when given)."""
+        extra = {} if t_ballistic_sampled is None else {T_B_SAMPLED: t_ballistic_sampled}
+        return light_records(self.light_elevation_deg, self.light_azimuth_deg, T_b=self.t_ballistic, **extra)
+
+
+def light_records(light_elevation_deg, light_azimuth_deg, **values) -> list:
+    """One JSON record per light direction: its angles and ``values`` (each (L,)), NaN as null."""
+    return [{LIGHT_ELEVATION: float(el), LIGHT_AZIMUTH: float(az),
+             **{key: _json_number(v[i]) for key, v in values.items()}}
+            for i, (el, az) in enumerate(zip(light_elevation_deg, light_azimuth_deg))]
+
+
+@dataclass(frozen=True)
+class SweepFile:
+    """A sweep table with its sidecar, as read from disk (or as a finished sweep would be written).
+
+    Attributes
+    ----------
+    columns : dict of str -> (n,) array
+        :data:`COLUMNS` and any extras: angles and values as float (degrees, sr^-1; NaN where a
+        measured file left ``bsstdf_scattered`` or ``stderr`` empty), ``side`` as ``"T"``/``"R"``,
+        the flag columns as bool, other extras as float (or str where not numeric).
+    sidecar : dict
+        The sidecar JSON; empty when the sweep has none (a measured file).
+    source : str
+        The CSV it came from ("" for a sweep not read from disk).
+    """
+
+    columns: dict
+    sidecar: dict = field(default_factory=dict)
+    source: str = ""
+
+    def __len__(self) -> int:
+        return len(self.columns["bsstdf"])
+
+    @property
+    def ballistic(self) -> BallisticTable | None:
+        """The sidecar's ballistic transmittance and instrument, None when absent."""
+        return BallisticTable.from_sidecar(self.sidecar, str(sidecar_path(self.source)) if self.source else "")
+
+
+def write_sweep(result, csv_path, *, exr: bool = True) -> dict:
+    """Write a finished sweep's CSV, its sidecar JSON and (optionally) the EXR image, all or nothing.
 
     Parameters
     ----------
-    result : SweepResult
+    result : sim.sweep.SweepResult
     csv_path : path
         The CSV; the other files take its stem.
-    metadata : dict, optional
-        Merged into the sidecar (``fabric``, ``parameters``, ``variant``, more ``timings``).
     exr : bool
 
     Returns
     -------
     dict of str -> Path : ``csv``, ``json`` and ``exr`` (when written).
+
+    Raises
+    ------
+    InputError
+        A name that is not a .csv (the three files would collide).
     """
     paths = {"csv": Path(csv_path), "json": sidecar_path(csv_path)}
     if exr:
@@ -85,7 +234,7 @@ def write_sweep(result: SweepResult, csv_path, *, metadata: dict | None = None, 
     with contextlib.ExitStack() as stack:
         tmp = {kind: stack.enter_context(atomic_path(path)) for kind, path in paths.items()}
         tmp["csv"].write_text(format_csv(result.columns), encoding="utf-8")
-        tmp["json"].write_text(json.dumps(sidecar(result, paths, metadata), indent=2, allow_nan=False) + "\n",
+        tmp["json"].write_text(json.dumps(sidecar(result, paths), indent=2, allow_nan=False) + "\n",
                                encoding="utf-8")
         if exr:
             write_exr(tmp["exr"], result)
@@ -93,7 +242,7 @@ def write_sweep(result: SweepResult, csv_path, *, metadata: dict | None = None, 
 
 
 def format_csv(columns: dict) -> str:
-    """The CSV text of a sweep table (:data:`sim.sweep.COLUMNS` first, then extras)."""
+    """The CSV text of a sweep table (:data:`COLUMNS` first, then extras)."""
     names = list(COLUMNS) + [c for c in columns if c not in COLUMNS]
     cells = []
     for name in names:
@@ -111,31 +260,26 @@ def format_csv(columns: dict) -> str:
     return buf.getvalue()
 
 
-def sidecar(result: SweepResult, paths: dict, metadata: dict | None = None) -> dict:
-    """The sidecar record of a sweep (see the module docstring)."""
-    def per_light(**values) -> list:
-        return [{"light_elevation_deg": float(el), "light_azimuth_deg": float(az),
-                 **{key: _json_number(v[i]) for key, v in values.items()}}
-                for i, (el, az) in enumerate(result.light_angles)]
-
+def sidecar(result, paths: dict) -> dict:
+    """The sidecar record of a finished sweep (module docstring): its settings, ``result.meta``
+    (fabric, parameters, variant, ... where the caller added them) and per-light records."""
+    angles = result.light_angles
+    per_light = {"light_elevation_deg": angles[:, 0], "light_azimuth_deg": angles[:, 1]}
+    ballistic = BallisticTable(angles[:, 0], angles[:, 1], result.t_ballistic)
     record = {
         "format": "weave-sim sweep", "version": version(),
-        "files": {kind: path.name for kind, path in paths.items()},
+        "files": {kind: Path(path).name for kind, path in paths.items()},
         "columns": list(COLUMNS) + [c for c in result.columns if c not in COLUMNS],
         "rows": len(result), "sides": list(result.sides),
         "photons": result.photons, "batches": result.batches,
         "median_rel_error": _json_number(result.median_rel_error), "converged": result.converged,
         **result.meta,
-        "ballistic": per_light(T_b=result.t_ballistic, T_b_sampled=result.t_ballistic_sampled),
-        "hemispherical": per_light(R=result.R, R_stderr=result.R_stderr, T=result.T, T_stderr=result.T_stderr,
-                                   T_scattered=result.T_scattered, A=result.A, A_stderr=result.A_stderr),
-        "timings": dict(result.timings),
+        SIDECAR_BALLISTIC: ballistic.to_records(result.t_ballistic_sampled),
+        SIDECAR_HEMISPHERICAL: light_records(**per_light, R=result.R, R_stderr=result.R_stderr, T=result.T,
+                                             T_stderr=result.T_stderr, T_scattered=result.T_scattered,
+                                             A=result.A, A_stderr=result.A_stderr),
+        SIDECAR_TIMINGS: dict(result.timings),
     }
-    for key, value in (metadata or {}).items():
-        if key == "timings":
-            record["timings"].update(value)
-        else:
-            record[key] = value
     return record
 
 
@@ -145,8 +289,8 @@ def _json_number(x) -> float | None:
     return x if np.isfinite(x) else None
 
 
-def write_exr(path, result: SweepResult) -> None:
-    """The sweep as an OpenEXR image (module docstring), written to ``path`` as it is."""
+def write_exr(path, result) -> None:
+    """A finished sweep as an OpenEXR image (module docstring), written to ``path`` as it is."""
     import OpenEXR
 
     n_c = result.preset.n_cameras
@@ -181,69 +325,114 @@ def read_sweep_exr(path) -> tuple[dict, list, list]:
 
 
 def read_sidecar(csv_path) -> dict:
-    """The sidecar JSON of a sweep CSV."""
-    path = sidecar_path(csv_path)
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as exc:
-        raise InputError("no sidecar JSON beside the sweep", file=str(path)) from exc
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON: {exc.msg}", file=str(path), line=exc.lineno) from exc
-
-
-def read_sweep_csv(path) -> dict:
-    """Read a sweep CSV (simulated or measured) into columns.
-
-    Returns
-    -------
-    dict of str -> (n,) array
-        Angles and values as float (an empty cell, as measured files may have in
-        ``bsstdf_scattered`` and ``stderr``, reads as NaN), ``side`` as str, the flag
-        columns as bool, other extras as float.
+    """The sidecar JSON of a sweep CSV; ``{}`` when there is none (a measured sweep).
 
     Raises
     ------
     InputError
-        Missing file, header not starting with :data:`sim.sweep.COLUMNS`, a row of the wrong
-        length, a value that is not a number, a side other than T or R; naming file and line.
+        A sidecar that is not valid JSON or does not hold an object.
+    """
+    path = sidecar_path(csv_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return {}
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the sidecar: {exc}", file=str(path)) from None
+    try:
+        record = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON: {exc.msg}", file=str(path), line=exc.lineno) from None
+    if not isinstance(record, dict):
+        raise InputError("the sidecar must hold a JSON object", file=str(path))
+    return record
+
+
+def read_sweep(path) -> SweepFile:
+    """Read a sweep CSV (simulated or measured) and its sidecar.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV (SPEC.md layout); the sidecar is the JSON of the same stem, if any.
+
+    Returns
+    -------
+    SweepFile
+
+    Raises
+    ------
+    InputError
+        Missing or unreadable file, a header not starting with :data:`COLUMNS`, a row of the
+        wrong length, a value that is not a finite number (empty allowed only in
+        :data:`OPTIONAL_COLUMNS`), an angle outside :data:`ANGLE_RANGES`, a negative ``stderr``,
+        a side other than T or R, a flag other than :data:`FLAG_WORDS`, no data rows, or a
+        bad sidecar; naming file, line and column.
     """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise InputError("no such sweep file", file=str(path)) from exc
+    except FileNotFoundError:
+        raise InputError("no such sweep file", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the sweep: {exc}", file=str(path)) from None
     reader = csv.reader(io.StringIO(text))
-    header = [h.strip() for h in next(reader, [])]
-    if tuple(header[:len(COLUMNS)]) != COLUMNS:
-        raise InputError(f"the header must start with {','.join(COLUMNS)}", file=str(path), line=1)
-    raw = {name: [] for name in header}
-    for lineno, row in enumerate(reader, start=2):
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise InputError(f"{len(row)} values where the header has {len(header)}", file=str(path), line=lineno)
-        for name, cell in zip(header, row):
-            raw[name].append((cell.strip(), lineno))
-    return {name: _column(name, cells, path) for name, cells in raw.items()}
+    try:
+        header = [h.strip() for h in next(reader, [])]
+        if tuple(header[:len(COLUMNS)]) != COLUMNS:
+            raise InputError(f"the header must start with {','.join(COLUMNS)}", file=str(path), line=1)
+        raw = {name: [] for name in header}
+        for row in reader:
+            lineno = reader.line_num
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) != len(header):
+                raise InputError(f"{len(row)} values where the header has {len(header)}", file=str(path),
+                                 line=lineno)
+            for name, cell in zip(header, row):
+                raw[name].append((cell.strip(), lineno))
+    except csv.Error as exc:
+        raise InputError(f"not a CSV file: {exc}", file=str(path), line=reader.line_num) from None
+    if not raw["bsstdf"]:
+        raise InputError("no data rows after the header", file=str(path))
+    columns = {name: _column(name, cells, path) for name, cells in raw.items()}
+    return SweepFile(columns=columns, sidecar=read_sidecar(path), source=str(path))
 
 
 def _column(name: str, cells: list, path: Path) -> np.ndarray:
-    """One CSV column converted to its type, errors naming the line."""
+    """One CSV column converted to its type, errors naming the line and the column."""
+    def fail(message, lineno):
+        raise InputError(message, file=str(path), line=lineno, section=name)
+
     if name == "side":
         for value, lineno in cells:
-            if value not in ("T", "R"):
-                raise InputError(f"side must be T or R, not {value!r}", file=str(path), line=lineno, section=name)
+            if value not in SIDES:
+                fail(f"side must be T or R, not {value!r}", lineno)
         return np.array([v for v, _ in cells], dtype="<U1")
     if name in FLAG_COLUMNS:
-        truth = {"0": False, "1": True, "false": False, "true": True}
         for value, lineno in cells:
-            if value.lower() not in truth:
-                raise InputError(f"a flag is 0 or 1, not {value!r}", file=str(path), line=lineno, section=name)
-        return np.array([truth[v.lower()] for v, _ in cells], dtype=bool)
-    out = np.empty(len(cells))
-    for i, (value, lineno) in enumerate(cells):
+            if value.lower() not in FLAG_WORDS:
+                fail(f"a flag is 0/1, true/false or yes/no, not {value!r}", lineno)
+        return np.array([FLAG_WORDS[v.lower()] for v, _ in cells], dtype=bool)
+    if name not in COLUMNS:  # an extra column: numbers where it holds numbers, else text
         try:
-            out[i] = float(value) if value else np.nan
-        except ValueError as exc:
-            raise InputError(f"not a number: {value!r}", file=str(path), line=lineno, section=name) from exc
+            return np.array([float(v) if v else math.nan for v, _ in cells])
+        except ValueError:
+            return np.array([v for v, _ in cells])
+    out = np.empty(len(cells))
+    lo_hi = ANGLE_RANGES.get(name)
+    for i, (value, lineno) in enumerate(cells):
+        if not value and name in OPTIONAL_COLUMNS:
+            out[i] = math.nan
+            continue
+        try:
+            out[i] = float(value)
+        except ValueError:
+            fail(f"{name} must be a number, not {value!r}", lineno)
+        if not math.isfinite(out[i]):
+            fail(f"{name} must be finite, not {value!r}", lineno)
+        if lo_hi and not lo_hi[0] <= out[i] <= lo_hi[1]:
+            fail(f"{name} must lie in [{lo_hi[0]:g}, {lo_hi[1]:g}], not {value}", lineno)
+        if name == "stderr" and out[i] < 0:
+            fail(f"stderr must not be negative, not {value}", lineno)
     return out

@@ -30,7 +30,7 @@ mode, and it compiles to a single kernel):
 Walks are bounded: a photon still alive after ``max_collisions`` collisions is
 booked as absorbed and reported in :attr:`Tally.truncated`. Photons leaving through
 the front are reflection R, through the back transmission: T if scattered at least
-once, :attr:`Tally.T_ballistic_sampled` if not. Per photon,
+once, :attr:`Tally.t_ballistic_sampled` if not. Per photon,
 R + T + T_b + A = 1 exactly with ``absorption="survival"`` and in expectation with
 ``"weight"`` (Russian roulette).
 
@@ -84,7 +84,7 @@ class Tally:
         Its standard error from the photon-to-photon spread (photons are independent).
     R, T, A : (L,) float
         Hemispherical reflectance, scattered transmittance, absorptance.
-    T_ballistic_sampled : (L,) float
+    t_ballistic_sampled : (L,) float
         Fraction of photons that left through the back without a collision.
     R_stderr, T_stderr, A_stderr : (L,) float
         Standard errors of R, T (scattered) and A.
@@ -103,7 +103,7 @@ class Tally:
     R: np.ndarray
     T: np.ndarray
     A: np.ndarray
-    T_ballistic_sampled: np.ndarray
+    t_ballistic_sampled: np.ndarray
     R_stderr: np.ndarray
     T_stderr: np.ndarray
     A_stderr: np.ndarray
@@ -166,7 +166,7 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
     active = mi.Bool(True)             # still travelling
     R = mi.Float(0.0)                  # weight left through the front
     T = mi.Float(0.0)                  # weight left through the back after scattering
-    Tb = mi.Float(0.0)                 # weight left through the back unscattered
+    t_ballistic = mi.Float(0.0)                 # weight left through the back unscattered
     A = mi.Float(0.0)                  # weight absorbed
     trunc = mi.Float(0.0)              # weight cut at max_collisions (part of A)
     segs = mi.UInt32(0)                # ray segments traced by this lane
@@ -187,7 +187,7 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
             esc = ~here & escaped
             R = dr.select(esc & (d.z > 0), R + w, R)
             T = dr.select(esc & (d.z < 0) & (depth > 0), T + w, T)
-            Tb = dr.select(esc & (d.z < 0) & (depth == 0), Tb + w, Tb)
+            t_ballistic = dr.select(esc & (d.z < 0) & (depth == 0), t_ballistic + w, t_ballistic)
             if dr.hint(estimator == "bins", mode="scalar"):
                 # Baseline: scattered photons leaving inside an aperture cone, per cone solid angle
                 count = esc & (depth > 0)
@@ -241,7 +241,7 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
         u2 = rng.next_float32(scatter)
         d = dr.select(scatter, hg_sample(d, g, u1, u2), d)
 
-    return R, T, Tb, A, trunc, segs
+    return R, T, t_ballistic, A, trunc, segs
 
 
 def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
@@ -320,7 +320,7 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
     outs = _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption,
                  float(np.cos(np.radians(aperture_half_angle_deg))), int(max_collisions), float(shadow_roulette))
     dr.eval(tally, *outs)
-    R, T, Tb, A, trunc = (o.numpy().reshape(n_lights, per).astype(np.float64) for o in outs[:5])
+    R, T, t_ballistic, A, trunc = (o.numpy().reshape(n_lights, per).astype(np.float64) for o in outs[:5])
     segments = int(outs[5].numpy().astype(np.int64).sum())
     f = tally.numpy().reshape(n_lights, per, n_cams_py).astype(np.float64)
     seconds = time.perf_counter() - start
@@ -329,6 +329,6 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         return x.mean(axis=1), x.std(axis=1, ddof=1) / np.sqrt(per)
 
     (f_mean, f_err), (R_m, R_e), (T_m, T_e), (A_m, A_e) = (mean_err(x) for x in (f, R, T, A))
-    return Tally(f_scattered=f_mean, f_stderr=f_err, R=R_m, T=T_m, A=A_m, T_ballistic_sampled=Tb.mean(axis=1),
+    return Tally(f_scattered=f_mean, f_stderr=f_err, R=R_m, T=T_m, A=A_m, t_ballistic_sampled=t_ballistic.mean(axis=1),
                  R_stderr=R_e, T_stderr=T_e, A_stderr=A_e, truncated=trunc.mean(axis=1), photons=per,
                  segments=segments, seconds=seconds)

@@ -19,7 +19,7 @@ class Tally:
     R: np.ndarray
     T: np.ndarray
     A: np.ndarray
-    T_ballistic_sampled: np.ndarray
+    t_ballistic_sampled: np.ndarray
     photons: int
     segments: int
     seconds: float
@@ -75,5 +75,5 @@ class StandInTracer:
         t = 0.4 + 0.01 * rng.standard_normal(n_l)
         r = 0.2 + 0.01 * rng.standard_normal(n_l)
         t_b = ballistic(None, light_dirs)
-        return Tally(f_scattered=f, R=r, T=t, A=1 - r - t - t_b, T_ballistic_sampled=t_b,
+        return Tally(f_scattered=f, R=r, T=t, A=1 - r - t - t_b, t_ballistic_sampled=t_b,
                      photons=photons_per_light * n_l, segments=10 * photons_per_light * n_l, seconds=0.0)

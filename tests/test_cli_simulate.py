@@ -22,8 +22,8 @@ def wif(tmp_path):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--rel-error", "0.05", "--photons", "1000"], "--rel-error and --photons exclude each other"),
-    (["--side", "X"], "--side must be T, R or both"),
+    (["--rel-error", "0.05", "--photons", "1000"], "either a photon budget or a relative-error target"),
+    (["--side", "X"], "side must be one of T, R, both"),
     (["--preset", "nope"], "no such preset"),
     (["--aperture-deg", "0", "--source-radius-deg", "0"], "cannot both be 0"),
     (["--dynamic-range-db", "-3"], "dynamic range"),
@@ -71,9 +71,9 @@ def test_end_to_end_small_sweep(tmp_path, shared_data, mi, capsys):
                  "--dynamic-range-db", "30", "--plot", str(tmp_path / "out" / "sweep.png"), "--no-progress"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
-    from sim.sweepfile import read_sidecar, read_sweep_csv
+    from sim.sweepfile import read_sidecar, read_sweep
 
-    cols = read_sweep_csv(out)
+    cols = read_sweep(out).columns
     assert len(cols["bsstdf"]) == 2 * 4 * 6 and "clipped" in cols
     assert np.all(cols["bsstdf_scattered"] >= 0)
     meta = read_sidecar(out)

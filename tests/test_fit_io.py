@@ -9,13 +9,14 @@ import json
 import numpy as np
 import pytest
 
-from fit.ballistic import ballistic_peak
 from fit.fitting import fit_sweep
 from fit.params_file import read_params, write_params
 from fit.prediction import ballistic_offset as predict_offset
 from fit.sources import load_sweep
-from fit.sweep_csv import COLUMNS, read_sweep
+from fit.sweep_csv import read_sweep_data
 from fit.synthetic import synthetic_sweep
+from sim.instrument import Instrument
+from sim.sweepfile import COLUMNS
 from weave.errors import InputError
 from weave.frame import direction
 from weave_sim_cli.main import main
@@ -50,7 +51,7 @@ def sweep_csv(tmp_path):
 
 def test_reads_both_sides_in_the_spec_frame(sweep_csv):
     path, t, r = sweep_csv
-    data_t = read_sweep(path, side="T")
+    data_t = read_sweep_data(path, side="T")
     data_r = load_sweep(path, side="R")
     assert len(data_t) == len(data_r) == 1920
     assert np.allclose(data_t.value, t.value, rtol=1e-10) and np.allclose(data_r.value, r.value, rtol=1e-10)
@@ -63,7 +64,7 @@ def test_reads_both_sides_in_the_spec_frame(sweep_csv):
 def test_measured_layout_with_blank_columns_and_clipped_flags(tmp_path):
     t = synthetic_sweep("two-lobe", TRUTH_T, 0.0, clip_db=20.0)
     path = write_csv(tmp_path / "measured.csv", [t], clipped=True, blank_optional=True)
-    data = read_sweep(path)
+    data = read_sweep_data(path)
     assert data.stderr is None and data.below_floor is None
     assert np.array_equal(data.clipped, t.clipped) and data.clipped.any()
 
@@ -76,9 +77,9 @@ def test_below_floor_column_and_instrument_keys_of_the_simulator(tmp_path):
     text = path.read_text().splitlines()
     text = [text[0] + ",below_floor"] + [line + (",1" if i % 7 == 0 else ",0") for i, line in enumerate(text[1:])]
     path.write_text("\n".join(text) + "\n")
-    data = read_sweep(path)
+    data = read_sweep_data(path)
     assert data.below_floor.sum() == len(range(0, len(t), 7))
-    assert data.ballistic["aperture_deg"] == 0.5 and data.ballistic["source_deg"] == 0.0
+    assert data.ballistic.instrument == Instrument(aperture_deg=0.5, source_radius_deg=0.0)
     peak = predict_offset(data)
     assert np.all(np.isfinite(peak)) and peak.max() > 0
 
@@ -89,7 +90,8 @@ def test_below_floor_column_and_instrument_keys_of_the_simulator(tmp_path):
     (lambda rows: rows[2].__setitem__(2, "95"), r"line 3 \[camera_elevation_deg\]"),
     (lambda rows: rows[5].__setitem__(4, "X"), r"line 6 \[side\]"),
     (lambda rows: rows[7].__setitem__(5, "nan"), r"line 8 \[bsstdf\]: .*finite"),
-    (lambda rows: rows.__setitem__(slice(1, None), []), "no rows with side T"),
+    (lambda rows: rows.__setitem__(slice(1, None), []), "no data rows"),
+    (lambda rows: rows.__setitem__(slice(1, None), [r for r in rows[1:] if r[4] == "R"]), "no rows with side T"),
 ])
 def test_bad_csv_names_file_line_and_column(tmp_path, sweep_csv, edit, message):
     path, _, _ = sweep_csv
@@ -99,7 +101,7 @@ def test_bad_csv_names_file_line_and_column(tmp_path, sweep_csv, edit, message):
     with open(bad, "w", newline="") as fh:
         csv.writer(fh).writerows(rows)
     with pytest.raises(InputError, match=message) as err:
-        read_sweep(bad)
+        read_sweep_data(bad)
     assert "bad.csv" in str(err.value)
 
 
@@ -119,21 +121,21 @@ def test_incidence_limit_keeps_only_light_directions_near_the_normal(sweep_csv):
 def test_unknown_suffix_and_missing_file(tmp_path):
     with pytest.raises(InputError, match="unknown sweep format"):
         load_sweep(tmp_path / "sweep.txt")
-    with pytest.raises(InputError, match="cannot read"):
-        read_sweep(tmp_path / "absent.csv")
+    with pytest.raises(InputError, match="no such sweep file"):
+        read_sweep_data(tmp_path / "absent.csv")
 
 
 def test_ballistic_peak_from_sidecar_is_a_known_offset(tmp_path):
     """A sweep with an instrument-smeared ballistic peak: the two-lobe fit sees only the scattered part."""
     t = synthetic_sweep("two-lobe", TRUTH_T, 0.01, 3, camera_elevations=np.arange(10.0, 89.0, 0.5))
     t_b = 0.02 + 0.001 * (t.light_elevation_deg - 40.0)
-    t.value = t.value + ballistic_peak(t_b, t.incident, t.outgoing)
+    t.value = t.value + Instrument().ballistic_peak_at(t_b, t.incident, t.outgoing)
     records = [{"light_elevation_deg": float(e), "light_azimuth_deg": float(a), "T_b": float(0.02 + 0.001 * (e - 40))}
                for e, a in {(float(e), float(a)) for e, a in zip(t.light_elevation_deg, t.light_azimuth_deg)}]
     path = write_csv(tmp_path / "ballistic.csv", [t], sidecar={"ballistic": records,
-                                                               "instrument": {"aperture_deg": 1.0, "source_deg": 1.0}})
-    data = read_sweep(path)
-    assert data.ballistic is not None and len(data.ballistic["T_b"]) == 48
+                                                               "instrument": {"aperture_deg": 1.0, "source_radius_deg": 1.0}})
+    data = read_sweep_data(path)
+    assert data.ballistic is not None and len(data.ballistic.t_ballistic) == 48
     result = fit_sweep(data, "two-lobe")
     assert np.all(np.abs(result.theta - TRUTH_T) < 4 * result.stderr)
     assert result.metrics["max_abs_log10"] < 0.06

@@ -7,10 +7,10 @@ import warnings
 import numpy as np
 import pytest
 
-from fit.ballistic import ballistic_peak, instrument_kernel
 from fit.hg import hg, hg_derivatives, hg_inverse_cdf
 from fit.lobes import lobe
 from fit.models import MODEL_NAMES, get_model
+from sim.instrument import Instrument
 from weave.errors import InputError
 from weave.frame import direction
 
@@ -168,10 +168,11 @@ def test_ballistic_kernel_integrates_to_one_and_peak_to_t_b():
     dirs = (np.cos(aa)[..., None] * axis[0] + (np.sin(aa) * np.cos(pp))[..., None] * e1[0]
             + (np.sin(aa) * np.sin(pp))[..., None] * e2[0]).reshape(-1, 3)
     dw = (np.sin(aa) * (a[1] - a[0]) * (2 * np.pi / 360)).reshape(-1)
-    k = instrument_kernel(dirs, np.repeat(axis, len(dirs), 0))
+    instrument = Instrument()
+    k = instrument.kernel(np.arccos(np.clip(dirs @ axis[0], -1.0, 1.0)))
     assert np.sum(k * dw) == pytest.approx(1.0, rel=5e-3)
     inc = np.repeat(-axis, len(dirs), 0)
-    f = ballistic_peak(np.full(len(dirs), 0.07), inc, dirs)
+    f = instrument.ballistic_peak_at(np.full(len(dirs), 0.07), inc, dirs)
     assert np.sum(f * np.abs(dirs[:, 2]) * dw) == pytest.approx(0.07, rel=5e-3)
 
 

@@ -57,15 +57,15 @@ def test01_total_R_T_match_adding_doubling(grid_results, albedo, g, tau, inciden
 def test02_ballistic_is_exact_and_matches_sampled(grid_results):
     for (albedo, g, tau, inc), res in grid_results.items():
         exact = np.exp(-tau / np.cos(np.radians(inc)))
-        assert res["T_ballistic"] == pytest.approx(exact, rel=2e-4, abs=1e-7)
+        assert res["T_b"] == pytest.approx(exact, rel=2e-4, abs=1e-7)
         n = res["photons"]
         sigma = np.sqrt(exact * (1 - exact) / n)
-        assert abs(res["T_ballistic_sampled"] - exact) <= 4 * sigma + 1e-6
+        assert abs(res["T_b_sampled"] - exact) <= 4 * sigma + 1e-6
 
 
 def test03_energy_in_expectation(grid_results):
     for res in grid_results.values():
-        total = res["R"] + res["T_scattered"] + res["T_ballistic_sampled"] + res["A"]
+        total = res["R"] + res["T_scattered"] + res["T_b_sampled"] + res["A"]
         err = np.sqrt(res["R_stderr"] ** 2 + res["T_stderr"] ** 2 + res["A_stderr"] ** 2)
         assert abs(total - 1.0) <= 4 * err + 1e-5
 

@@ -14,11 +14,11 @@ def test01_json_output_has_the_contract_fields(mi, capsys):
                "--photons", "20000", "--seed", "3", "--json"])
     assert rc == 0
     res = json.loads(capsys.readouterr().out)
-    for key in ("R", "T", "T_ballistic", "A", "R_stderr", "T_stderr"):
+    for key in ("R", "T", "T_b", "A", "R_stderr", "T_stderr"):
         assert key in res and np.isfinite(res[key])
     # exact up to float32 and the surface offset (~3e-5 mm of medium skipped on entry)
-    assert abs(res["T_ballistic"] / np.exp(-1 / np.cos(np.radians(30))) - 1) < 1e-4
-    assert 0 < res["R"] < 1 and res["T_ballistic"] < res["T"] < 1
+    assert abs(res["T_b"] / np.exp(-1 / np.cos(np.radians(30))) - 1) < 1e-4
+    assert 0 < res["R"] < 1 and res["T_b"] < res["T"] < 1
     err = np.sqrt(res["R_stderr"] ** 2 + res["T_stderr"] ** 2 + res["A_stderr"] ** 2)
     assert abs(res["R"] + res["T"] + res["A"] - 1) < 4 * err + 1e-3
 

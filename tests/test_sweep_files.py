@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from sweep_standin import StandInTracer, ballistic
@@ -9,7 +11,8 @@ from sweep_standin import StandInTracer, ballistic
 import sim.sweepfile as sweepfile
 from sim.instrument import Exposure, Instrument
 from sim.presets import load_preset
-from sim.sweep import COLUMNS, simulate_sweep
+from sim.sweep import simulate_sweep
+from sim.sweepfile import COLUMNS
 from weave.errors import InputError
 
 
@@ -22,12 +25,13 @@ def result():
 
 def test_round_trip(tmp_path, result):
     out = tmp_path / "sub" / "sweep.csv"
-    paths = sweepfile.write_sweep(result, out, metadata={"fabric": {"file": "plain.wif"}, "variant": "v",
-                                                         "timings": {"read": 0.5}})
+    described = dataclasses.replace(result, meta={**result.meta, "fabric": {"file": "plain.wif"}, "variant": "v"},
+                                    timings={**result.timings, "read": 0.5})
+    paths = described.write(out)
     assert paths == {"csv": out, "json": tmp_path / "sub" / "sweep.json", "exr": tmp_path / "sub" / "sweep.exr"}
     header = out.read_text().splitlines()[0].split(",")
     assert header == list(COLUMNS) + ["clipped", "below_floor"]
-    back = sweepfile.read_sweep_csv(out)
+    back = sweepfile.read_sweep(out).columns
     for name, col in result.columns.items():
         np.testing.assert_array_equal(back[name], col)  # exact: shortest round-trip floats
     meta = sweepfile.read_sidecar(out)
@@ -79,33 +83,39 @@ def test_sweep_name_must_not_clash_with_its_sidecar(tmp_path, result):
     ("a,b\n", 1, "header"),
     (",".join(COLUMNS) + "\n40,0,10,0,T,1,1\n", 2, "7 values"),
     (",".join(COLUMNS) + "\n40,0,10,0,T,1,1,0\n40,0,12,0,X,1,1,0\n", 3, "side"),
-    (",".join(COLUMNS) + "\n40,0,10,0,T,one,1,0\n", 2, "not a number"),
+    (",".join(COLUMNS) + "\n40,0,10,0,T,one,1,0\n", 2, "must be a number"),
+    (",".join(COLUMNS) + "\n40,0,10,0,T,nan,1,0\n", 2, "must be finite"),
+    (",".join(COLUMNS) + "\n40,0,10,0,T,1,1,-0.1\n", 2, "must not be negative"),
+    (",".join(COLUMNS) + "\n40,0,95,0,T,1,1,0\n", 2, "must lie in"),
     (",".join(COLUMNS) + ",clipped\n40,0,10,0,T,1,1,0,maybe\n", 2, "flag"),
 ])
 def test_reader_names_the_line(tmp_path, text, line, match):
     path = tmp_path / "bad.csv"
     path.write_text(text)
     with pytest.raises(InputError, match=match) as err:
-        sweepfile.read_sweep_csv(path)
+        sweepfile.read_sweep(path)
     assert err.value.line == line and err.value.file == str(path)
 
 
 def test_reader_takes_measured_rows_with_empty_cells(tmp_path):
     path = tmp_path / "measured.csv"
     path.write_text(",".join(COLUMNS) + "\n40,0,10,0,T,0.25,,\n")
-    cols = sweepfile.read_sweep_csv(path)
+    sweep = sweepfile.read_sweep(path)
+    cols = sweep.columns
+    assert sweep.sidecar == {} and sweep.ballistic is None
     assert cols["bsstdf"][0] == 0.25 and np.isnan(cols["bsstdf_scattered"][0]) and np.isnan(cols["stderr"][0])
 
 
 def test_fit_reader_takes_our_files(tmp_path, result):
-    fit_csv = pytest.importorskip("fit.sweep_csv")
+    from fit.sweep_csv import read_sweep_data
+
     out = tmp_path / "sweep.csv"
     sweepfile.write_sweep(result, out, exr=False)
-    data = fit_csv.read_sweep(out, side="T")
+    data = read_sweep_data(out, side="T")
     assert len(data) == 1920
     np.testing.assert_allclose(data.value, result.columns["bsstdf"][:1920])
     np.testing.assert_array_equal(data.clipped, result.columns["clipped"][:1920])
-    np.testing.assert_allclose(data.ballistic["T_b"], result.t_ballistic)
+    np.testing.assert_array_equal(data.ballistic.t_ballistic, result.t_ballistic)
 
 
 def test_figure(tmp_path, result):

@@ -22,7 +22,7 @@ def test01_long_walks_albedo_0999_depth_50_end_in_bounded_time(mi):
     start = time.perf_counter()
     res = run_slab(50.0, 0.999, 0.0, 0.0, photons=4000, seed=9)
     assert time.perf_counter() - start < 120
-    total = res["R"] + res["T_scattered"] + res["T_ballistic_sampled"] + res["A"]
+    total = res["R"] + res["T_scattered"] + res["T_b_sampled"] + res["A"]
     err = np.sqrt(res["R_stderr"] ** 2 + res["T_stderr"] ** 2 + res["A_stderr"] ** 2)
     assert abs(total - 1) <= 4 * err + 1e-5, (total, err)
     R_ad, T_ad = ad_totals(0.999, 50.0, 0.0, 16)

@@ -2,11 +2,12 @@
 
 Stages, each the same code as its own subcommand (so they cannot drift apart):
 
-1. ``info --json``      -> ``DIR/info.json`` and ``DIR/drawdown.png``
-2. ``geometry``         -> ``DIR/tile.ply`` and ``DIR/tile.png``
-3. ``simulate``         -> ``DIR/sweep.csv`` (+ ``.json``, ``.exr``) and ``DIR/sweep.png``
-4. ``fit --model auto`` -> ``DIR/params.json`` and ``DIR/fit.png``
-5. ``export --format md`` -> ``DIR/params.md``
+1. ``info --json``         -> ``DIR/info.json``
+2. ``drawdown``            -> ``DIR/drawdown.png``
+3. ``geometry``            -> ``DIR/tile.ply`` and ``DIR/tile.png``
+4. ``simulate``            -> ``DIR/sweep.csv`` (+ ``.json``, ``.exr``) and ``DIR/sweep.png``
+5. ``fit --model auto``    -> ``DIR/params.json`` and ``DIR/fit.png``
+6. ``export --format md``  -> ``DIR/params.md``
 
 Every file is written whole or not at all; a failing stage stops the run with its
 own message and exit status, leaving the earlier stages' files in place.

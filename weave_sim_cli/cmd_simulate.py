@@ -10,7 +10,6 @@ and what took it.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import time
 from pathlib import Path
@@ -57,110 +56,51 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    result, paths, timings = execute(args)
-    print(summary(result, paths, timings, Path(args.fabric).name))
+    result, paths, seconds_writing = execute(args)
+    print(summary(result, paths, seconds_writing, Path(args.fabric).name))
     return 0
 
 
 def execute(args):
-    """Do the work of ``simulate`` for parsed ``args``.
+    """Do the work of ``simulate`` for parsed ``args``: check the outputs, :func:`sim.simulate_draft`,
+    :meth:`~sim.sweep.SweepResult.write` and the figure.
 
     Returns
     -------
     result : sim.sweep.SweepResult
     paths : dict of str -> Path
         The files written (``csv``, ``json``, ``exr``; ``png`` with ``--plot``).
-    timings : dict of str -> float, seconds
-        ``start`` (Mitsuba variant), ``read`` (WIF), ``geometry`` (tile), ``scene``, ``write`` (all files).
+    seconds_writing : float
     """
+    from sim import simulate_draft
     from sim.instrument import Exposure, Instrument
-    from sim.presets import load_preset
-    from sim.sweep import DEFAULT_BATCH_PHOTONS, SIDES, check_budget, simulate_sweep
 
-    # ---- every check before any work
-    if args.rel_error is not None and args.photons is not None:
-        raise InputError("--rel-error and --photons exclude each other: give one budget", section="--rel-error")
-    if args.side not in SIDES:
-        raise InputError(f"--side must be T, R or both, not {args.side!r}", section="--side")
-    batch_photons = DEFAULT_BATCH_PHOTONS if args.batch_photons is None else args.batch_photons
-    check_budget(side=args.side, photons=args.photons, rel_error=args.rel_error, seed=args.seed,
-                 batch_photons=batch_photons, max_seconds=args.max_seconds)
-    fabric, output = Path(args.fabric), Path(args.output)
-    if not fabric.is_file():
-        raise InputError("no such WIF file", file=str(fabric))
+    # ---- every check before any work (simulate_draft checks the rest before tracing)
+    output = Path(args.output)
     _check_output(output, ".csv", "-o")
     if args.plot:
         _check_output(Path(args.plot), ".png", "--plot")
-    preset = load_preset(args.preset)
     exposure = Exposure(args.dynamic_range_db) if args.dynamic_range_db is not None else None
     instrument = Instrument(aperture_deg=args.aperture_deg, source_radius_deg=args.source_radius_deg,
                             exposure=exposure)
-    overrides = {field: _per_system(getattr(args, attr), option)
-                 for field, attr, option in (("sigma_t_per_mm", "sigma_t", "--sigma-t"),
-                                             ("albedo", "albedo", "--albedo"), ("g", "g", "--g"))}
+    per_system = {field: _per_system(getattr(args, attr), option)
+                  for field, attr, option in (("sigma_t_per_mm", "sigma_t", "--sigma-t"),
+                                              ("albedo", "albedo", "--albedo"), ("g", "g", "--g"))}
+    optics = {system: {f: v[i] for f, v in per_system.items() if v} for i, system in enumerate(("warp", "weft"))}
 
-    from sim.variant import set_variant
-
-    timings = {}
+    result = simulate_draft(args.fabric, preset=args.preset, side=args.side, rel_error=args.rel_error,
+                            photons=args.photons, seed=args.seed, optics=optics, variant=args.variant,
+                            progress=not args.no_progress, batch_photons=args.batch_photons,
+                            max_seconds=args.max_seconds, instrument=instrument)
     t0 = time.perf_counter()
-    variant = set_variant(args.variant).variant()  # checks --variant, starts Mitsuba
-    timings["start"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    from weave.analysis import cover_factor
-    from weave.private_settings import override, settings
-    from weave.wif import read_wif
-
-    draft = read_wif(fabric)
-    config = settings(draft)
-    for i, system in enumerate(("warp", "weft")):
-        config = override(config, system, **{f: v[i] if v else None for f, v in overrides.items()})
-    timings["read"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    from sim.optics import optics_from_settings
-    from sim.scene import build_scene
-    from weave.geometry import tile_from_draft
-
-    tile = tile_from_draft(draft)
-    timings["geometry"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    optics = optics_from_settings(config)
-    scene = build_scene(tile, optics)
-    timings["scene"] = time.perf_counter() - t0
-
-    result = simulate_sweep(scene, preset, side=args.side, photons=args.photons, rel_error=args.rel_error,
-                            seed=args.seed, batch_photons=batch_photons,
-                            instrument=instrument, max_seconds=args.max_seconds, progress=not args.no_progress)
-
-    from sim.sweepfile import write_sweep
-
-    t0 = time.perf_counter()
-    metadata = {
-        "fabric": {"file": str(fabric), "title": draft.title, "ends": draft.ends, "picks": draft.picks,
-                   # what the `paper` model's ρ and τ are fixed from (fit/fitting.py: paper_fixes)
-                   "cover": float(cover_factor(draft)["total"]), "optical_depth": _optical_depth(draft, optics)},
-        "parameters": {"optics": {s: dataclasses.asdict(o) for s, o in optics.items()},
-                       "settings": dataclasses.asdict(config),
-                       "tile": {"period_mm": [float(v) for v in tile.period],
-                                "z_range_mm": [float(v) for v in tile.z_range],
-                                "triangles": tile.triangle_count, "tolerance_mm": float(tile.tolerance_mm)}},
-        "variant": variant,
-        "timings": timings,
-    }
-    paths = write_sweep(result, output, metadata=metadata)
+    paths = result.write(output)
     if args.plot:
         from sim.sweep_plot import plot_sweep
 
-        plot_sweep(result.columns, args.plot, title=f"{fabric.name}: {preset.name}, {variant}")
+        plot_sweep(result.columns, args.plot,
+                   title=f"{Path(args.fabric).name}: {result.preset.name}, {result.meta['variant']}")
         paths["png"] = Path(args.plot)
-    timings["write"] = time.perf_counter() - t0
-    return result, paths, timings
-
-
-def _optical_depth(draft, optics) -> float:
-    """Mean optical depth across one yarn, σ_t × mean thickness, averaged over warp and weft."""
-    thickness = {"warp": draft.warp_thickness_mm.mean(), "weft": draft.weft_thickness_mm.mean()}
-    return float(sum(optics[s].sigma_t_per_mm * thickness[s] for s in thickness) / 2.0)
+    return result, paths, time.perf_counter() - t0
 
 
 def _check_output(path: Path, suffix: str, option: str) -> None:
@@ -183,7 +123,7 @@ def _per_system(values, option: str):
     return (values[0], values[-1])
 
 
-def summary(result, paths, timings: dict, fabric: str) -> str:
+def summary(result, paths, seconds_writing: float, fabric: str) -> str:
     """The text printed after a run: a few light directions, the error, the time and what took it."""
     lines = [f"{fabric}: {len(result)} rows ({'+'.join(result.sides)}) -> "
              + ", ".join(str(p) for p in paths.values())]
@@ -197,10 +137,7 @@ def summary(result, paths, timings: dict, fabric: str) -> str:
     state = "" if result.converged else ", stopped by --max-seconds before the target"
     lines.append(f"  median rel. error {result.median_rel_error:.4f}{goal} after {result.batches} batches, "
                  f"{result.photons} photons per light direction{state}")
-    t = result.timings
-    parts = {"JIT": t["jit"], "tracing": t["tracing"], "ballistic": t["ballistic"],
-             "start+geometry+scene": timings.get("start", 0) + timings.get("geometry", 0) + timings.get("scene", 0),
-             "I/O": timings.get("read", 0) + timings.get("write", 0)}
+    parts = result.time_breakdown(seconds_writing)
     total = sum(parts.values())
     lines.append(f"  time {total:.1f} s: " + ", ".join(f"{k} {v:.1f} s" for k, v in parts.items())
                  + f"; dominated by {max(parts, key=parts.get)}")

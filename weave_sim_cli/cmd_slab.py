@@ -36,6 +36,6 @@ def run(args) -> int:
         print(json.dumps(res, indent=2))
     else:
         print(f"R = {res['R']:.5f} ± {res['R_stderr']:.5f}   T = {res['T']:.5f} ± {res['T_stderr']:.5f} "
-              f"(ballistic {res['T_ballistic']:.5f})   A = {res['A']:.5f} ± {res['A_stderr']:.5f}   "
+              f"(ballistic {res['T_b']:.5f})   A = {res['A']:.5f} ± {res['A_stderr']:.5f}   "
               f"[{res['photons']} photons, {res['seconds']:.2f} s]")
     return 0

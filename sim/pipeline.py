@@ -1,0 +1,242 @@
+"""A draft's sweep in one call: WIF -> draft -> yarn tile -> tracer scene -> sweep with its sidecar record.
+
+:func:`simulate_draft` is what ``weave-sim simulate`` runs; scripts, notebooks, the benchmarks
+and the tests call it the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sim.instrument import Instrument
+from sim.optics import YarnOptics, optics_from_settings
+from sim.presets import Preset, load_preset
+from sim.sweep import DEFAULT_BATCH_PHOTONS, SweepResult, check_budget, simulate_sweep
+from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC
+from weave.analysis import cover_factor
+from weave.draft import Draft
+from weave.errors import InputError
+from weave.private_settings import WeaveSimSettings, override, settings
+from weave.tile import Tile
+from weave.wif import read_wif
+
+SYSTEMS = ("warp", "weft")
+OPTICS_FIELDS = tuple(f.name for f in dataclasses.fields(YarnOptics))
+
+
+def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: float | None = None,
+                   photons: int | None = None, seed: int = 0, optics: Mapping | None = None,
+                   variant: str | None = None, progress: bool = False,
+                   batch_photons: int | None = None, max_seconds: float | None = None,
+                   instrument: Instrument | None = None) -> SweepResult:
+    """Simulate the virtual gonioreflectometer's sweep of a weaving draft.
+
+    Parameters
+    ----------
+    draft_or_path : weave.draft.Draft, str, Path or PreparedFabric
+        The draft, the WIF file to read it from, or a fabric already prepared by
+        :func:`prepare_fabric` (its optics and variant are used; ``optics`` and ``variant``
+        must then be None).
+    preset : str, Path or sim.presets.Preset
+        The sweep layout: a built-in name (``"ogm3"``, SPEC.md), a preset JSON file or a
+        loaded preset.
+    side : {"T", "R", "both"}
+        Transmission (cameras on the back), reflection (front) or both.
+    rel_error : float in (0, 1), optional
+        Add batches until the median relative standard error of the sweep is at most this
+        (:func:`sim.sweep.median_relative_error`); the default budget (0.02) when neither
+        ``rel_error`` nor ``photons`` is given.
+    photons : int, optional
+        Fixed budget instead: photons per light direction, all batches together.
+    seed : int >= 0
+        Same seed, same variant: the same numbers.
+    optics : mapping, optional
+        Overrides of the yarns' optics per yarn system (:func:`prepare_fabric`).
+    variant : str, optional
+        Mitsuba variant (``llvm_ad_mono`` by default, or ``$WEAVE_SIM_VARIANT``; the
+        ``cuda_ad_*`` twins on a GPU).
+    progress : bool
+        A progress bar with the time left on stderr (when it is a terminal).
+    batch_photons : int, optional
+        Photons per light direction in one batch (default
+        :data:`sim.sweep.DEFAULT_BATCH_PHOTONS`).
+    max_seconds : float, optional
+        Stop adding batches after this many seconds (the result says ``converged=False``).
+    instrument : sim.instrument.Instrument, optional
+        Camera aperture, source size and exposure emulation (default 1°, 1°, none).
+
+    Returns
+    -------
+    SweepResult
+        The sweep; ``meta`` holds the sidecar record of the fabric (``fabric``: file, title,
+        ends, picks, cover, optical depth), the ``parameters`` it was simulated with (optics,
+        settings, tile) and the ``variant``; ``timings`` the seconds spent on each stage
+        (``start``, ``read``, ``geometry``, ``scene``, then the sweep's own). Write it with
+        :meth:`SweepResult.write`.
+
+    Raises
+    ------
+    InputError
+        An unreadable draft, a bad override, budget, preset or variant (checked before any
+        tracing).
+
+    Examples
+    --------
+    >>> from sim import simulate_draft                                    # doctest: +SKIP
+    >>> sweep = simulate_draft("wif_samples/plain.wif", rel_error=0.05)    # doctest: +SKIP
+    >>> sweep.write("out/plain.csv")                                      # doctest: +SKIP
+    """
+    batch_photons = DEFAULT_BATCH_PHOTONS if batch_photons is None else batch_photons
+    check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed, batch_photons=batch_photons,
+                 max_seconds=max_seconds)
+    layout = preset if isinstance(preset, Preset) else load_preset(preset)
+    if isinstance(draft_or_path, PreparedFabric):
+        if optics is not None or variant is not None:
+            raise InputError("a prepared fabric has its optics and variant already: give neither", section="optics")
+        fabric = draft_or_path
+    else:
+        fabric = prepare_fabric(draft_or_path, optics=optics, variant=variant)
+    result = simulate_sweep(fabric.scene, layout, side=side, photons=photons, rel_error=rel_error, seed=seed,
+                            batch_photons=batch_photons, instrument=instrument, max_seconds=max_seconds,
+                            progress=progress)
+    return dataclasses.replace(result, meta={**result.meta, **fabric.sidecar_record()},
+                               timings={**result.timings, **fabric.timings})
+
+
+@dataclass(frozen=True)
+class PreparedFabric:
+    """A draft made ready for tracing: its settings, the yarns' optics, the tile and the scene.
+
+    Attributes
+    ----------
+    draft : weave.draft.Draft
+    settings : weave.private_settings.WeaveSimSettings
+        The ``[PRIVATE WEAVE-SIM]`` settings with the optics overrides applied.
+    optics : dict ``{"warp": YarnOptics, "weft": YarnOptics}``
+    tile : weave.tile.Tile
+        The periodic yarn tile (lengths in mm).
+    scene : sim.scene.TracerScene
+    variant : str
+        The Mitsuba variant the scene was built in.
+    timings : dict of str -> float, seconds
+        ``start`` (Mitsuba), ``read`` (draft and settings), ``geometry`` (tile), ``scene``.
+    """
+
+    draft: Draft
+    settings: WeaveSimSettings
+    optics: dict
+    tile: Tile
+    scene: object
+    variant: str
+    timings: dict = field(default_factory=dict)
+
+    def sidecar_record(self) -> dict:
+        """The sweep sidecar's ``fabric``, ``parameters`` and ``variant`` entries (:mod:`sim.sweepfile`)."""
+        tile = self.tile
+        return {
+            SIDECAR_FABRIC: {"file": self.draft.source, "title": self.draft.title, "ends": self.draft.ends,
+                             "picks": self.draft.picks, FABRIC_COVER: float(cover_factor(self.draft)["total"]),
+                             FABRIC_OPTICAL_DEPTH: mean_optical_depth(self.draft, self.optics)},
+            "parameters": {"optics": {s: dataclasses.asdict(o) for s, o in self.optics.items()},
+                           "settings": dataclasses.asdict(self.settings),
+                           "tile": {"period_mm": [float(v) for v in tile.period],
+                                    "z_range_mm": [float(v) for v in tile.z_range],
+                                    "triangles": tile.triangle_count, "tolerance_mm": float(tile.tolerance_mm)}},
+            "variant": self.variant,
+        }
+
+
+def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str | None = None,
+                   tolerance_mm: float | None = None) -> PreparedFabric:
+    """Read a draft (if given a path), apply optics overrides, build its yarn tile and tracer scene.
+
+    Parameters
+    ----------
+    draft_or_path : weave.draft.Draft or str or Path
+    optics : mapping, optional
+        Overrides of the yarns' optics per yarn system: ``{"warp": {...}, "weft": {...}}``,
+        each a :class:`sim.optics.YarnOptics` or a mapping with any of ``sigma_t_per_mm``
+        (1/mm), ``albedo`` and ``g``. What is not given comes from the draft's
+        ``[PRIVATE WEAVE-SIM]`` section (or the defaults of
+        :class:`weave.private_settings.YarnSettings`).
+    variant : str, optional
+        Mitsuba variant (default ``$WEAVE_SIM_VARIANT`` or ``llvm_ad_mono``); it is set
+        before the scene is built.
+    tolerance_mm : float, optional
+        Geometric tolerance of the yarn meshes, mm (default: that of
+        :func:`weave.geometry.tile_from_draft`).
+
+    Returns
+    -------
+    PreparedFabric
+
+    Raises
+    ------
+    InputError
+        A missing or bad WIF file, a bad override or an unknown variant.
+    """
+    overrides = _optics_overrides(optics)
+    if not isinstance(draft_or_path, Draft) and not Path(draft_or_path).is_file():
+        raise InputError("no such WIF file", file=str(draft_or_path))
+
+    from sim.variant import set_variant
+
+    timings = {}
+    t0 = time.perf_counter()
+    variant = set_variant(variant).variant()  # checks the variant, starts Mitsuba
+    timings["start"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    draft = draft_or_path if isinstance(draft_or_path, Draft) else read_wif(draft_or_path)
+    config = settings(draft)
+    for system, fields in overrides.items():
+        config = override(config, system, **fields)
+    timings["read"] = time.perf_counter() - t0
+
+    from sim.scene import build_scene
+    from weave.geometry import tile_from_draft
+
+    t0 = time.perf_counter()
+    tile = tile_from_draft(draft, tolerance_mm=tolerance_mm)
+    timings["geometry"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    yarn_optics = optics_from_settings(config)
+    scene = build_scene(tile, yarn_optics)
+    timings["scene"] = time.perf_counter() - t0
+    return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,
+                          variant=variant, timings=timings)
+
+
+def mean_optical_depth(draft: Draft, optics: Mapping) -> float:
+    """Mean optical depth across one yarn: σ_t × mean thickness, averaged over warp and weft.
+
+    Parameters
+    ----------
+    draft : Draft
+    optics : mapping ``{"warp": YarnOptics, "weft": YarnOptics}``
+    """
+    thickness = {"warp": draft.warp_thickness_mm.mean(), "weft": draft.weft_thickness_mm.mean()}
+    return float(sum(optics[s].sigma_t_per_mm * thickness[s] for s in thickness) / 2.0)
+
+
+def _optics_overrides(optics: Mapping | None) -> dict:
+    """``optics`` as ``{system: {field: value}}`` for :func:`weave.private_settings.override`."""
+    if optics is None:
+        return {}
+    if not isinstance(optics, Mapping) or set(optics) - set(SYSTEMS):
+        raise InputError(f"optics overrides are a mapping with the keys {' and '.join(SYSTEMS)}", section="optics")
+    out = {}
+    for system, value in optics.items():
+        fields = dataclasses.asdict(value) if isinstance(value, YarnOptics) else dict(value)
+        unknown = set(fields) - set(OPTICS_FIELDS)
+        if unknown:
+            raise InputError(f"unknown optics field(s) {', '.join(sorted(unknown))} for the {system}; "
+                             f"use {', '.join(OPTICS_FIELDS)}", section="optics")
+        out[system] = {k: (None if v is None else float(v)) for k, v in fields.items()}
+    return out
+
+
