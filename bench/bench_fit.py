@@ -17,8 +17,6 @@ Writes into OUT_DIR (default ``bench/results/``):
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import sys
 import time
 from pathlib import Path
@@ -28,11 +26,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from fit.fitting import run_optimizer, TrackedObjective, data_scale, fit_sweep, start_points  # noqa: E402
+from bench.results_io import write_records  # noqa: E402
+from fit.fitting import fit_sweep  # noqa: E402
 from fit.models import get_model  # noqa: E402
 from fit.objective import Objective  # noqa: E402
+from fit.optimizer import TrackedObjective, run_optimizer  # noqa: E402
+from fit.starts import data_scale, start_points  # noqa: E402
 from fit.synthetic import synthetic_sweep  # noqa: E402
-from weave.atomic import atomic_path, write_text  # noqa: E402
+from weave.atomic import atomic_path  # noqa: E402
 
 TRUTH = {"two-lobe": [0.3, 0.2, 0.4, 0.9], "two-lobe-path": [0.3, 0.2, 0.4, 0.9, 0.6],
          "two-lobe-aniso": [0.3, 0.2, 0.4, 0.9, 0.3], "reflect-lobe": [0.25, 0.08, 0.6]}
@@ -64,7 +65,7 @@ def run_local(objective: Objective, name: str, budget: int, scale: float) -> tup
     t0 = time.perf_counter()
     best = np.inf
     for x0 in start_points(objective, scale, STARTS, seed=0):
-        best = min(best, run_optimizer(_opt(name, lower, upper, budget), TrackedObjective(objective), x0)[1])
+        best = min(best, run_optimizer(_opt(name, lower, upper, budget), TrackedObjective(objective), x0).loss)
     return time.perf_counter() - t0, best, objective.evaluations
 
 
@@ -74,7 +75,7 @@ def run_global(objective: Objective, name: str, budget: int, scale: float) -> tu
     objective.evaluations = 0
     x0 = start_points(objective, scale, 1, seed=0)[0]
     t0 = time.perf_counter()
-    loss = run_optimizer(_opt(name, lower, upper, budget), TrackedObjective(objective), x0)[1]
+    loss = run_optimizer(_opt(name, lower, upper, budget), TrackedObjective(objective), x0).loss
     return time.perf_counter() - t0, loss, objective.evaluations
 
 
@@ -109,7 +110,7 @@ def timing(starts_check: int) -> list[dict]:
     times = []
     for _ in range(5):
         t0 = time.perf_counter()
-        result = fit_sweep(data, "two-lobe")
+        result = fit_sweep(data, model="two-lobe")
         times.append(time.perf_counter() - t0)
     rows.append({"what": "two-lobe fit, 1920 points, 12 starts, LD_LBFGS (median of 5)",
                  "seconds": float(np.median(times)), "evaluations": result.fit_info["evaluations"],
@@ -117,20 +118,11 @@ def timing(starts_check: int) -> list[dict]:
     for name, truth in TRUTH.items():
         data = synthetic_sweep(name, truth, 0.05, 2)
         t0 = time.perf_counter()
-        result = fit_sweep(data, name, starts=starts_check)
+        result = fit_sweep(data, model=name, starts=starts_check)
         rows.append({"what": f"{name}: {starts_check} starts", "seconds": time.perf_counter() - t0,
                      "evaluations": result.fit_info["evaluations"], "starts": starts_check,
                      "starts_at_best": result.fit_info["starts_at_best"]})
     return rows
-
-
-def write_csv(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-    write_text(path, buf.getvalue())
 
 
 def plot(path: Path, rows: list[dict]) -> None:
@@ -167,10 +159,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     out = Path(args.out)
     rows = speed_accuracy(args.quick)
-    write_csv(out / "fit_speed_accuracy.csv", rows)
+    write_records(out / "fit_speed_accuracy.csv", rows, float_format=".6g")
     plot(out / "fit_speed_accuracy.png", rows)
     times = timing(args.starts_check)
-    write_csv(out / "fit_timing.csv", times)
+    write_records(out / "fit_timing.csv", times, float_format=".6g")
     for r in times:
         print(f"{r['what']}: {r['seconds']:.3f} s, {r['evaluations']} evaluations, "
               f"{r['starts_at_best']}/{r['starts']} starts at the best optimum")

@@ -13,12 +13,20 @@ directions.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from fit.compare_plots import plot_polar, plot_profiles, plot_residuals
+from fit.export import Record, table_markdown
+from fit.fitting import fit_sweep
+from fit.klems import read_klems, read_klems_sweep
+from fit.metrics import metrics
+from fit.objective import ObjectiveOptions
+from fit.resample import resample_klems
+from fit.sources import load_sweep
 from fit.sweep_data import SweepData
+from weave.atomic import write_text
 from weave.errors import InputError
 
 
@@ -58,7 +66,7 @@ class Comparison:
     a, b : Dataset
     model : str
     cross : dict
-        ``"A on B"`` and ``"B on A"``: metrics (:func:`fit.fitting.metrics`) of one data
+        ``"A on B"`` and ``"B on A"``: metrics (:func:`fit.metrics.metrics`) of one data
         set's fit on the other's data, in that data's own form.
     layout_metrics : dict
         ``"fit X on data Y"`` -> metrics on the common layout, for all four pairs.
@@ -83,8 +91,6 @@ class Comparison:
 
     def markdown(self) -> str:
         """Tables: parameters (value ± stderr), cross-validation, log₁₀ RMS per light elevation."""
-        from fit.export import Record, table_markdown
-
         records = [Record(d.name, d.fit.to_dict(), d.fit) for d in (self.a, self.b)]
         lines = [f"# Comparison ({self.model})", "", f"- A: `{self.a.path}`", f"- B: `{self.b.path}`", "",
                  "## Parameters", "", table_markdown(records),
@@ -114,14 +120,9 @@ def load_for_comparison(path, side: str = "T", incidence_max_deg: float | None =
     if not Path(path).is_file():
         raise InputError("no such file", file=str(path))
     if suffix == ".xml":
-        from fit.klems import read_klems, read_klems_sweep
-        from fit.resample import resample_klems
-
         bsdf = read_klems(path)  # parsed once for both views
         data = read_klems_sweep(bsdf, side=side, incidence_max_deg=incidence_max_deg, averaging=klems_averaging)
         return data, resample_klems(bsdf, side=side, preset=preset)
-    from fit.sources import load_sweep
-
     data = load_sweep(path, side=side)
     return data, data
 
@@ -151,13 +152,10 @@ def compare(path_a, path_b, model: str = "two-lobe", side: str = "T", incidence_
     -------
     Comparison
     """
-    from fit.fitting import fit_sweep, metrics
-    from fit.objective import ObjectiveOptions
-
     sets = []
     for label, path in (("A", path_a), ("B", path_b)):
         data, layout = load_for_comparison(path, side, incidence_max_deg, klems_averaging, preset)
-        sets.append(Dataset(label, str(path), data, layout, fit_sweep(data, model, **fit_options)))
+        sets.append(Dataset(label, str(path), data, layout, fit_sweep(data, model=model, **fit_options)))
     a, b = sets
     options = ObjectiveOptions()
     cross = {f"{f.label} on {d.label}": metrics(f.fit.predict(d.data), d.data, options) for f, d in ((a, b), (b, a))}
@@ -168,17 +166,11 @@ def compare(path_a, path_b, model: str = "two-lobe", side: str = "T", incidence_
 
 def write_comparison(comparison: Comparison, out_dir) -> list[Path]:
     """Write the tables, both PARAMS.json and the figures into ``out_dir``; return the paths written."""
-    import json
-
-    from fit.compare_plots import plot_polar, plot_profiles, plot_residuals
-    from fit.params_file import write_params
-    from weave.atomic import write_text
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for d in (comparison.a, comparison.b):
-        write_params(d.fit, out / f"{d.label}.params.json")
+        d.fit.write(out / f"{d.label}.params.json")
         written.append(out / f"{d.label}.params.json")
     write_text(out / "comparison.json", json.dumps(comparison.summary(), indent=2, ensure_ascii=False) + "\n")
     write_text(out / "comparison.md", comparison.markdown())
@@ -188,30 +180,3 @@ def write_comparison(comparison: Comparison, out_dir) -> list[Path]:
         written.append(out / name)
     return written
 
-
-def residual_grid(data: SweepData, prediction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """log₁₀(prediction / data) on a (light configuration × camera elevation) grid, for heat maps.
-
-    Only points at the most common camera azimuth are used; cells without a positive
-    value are NaN.
-
-    Returns
-    -------
-    grid : (L, C) float
-    lights : (L, 2) float
-        (elevation, azimuth) of each row, degrees.
-    cameras : (C,) float
-        Camera elevations, degrees.
-    """
-    prediction = np.asarray(prediction, dtype=float)
-    az = np.round(data.camera_azimuth_deg, 3)
-    values, counts = np.unique(az, return_counts=True)
-    arc = az == values[np.argmax(counts)]
-    lights, row = np.unique(np.stack([data.light_elevation_deg[arc], data.light_azimuth_deg[arc]], axis=1).round(6),
-                            axis=0, return_inverse=True)
-    cameras, col = np.unique(data.camera_elevation_deg[arc].round(6), return_inverse=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        residual = np.log10(prediction[arc] / data.value[arc])
-    grid = np.full((len(lights), len(cameras)), np.nan)
-    grid[row.ravel(), col.ravel()] = np.where(np.isfinite(residual), residual, np.nan)
-    return grid, lights, cameras

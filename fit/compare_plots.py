@@ -10,7 +10,7 @@
 * :func:`plot_residuals` — heat maps of log₁₀(fit / data) over (light direction ×
   camera elevation): each data set against its own fit and against the other's.
 
-All write PNG whole or not at all.
+All write PNG whole or not at all; :func:`residual_grid` is the heat maps' data.
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fit.arcs import camera_arc
+from fit.sweep_data import SweepData
 from weave.atomic import atomic_path
 
 COLOURS = {"A": "tab:blue", "B": "tab:orange"}
@@ -35,12 +37,8 @@ def _pyplot():
 
 
 def _arc(data, light_elevation, light_azimuth):
-    """Indices of one camera arc (most common camera azimuth), sorted by camera elevation."""
-    az = np.round(data.camera_azimuth_deg, 3)
-    values, counts = np.unique(az, return_counts=True)
-    sel = ((az == values[np.argmax(counts)]) & np.isclose(data.light_elevation_deg, light_elevation)
-           & np.isclose((data.light_azimuth_deg - light_azimuth + 180.0) % 360.0 - 180.0, 0.0, atol=1e-6))
-    idx = np.flatnonzero(sel)
+    """Indices of the main camera arc for one light direction, sorted by camera elevation."""
+    idx = np.flatnonzero(camera_arc(data, light_elevation, light_azimuth))
     return idx[np.argsort(data.camera_elevation_deg[idx])]
 
 
@@ -49,8 +47,9 @@ def _elevations(comparison):
 
 
 def _log(values):
-    with np.errstate(divide="ignore"):
-        return np.where(values > 0, np.log10(np.maximum(values, 1e-300)), np.nan)
+    """log₁₀ of positive values, NaN elsewhere (not drawn)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(values > 0, np.log10(values), np.nan)
 
 
 def _save(fig, path):
@@ -128,8 +127,6 @@ def plot_polar(comparison, path) -> None:
 
 def plot_residuals(comparison, path) -> None:
     """Heat maps of log₁₀(fit / data) (see the module docstring)."""
-    from fit.compare import residual_grid
-
     plt = _pyplot()
     predictions = _predictions(comparison)
     fig, axes = plt.subplots(2, 2, figsize=(10, 8), squeeze=False)
@@ -148,3 +145,29 @@ def plot_residuals(comparison, path) -> None:
     fig.colorbar(image, ax=axes, shrink=0.8, label="log₁₀(fit / data)")
     fig.suptitle(f"{comparison.model}: residuals; rows: light elevation, then azimuth", fontsize=9)
     _save(fig, path)
+
+
+def residual_grid(data: SweepData, prediction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """log₁₀(prediction / data) on a (light configuration × camera elevation) grid, for heat maps.
+
+    Only points on the main camera arc (:func:`fit.arcs.camera_arc`) are used; cells
+    without a positive value are NaN.
+
+    Returns
+    -------
+    grid : (L, C) float
+    lights : (L, 2) float
+        (elevation, azimuth) of each row, degrees.
+    cameras : (C,) float
+        Camera elevations, degrees.
+    """
+    prediction = np.asarray(prediction, dtype=float)
+    arc = camera_arc(data)
+    lights, row = np.unique(np.stack([data.light_elevation_deg[arc], data.light_azimuth_deg[arc]], axis=1).round(6),
+                            axis=0, return_inverse=True)
+    cameras, col = np.unique(data.camera_elevation_deg[arc].round(6), return_inverse=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        residual = np.log10(prediction[arc] / data.value[arc])
+    grid = np.full((len(lights), len(cameras)), np.nan)
+    grid[row.ravel(), col.ravel()] = np.where(np.isfinite(residual), residual, np.nan)
+    return grid, lights, cameras

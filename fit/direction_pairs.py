@@ -45,17 +45,17 @@ class DirectionPairs:
 
     @cached_property
     def cos_incident(self) -> np.ndarray:
-        """cos θ_i (n,), clipped to [10⁻⁶, 1]."""
+        """cos ϑ_i (n,) (ϑ_i: the light's polar angle), clipped to [10⁻⁶, 1]."""
         return np.clip(self.incident[:, 2], 1e-6, 1.0)
 
     @cached_property
     def cos_outgoing(self) -> np.ndarray:
-        """|cos θ_o| (n,), clipped to [10⁻⁶, 1] (grazing cameras stay finite)."""
+        """|cos ϑ_o| (n,) (ϑ_o: the camera's polar angle), clipped to [10⁻⁶, 1] (grazing cameras stay finite)."""
         return np.clip(np.abs(self.outgoing[:, 2]), 1e-6, 1.0)
 
     @cached_property
     def log_cos_outgoing(self) -> np.ndarray:
-        """ln |cos θ_o| (n,) of :attr:`cos_outgoing` (exit masks)."""
+        """ln |cos ϑ_o| (n,) of :attr:`cos_outgoing` (exit masks)."""
         return np.log(self.cos_outgoing)
 
     def yarn_coordinates(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

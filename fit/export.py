@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from fit.klems import write_klems
+from fit.params_file import fitted_from_doc, read_params_doc
 from weave.errors import InputError
 
 TABLE_FORMATS = ("csv", "json", "md", "latex")
@@ -78,8 +80,6 @@ class Record:
 
 def load_records(paths) -> list[Record]:
     """Read PARAMS.json files (InputError naming the file for anything unreadable)."""
-    from fit.params_file import fitted_from_doc, read_params_doc
-
     records = []
     for path in paths:
         doc = read_params_doc(path)
@@ -275,8 +275,6 @@ def export_klems(records, path, reflection_back=None) -> dict:
     dict
         The matrices written (:func:`fit.klems.write_klems`).
     """
-    from fit.klems import write_klems
-
     by_side = {"T": [r for r in records if r.side == "T"], "R": [r for r in records if r.side == "R"]}
     if len(by_side["T"]) != 1 or len(by_side["R"]) > 1:
         raise InputError(f"klems export needs exactly one transmission fit and at most one reflection fit, got "
@@ -285,9 +283,9 @@ def export_klems(records, path, reflection_back=None) -> dict:
     r = by_side["R"][0] if by_side["R"] else None
     describe = "; ".join(f"{rec.side}: {rec.model} {rec.fitted.values} from {rec.path}"
                          for rec in (t, r, reflection_back) if rec is not None)
-    return write_klems(path, t.fitted.model, t.fitted.theta,
-                       reflection=(r.fitted.model, r.fitted.theta) if r else None,
-                       reflection_back=(reflection_back.fitted.model, reflection_back.fitted.theta)
+    return write_klems(path, t.fitted.model, t.fitted.params,
+                       reflection=(r.fitted.model, r.fitted.params) if r else None,
+                       reflection_back=(reflection_back.fitted.model, reflection_back.fitted.params)
                        if reflection_back else None,
                        name=t.fabric, comment=f"weave-sim export, patch-averaged Klems full basis; {describe}")
 

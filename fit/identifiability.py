@@ -1,11 +1,11 @@
 """Standard errors, correlations and identifiability from the residual Jacobian at the optimum.
 
-With J (m, k) = ∂r/∂θ of the weighted residuals and s² = Σ r² / (m − k) the residual
-variance, cov(θ) ≈ s² (JᵀJ)⁺ (Gauss–Newton; s² absorbs model error, so the errors stay
-honest when the model does not fit to the noise level).
+With J (m, k) = ∂r/∂params of the weighted residuals (k free parameters) and
+s² = Σ r² / (m − k) the residual variance, cov(params) ≈ s² (JᵀJ)⁺ (Gauss–Newton; s²
+absorbs model error, so the errors stay honest when the model does not fit to the noise level).
 
 Identifiability uses the singular values of J with each column expressed per natural
-unit of its parameter (per e-fold, θ ∂/∂θ, for log-coordinate parameters such as
+unit of its parameter (per e-fold, v ∂/∂v for a value v, for log-coordinate parameters such as
 amplitudes; per unit for g and η): its rank, its condition number, and the parameter
 combinations (right singular vectors) that the data determine, or do not.
 """
@@ -33,16 +33,16 @@ def _combination(vector, labels) -> str:
     return " ".join(terms)
 
 
-def analyse(jacobian, parameters, theta) -> dict:
+def analyse(jacobian, parameters, values) -> dict:
     """Identifiability report of a residual Jacobian in physical coordinates.
 
     Parameters
     ----------
     jacobian : (m, k) float
-        ∂r/∂θ for the k free parameters.
+        ∂r/∂params for the k free parameters.
     parameters : sequence of :class:`fit.models.Parameter`
         The free parameters, in column order.
-    theta : (k,) float
+    values : (k,) float
         Their physical values at the optimum.
 
     Returns
@@ -55,7 +55,7 @@ def analyse(jacobian, parameters, theta) -> dict:
         missing combination (their values alone mean little; the combination is known).
     """
     labels = [_label(p) for p in parameters]
-    scale = np.array([t if p.transform == "log" else 1.0 for p, t in zip(parameters, theta)])
+    scale = np.array([v if p.transform == "log" else 1.0 for p, v in zip(parameters, values)])
     js = np.asarray(jacobian, dtype=float) * scale[None, :]
     if js.size == 0:
         return {"parameters": labels, "rank": 0, "free": len(labels), "condition_number": None,

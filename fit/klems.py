@@ -17,11 +17,11 @@ Directions (the WINDOW / Radiance convention, checked against Radiance's own rea
 the tests)
 -----------
 Radiance's BSDF frame R has its +z on the *back* (interior) side; "Front" means light
-arriving from the front (exterior) side, −z_R. A Klems patch (θ, φ) of a block names
+arriving from the front (exterior) side, −z_R. A Klems patch (ϑ, φ) of a block names
 
-* the incident direction (towards the source) ``(−cos φ sin θ, −sin φ sin θ, ±cos θ)``,
+* the incident direction (towards the source) ``(−cos φ sin ϑ, −sin φ sin ϑ, ±cos ϑ)``,
   i.e. azimuth φ + 180° in R, on the side the light comes from, and
-* the outgoing direction (towards the viewer) ``(cos φ sin θ, sin φ sin θ, ±cos θ)``,
+* the outgoing direction (towards the viewer) ``(cos φ sin ϑ, sin φ sin ϑ, ±cos ϑ)``,
   azimuth φ in R, on the side the light leaves to,
 
 with φ counter-clockwise about +z_R. Hence in transmission the same patch index in and
@@ -30,8 +30,8 @@ matrix), and in reflection it is the mirror direction.
 
 SPEC.md's frame has the front at +z. The sample frame is R turned half a turn about its
 x axis, ``(x, y, z)_SPEC = (x, −y, −z)_R``: a proper rotation, so the handedness of a
-twill survives. A front block's incident patch (θ, φ) is then the light at elevation
-90° − θ, azimuth 180° − φ; its outgoing patch the camera at elevation 90° − θ (back side
+twill survives. A front block's incident patch (ϑ, φ) is then the light at elevation
+90° − ϑ, azimuth 180° − φ; its outgoing patch the camera at elevation 90° − ϑ (back side
 for T), azimuth −φ. For a *back* block the light is on −z; :func:`read_klems_sweep`
 turns the sample over (half a turn about the weft, x) so that the light is on +z as
 :class:`fit.sweep_data.SweepData` expects. That frame is R itself: light azimuth φ + 180°,
@@ -86,13 +86,13 @@ def outgoing_face(side: str, face: str) -> str:
     return face if side == "R" else ("back" if face == "front" else "front")
 
 
-def _radiance_vectors(theta, phi, role: str, hemisphere: str) -> np.ndarray:
+def _radiance_vectors(polar, phi, role: str, hemisphere: str) -> np.ndarray:
     """Unit vectors in Radiance's frame R (+z_R = back) for Klems angles in radians."""
     sign = 1.0 if hemisphere == "back" else -1.0
     azimuth_sign = -1.0 if role == "incident" else 1.0
-    st = np.sin(theta)
+    st = np.sin(polar)
     return np.stack(np.broadcast_arrays(azimuth_sign * np.cos(phi) * st, azimuth_sign * np.sin(phi) * st,
-                                        sign * np.cos(theta)), axis=-1)
+                                        sign * np.cos(polar)), axis=-1)
 
 
 def _frame_flip(turned: bool) -> np.ndarray:
@@ -100,12 +100,12 @@ def _frame_flip(turned: bool) -> np.ndarray:
     return np.array([1.0, 1.0, 1.0]) if turned else np.array([1.0, -1.0, -1.0])
 
 
-def patch_vectors(theta, phi, role: str, side: str, face: str, turned: bool = False) -> np.ndarray:
+def patch_vectors(polar, phi, role: str, side: str, face: str, turned: bool = False) -> np.ndarray:
     """Klems angles -> unit vectors in SPEC.md's frame.
 
     Parameters
     ----------
-    theta, phi : array, radians
+    polar, phi : array, radians
         Klems polar angle and azimuth.
     role : {"incident", "outgoing"}
         Incident vectors point towards the light, outgoing towards the viewer.
@@ -121,7 +121,7 @@ def patch_vectors(theta, phi, role: str, side: str, face: str, turned: bool = Fa
     (..., 3) float
     """
     hemisphere = face if role == "incident" else outgoing_face(side, face)
-    return _radiance_vectors(theta, phi, role, hemisphere) * _frame_flip(turned)
+    return _radiance_vectors(polar, phi, role, hemisphere) * _frame_flip(turned)
 
 
 def vector_patches(basis: KlemsBasis, vectors, role: str, turned: bool = False) -> np.ndarray:
@@ -129,9 +129,9 @@ def vector_patches(basis: KlemsBasis, vectors, role: str, turned: bool = False) 
     r = np.asarray(vectors, dtype=float) * _frame_flip(turned)
     if role == "incident":
         r = r * np.array([-1.0, -1.0, 1.0])
-    theta = np.degrees(np.arccos(np.clip(np.abs(r[..., 2]), 0.0, 1.0)))
+    polar = np.degrees(np.arccos(np.clip(np.abs(r[..., 2]), 0.0, 1.0)))
     phi = np.degrees(np.arctan2(r[..., 1], r[..., 0]))
-    return basis.patch_index(theta, phi)
+    return basis.patch_index(polar, phi)
 
 
 # ---------------------------------------------------------------------------------------
@@ -211,8 +211,8 @@ def _read_basis(layer: ET.Element, path) -> KlemsBasis:
         lower = _float(_text(block.find("ThetaBounds/LowerTheta")), "LowerTheta", path, section)
         upper = _float(_text(block.find("ThetaBounds/UpperTheta")), "UpperTheta", path, section)
         if bounds and abs(bounds[-1] - lower) > 1e-9:
-            raise InputError(f"theta bands are not contiguous ({bounds[-1]} then {lower})", file=str(path),
-                             section=section)
+            raise InputError(f"Theta (polar-angle) bands are not contiguous ({bounds[-1]} then {lower})",
+                             file=str(path), section=section)
         bounds = (bounds or [lower]) + [upper]
         count = _float(_text(block.find("nPhis")), "nPhis", path, section)
         if count != int(count):
@@ -339,12 +339,12 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
     wavelength : str
         ``"visible"`` or ``"solar"`` (whatever the file names).
     incidence_max_deg : float, optional
-        Keep incident patches whose centre θ (from the normal) is at most this.
+        Keep incident patches whose centre ϑ (from the normal) is at most this.
     averaging : {"patch", "centre"}
         ``"patch"``: attach quadrature over both patches (model averaged per patch, as
         a Klems value is); ``"centre"``: patch centres only.
     quadrature, incident_quadrature : (int, int)
-        Points per patch in (sin² θ, φ) for the outgoing and the incident patch.
+        Points per patch in (sin² ϑ, φ) for the outgoing and the incident patch.
 
     Returns
     -------
@@ -365,15 +365,15 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
     turned = face == "back"
     incident_patches = np.arange(basis.size)
     if incidence_max_deg is not None:
-        incident_patches = incident_patches[basis.theta_deg <= incidence_max_deg + 1e-9]
+        incident_patches = incident_patches[basis.polar_deg <= incidence_max_deg + 1e-9]
         if incident_patches.size == 0:
             raise InputError(f"no incident patch within {incidence_max_deg}° of the normal",
                              section="--incidence-max")
     inc = np.repeat(incident_patches, basis.size)
     out = np.tile(np.arange(basis.size), incident_patches.size)
-    theta, phi = np.radians(basis.theta_deg), np.radians(basis.phi_deg)
-    incident = patch_vectors(theta[inc], phi[inc], "incident", side, face, turned)
-    outgoing = patch_vectors(theta[out], phi[out], "outgoing", side, face, turned)
+    polar, phi = np.radians(basis.polar_deg), np.radians(basis.phi_deg)
+    incident = patch_vectors(polar[inc], phi[inc], "incident", side, face, turned)
+    outgoing = patch_vectors(polar[out], phi[out], "outgoing", side, face, turned)
     light_el, light_az, _ = angles(incident)
     cam_el, cam_az, _ = angles(outgoing)
     extra = {}
@@ -384,7 +384,7 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
         diagonal = inc == out
         rt, rp, rw = basis.peak_quadrature(qt.shape[1])
         qt, qp, qw = (np.where(diagonal[:, None], a[out], b[out]) for a, b in ((rt, qt), (rp, qp), (rw, qw)))
-        it, ip = (np.where(diagonal[:, None], centre[inc, None], a[inc]) for a, centre in ((it, theta), (ip, phi)))
+        it, ip = (np.where(diagonal[:, None], centre[inc, None], a[inc]) for a, centre in ((it, polar), (ip, phi)))
         extra = dict(outgoing_quadrature=patch_vectors(qt, qp, "outgoing", side, face, turned),
                      quadrature_weights=qw,
                      incident_quadrature=patch_vectors(it, ip, "incident", side, face, turned),
@@ -403,7 +403,7 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
 # ---------------------------------------------------------------------------------------
 # A model as Klems matrices, and the file
 # ---------------------------------------------------------------------------------------
-def model_matrix(model, theta, side: str = "T", face: str = "front", basis: KlemsBasis = FULL,
+def model_matrix(model, params, side: str = "T", face: str = "front", basis: KlemsBasis = FULL,
                  quadrature: tuple[int, int] = (4, 4), incident_quadrature: tuple[int, int] = (4, 4)) -> np.ndarray:
     """A model averaged over every pair of Klems patches: the matrix ``[o, i]``, sr⁻¹.
 
@@ -419,8 +419,8 @@ def model_matrix(model, theta, side: str = "T", face: str = "front", basis: Klem
     Parameters
     ----------
     model : fit.models.Model
-        ``model.evaluate(theta, incident (n, 3), outgoing (n, 3))`` with the light on +z.
-    theta : (p,) float
+        ``model.evaluate(params, incident (n, 3), outgoing (n, 3))`` with the light on +z.
+    params : (p,) float
         Its physical parameters.
     side : {"T", "R"}
     face : {"front", "back"}
@@ -428,7 +428,7 @@ def model_matrix(model, theta, side: str = "T", face: str = "front", basis: Klem
         turned-over frame (as fitted to a back block by :func:`read_klems_sweep`).
     basis : KlemsBasis
     quadrature, incident_quadrature : (int, int)
-        Points per patch in (sin² θ, φ), outgoing and incident.
+        Points per patch in (sin² ϑ, φ), outgoing and incident.
 
     Returns
     -------
@@ -444,10 +444,10 @@ def model_matrix(model, theta, side: str = "T", face: str = "front", basis: Klem
     weights = iw[:, :, None, None] * ow[None, None, :, :]                # (n_in, p, n_out, q)
     matrix = np.empty((n, n))
     for i in range(n):  # one incident patch at a time keeps memory at n·p·q points
-        f = model.evaluate(theta, np.repeat(incident[i], n * q, axis=0), out_flat)
+        f = model.evaluate(params, np.repeat(incident[i], n * q, axis=0), out_flat)
         matrix[:, i] = np.einsum("pnq,pnq->n", weights[i], f.reshape(p, n, q))
     # energy closure on the diagonal (see above)
-    total = (model.hemispherical(theta, incident.reshape(-1, 3), warn=False).reshape(n, p) * iw).sum(axis=1)
+    total = (model.hemispherical(params, incident.reshape(-1, 3), warn=False).reshape(n, p) * iw).sum(axis=1)
     lam = basis.projected_solid_angle
     diagonal = np.arange(n)
     matrix[diagonal, diagonal] += (total - lam @ matrix) / lam
@@ -461,7 +461,7 @@ def reciprocal_back(front: np.ndarray, basis: KlemsBasis = FULL) -> np.ndarray:
     by 180° in azimuth, i*, and a front-outgoing patch o is the front-incident patch o*,
     so ``back[o, i] = front[i*, o*]``, exactly, for the matrices as well as the model.
     """
-    star = basis.patch_index(basis.theta_deg, basis.phi_deg + 180.0)
+    star = basis.patch_index(basis.polar_deg, basis.phi_deg + 180.0)
     return front[np.ix_(star, star)].T
 
 
@@ -478,10 +478,10 @@ def klems_xml(matrices: dict, basis: KlemsBasis = FULL, name: str = "weave-sim",
               wavelength: str = "Visible", comment: str = "") -> str:
     """The text of an LBNL BSDF XML file (WINDOW format) for ``{(side, face): matrix[o, i]}``."""
     rows = []
-    for k, (centre, n_phi) in enumerate(zip(basis.theta_centre_deg, basis.n_phi)):
+    for k, (centre, n_phi) in enumerate(zip(basis.polar_centre_deg, basis.n_phi)):
         rows.append(f"\t\t\t<AngleBasisBlock>\n\t\t\t\t<Theta>{centre:g}</Theta>\n\t\t\t\t<nPhis>{n_phi}</nPhis>\n"
-                    f"\t\t\t\t<ThetaBounds>\n\t\t\t\t\t<LowerTheta>{basis.theta_bounds_deg[k]:g}</LowerTheta>\n"
-                    f"\t\t\t\t\t<UpperTheta>{basis.theta_bounds_deg[k + 1]:g}</UpperTheta>\n"
+                    f"\t\t\t\t<ThetaBounds>\n\t\t\t\t\t<LowerTheta>{basis.polar_bounds_deg[k]:g}</LowerTheta>\n"
+                    f"\t\t\t\t\t<UpperTheta>{basis.polar_bounds_deg[k + 1]:g}</UpperTheta>\n"
                     "\t\t\t\t</ThetaBounds>\n\t\t\t</AngleBasisBlock>\n")
     blocks = []
     for key in (("T", "front"), ("T", "back"), ("R", "front"), ("R", "back")):
@@ -516,14 +516,14 @@ def klems_xml(matrices: dict, basis: KlemsBasis = FULL, name: str = "weave-sim",
             f"{''.join(blocks)}</Layer>\n</Optical>\n</WindowElement>\n")
 
 
-def write_klems(path, model, theta, *, reflection=None, reflection_back=None, transmission_back=None,
+def write_klems(path, model, params, *, reflection=None, reflection_back=None, transmission_back=None,
                 name: str = "weave-sim", manufacturer: str = "weave-sim", wavelength: str = "Visible",
                 comment: str = "", quadrature: tuple[int, int] = (4, 4),
                 incident_quadrature: tuple[int, int] = (4, 4)) -> dict:
     """Write a fitted model as an LBNL BSDF XML file (Klems full basis, patch-averaged).
 
-    Blocks written: Transmission Front from ``(model, theta)``; Transmission Back from
-    ``transmission_back`` (a ``(model, theta)`` fitted to a back block, turned-over
+    Blocks written: Transmission Front from ``(model, params)``; Transmission Back from
+    ``transmission_back`` (a ``(model, params)`` fitted to a back block, turned-over
     frame) or else by reciprocity from the front (:func:`reciprocal_back`); Reflection Front from
     ``reflection`` and Reflection Back from ``reflection_back`` (or, when only
     ``reflection`` is given, the same reflection for both faces). Without
@@ -537,7 +537,7 @@ def write_klems(path, model, theta, *, reflection=None, reflection_back=None, tr
     from weave.atomic import write_text
 
     options = dict(quadrature=quadrature, incident_quadrature=incident_quadrature)
-    matrices = {("T", "front"): model_matrix(model, theta, "T", "front", **options)}
+    matrices = {("T", "front"): model_matrix(model, params, "T", "front", **options)}
     if transmission_back is not None:
         matrices[("T", "back")] = model_matrix(*transmission_back, "T", "back", **options)
     else:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fit.hemisphere import hemisphere_sum, unit_gauss_legendre
 from fit.hg import hg_derivatives, hg_inverse_cdf
 
 
@@ -83,10 +84,11 @@ def lobe_in_frame(a, b, c, g, eta=None):
 
 
 def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96, power: float = 1.0) -> np.ndarray:
-    """∫ lobe(ω) |cos θ_ω|^power dω over the outgoing hemisphere (back for T, front for R).
+    """∫ lobe(ω) |cos ϑ_ω|^power dω over the outgoing hemisphere (back for T, front for R;
+    ϑ_ω the polar angle of ω from the normal).
 
     ``power`` = 1 gives the directional-hemispherical integral; 1 + κ that of the lobe
-    times an exit mask |cos θ_ω|^κ.
+    times an exit mask |cos ϑ_ω|^κ.
 
     Nodes are placed by the lobe's own distribution (inverse HG CDF at Gauss–Legendre
     points in u, uniform in azimuth about the axis, mapped back through the stretch),
@@ -102,14 +104,13 @@ def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96, powe
     nodes : int
         Nodes per dimension (nodes × 2·nodes per axis).
     power : float
-        Exponent of |cos θ_ω| in the integrand (> 0).
+        Exponent of |cos ϑ_ω| in the integrand (> 0).
 
     Returns
     -------
     (m,) float, dimensionless
     """
-    u, wu = np.polynomial.legendre.leggauss(nodes)
-    u, wu = 0.5 * (u + 1.0), 0.5 * wu
+    u, wu = unit_gauss_legendre(nodes)
     mu = hg_inverse_cdf(u, g)
     sin = np.sqrt(np.clip(1.0 - mu * mu, 0.0, 1.0))
     phi = (np.arange(2 * nodes) + 0.5) * (np.pi / nodes)
@@ -124,7 +125,4 @@ def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96, powe
         ca, cb, cc = ca / norm, cb / norm, cc / norm
     z = (ca[None] * e1[:, None, None, 2] + cb[None] * e2[:, None, None, 2]
          + cc[None] * axis[:, None, None, 2])
-    h = np.where(z < 0.0, -z, 0.0) if side == "T" else np.where(z > 0.0, z, 0.0)
-    if power != 1.0:
-        h = h ** power
-    return np.einsum("mij,i->m", h, wu) / (2 * nodes)
+    return hemisphere_sum(z, wu, side, power)

@@ -1,6 +1,6 @@
 """The fitting objective: weighted log₁₀ residuals, noise floor, censoring, robust loss.
 
-For a usable point i with value v_i and prediction m_i(θ),
+For a usable point i with value v_i and prediction m_i(params),
 
     r_i = (log₁₀ m_i − log₁₀ v_i) / σ_i,   σ_i = √(σ_stat,i² + σ_floor²),
 
@@ -30,6 +30,15 @@ from fit.prediction import EvaluationPoints, evaluation_points, predict_points
 LN10 = np.log(10.0)
 TINY = 1e-300
 ROBUST_LOSSES = ("soft_l1", "cauchy")
+
+
+def log10_residual(prediction, value) -> np.ndarray:
+    """log₁₀ prediction − log₁₀ value, elementwise, with the prediction floored at :data:`TINY`.
+
+    The floor keeps a model that predicts zero (or underflows) finite: such a point then
+    shows a large negative residual instead of −inf. ``value`` must be positive.
+    """
+    return np.log10(np.maximum(prediction, TINY)) - np.log10(value)
 
 
 @dataclass
@@ -105,7 +114,7 @@ class Objective:
             raise ValueError(f"fixed parameters {sorted(unknown)} not in model {self.model.name}")
         self.free = np.array([n not in self.fixed for n in names])
         self.free_parameters = [p for p, f in zip(self.model.parameters, self.free) if f]
-        self.base_theta = np.array([self.fixed.get(n, np.nan) for n in names], dtype=float)
+        self.base_params = np.array([self.fixed.get(n, np.nan) for n in names], dtype=float)
         if self.points is None:
             self.points = evaluation_points(self.data)
         use = usable_points(self.data, self.options)
@@ -113,7 +122,7 @@ class Objective:
             use &= self.subset
         self.use = use
         v = self.data.value[use]
-        self.log_value = np.log10(v)
+        self.value = v
         sig = np.zeros_like(v)
         if self.data.stderr is not None:
             sig = self.data.stderr[use] / (v * LN10)
@@ -131,26 +140,26 @@ class Objective:
     def n_free(self) -> int:
         return int(self.free.sum())
 
-    def theta(self, x_free) -> np.ndarray:
-        """Full physical parameter vector from the free internal coordinates."""
-        theta = self.base_theta.copy()
-        theta[self.free] = [p.to_physical(v) for p, v in zip(self.free_parameters, x_free)]
-        return theta
+    def params_of(self, x_free) -> np.ndarray:
+        """Full physical parameter vector (p,) from the free internal coordinates (k,)."""
+        params = self.base_params.copy()
+        params[self.free] = [p.to_physical(v) for p, v in zip(self.free_parameters, x_free)]
+        return params
 
-    def x_free(self, theta) -> np.ndarray:
-        """Free internal coordinates from a full physical parameter vector."""
-        return self.model.to_internal(theta)[self.free]
+    def x_free(self, params) -> np.ndarray:
+        """Free internal coordinates (k,) from a full physical parameter vector (p,)."""
+        return self.model.to_internal(params)[self.free]
 
     def internal_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         b = np.array([p.internal_bounds for p in self.free_parameters])
         return b[:, 0], b[:, 1]
 
     # -- residuals -----------------------------------------------------------------------
-    def residuals(self, theta, jacobian: bool = True):
-        """(r (m,), ∂r/∂θ_free (m, k) in *physical* coordinates or None) over the used points."""
-        pred, jac = predict_points(self.model, theta, self.points, jacobian=jacobian)
-        m = np.maximum(pred[self.use], TINY)
-        r = (np.log10(m) - self.log_value) / self.sigma
+    def residuals(self, params, jacobian: bool = True):
+        """(r (m,), ∂r/∂params_free (m, k) in *physical* coordinates or None) over the used points."""
+        pred, jac = predict_points(self.model, params, self.points, jacobian=jacobian)
+        pred = pred[self.use]
+        r = log10_residual(pred, self.value) / self.sigma
         active = (~self.censored | (r < 0)) & (~self.floored | (r > 0))
         r = np.where(active, r, 0.0)
         if not jacobian:
@@ -159,6 +168,7 @@ class Objective:
             jac = jac[self.use]
         if not self.free.all():
             jac = jac[:, self.free]
+        m = np.maximum(pred, TINY)  # d log10(m)/dm, where the floor of log10_residual applies
         return r, jac * np.where(active, 1.0 / (m * LN10 * self.sigma), 0.0)[:, None]
 
     def _rho(self, z):
@@ -174,11 +184,11 @@ class Objective:
     def loss(self, x_free, grad=None) -> float:
         """½ Σ ρ(r²) at internal ``x_free``; fills ``grad`` (internal coordinates) when it has size."""
         self.evaluations += 1
-        theta = self.theta(x_free)
+        params = self.params_of(x_free)
         want = grad is not None and np.size(grad) > 0
-        r, jr = self.residuals(theta, jacobian=want)
+        r, jr = self.residuals(params, jacobian=want)
         rho, drho = self._rho(r * r)
         if want:
-            dtheta_dx = np.array([p.dphysical(v) for p, v in zip(self.free_parameters, x_free)])
-            grad[:] = (drho * r) @ jr * dtheta_dx
+            dparams_dx = np.array([p.dphysical(v) for p, v in zip(self.free_parameters, x_free)])
+            grad[:] = (drho * r) @ jr * dparams_dx
         return float(0.5 * np.sum(rho))

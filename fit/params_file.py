@@ -1,21 +1,13 @@
-"""PARAMS.json: write a fit whole-or-nothing, read it back as a model that can be evaluated."""
+"""PARAMS.json read back as a model that can be evaluated (:meth:`fit.result.FitResult.write` writes it)."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
 
-import numpy as np
-
 from fit.models import get_model
-from fit.result import FitResult, FittedModel
-from weave.atomic import write_text
+from fit.result import FittedModel
 from weave.errors import InputError
-
-
-def write_params(result: FitResult, path) -> None:
-    """Write ``result.to_dict()`` as indented JSON to ``path`` atomically."""
-    write_text(path, json.dumps(result.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
 
 
 def read_params(path) -> FittedModel:
@@ -48,11 +40,11 @@ def fitted_from_doc(doc: dict, path) -> FittedModel:
         model = get_model(doc.get("evaluation_model", doc["model"]))
     except InputError as exc:
         raise InputError(exc.message, file=str(path), section="model") from None
-    theta = []
+    values = {}
     for name in model.param_names:
         entry = doc["parameters"].get(name)
         value = entry.get("value") if isinstance(entry, dict) else None
         if not isinstance(value, (int, float)):
             raise InputError(f"parameter {name} has no numeric value", file=str(path), section="parameters")
-        theta.append(float(value))
-    return FittedModel(name=str(doc["model"]), model=model, theta=np.array(theta))
+        values[name] = float(value)
+    return FittedModel(name=str(doc["model"]), model=model, params=model.pack(values))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from fit.arcs import angle_difference_deg, camera_arc
 from fit.sweep_data import SweepData
 from weave.atomic import atomic_path
 
@@ -15,7 +16,8 @@ AZIMUTHS_SHOWN = (180.0, 150.0, 90.0, 0.0)
 def plot_fit(data: SweepData, prediction, path, title: str = "") -> None:
     """Write a PNG of ``data`` (markers) and ``prediction`` (lines), both sr⁻¹, to ``path`` atomically.
 
-    Only points at the most common camera azimuth are drawn, so each curve is one camera arc.
+    Only points on the main camera arc (:func:`fit.arcs.camera_arc`) are drawn, so each curve
+    is one camera arc.
     """
     import matplotlib
 
@@ -23,18 +25,16 @@ def plot_fit(data: SweepData, prediction, path, title: str = "") -> None:
     import matplotlib.pyplot as plt
 
     prediction = np.asarray(prediction, dtype=float)
-    cam_az = np.round(data.camera_azimuth_deg, 3)
-    values, counts = np.unique(cam_az, return_counts=True)
-    on_arc = cam_az == values[np.argmax(counts)]
+    on_arc = camera_arc(data)
     elevations = np.unique(data.light_elevation_deg[on_arc])
     fig, axes = plt.subplots(1, len(elevations), figsize=(3.2 * len(elevations), 3.4), sharey=True, squeeze=False)
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, elev in zip(axes[0], elevations):
-        in_panel = on_arc & (data.light_elevation_deg == elev)
+        in_panel = camera_arc(data, light_elevation_deg=elev)
         available = np.unique(data.light_azimuth_deg[in_panel])
-        chosen = {float(available[np.argmin(np.abs((available - a + 180) % 360 - 180))]) for a in AZIMUTHS_SHOWN}
+        chosen = {float(available[np.argmin(np.abs(angle_difference_deg(available, a)))]) for a in AZIMUTHS_SHOWN}
         for k, az in enumerate(sorted(chosen)):
-            sel = in_panel & (data.light_azimuth_deg == az)
+            sel = camera_arc(data, light_elevation_deg=elev, light_azimuth_deg=az)
             order = np.argsort(data.camera_elevation_deg[sel])
             x = data.camera_elevation_deg[sel][order]
             with np.errstate(divide="ignore"):

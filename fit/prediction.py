@@ -70,7 +70,7 @@ def peak_distance_deg(data: SweepData) -> np.ndarray:
 
 GRAZING_POLAR_DEG = 70.0
 """Cameras farther than this from the normal keep their full quadrature in a coarse evaluation
-(an exit mask |cos θ_o|^κ varies fastest there)."""
+(an exit mask |cos ϑ_o|^κ, ϑ_o the camera's polar angle, varies fastest there)."""
 
 
 def evaluation_points(data: SweepData, centre_beyond_deg: float | None = None) -> EvaluationPoints:
@@ -85,7 +85,7 @@ def evaluation_points(data: SweepData, centre_beyond_deg: float | None = None) -
         own (patch-centre) directions only, the others over their full quadrature. There a
         model varies little across a patch, so this approximates the patch averages closely
         at a fraction of the nodes; fits use it for their search and the full quadrature to
-        finish (:mod:`fit.fitting`). None: every point over its full quadrature.
+        finish (:mod:`fit.model_fit`). None: every point over its full quadrature.
     """
     n = len(data)
     inc_q = data.incident_quadrature if data.incident_quadrature is not None else data.incident[:, None, :]
@@ -121,9 +121,9 @@ def _combine(points: EvaluationPoints, values: np.ndarray) -> np.ndarray:
     return out
 
 
-def predict_points(model: Model, theta, points: EvaluationPoints, jacobian: bool = False):
-    """(prediction (n,) sr⁻¹, ∂prediction/∂θ (n, p) or None) at prepared points."""
-    f, jac = model.evaluate_geometry(theta, points.geometry, jacobian=jacobian)
+def predict_points(model: Model, params, points: EvaluationPoints, jacobian: bool = False):
+    """(prediction (n,) sr⁻¹, ∂prediction/∂params (n, p) or None) at prepared points."""
+    f, jac = model.evaluate_geometry(params, points.geometry, jacobian=jacobian)
     if points.weights is not None:
         f = _combine(points, f)
         if jac is not None:
@@ -131,6 +131,6 @@ def predict_points(model: Model, theta, points: EvaluationPoints, jacobian: bool
     return f + points.offset, jac
 
 
-def predict(model: Model, theta, data: SweepData) -> np.ndarray:
-    """What ``model`` at physical ``theta`` predicts for every point of ``data``, sr⁻¹."""
-    return predict_points(model, theta, evaluation_points(data))[0]
+def predict(model: Model, params, data: SweepData) -> np.ndarray:
+    """What ``model`` at physical ``params`` predicts for every point of ``data``, sr⁻¹."""
+    return predict_points(model, params, evaluation_points(data))[0]

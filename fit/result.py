@@ -1,19 +1,24 @@
-"""Fitted models: what can be evaluated again (:class:`FittedModel`) and the full fit record (:class:`FitResult`)."""
+"""Fitted models: what can be evaluated again (:class:`FittedModel`) and the full fit record (:class:`FitResult`).
+
+Both are frozen: a fit builds its record once (``dataclasses.replace`` derives a changed copy).
+"""
 
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from fit.sweep_data import SweepData
 from fit.models import Model
 from fit.prediction import predict
+from fit.sweep_data import SweepData
+from weave.atomic import write_text
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class FittedModel:
     """A model with parameter values: enough to evaluate it anywhere.
 
@@ -23,29 +28,30 @@ class FittedModel:
         The model the user asked for (e.g. ``paper``).
     model : Model
         The model evaluated (``two-lobe`` for a ``paper`` fit whose ρ, k_d, k_s, τ are undetermined).
-    theta : (p,) float
+    params : (p,) float
         Physical parameter values in ``model.param_names`` order.
     """
 
     name: str
     model: Model
-    theta: np.ndarray
+    params: np.ndarray
 
     @property
     def values(self) -> dict[str, float]:
-        return {n: float(v) for n, v in zip(self.model.param_names, self.theta)}
+        """Parameter name -> physical value."""
+        return self.model.unpack(self.params)
 
     def evaluate(self, incident, outgoing) -> np.ndarray:
         """BSSTDF (n,), sr⁻¹, at unit direction pairs (SPEC frame)."""
-        return self.model.evaluate(self.theta, incident, outgoing)
+        return self.model.evaluate(self.params, incident, outgoing)
 
     def predict(self, data: SweepData) -> np.ndarray:
         """Prediction (n,) for each point of ``data``: averaged over its quadratures, ballistic peak added."""
-        return predict(self.model, self.theta, data)
+        return predict(self.model, self.params, data)
 
     def hemispherical(self, incident) -> np.ndarray:
         """Directional-hemispherical transmittance (or reflectance) (m,) at unit incident directions."""
-        return self.model.hemispherical(self.theta, incident)
+        return self.model.hemispherical(self.params, incident)
 
 
 def file_sha256(path) -> str | None:
@@ -61,12 +67,20 @@ def _num(x):
     return float(x) if x is not None and np.isfinite(x) else None
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class FitResult(FittedModel):
     """Everything one fit found (see :meth:`to_dict` for the PARAMS.json layout).
 
     Attributes
     ----------
+    success : bool
+        Whether the optimiser converged (stopped at a tolerance, not at a cap or by failure).
+    status : str
+        How it stopped, a word: ``ftol_reached``, ``xtol_reached``, ``converged``,
+        ``roundoff_limited``, ``maxeval_reached``, ``failure``, …
+        (:data:`fit.optimizer.STATUS_MESSAGES`); ``unknown`` for a record not made by a fit.
+    message : str
+        The same as a sentence.
     stderr : (p,) float
         Standard errors in physical units (inf where undetermined, nan where fixed).
     fixed : dict name -> str
@@ -80,13 +94,16 @@ class FitResult(FittedModel):
     metrics, identifiability, fit_info : dict
     source : str
         The input file.
-    candidates : list of dict
+    candidates : tuple of dict
         ``auto`` only: each candidate's figures.
     selection : dict
         ``auto`` only: the rule and why the winner won.
-    notes : list of str
+    notes : tuple of str
     """
 
+    success: bool = False
+    status: str = "unknown"
+    message: str = ""
     stderr: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fixed: dict = field(default_factory=dict)
     undetermined: tuple = ()
@@ -98,15 +115,15 @@ class FitResult(FittedModel):
     fit_info: dict = field(default_factory=dict)
     side: str = "T"
     source: str = ""
-    candidates: list = field(default_factory=list)
+    candidates: tuple = ()
     selection: dict = field(default_factory=dict)
-    notes: list = field(default_factory=list)
+    notes: tuple = ()
 
     def parameter_table(self) -> dict:
         """name -> {value, stderr, ...} as in PARAMS.json."""
         table = {n: {"value": None, "stderr": None, "determined": False} for n in self.undetermined}
         poorly = set(self.identifiability.get("poorly_determined_parameters", ()))
-        for n, v, e in zip(self.model.param_names, self.theta, self.stderr):
+        for n, v, e in zip(self.model.param_names, self.params, self.stderr):
             entry = {"value": float(v), "stderr": None if n in self.fixed else _num(e)}
             if n in self.fixed:
                 entry.update(fixed=True, source=self.fixed[n])
@@ -129,12 +146,16 @@ class FitResult(FittedModel):
                          "matrix": [[round(float(c), 6) for c in row] for row in self.correlation]},
             metrics=self.metrics,
             identifiability=self.identifiability,
-            fit=self.fit_info,
+            fit={"success": self.success, "status": self.status, "message": self.message, **self.fit_info},
             source={"file": self.source, "sha256": file_sha256(self.source) if self.source else None},
         )
         if self.candidates:
-            doc["candidates"] = self.candidates
+            doc["candidates"] = list(self.candidates)
             doc["selection"] = self.selection
         if self.notes:
             doc["notes"] = list(self.notes)
         return doc
+
+    def write(self, path) -> None:
+        """Write :meth:`to_dict` as indented JSON (PARAMS.json) to ``path``, whole or not at all."""
+        write_text(path, json.dumps(self.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n")

@@ -4,7 +4,7 @@ Each candidate is fitted to the whole sweep (multi-start), then cross-validated 
 leaving out one light direction at a time (groups of them where there are more than
 ``MAX_FOLDS``, or ``MAX_FOLDS_PATCH_AVERAGED`` for patch-averaged data): the fit is
 redone without that direction's points (one local run from the full-data optimum; for
-patch-averaged data on the coarse averages of :func:`fit.fitting.coarse_objective`) and
+patch-averaged data on the coarse averages of :func:`fit.model_fit.coarse_objective`) and
 its log₁₀ error on them recorded (on the full patch averages).
 With e_{m,f} the held-out mean squared log₁₀ error of model m on fold f and b the model
 with the lowest mean, model m is *not significantly worse* when the mean paired
@@ -18,25 +18,29 @@ BIC = m ln(RSS/m) + k ln m on the weighted residuals is recorded beside it.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from fit.sweep_data import SweepData
-from fit.fitting import COARSE_BEYOND_DEG, FitSettings, local_optimizer, run_optimizer, TrackedObjective, fit_model
+from fit.model_fit import COARSE_BEYOND_DEG, fit_model
 from fit.models import get_model
-from fit.objective import Objective, ObjectiveOptions, censored_points, usable_points
+from fit.objective import Objective, ObjectiveOptions, censored_points, log10_residual, usable_points
+from fit.optimizer import FitSettings, TrackedObjective, local_optimizer, run_optimizer
 from fit.prediction import evaluation_points, predict_points
 from fit.result import FitResult
+from fit.sweep_data import SweepData
 from weave.errors import InputError
 
 TRANSMISSION_CANDIDATES = ("two-lobe", "two-lobe-path", "two-lobe-aniso", "two-lobe-streak")
 REFLECTION_CANDIDATES = ("reflect-lobe",)
 SE_RULE = 2.0
 MAX_FOLDS = 48
-"""At most this many cross-validation folds (the OGM-3 sweep's 48 light directions: one each)."""
+"""At most this many cross-validation folds: one per light direction of an OGM-3 sweep."""
 MAX_FOLDS_PATCH_AVERAGED = 12
 """Fewer folds for patch-averaged data, where each refit costs the quadrature's node count
-(Klems front T to 50°, 93 light patches: 48 folds took 560 s for three candidates; 12 folds
-with refits on the coarse averages take 17 s for the same three, 43 s with two-lobe-streak)."""
+times the evaluations: with a fold per light patch the cross-validation of a Klems file
+would take far longer than the fits themselves, so the folds' refits also run on the
+coarse patch averages."""
 CV_MAX_EVAL = 200
 """Evaluation cap of each fold's refit (it starts at the full-data optimum, a few steps away)."""
 MAX_WEAK_DIRECTIONS = 1
@@ -44,8 +48,9 @@ MAX_WEAK_DIRECTIONS = 1
 determined (one named trade-off, e.g. A_s·τ₀ in the thin-path limit, is reported and acceptable;
 more means the model's extra structure is not supported by the data, however low its error)."""
 REL_TOL = 0.02
-"""A difference under 2 % of the best model's held-out mean squared error is never called
-significant (≈ 1 % in RMS): below what matters for a renderer, however small its standard error."""
+"""A difference under this fraction of the best model's held-out mean squared error (half of
+it in RMS) is never called significant: below what matters for a renderer, however small
+its standard error."""
 
 
 def weak_directions(result: FitResult) -> int:
@@ -79,16 +84,15 @@ def cross_validate(result: FitResult, data: SweepData, options: ObjectiveOptions
         held = fold & use
         if not held.any():
             continue
-        objective = Objective(model, data, {n: result.theta[i] for i, n in enumerate(model.param_names)
-                                            if n in result.fixed}, options, subset=~fold, points=search)
+        fixed = {n: v for n, v in model.unpack(result.params).items() if n in result.fixed}
+        objective = Objective(model, data, fixed, options, subset=~fold, points=search)
         lower, upper = objective.internal_bounds()
-        x0 = np.clip(objective.x_free(result.theta), lower, upper)
+        x0 = np.clip(objective.x_free(result.params), lower, upper)
         opt = local_optimizer(settings, lower, upper)
         opt.set_maxeval(min(settings.local_max_eval, CV_MAX_EVAL))
-        x, _, _ = run_optimizer(opt, TrackedObjective(objective), x0)
-        theta = objective.theta(x)
-        pred = predict_points(model, theta, points)[0][held]
-        d = np.log10(np.maximum(pred, 1e-300)) - np.log10(data.value[held])
+        refit = run_optimizer(opt, TrackedObjective(objective), x0)
+        pred = predict_points(model, objective.params_of(refit.x), points)[0][held]
+        d = log10_residual(pred, data.value[held])
         errors.append(float(np.mean(d * d)))
     return np.array(errors)
 
@@ -128,11 +132,11 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
     fits = {n: fit_model(data, get_model(n), options=options, settings=settings) for n in names}
     if len(names) == 1:
         only = fits[names[0]]
-        only.selection = {"rule": "single candidate", "chosen": names[0],
-                          "reason": f"{names[0]} is the only candidate for side {data.side}"}
-        only.candidates = [{"model": names[0], "parameters": len(only.free_names),
-                            "log10_rms": only.metrics["log10_rms"], "bic": bic(only), "values": only.values}]
-        return only
+        return replace(only, selection={"rule": "single candidate", "chosen": names[0],
+                                        "reason": f"{names[0]} is the only candidate for side {data.side}"},
+                       candidates=({"model": names[0], "parameters": len(only.free_names),
+                                    "log10_rms": only.metrics["log10_rms"], "bic": bic(only),
+                                    "values": only.values},))
     patch_averaged = data.outgoing_quadrature is not None or data.incident_quadrature is not None
     folds = MAX_FOLDS_PATCH_AVERAGED if patch_averaged else MAX_FOLDS
     cv = {n: cross_validate(r, data, options, settings, folds) for n, r in fits.items()}
@@ -156,7 +160,7 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
             "bic": bic(r),
             "folds": int(len(diff)),
             "fit_seconds": r.fit_info["seconds"],
-            "converged": r.fit_info["converged"],
+            "success": r.success,
             "values": r.values,
         })
     eligible = [row for row in rows if row["not_worse_than_best"] and row["identified"]]
@@ -176,12 +180,9 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
     if unidentified:
         reason += ("; not eligible because the data do not determine their parameters: "
                    + "; ".join(unidentified))
-    result = fits[winner["model"]]
-    result.name = winner["model"]
-    result.candidates = rows
-    result.selection = {"rule": f"smallest model whose leave-one-light-direction-out error is within "
-                                f"{SE_RULE:g} standard errors (or {100 * REL_TOL:g} %) of the best's "
-                                f"(ties: lower BIC), among candidates whose fit leaves at most "
-                                f"{MAX_WEAK_DIRECTIONS} parameter combination(s) weakly determined",
-                        "chosen": winner["model"], "best_held_out": best, "reason": reason}
-    return result
+    selection = {"rule": f"smallest model whose leave-one-light-direction-out error is within "
+                         f"{SE_RULE:g} standard errors (or {100 * REL_TOL:g} %) of the best's "
+                         f"(ties: lower BIC), among candidates whose fit leaves at most "
+                         f"{MAX_WEAK_DIRECTIONS} parameter combination(s) weakly determined",
+                 "chosen": winner["model"], "best_held_out": best, "reason": reason}
+    return replace(fits[winner["model"]], name=winner["model"], candidates=tuple(rows), selection=selection)

@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import ndtr, ndtri
 
+from fit.hemisphere import hemisphere_sum, unit_gauss_legendre
+
 SQRT_2PI = np.sqrt(2.0 * np.pi)
 YARN_AXES = {"x": 0, "y": 1}
 """Component index of each yarn system's axis: weft along x, warp along y."""
@@ -73,7 +75,8 @@ def streak(t, t0, w, cos_dpsi, r):
 
 def hemispherical_streak(axis: str, straight, w, r, side: str = "T", power: float = 1.0,
                          nodes: int = 96) -> np.ndarray:
-    """∫ S(ω) |cos θ_ω|^power dω over the outgoing hemisphere (back for T, front for R), (m,).
+    """∫ S(ω) |cos ϑ_ω|^power dω over the outgoing hemisphere (back for T, front for R;
+    ϑ_ω the polar angle of ω from the normal), (m,).
 
     Nodes follow the streak's own distribution: t at the truncated normal's quantiles and
     ψ at the wrapped Cauchy's quantiles of Gauss–Legendre and midpoint rules, so narrow
@@ -89,7 +92,7 @@ def hemispherical_streak(axis: str, straight, w, r, side: str = "T", power: floa
         Width and forwardness.
     side : "T" or "R"
     power : float
-        Exponent of |cos θ_ω| (1: the directional-hemispherical integral).
+        Exponent of |cos ϑ_ω| (1: the directional-hemispherical integral).
     nodes : int
         Nodes in t (and 2·nodes in ψ).
     """
@@ -100,14 +103,10 @@ def hemispherical_streak(axis: str, straight, w, r, side: str = "T", power: floa
     t0 = np.clip(straight[:, k], -1.0, 1.0)
     # ω = t a + √(1 − t²)(cos ψ b₁ + sin ψ z), b₁ the other horizontal axis: ω_z = √(1 − t²) sin ψ
     psi_s = np.arctan2(straight[:, 2], straight[:, 1 - k])
-    u, wu = np.polynomial.legendre.leggauss(nodes)
-    u, wu = 0.5 * (u + 1.0), 0.5 * wu
+    u, wu = unit_gauss_legendre(nodes)
     c_lo, c_hi = ndtr((-1.0 - t0) / w), ndtr((1.0 - t0) / w)
     t = np.clip(t0[:, None] + w * ndtri(c_lo[:, None] + u[None, :] * (c_hi - c_lo)[:, None]), -1.0, 1.0)
     v = (np.arange(2 * nodes) + 0.5) / (2 * nodes)
     dpsi = 2.0 * np.arctan((1.0 - r) / (1.0 + r) * np.tan(np.pi * (v - 0.5)))  # wrapped-Cauchy quantiles
     z = np.sqrt(1.0 - t * t)[:, :, None] * np.sin(psi_s[:, None, None] + dpsi[None, None, :])
-    h = np.where(z < 0.0, -z, 0.0) if side == "T" else np.where(z > 0.0, z, 0.0)
-    if power != 1.0:
-        h = h ** power
-    return np.einsum("mij,i->m", h, wu) / (2 * nodes)
+    return hemisphere_sum(z, wu, side, power)

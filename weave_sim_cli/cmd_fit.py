@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from weave.errors import InputError
-
 EPILOG = """examples:
   weave-sim fit plain.csv -o plain.params.json --model auto --plot plain.fit.png
   weave-sim fit mecho.xml -o mecho.params.json --model two-lobe-streak --side T --incidence-max 50"""
 
 
 def register(subparsers) -> None:
-    from fit.fitting import GLOBAL_ALGORITHMS, LOCAL_ALGORITHMS
     from fit.models import MODEL_NAMES
+    from fit.optimizer import GLOBAL_ALGORITHMS, LOCAL_ALGORITHMS
 
     p = subparsers.add_parser("fit", help="fit a macroscopic model (two-lobe BSSTDF, ...) with nlopt",
                               description="Fit a macroscopic BSSTDF model to one side of a sweep and write "
@@ -40,21 +38,19 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from fit.fitting import fit_sweep
-    from fit.params_file import write_params
-    from fit.sources import load_sweep
+    import fit
     from weave_sim_cli.checks import check_fit_options
 
-    if not Path(args.sweep).is_file():
-        raise InputError("no such file", file=args.sweep)
     check_fit_options(args)
-    data = load_sweep(args.sweep, side=args.side, incidence_max_deg=args.incidence_max)
-    result = fit_sweep(data, args.model, robust=args.robust or False, seed=args.seed, starts=args.starts,
-                       local=args.local, global_=args.global_)
-    write_params(result, args.output)
+    result = fit.fit_sweep(args.sweep, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
+                           robust=args.robust or False, seed=args.seed, starts=args.starts, local=args.local,
+                           global_=args.global_)
+    result.write(args.output)
     if args.plot:
         from fit.plot_fit import plot_fit
+        from fit.sources import load_sweep
 
+        data = load_sweep(args.sweep, side=args.side, incidence_max_deg=args.incidence_max)  # read again to draw
         plot_fit(data, result.predict(data), args.plot,
                  title=f"{Path(args.sweep).name}: {result.name}, log10 RMS {result.metrics['log10_rms']:.3f}")
     m = result.metrics
