@@ -7,9 +7,7 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-SHARED_DATA = REPO.parent / "shared" / "data"
-SAMPLES = REPO / "wif_samples"
+from helpers import MECHO, SHARED_DATA
 
 
 @pytest.fixture(scope="session")
@@ -18,6 +16,14 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"public test data not found at {SHARED_DATA} (tests that read it need ../shared beside the repo)")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="module")
+def mecho(shared_data):
+    """The measured Mecho shade fabric (:data:`helpers.MECHO`) as read by ``fit.klems.read_klems``."""
+    from fit.klems import read_klems
+
+    return read_klems(shared_data / MECHO)
 
 
 @pytest.fixture(scope="session")

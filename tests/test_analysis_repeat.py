@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from helpers import SAMPLES
 from weave.analysis import minimal_repeat, string_period
 from weave.wif import read_wif
 
 pytestmark = pytest.mark.filterwarnings("ignore::weave.wif_lexer.WIFWarning")
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 
 
 def brute_period(seq):

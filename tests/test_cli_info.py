@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import SAMPLES
 from weave.wif import read_wif
 from weave_sim_cli.main import main
 
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 
 
 def run(capsys, *argv):

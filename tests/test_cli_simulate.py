@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import SAMPLES
 from weave_sim_cli.main import main
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture()
@@ -51,22 +49,13 @@ def test_paths_checked_before_work(tmp_path, wif, capsys):
     assert "is a directory" in capsys.readouterr().err
 
 
-def _sample_wif(shared_data):
-    own = REPO / "wif_samples" / "plain.wif"
-    return own if own.is_file() else shared_data / "wif" / "fw_two_color_single_treadles.wif"
-
-
-def test_end_to_end_small_sweep(tmp_path, shared_data, mi, capsys):
-    geometry = pytest.importorskip("weave.geometry")
-    if not hasattr(geometry, "tile_from_draft"):
-        pytest.skip("weave.geometry.tile_from_draft not available yet")
-    pytest.importorskip("sim.tracer")
+def test_end_to_end_small_sweep(tmp_path, mi, capsys):
     preset = tmp_path / "small.json"
     preset.write_text(json.dumps({"name": "small", "light_elevation_deg": [50, 70], "light_azimuth_deg": [0, 180],
                                   "camera_elevation_deg": {"start": 30, "stop": 80, "step": 10},
                                   "camera_azimuth_deg": [0]}))
     out = tmp_path / "out" / "sweep.csv"
-    code = main(["simulate", str(_sample_wif(shared_data)), "-o", str(out), "--preset", str(preset),
+    code = main(["simulate", str(SAMPLES / "plain.wif"), "-o", str(out), "--preset", str(preset),
                  "--photons", "1024", "--batch-photons", "256", "--side", "both", "--seed", "3",
                  "--dynamic-range-db", "30", "--plot", str(tmp_path / "out" / "sweep.png"), "--no-progress"])
     captured = capsys.readouterr()
@@ -79,6 +68,6 @@ def test_end_to_end_small_sweep(tmp_path, shared_data, mi, capsys):
     meta = read_sidecar(out)
     assert meta["seed"] == 3 and meta["photons"] == 1024 and meta["batches"] == 4
     assert meta["variant"] == mi.variant() and meta["fabric"]["ends"] > 0
-    assert all(0 <= b["T_b"] <= 1 for b in meta["ballistic"])
+    assert len(meta["ballistic"]) == 4 and all(0 <= b["T_b"] <= 1 for b in meta["ballistic"])  # 2 × 2 lights
     assert {p.name for p in out.parent.iterdir()} == {"sweep.csv", "sweep.json", "sweep.exr", "sweep.png"}
     assert "median rel. error" in captured.out and "dominated by" in captured.out

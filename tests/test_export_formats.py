@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from fit.export import format_uncertain
+from fit.fitting import fit_sweep
 from fit.klems import read_klems, read_klems_sweep
 from fit.klems_basis import FULL
 from fit.models import get_model
-from fit.params_file import write_params
 from fit.result import FitResult
 from weave_sim_cli.main import main
 
@@ -23,9 +23,9 @@ TWO_LOBE_ERR = (0.000213, 0.0035, 7.7e-5, 0.0007)
 
 
 def _params(path, name, model, theta, stderr, side="T", source="plain.csv", **extra):
-    result = FitResult(name=name, model=get_model(model), theta=np.array(theta), stderr=np.array(stderr),
+    result = FitResult(name=name, model=get_model(model), params=np.array(theta), stderr=np.array(stderr),
                        metrics={"log10_rms": 0.0123, "points": 1920}, side=side, source=source, **extra)
-    write_params(result, path)
+    result.write(path)
     return path
 
 
@@ -103,12 +103,15 @@ def test_mitsuba_fragment(params, tmp_path, capsys, mi):
     assert 1 - opacity == pytest.approx(t, rel=1e-5) and opacity * albedo == pytest.approx(r, rel=1e-5)
     # stock Mitsuba 3 loads the stand-in
     bsdf = mi.load_string(ET.tostring(fallback, encoding="unicode").replace("<bsdf ", '<bsdf version="3.0.0" ', 1))
-    assert "Mask" in type(bsdf).__name__ or "mask" in str(bsdf).lower()
+    assert str(bsdf).startswith("Mask[")  # type(bsdf).__name__ is "BSDF" for every plugin
+    loaded = mi.traverse(bsdf)
+    assert loaded["opacity.value"][0] == pytest.approx(opacity, rel=1e-6)
+    (reflectance,) = [key for key in loaded.keys() if key.endswith("reflectance.value")]  # the nested diffuse
+    assert loaded[reflectance][0] == pytest.approx(albedo, rel=1e-6)
 
 
 def test_klems_export_round_trip(tmp_path, capsys):
     """The exported file read back and refitted gives the model again."""
-    fitting = pytest.importorskip("fit.fitting")
     theta = (0.02, 0.1, 0.01, 0.55)
     t = _params(tmp_path / "f.T.json", "two-lobe", "two-lobe", theta, (1e-4,) * 4)
     r = _params(tmp_path / "f.R.json", "reflect-lobe", "reflect-lobe", (0.3, 0.05, 0.5), (0.01,) * 3, side="R")
@@ -118,8 +121,8 @@ def test_klems_export_round_trip(tmp_path, capsys):
     bsdf = read_klems(xml)
     assert set(bsdf.blocks) == {(s, f, "visible") for s in "TR" for f in ("front", "back")}
     data = read_klems_sweep(xml, incidence_max_deg=20, averaging="patch")
-    refit = fitting.fit_sweep(data, "two-lobe", starts=4)
-    assert refit.theta == pytest.approx(theta, rel=0.03)
+    refit = fit_sweep(data, model="two-lobe", starts=4)
+    assert refit.params == pytest.approx(theta, rel=0.03)
     assert refit.metrics["log10_rms"] < 0.02
     normal_t = get_model("two-lobe").hemispherical(np.array(theta), np.array([[0.0, 0.0, 1.0]]))[0]
     assert bsdf.hemispherical("T")[0] == pytest.approx(normal_t, rel=0.01)

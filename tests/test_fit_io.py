@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fit.fitting import fit_sweep
-from fit.params_file import read_params, write_params
+from fit.params_file import read_params
 from fit.prediction import ballistic_offset as predict_offset
 from fit.sources import load_sweep
 from fit.sweep_csv import read_sweep_data
@@ -136,18 +136,18 @@ def test_ballistic_peak_from_sidecar_is_a_known_offset(tmp_path):
                                                                "instrument": {"aperture_deg": 1.0, "source_radius_deg": 1.0}})
     data = read_sweep_data(path)
     assert data.ballistic is not None and len(data.ballistic.t_ballistic) == 48
-    result = fit_sweep(data, "two-lobe")
-    assert np.all(np.abs(result.theta - TRUTH_T) < 4 * result.stderr)
+    result = fit_sweep(data, model="two-lobe")
+    assert np.all(np.abs(result.params - TRUTH_T) < 4 * result.stderr)
     assert result.metrics["max_abs_log10"] < 0.06
 
 
 def test_params_round_trip(tmp_path):
     data = synthetic_sweep("two-lobe-aniso", [0.3, 0.2, 0.4, 0.9, 0.3], 0.02, 4)
-    result = fit_sweep(data, "two-lobe-aniso")
+    result = fit_sweep(data, model="two-lobe-aniso")
     path = tmp_path / "out" / "params.json"
-    write_params(result, path)
+    result.write(path)
     again = read_params(path)
-    assert again.name == "two-lobe-aniso" and np.allclose(again.theta, result.theta)
+    assert again.name == "two-lobe-aniso" and np.allclose(again.params, result.params)
     assert np.allclose(again.predict(data), result.predict(data))
     assert [p.name for p in tmp_path.joinpath("out").iterdir()] == ["params.json"]  # no temporary left
     with pytest.raises(InputError, match="not a PARAMS.json"):
@@ -155,6 +155,29 @@ def test_params_round_trip(tmp_path):
         bad.write_text("[1, 2]")
         read_params(bad)
 
+
+
+def test_public_fit_sweep_reads_a_path_and_reports_a_readable_status(sweep_csv, tmp_path):
+    """``fit.fit_sweep`` on a file equals the fit of the data read from it; the record is frozen
+    and PARAMS.json says how the optimiser stopped in words, never with an nlopt code."""
+    import dataclasses
+
+    import fit
+
+    path, _, _ = sweep_csv
+    from_path = fit.fit_sweep(path, model="two-lobe", starts=3)
+    from_data = fit.fit_sweep(load_sweep(path), model="two-lobe", starts=3)
+    assert np.array_equal(from_path.params, from_data.params)
+    assert from_path.success and from_path.status in ("ftol_reached", "xtol_reached", "converged")
+    assert from_path.message.startswith("the local optimiser converged")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        from_path.name = "other"
+    out = tmp_path / "p.json"
+    from_path.write(out)
+    record = json.loads(out.read_text())["fit"]
+    assert (record["success"], record["status"]) == (True, from_path.status) and "result_code" not in record
+    reflection = fit.fit_sweep(path, model="reflect-lobe", side="R", starts=3)
+    assert reflection.side == "R" and reflection.values.keys() == {"A_l", "A_r", "g_r"}
 
 def test_cli_fit_writes_params_and_figure(sweep_csv, tmp_path, capsys):
     path, _, _ = sweep_csv
@@ -166,7 +189,7 @@ def test_cli_fit_writes_params_and_figure(sweep_csv, tmp_path, capsys):
     assert all({"value", "stderr"} <= set(v) for v in doc["parameters"].values())
     assert {"log10_rms", "rel_rms", "max_abs_log10", "points"} <= set(doc["metrics"])
     assert {"rank", "condition_number", "determined"} <= set(doc["identifiability"])
-    assert {"algorithm", "starts", "evaluations", "seconds", "converged"} <= set(doc["fit"])
+    assert {"algorithm", "starts", "evaluations", "seconds", "success", "status", "message"} <= set(doc["fit"])
     assert doc["source"]["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert "two-lobe: log10 RMS" in capsys.readouterr().out
@@ -202,11 +225,12 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, sweep_csv, capsys, case):
 def test_paper_params_round_trip(tmp_path, meta):
     data = synthetic_sweep("paper", [0.6, 0.8, 0.9, 0.7, 0.2, 0.9], 0.02, 5)
     data.meta = meta
-    result = fit_sweep(data, "paper")
+    result = fit_sweep(data, model="paper")
     path = tmp_path / "paper.json"
-    write_params(result, path)
+    result.write(path)
     again = read_params(path)
     assert again.name == "paper"
     assert again.model.name == ("paper" if meta else "two-lobe")
     assert np.allclose(again.predict(data), result.predict(data))
-    json.loads(path.read_text())  # strict JSON (no NaN/inf)
+    # strict JSON: json.loads alone accepts NaN and Infinity, so make them errors
+    json.loads(path.read_text(), parse_constant=lambda name: pytest.fail(f"{name} in PARAMS.json"))

@@ -10,6 +10,7 @@ import pytest
 from fit.hg import hg, hg_derivatives, hg_inverse_cdf
 from fit.lobes import lobe
 from fit.models import MODEL_NAMES, get_model
+from fit_helpers import sphere_grid
 from sim.instrument import Instrument
 from weave.errors import InputError
 from weave.frame import direction
@@ -29,19 +30,6 @@ def _directions(n=60, side="T", seed=3, camera_elevation=(5.0, 89.0)):
     inc = direction(rng.uniform(30, 85, n), rng.uniform(0, 360, n))
     out = direction(rng.uniform(*camera_elevation, n), rng.uniform(0, 360, n), back=(side == "T"))
     return inc, out
-
-
-def _sphere_grid(n_theta=500, n_phi=1000, hemisphere=None):
-    """Gauss–Legendre in cos(polar) × midpoint in azimuth: directions (N, 3) and solid-angle weights (N,)."""
-    c, w = np.polynomial.legendre.leggauss(n_theta)
-    if hemisphere is not None:  # cos in (0, 1) or (-1, 0)
-        c, w = 0.5 * (c + 1.0) * hemisphere, 0.5 * w
-    phi = (np.arange(n_phi) + 0.5) * 2 * np.pi / n_phi
-    cc, pp = np.meshgrid(c, phi, indexing="ij")
-    s = np.sqrt(1 - cc ** 2)
-    dirs = np.stack([s * np.cos(pp), s * np.sin(pp), cc], axis=-1).reshape(-1, 3)
-    weights = (w[:, None] * np.full_like(pp, 2 * np.pi / n_phi)).reshape(-1)
-    return dirs, weights
 
 
 def test_hg_isotropic_and_normalised():
@@ -101,7 +89,7 @@ def test_hemispherical_matches_brute_force_quadrature(name):
     model = get_model(name)
     theta = np.array(THETA[name], dtype=float)
     inc, _ = _directions(n=3, side=model.side)
-    dirs, w = _sphere_grid(300, 600, hemisphere=-1.0 if model.side == "T" else 1.0)
+    dirs, w = sphere_grid(300, 600, hemisphere=-1.0 if model.side == "T" else 1.0)
     brute = [np.sum(model.evaluate(theta, np.repeat(i[None], len(dirs), 0), dirs) * w * np.abs(dirs[:, 2]))
              for i in inc]
     assert np.allclose(model.hemispherical(theta, inc), brute, rtol=2e-3)
@@ -111,7 +99,7 @@ def test_hemispherical_matches_brute_force_quadrature(name):
 @pytest.mark.parametrize("g", [-0.4, 0.3, 0.8])
 def test_stretched_lobe_keeps_energy(eta, g):
     """∫ lobe dω over the whole sphere stays 1 for any stretch (brute-force quadrature)."""
-    dirs, w = _sphere_grid(300, 600)
+    dirs, w = sphere_grid(300, 600)
     axis = np.repeat(-direction(55.0, 20.0)[None], len(dirs), 0)
     value, _, _ = lobe(dirs, axis, g, eta if eta else None)
     assert np.sum(value * w) == pytest.approx(1.0, rel=2e-3)

@@ -2,8 +2,9 @@
 
 Jacobian against finite differences and the hemispherical integral against brute-force
 quadrature run for every model in ``tests/test_fit_models.py``; here the streak's own
-normalisation, the coarse patch evaluation used while fitting, and recovery of known
-parameters from a synthetic sweep.
+normalisation, the coarse patch evaluation used while fitting, and the two-stage start
+(nested lobes-only fit, then the streaks switched on). Recovery of known parameters from a
+synthetic sweep runs for every model, this one included, in ``tests/test_fit_recovery.py``.
 """
 
 from __future__ import annotations
@@ -11,18 +12,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fit.fitting import FitSettings, fit_model, fit_sweep
-from fit.direction_pairs import Geometry
+from fit.direction_pairs import DirectionPairs
+from fit.model_fit import fit_model
 from fit.models import get_model
+from fit.optimizer import FitSettings
 from fit.prediction import evaluation_points, predict, predict_points
 from fit.streaks import azimuth_cosine, hemispherical_streak, streak
 from fit.synthetic import synthetic_sweep
+from fit_helpers import STREAK_TRUTH as TRUTH, patch_quadrature, sphere_grid
 from weave.frame import direction
 
-from test_fit_models import _sphere_grid
-from test_fit_selection import _patch_quadrature
-
-TRUTH = [0.3, 0.2, -0.4, 0.4, 0.9, 0.4, 0.1, 0.3, -0.2, 0.05, 0.15, 0.5, 0.5]
 T_NODES, T_WEIGHTS = np.polynomial.legendre.leggauss(2000)
 
 
@@ -43,7 +42,7 @@ def test_streak_cone_profile_integrates_to_one(t0, w):
 def test_streak_integrates_to_one_over_the_sphere_and_matches_its_hemispherical_rule(axis, r):
     """Brute-force quadrature of S over the sphere (total 1) and over the back hemisphere
     with the |cos θ|^power weight (against :func:`hemispherical_streak`)."""
-    dirs, weights = _sphere_grid(600, 1200)
+    dirs, weights = sphere_grid(600, 1200)
     s = -direction(50.0, 30.0)[None]
     k = {"x": 0, "y": 1}[axis]
     straight = np.repeat(s, len(dirs), 0)
@@ -89,18 +88,19 @@ def test_geometry_is_reused_and_matches_direct_evaluation():
     model = get_model("two-lobe-streak")
     data = synthetic_sweep("two-lobe-streak", TRUTH)
     points = evaluation_points(data)
-    assert points.geometry is points.geometry  # computed once
+    geometry = points.geometry
+    assert points.geometry is geometry  # computed once (a cached property), not per evaluation
     f, jac = predict_points(model, TRUTH, points, jacobian=True)
     f2, jac2 = model.evaluate_with_jacobian(TRUTH, data.incident, data.outgoing)
     assert np.allclose(f, f2) and np.allclose(jac, jac2)
-    assert len(Geometry(data.incident, data.outgoing)) == len(data)
+    assert len(DirectionPairs(data.incident, data.outgoing)) == len(data)
 
 
 def test_coarse_patch_evaluation_keeps_the_peak_and_approximates_the_rest():
     """Far from the peak the coarse rule takes patch centres; near it the full average."""
     model = get_model("two-lobe-streak")
     data = synthetic_sweep("two-lobe-streak", TRUTH)
-    data.outgoing_quadrature, data.quadrature_weights = _patch_quadrature(data)
+    data.outgoing_quadrature, data.quadrature_weights = patch_quadrature(data)
     full, coarse = evaluation_points(data), evaluation_points(data, 20.0)
     assert len(coarse.incident) < 0.5 * len(full.incident)
     exact = predict_points(model, TRUTH, full)[0]
@@ -114,27 +114,12 @@ def test_coarse_patch_evaluation_keeps_the_peak_and_approximates_the_rest():
     assert np.allclose(predict(model, TRUTH, data), exact)
 
 
-@pytest.mark.parametrize("noise", [0.01, 0.05])
-def test_recovers_known_parameters_within_3_standard_errors(noise):
-    data = synthetic_sweep("two-lobe-streak", TRUTH, noise, 1)
-    result = fit_sweep(data, "two-lobe-streak")
-    z = (result.theta - np.array(TRUTH)) / result.stderr
-    assert np.all(np.abs(z) < 3.0), dict(zip(result.model.param_names, z))
-    assert result.fit_info["converged"]
-    # the 13-parameter landscape has other basins (a streak taking over a lobe, or switched off):
-    # fitting the nested lobes-only model first from each start leads all 12 here to the best one
-    # (started at once, 2 of 12 reached it); one start of slack for round-off elsewhere
-    assert result.fit_info["starts_at_best"] >= 11
-    assert result.metrics["log10_rms"] == pytest.approx(noise / np.log(10), rel=0.15)
-    assert result.model.hemispherical(result.theta, direction(60.0, 0.0)[None])[0] < 1.0
-
-
 def test_streaks_are_switched_on_from_the_nested_lobes_fit_and_user_fixes_are_kept():
     """The nested model holds each streak off (amplitude at its bound, shape as started); the
     whole model starts with each streak at a tenth of the lobes' total; a fixed streak width
     stays what the user fixed through both stages."""
     model = get_model("two-lobe-streak")
-    i = {n: k for k, n in enumerate(model.param_names)}
+    i = model.param_index
     held = model.nested_fixed(TRUTH)
     assert set(held) == {"A_x", "w_x", "r_x", "A_y", "w_y", "r_y"}
     assert held["A_x"] == held["A_y"] == 1e-10 and held["w_y"] == TRUTH[i["w_y"]]
@@ -143,5 +128,5 @@ def test_streaks_are_switched_on_from_the_nested_lobes_fit_and_user_fixes_are_ke
     assert np.array_equal(np.delete(on, [i["A_x"], i["A_y"]]), np.delete(TRUTH, [i["A_x"], i["A_y"]]))
     data = synthetic_sweep("two-lobe-streak", TRUTH, 0.01, 2)
     result = fit_model(data, model, fixed={"w_x": 0.3}, settings=FitSettings(starts=3))
-    assert result.theta[i["w_x"]] == 0.3 and np.isnan(result.stderr[i["w_x"]])
+    assert result.params[i["w_x"]] == 0.3 and np.isnan(result.stderr[i["w_x"]])
     assert result.fit_info["starts_at_best"] == 3

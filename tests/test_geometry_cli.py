@@ -3,17 +3,16 @@
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
+from helpers import SAMPLES
 from weave.geometry import build_tile_report, draft_tile_arguments, tile_from_draft
 from weave.wif import read_wif
 from weave_sim_cli.main import main
 
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 
 
 def test01_cli_writes_the_tile_and_its_picture(tmp_path, capsys):

@@ -36,13 +36,14 @@ def test01_every_yarn_is_closed_and_outward(tile):
         m = yarn.mesh
         assert m.is_watertight and m.is_winding_consistent
         assert m.volume > 0.0  # outward: the divergence theorem gives a positive volume
-        # Each face's normal points away from the yarn's lateral axis on the sides.
+        # Each side face's normal points away from the yarn's lateral axis: on a section symmetric
+        # about its axis (ellipse: (a cos φ)(cos φ / a) = cos² φ) the product is never negative.
         side = np.delete(np.arange(len(m.faces)), yarn.cap_faces)
         axis = 0 if yarn.system == "warp" else 1
         centre_lateral = m.vertices[:, axis].mean()
         c = m.triangles_center[side]
         outward = (c[:, axis] - centre_lateral) * m.face_normals[side, axis]
-        assert np.mean(outward >= -1e-12) > 0.45  # lateral half of the normals; z half checked by volume
+        assert np.all(outward >= -1e-12), np.mean(outward >= -1e-12)  # turned inside out: 8 % at most
 
 
 def test02_caps_lie_in_the_tile_edge_planes_and_match_across(tile):

@@ -22,12 +22,12 @@ def test_patches_tile_the_hemisphere():
 
 
 def test_patch_centres_follow_the_basis_table():
-    assert FULL.theta_deg[[0, 1, 9, 144]].tolist() == [0.0, 10.0, 20.0, 82.5]
+    assert FULL.polar_deg[[0, 1, 9, 144]].tolist() == [0.0, 10.0, 20.0, 82.5]
     assert FULL.phi_deg[1:9].tolist() == [0, 45, 90, 135, 180, 225, 270, 315]
 
 
 def test_patch_index_inverts_centres_and_quadrature():
-    assert (FULL.patch_index(FULL.theta_deg, FULL.phi_deg) == np.arange(145)).all()
+    assert (FULL.patch_index(FULL.polar_deg, FULL.phi_deg) == np.arange(145)).all()
     theta, phi, weights = FULL.quadrature(3, 4)
     found = FULL.patch_index(np.degrees(theta), np.degrees(phi))
     assert (found == np.arange(145)[:, None]).all()

@@ -11,15 +11,10 @@ from fit.klems import patch_vectors, read_klems, read_klems_sweep, vector_patche
 from fit.klems_basis import FULL
 from weave.errors import InputError
 
+from helpers import MECHO
 from klems_radiance import radiance, to_radiance_angles
 
-MECHO = "bsdf/mecho_6216_measured_klems_aniso_high.xml"
 CGDB = "bsdf/cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml"
-
-
-@pytest.fixture(scope="module")
-def mecho(shared_data):
-    return read_klems(shared_data / MECHO)
 
 
 @pytest.fixture(scope="module")
@@ -71,7 +66,7 @@ def test_mapping_agrees_with_radiance(shared_data, mecho, side, face):
     """Radiance's SDevalBSDF at our SPEC directions returns our matrix value (anisotropic measured file)."""
     rng = np.random.default_rng(7)
     inc, out = rng.integers(0, 145, 150), rng.integers(0, 145, 150)
-    theta, phi = np.radians(FULL.theta_deg), np.radians(FULL.phi_deg)
+    theta, phi = np.radians(FULL.polar_deg), np.radians(FULL.phi_deg)
     ti, pi = to_radiance_angles(patch_vectors(theta[inc], phi[inc], "incident", side, face))
     to, po = to_radiance_angles(patch_vectors(theta[out], phi[out], "outgoing", side, face))
     values = radiance(shared_data / MECHO, query=np.stack([ti, pi, to, po], axis=1))["query"]

@@ -5,17 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fit.klems import read_klems
 from fit.resample import resample_klems
 
+from helpers import MECHO
 from klems_radiance import radiance, to_radiance_angles
-
-MECHO = "bsdf/mecho_6216_measured_klems_aniso_high.xml"
-
-
-@pytest.fixture(scope="module")
-def mecho(shared_data):
-    return read_klems(shared_data / MECHO)
 
 
 def test_layout_and_row_order(mecho):

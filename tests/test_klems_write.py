@@ -112,7 +112,7 @@ def test_patch_averages_match_a_brute_force_average():
     for i, o in ((0, 0), (12, 12), (12, 13), (40, 100)):
         n = 50_000
         band_i, band_o = FULL.band[i], FULL.band[o]
-        lo, hi = np.radians(FULL.theta_bounds_deg)[[band_i, band_i + 1]], np.radians(FULL.theta_bounds_deg)[[band_o, band_o + 1]]
+        lo, hi = np.radians(FULL.polar_bounds_deg)[[band_i, band_i + 1]], np.radians(FULL.polar_bounds_deg)[[band_o, band_o + 1]]
 
         def sample(patch, bounds):
             s2 = np.sin(bounds[0]) ** 2 + rng.random(n) * (np.sin(bounds[1]) ** 2 - np.sin(bounds[0]) ** 2)

@@ -10,28 +10,42 @@ import json
 
 import pytest
 
-from conftest import SAMPLES
+from helpers import SAMPLES
 from weave_sim_cli.main import main
 
 
+@pytest.fixture(scope="module")
+def simulated(mi, tmp_path_factory):
+    """``simulated(sample)``: the sample's simulated sweep CSV (2048 photons, seed 3), simulated once
+    per module: the plain sweep serves both tests."""
+    folder = tmp_path_factory.mktemp("sweeps")
+    sweeps = {}
+
+    def sweep(sample):
+        if sample not in sweeps:
+            path = folder / f"{sample}.csv"
+            assert main(["simulate", str(SAMPLES / f"{sample}.wif"), "-o", str(path), "--photons", "2048",
+                         "--seed", "3", "--no-progress"]) == 0
+            sweeps[sample] = path
+        return sweeps[sample]
+
+    return sweep
+
+
 @pytest.mark.parametrize("sample", ["plain", "twill_2x2"])
-def test_simulated_sweep_fits_two_lobe_within_log10_rms_0_1(sample, tmp_path, mi):
-    sweep, params = tmp_path / "sweep.csv", tmp_path / "params.json"
-    assert main(["simulate", str(SAMPLES / f"{sample}.wif"), "-o", str(sweep), "--photons", "2048",
-                 "--seed", "3", "--no-progress"]) == 0
+def test_simulated_sweep_fits_two_lobe_within_log10_rms_0_1(sample, simulated, tmp_path):
+    sweep, params = simulated(sample), tmp_path / "params.json"
     assert main(["fit", str(sweep), "-o", str(params), "--model", "two-lobe"]) == 0
     doc = json.loads(params.read_text())
     assert doc["metrics"]["points"] == 1920
     assert doc["metrics"]["log10_rms"] < 0.1
-    assert doc["fit"]["converged"]
+    assert doc["fit"]["success"]
 
 
-def test_auto_passes_over_a_better_fitting_model_whose_parameters_the_data_leave_open(tmp_path, mi):
+def test_auto_passes_over_a_better_fitting_model_whose_parameters_the_data_leave_open(simulated, tmp_path):
     """On the simulated plain sweep the 13-parameter streak model has the lowest held-out error, but
     its fit leaves several parameter combinations undetermined: auto must report it and not choose it."""
-    sweep, params = tmp_path / "sweep.csv", tmp_path / "params.json"
-    assert main(["simulate", str(SAMPLES / "plain.wif"), "-o", str(sweep), "--photons", "2048",
-                 "--seed", "3", "--no-progress"]) == 0
+    sweep, params = simulated("plain"), tmp_path / "params.json"
     assert main(["fit", str(sweep), "-o", str(params), "--model", "auto"]) == 0
     doc = json.loads(params.read_text())
     rows = {row["model"]: row for row in doc["candidates"]}

@@ -11,10 +11,10 @@ import json
 
 import numpy as np
 import pytest
-from conftest import SAMPLES
 
 import sim
 from fit.sweep_csv import read_sweep_data, sweep_data
+from helpers import SAMPLES
 from sim.optics import YarnOptics
 from sim.presets import load_preset
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC, read_sweep
@@ -114,3 +114,15 @@ def test_missing_draft_and_prepared_fabric_with_overrides(mi, tmp_path):
         sim.simulate_draft(tmp_path / "absent.wif")
     with pytest.raises(InputError, match="give neither"):
         sim.simulate_draft(sim.prepare_fabric(PLAIN), optics={"warp": {"g": 0.1}})
+
+
+def test_fit_takes_the_sweep_in_memory_as_from_its_file(plain_sweep, tmp_path):
+    import fit
+
+    paths = plain_sweep.write(tmp_path / "plain.csv")
+    in_memory = fit.fit_sweep(plain_sweep, model="two-lobe", starts=4)
+    from_file = fit.fit_sweep(paths["csv"], model="two-lobe", starts=4)
+    np.testing.assert_array_equal(in_memory.params, from_file.params)
+    assert in_memory.metrics == from_file.metrics and in_memory.success
+    reflection = fit.fit_sweep(plain_sweep.as_sweep_file(), model="reflect-lobe", side="R", starts=4)
+    assert reflection.side == "R" and reflection.metrics["points"] > 0

@@ -3,7 +3,7 @@
 Every tile here is ``weave.geometry.tile_from_draft(read_wif(sample))`` with the sample's
 own optics (σ_t 6/mm, albedo 0.95, g 0.75), meshed at a coarser tolerance (10 µm) to keep
 the suite fast. Monte Carlo comparisons use fixed seeds and a stated number of standard
-errors; every tracer estimate passes the invariants of ``test_tracer_physics.check_tally``
+errors; every tracer estimate passes the invariants of ``tracer_checks.check_tally``
 (finite, non-negative, T <= 1, R + T + T_b + A = 1), every sweep the same checks on its
 columns and hemispherical figures.
 
@@ -19,7 +19,7 @@ Symmetries used, reasoned out:
 * **Reciprocity in transmission.** f(ω_i -> ω_o) with the light on the front and the
   camera on the back equals f(ω_o -> ω_i) with the light on the back; the tracer lights
   only the front, so the reverse run turns the tile upside down (z -> -z) and flips the
-  directions' z (as tests/test_tracer_physics.py does on a stand-in tile).
+  directions' z (test04, also on the stand-in ``tracer_tiles.lumpy_tile``).
 * **The 90°-rotated satin.** Turning the cloth by +90° about z, (x, y) -> (L - y, x), makes
   the old picks new warp ends (end n-1-p) and the old ends new picks (pick e), and what
   was warp on the face is now weft on the face: I'[e, n-1-p] = not I[p, e], i.e.
@@ -31,16 +31,14 @@ Symmetries used, reasoned out:
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-from test_tracer_physics import check_tally
-from tracer_tiles import mirrored_z
+from helpers import SAMPLES
+from tracer_checks import assert_hemispherical_agree, check_tally, z_scores
+from tracer_tiles import lumpy_optics, lumpy_tile, mirrored_z
 from weave.frame import direction
 
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 TOLERANCE_MM = 0.01  # coarse meshes: the symmetries and invariants do not depend on it
 CAMERAS = np.arange(10.0, 90.0, 4.0)  # 20 camera elevations at azimuth 0 (half the OGM-3 arc)
 Z_AGREE = 3.5  # |z| bound where estimates must agree (many points: 3.5 sigma)
@@ -81,10 +79,6 @@ def optical_depths(scene, xy, d) -> np.ndarray:
     v = mi.Vector3f(*(mi.Float(np.ascontiguousarray(d[:, k], dtype=np.float32)) for k in range(3)))
     tr, _ = transmittance(geo, p, dr.normalize(v), mi.UInt32(geo.empty), mi.Bool(True))
     return -np.log(np.maximum(tr.numpy().astype(float), 1e-300))
-
-
-def z_scores(a, ea, b, eb) -> np.ndarray:
-    return (np.asarray(a) - np.asarray(b)) / np.hypot(ea, eb)
 
 
 @pytest.fixture(scope="module")
@@ -180,22 +174,49 @@ def test03_straight_through_peak_where_spec_puts_it(plain):
     assert abs(sweep.t_ballistic_sampled[1] - tb) < 4 * np.sqrt(tb * (1 - tb) / n)
 
 
-def test04_reciprocity_on_the_real_twill(mi):
-    """f(ω_i -> ω_o) = f(ω_o -> ω_i) on twill_2x2: the reverse run lights the upside-down tile."""
+# Reciprocity cases: light directions (front), camera directions (back), photons per light,
+# seeds of the forward, reversed and reflection runs
+RECIPROCITY = {
+    "lumpy_tile": (([35.0, 60.0, 75.0], [20.0, 135.0, 250.0]), ([45.0, 25.0, 70.0], [300.0, 80.0, 170.0]),
+                   40_000, (11, 12, 13)),
+    "twill_2x2": (([40.0, 55.0, 70.0], [20.0, 135.0, 250.0]), ([25.0, 50.0, 75.0], [300.0, 80.0, 170.0]),
+                  30_000, (31, 32, 33)),
+}
+Z_RECIPROCITY = 3.0
+
+
+@pytest.mark.parametrize("name", sorted(RECIPROCITY))
+def test04_reciprocity_in_transmission_and_reflection(mi, name):
+    """f(ω_i -> ω_o) = f(ω_o -> ω_i): in transmission the reverse run lights the upside-down tile
+    (module docstring), in reflection one run's 3 × 3 matrix equals its transpose. On the real
+    twill and on the stand-in ``tracer_tiles.lumpy_tile`` (neither mirror- nor z-symmetric; warp
+    and weft of unlike optics), so a reciprocity error cannot hide behind the twill's symmetries.
+
+    Limit |z| < 3.0 on each of the 12 pairs (9 transmitted, 3 reflected). The seeds are fixed, so
+    the outcome is deterministic; with 30-40 k photons the per-photon standard errors make z
+    standard normal (measured over 4 seed sets per tile: max |z| of the 12 from 0.9 to 2.6). A
+    violation of 3 standard errors fails (the old 3.5 of the twill's test let 3.4 through), while
+    a correct tracer under other seeds passes all 12 with probability about 1 − 12 × 0.27 % = 97 %.
+    Power: without the flip, light and camera swapped differ by about 80 standard errors.
+    """
     from sim.scene import build_scene
     from sim.tracer import trace
 
-    tile, optics = sample_tile("twill_2x2")
-    front = direction([40.0, 55.0, 70.0], [20.0, 135.0, 250.0])
-    back = direction([25.0, 50.0, 75.0], [300.0, 80.0, 170.0], back=True)
+    tile, optics = (lumpy_tile(), lumpy_optics()) if name == "lumpy_tile" else sample_tile(name)
+    (front_el, front_az), (back_el, back_az), photons, seeds = RECIPROCITY[name]
+    front, back = direction(front_el, front_az), direction(back_el, back_az, back=True)
     flip = np.array([1.0, 1.0, -1.0])
-    fwd = trace(build_scene(tile, optics), front, back, 30_000, seed=31)
-    rev = trace(build_scene(mirrored_z(tile), optics), back * flip, front * flip, 30_000, seed=32)
-    check_tally(fwd)
-    check_tally(rev)
+    scene = build_scene(tile, optics)
+    fwd = trace(scene, front, back, photons, seed=seeds[0])
+    rev = trace(build_scene(mirrored_z(tile), optics), back * flip, front * flip, photons, seed=seeds[1])
+    refl = trace(scene, front, front, photons, seed=seeds[2])
+    for tally in (fwd, rev, refl):
+        check_tally(tally)
     z = z_scores(fwd.f_scattered, fwd.f_stderr, rev.f_scattered.T, rev.f_stderr.T)
-    assert np.all(np.abs(z) < Z_AGREE), f"z = {z}\n{fwd.f_scattered}\n{rev.f_scattered.T}"
-    # Power: the twill is not symmetric under swapping light and camera without the flip
+    assert np.all(np.abs(z) < Z_RECIPROCITY), f"z = {z}\n{fwd.f_scattered}\n{rev.f_scattered.T}"
+    zr = z_scores(refl.f_scattered, refl.f_stderr, refl.f_scattered.T, refl.f_stderr.T)
+    assert np.all(np.abs(zr) < Z_RECIPROCITY), zr
+    # Power: the tile is not symmetric under swapping light and camera without the flip
     assert np.max(np.abs(z_scores(fwd.f_scattered, fwd.f_stderr, fwd.f_scattered.T, fwd.f_stderr.T))) > Z_DIFFER
 
 
@@ -284,11 +305,8 @@ def test06_energy_on_real_tiles(mi, name):
     check_tally(survival, survival=True)
     weight = trace(scene, light, cams, 20_000, seed=62)
     check_tally(weight)
-    for k in ("R", "T", "A"):
-        a, b = getattr(survival, k), getattr(weight, k)
-        assert np.all(np.abs(a - b) <= Z_AGREE * np.hypot(getattr(survival, k + "_stderr"),
-                                                          getattr(weight, k + "_stderr"))), k
+    assert_hemispherical_agree(survival, weight, Z_AGREE)
     tb = ballistic_transmittance(scene, light, rays_per_light=4096)
     assert np.all((tb >= 0) & (tb <= 1))
-    assert np.all(np.abs(survival.T_ballistic_sampled - tb) <= 4 * np.sqrt(tb * (1 - tb) / 20_000) + 1e-4)
+    assert np.all(np.abs(survival.t_ballistic_sampled - tb) <= 4 * np.sqrt(tb * (1 - tb) / 20_000) + 1e-4)
     assert np.all(weight.T + tb <= 1 + 1e-6)

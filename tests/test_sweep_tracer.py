@@ -10,9 +10,6 @@ import pytest
 from sim.presets import load_preset
 from sim.sweep import simulate_sweep
 
-pytest.importorskip("sim.tracer")
-pytest.importorskip("sim.slab")
-
 
 @pytest.fixture(scope="module")
 def setup(mi, tmp_path_factory):

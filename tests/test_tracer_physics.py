@@ -1,8 +1,9 @@
 """Physics of the Monte Carlo tracer on small stand-in tiles (tests/tracer_tiles.py).
 
 Fixed seeds; Monte Carlo comparisons within a stated number of standard errors.
-Every tally goes through :func:`check_tally`: nothing negative, no transmittance
-above 1, bookkeeping that closes.
+Every tally goes through :func:`tracer_checks.check_tally`: nothing negative, no
+transmittance above 1, bookkeeping that closes. Reciprocity (transmission and reflection),
+on the stand-in ``lumpy_tile`` and on the real twill, is tests/test_sim_weaves.py::test04.
 """
 
 from __future__ import annotations
@@ -10,26 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tracer_tiles import box_layers, crossed_cylinders, lumpy_tile, mirrored_z
+from tracer_checks import assert_hemispherical_agree, check_tally, z_scores
+from tracer_tiles import box_layers, crossed_cylinders, lumpy_optics, lumpy_tile
 from weave.frame import direction
-
-
-def check_tally(t, survival=False):
-    """Invariants every estimate must satisfy."""
-    for name in ("f_scattered", "f_stderr", "R", "T", "A", "T_ballistic_sampled", "truncated"):
-        v = np.asarray(getattr(t, name))
-        assert np.all(np.isfinite(v)), name
-        assert np.all(v >= 0), f"{name} has negative entries: {v.min()}"
-    for name in ("R", "T", "A", "T_ballistic_sampled"):
-        assert np.all(getattr(t, name) <= 1 + 1e-6), name
-    assert np.all(t.T + t.T_ballistic_sampled <= 1 + 1e-6)
-    total = t.R + t.T + t.T_ballistic_sampled + t.A
-    if survival:  # every photon ends in exactly one bin
-        np.testing.assert_allclose(total, 1.0, atol=1e-5)
-    else:  # Russian roulette: in expectation
-        err = np.sqrt(t.R_stderr ** 2 + t.T_stderr ** 2 + t.A_stderr ** 2)
-        assert np.all(np.abs(total - 1) <= 4 * err + 1e-5), (total, err)
-    assert t.segments > 0 and t.seconds > 0
 
 
 def polar_dirs(polar_deg, azimuth_deg=0.0, back=False):
@@ -41,9 +25,7 @@ def polar_dirs(polar_deg, azimuth_deg=0.0, back=False):
 
 @pytest.fixture(scope="module")
 def optics():
-    from sim.optics import YarnOptics
-
-    return {"warp": YarnOptics(8.0, 0.9, 0.6), "weft": YarnOptics(12.0, 0.8, 0.3)}
+    return lumpy_optics()
 
 
 def test01_energy_exact_per_photon_with_survival(mi, optics):
@@ -58,33 +40,9 @@ def test01_energy_exact_per_photon_with_survival(mi, optics):
     w = trace(scene, L, C, 20_000, seed=4, absorption="weight")
     check_tally(w)
     # The two absorption modes estimate the same quantities
-    for name in ("R", "T", "A"):
-        a, b = getattr(t, name), getattr(w, name)
-        ea, eb = getattr(t, name + "_stderr"), getattr(w, name + "_stderr")
-        assert np.all(np.abs(a - b) <= 3.5 * np.hypot(ea, eb)), name
-    z = (t.f_scattered - w.f_scattered) / np.hypot(t.f_stderr, w.f_stderr)
+    assert_hemispherical_agree(t, w, 3.5)
+    z = z_scores(t.f_scattered, t.f_stderr, w.f_scattered, w.f_stderr)
     assert np.all(np.abs(z) < 3.5), z
-
-
-def test02_reciprocity_transmission_and_reflection(mi, optics):
-    """f(ω_i → ω_o) = f(ω_o → ω_i): transmission via the upside-down tile, reflection directly."""
-    from sim.scene import build_scene
-    from sim.tracer import trace
-
-    tile = lumpy_tile()
-    front = direction([35, 60, 75], [20, 135, 250])       # light positions on the front
-    back = direction([45, 25, 70], [300, 80, 170], back=True)  # camera positions on the back
-    flip = np.array([1.0, 1.0, -1.0])
-    fwd = trace(build_scene(tile, optics), front, back, 40_000, seed=11)
-    rev = trace(build_scene(mirrored_z(tile), optics), back * flip, front * flip, 40_000, seed=12)
-    check_tally(fwd)
-    check_tally(rev)
-    z = (fwd.f_scattered - rev.f_scattered.T) / np.hypot(fwd.f_stderr, rev.f_stderr.T)
-    assert np.all(np.abs(z) < 3.0), f"z = {z}\n{fwd.f_scattered}\n{rev.f_scattered.T}"
-    refl = trace(build_scene(tile, optics), front, front, 40_000, seed=13)
-    check_tally(refl)
-    zr = (refl.f_scattered - refl.f_scattered.T) / np.hypot(refl.f_stderr, refl.f_stderr.T)
-    assert np.all(np.abs(zr) < 3.0), zr
 
 
 @pytest.mark.parametrize("azimuth", [0.0, 90.0])
@@ -120,7 +78,7 @@ def test04_per_thread_override_and_very_open_fabric(mi):
     t = trace(scene, L, direction([10, 45], [180, 180], back=True), 20_000, seed=2)
     check_tally(t)
     # The sampled unscattered fraction is a binomial estimate of the exact one
-    assert np.all(np.abs(t.T_ballistic_sampled - tb) <= 4 * np.sqrt(tb * (1 - tb) / 20_000))
+    assert np.all(np.abs(t.t_ballistic_sampled - tb) <= 4 * np.sqrt(tb * (1 - tb) / 20_000))
 
 
 def test05_closed_fabric_is_a_slab(mi):
@@ -160,7 +118,7 @@ def test05_closed_fabric_is_a_slab(mi):
     assert np.all(ballistic_transmittance(thick, L, rays_per_light=4096) < 1 / 4096)
     t = trace(thick, L, polar_dirs([0.0, 40.0], back=True), 20_000, seed=9)
     check_tally(t)
-    assert np.all(t.T_ballistic_sampled < 5e-4) and np.all(t.T > 0)
+    assert np.all(t.t_ballistic_sampled < 5e-4) and np.all(t.T > 0)
 
 
 def test06_nee_agrees_with_bin_counting_on_a_slab(mi):
@@ -175,7 +133,7 @@ def test06_nee_agrees_with_bin_counting_on_a_slab(mi):
     bins = trace(scene, L, C, 400_000, seed=2, estimator="bins", aperture_half_angle_deg=4.0)
     check_tally(nee)
     check_tally(bins)
-    z = (nee.f_scattered - bins.f_scattered) / np.hypot(nee.f_stderr, bins.f_stderr)
+    z = z_scores(nee.f_scattered, nee.f_stderr, bins.f_scattered, bins.f_stderr)
     assert np.all(np.abs(z) < 3.0), z
     # The point of NEE: far smaller errors from 20× fewer photons
     assert np.all(nee.f_stderr < 0.5 * bins.f_stderr)

@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import warnings
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from helpers import SAMPLES, SHARED_DATA
 from weave.analysis import minimal_repeat, weave_class
 from weave.draft import Draft
 from weave.errors import InputError
 from weave.wif import parse_wif, write_wif
 
-SHARED_WIF = Path(__file__).resolve().parents[2] / "shared" / "data" / "wif"
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
+SHARED_WIF = SHARED_DATA / "wif"
 # the real files when ../shared is there (CI), the samples always
 SEEDS = [p.read_bytes() for folder in (SHARED_WIF, SAMPLES) for p in sorted(folder.glob("*.wif"))]
 FUZZ = dict(deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],

@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import pytest
 
+from helpers import SAMPLES
 from weave.errors import InputError
 from weave.private_settings import WeaveSimSettings, YarnSettings, override, settings, validated
 from weave.wif import parse_wif, read_wif, write_wif
 
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 DRAFT = """[WEAVING]
 Shafts=2
 Treadles=2

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import SAMPLES
 from weave.wif import parse_wif, read_wif, save_wif, write_wif
 
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 
 pytestmark = pytest.mark.filterwarnings("ignore::weave.wif_lexer.WIFWarning")
 

@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from helpers import SAMPLES
 from weave.analysis import describe, openness
 from weave.private_settings import settings
 from weave.wif import read_wif
 
-SAMPLES = Path(__file__).resolve().parents[1] / "wif_samples"
 
 EXPECTED = {
     "plain.wif": ("plain", (2, 2)),

@@ -64,6 +64,13 @@ def lumpy_tile() -> Tile:
                 interlacement=np.array([[True, False], [False, True]]))
 
 
+def lumpy_optics() -> dict:
+    """The optics the tracer tests give :func:`lumpy_tile`: warp and weft unlike in σ_t, albedo and g."""
+    from sim.optics import YarnOptics
+
+    return {"warp": YarnOptics(8.0, 0.9, 0.6), "weft": YarnOptics(12.0, 0.8, 0.3)}
+
+
 def box_layers(gap: float) -> Tile:
     """Two layers of rectangular box yarns, 0.5 mm pitch, 0.2 mm high each, ``gap`` mm apart.
 

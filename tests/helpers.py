@@ -1,0 +1,18 @@
+"""Paths shared by the tests and ``conftest.py`` (a plain module: test modules import it, never conftest).
+
+``tests/`` has no ``__init__.py``; pytest's default (prepend) import mode puts it on
+``sys.path``, so ``from helpers import SAMPLES`` works as for ``tracer_tiles`` and
+``sweep_standin``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = REPO / "wif_samples"
+"""The project's own WIF samples (always there)."""
+SHARED_DATA = REPO.parent / "shared" / "data"
+"""The public test data beside the checkout (tests reach it through the ``shared_data`` fixture)."""
+MECHO = "bsdf/mecho_6216_measured_klems_aniso_high.xml"
+"""The measured Mecho shade fabric (Klems XML), relative to :data:`SHARED_DATA`."""
