@@ -1,4 +1,4 @@
-"""Parse + geometry time for each sample draft (issue 2), with a baseline from the same run.
+"""Parse + geometry time for each sample draft, with a baseline from the same run.
 
 For every draft in ``wif_samples/`` (and the 641-end WeaveIt draft of ``../shared/data``
 when present) it times, best of ``--repeat`` runs:
@@ -19,7 +19,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -49,6 +48,7 @@ def drafts() -> list:
 def main(argv=None) -> int:
     import trimesh
 
+    from bench.results_io import write_records
     from weave.analysis import describe
     from weave.geometry import tile_from_draft
     from weave.wif import read_wif
@@ -74,11 +74,7 @@ def main(argv=None) -> int:
         print(f"{path.name:<44} {draft.ends:>5} {row['repeat']:>7} {1e3 * t_parse:>9.1f} {1e3 * t_desc:>10.1f} "
               f"{1e3 * t_geom:>11.1f} {tile.triangle_count:>10} {1e3 * t_base:>11.1f} {t_geom / t_base:>6.1f}")
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    with open(args.out / "bench_parse_geometry.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_records(args.out / "bench_parse_geometry.csv", rows)
     plot(rows, args.out / "bench_parse_geometry.png")
     print(f"wrote {args.out / 'bench_parse_geometry.csv'} and .png")
     return 0

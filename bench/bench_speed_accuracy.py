@@ -37,7 +37,6 @@ writes ``speed_accuracy.csv`` and ``speed_accuracy.png`` into ``--out``.
 from __future__ import annotations
 
 import argparse
-import csv
 import io
 import sys
 import time
@@ -50,8 +49,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 FABRICS = ("plain", "twill_2x2", "satin_5")
-SIGNAL_FRACTION = 0.01
-FULL_SWEEP = 1920
 
 
 @dataclass(frozen=True)
@@ -84,8 +81,17 @@ def sub_preset(azimuths):
     return replace(ogm3, name="ogm3-subset", light_azimuth_deg=np.asarray(azimuths, dtype=float))
 
 
+def full_sweep_rows() -> int:
+    """Rows of the full OGM-3 sweep (one side), the configurations every time is scaled to."""
+    from sim.presets import load_preset
+
+    return len(load_preset("ogm3"))
+
+
 def errors(f, stderr, ref) -> tuple[float, float]:
     """(median stderr/ref, RMS (f − ref)/ref) over the points with ref >= 1 % of its peak."""
+    from sim.sweep import SIGNAL_FRACTION
+
     f, stderr, ref = (np.asarray(a, dtype=float).ravel() for a in (f, stderr, ref))
     keep = ref >= SIGNAL_FRACTION * ref.max()
     rel = np.where(f > 0, stderr / ref, 1.0)[keep]  # an empty bin reports stderr 0 but is 100 % off
@@ -111,7 +117,7 @@ def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[d
     fabric = prepare_fabric(REPO / "wif_samples" / f"{name}.wif", variant=variant)
     tile, optics, scene = fabric.tile, fabric.optics, fabric.scene
     preset = sub_preset(settings.light_azimuths)
-    n_configs = len(preset)
+    n_configs, n_full = len(preset), full_sweep_rows()
 
     sweep_run(scene, preset, 8, "nee", seed=99)  # compile
     ref, ref_err, _ = sweep_run(scene, preset, settings.reference_photons, "nee", seed=seed + 1000)
@@ -121,7 +127,7 @@ def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[d
     def row(method, budget, unit, configs, seconds, f, e, r):
         med, rms = errors(f, e, r)
         rows.append(dict(fabric=name, method=method, budget=budget, budget_unit=unit, configurations=configs,
-                         seconds=seconds, seconds_full_sweep=seconds * FULL_SWEEP / configs,
+                         seconds=seconds, seconds_full_sweep=seconds * n_full / configs,
                          median_rel_stderr=med, rms_rel_deviation=rms, reference_median_rel_error=ref_rel))
 
     for k, photons in enumerate(settings.nee_photons):
@@ -148,7 +154,7 @@ def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[d
     return rows
 
 
-def plot(rows: list[dict], path: Path) -> None:
+def plot(rows: list[dict], path: Path, machine: str) -> None:
     """One log-log panel per fabric: error against (extrapolated) full-sweep wall time."""
     import matplotlib
 
@@ -178,23 +184,12 @@ def plot(rows: list[dict], path: Path) -> None:
     axes[0][0].set_ylabel("relative error (transmission, scattered part)")
     handles, labels = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
-    fig.suptitle("weave-sim: error against time (2-core CPU, compilation excluded)")
+    fig.suptitle(f"weave-sim: error against time ({machine}, compilation excluded)")
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     write_bytes(path, buf.getvalue())
-
-
-def write_csv(rows: list[dict], path: Path, machine: str) -> None:
-    from weave.atomic import write_text
-
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(rows[0]) + ["machine"])
-    w.writeheader()
-    for r in rows:
-        w.writerow({**r, "machine": machine})
-    write_text(path, buf.getvalue())
 
 
 def main(argv=None) -> int:
@@ -214,14 +209,14 @@ def main(argv=None) -> int:
                   f"{r['seconds']:7.2f} s measured ({r['configurations']} configurations) -> "
                   f"{r['seconds_full_sweep']:8.1f} s full sweep   median rel. stderr {r['median_rel_stderr']:.4f}   "
                   f"RMS deviation {r['rms_rel_deviation']:.4f}", flush=True)
-    import platform
-
     import mitsuba as mi
 
-    machine = f"{platform.machine()}, {mi.variant()}"
-    args.out.mkdir(parents=True, exist_ok=True)
-    write_csv(rows, args.out / "speed_accuracy.csv", machine)
-    plot(rows, args.out / "speed_accuracy.png")
+    from bench.results_io import machine as machine_name
+    from bench.results_io import write_records
+
+    machine = f"{machine_name()}, {mi.variant()}"
+    write_records(args.out / "speed_accuracy.csv", rows, machine=machine)
+    plot(rows, args.out / "speed_accuracy.png", machine)
     print(f"wrote {args.out / 'speed_accuracy.csv'} and {args.out / 'speed_accuracy.png'} "
           f"in {time.perf_counter() - start:.0f} s")
     return 0

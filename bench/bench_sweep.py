@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import resource
 import sys
 import tempfile
@@ -30,6 +29,7 @@ GOAL_MEMORY_GB = 4.0
 def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> dict:
     """One sweep through :func:`sim.simulate_draft` and :meth:`SweepResult.write` (what ``weave-sim
     simulate`` runs); the figures as a dict."""
+    from bench.results_io import machine
     from sim import simulate_draft
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -45,7 +45,7 @@ def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> d
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return {
         "fabric": str(fabric), "preset": result.preset.name, "rows": len(result), "variant": result.meta["variant"],
-        "machine": f"{platform.processor() or platform.machine()}, {_cpus()} CPUs",
+        "machine": machine(),
         "rel_error_target": rel_error, "median_rel_error": result.median_rel_error, "converged": result.converged,
         "photons_per_light": result.photons, "batches": result.batches,
         "wall_s": wall, "cpu_s": cpu, "load_average_at_start": load,
@@ -59,10 +59,6 @@ def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> d
 def _cpu_seconds() -> float:
     usage = resource.getrusage(resource.RUSAGE_SELF)
     return usage.ru_utime + usage.ru_stime
-
-
-def _cpus() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
 
 
 def report(fig: dict) -> str:

@@ -1,4 +1,4 @@
-"""Benchmarks 1 and 2 of issue 3: tracer throughput and the estimator's figure of merit.
+"""Tracer throughput and the estimator's figure of merit.
 
 1. **Throughput.** Ray segments per second of the full tracer (next-event estimation
    to the 40 transmission cameras of the OGM-3 preset, all 48 light directions in
@@ -10,8 +10,11 @@
    least 1 % of the peak (reference values: the NEE estimate). Goal: at least 100×.
 
 The tile is ``weave.geometry.build_tile`` of a plain weave (0.3 mm yarns at 0.5 mm
-spacing) with the default yarn optics of ``weave.private_settings`` (σ_t 6/mm, albedo 0.95,
-g 0.75). Kernels are compiled by a warm-up launch first; times exclude compilation.
+spacing) with fixed yarn optics (σ_t 6/mm, albedo 0.95, g 0.75: this benchmark's own, not
+the ``weave.private_settings`` defaults, so its figures do not move with them); lights and
+cameras are those of the ``ogm3`` preset (:func:`sim.presets.load_preset`), the error is
+:func:`sim.sweep.median_relative_error`. Kernels are compiled by a warm-up launch first;
+times exclude compilation.
 
 Usage::
 
@@ -22,9 +25,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import platform
 import sys
 import time
 from pathlib import Path
@@ -51,13 +51,6 @@ def plain_scene(variant):
     return tile, build_scene(tile, {"warp": o, "weft": o})
 
 
-def ogm3_directions():
-    from weave.frame import direction
-
-    elev, az = np.meshgrid([40.0, 50.0, 60.0, 70.0], np.arange(0.0, 360.0, 30.0), indexing="ij")
-    return direction(elev.ravel(), az.ravel()), direction(np.arange(10.0, 90.0, 2.0), 0.0, back=True)
-
-
 def raw_intersect_rate(scene, tile, n_rays: int, seed: int = 1) -> float:
     """Rays per second of ``scene.ray_intersect`` (full surface interaction) on random rays in the tile."""
     import drjit as dr
@@ -81,20 +74,19 @@ def raw_intersect_rate(scene, tile, n_rays: int, seed: int = 1) -> float:
     return float(np.median(rates[1:]))
 
 
-def median_rel_error(f_ref, stderr) -> float:
-    keep = f_ref >= 0.01 * f_ref.max()
-    return float(np.median(stderr[keep] / f_ref[keep]))
-
-
 def run(photons: int, nee_photons: int, bins_photons: int, variant: str | None) -> list[dict]:
     import mitsuba as mi
 
+    from bench.results_io import machine as machine_name
+    from sim.presets import load_preset
+    from sim.sweep import SIGNAL_FRACTION, median_relative_error
     from sim.tracer import trace
 
     tile, scene = plain_scene(variant)
-    lights, cams = ogm3_directions()
+    ogm3 = load_preset("ogm3")
+    lights, cams = ogm3.light_dirs, ogm3.camera_dirs("T")
     rows = []
-    machine = f"{platform.machine()}, {mi.variant()}"
+    machine = f"{machine_name()}, {mi.variant()}"
 
     # ---- 1. throughput
     trace(scene, lights[:2], cams, 64, seed=99)  # compile
@@ -108,14 +100,14 @@ def run(photons: int, nee_photons: int, bins_photons: int, variant: str | None) 
                               f"{t.segments / (photons * len(lights)):.0f} segments/photon, {t.seconds:.2f} s",
                      machine=machine))
 
-    # ---- 2. figure of merit, NEE vs bin counting, equal settings (4 lights of azimuth 0)
-    sub = lights[::12]
+    # ---- 2. figure of merit, NEE vs bin counting, equal settings (the lights of azimuth 0)
+    sub = lights[::len(ogm3.light_azimuth_deg)]  # azimuth 0 at every light elevation
     trace(scene, sub, cams, 64, seed=98, estimator="bins")  # compile
     nee = trace(scene, sub, cams, nee_photons, seed=2)
     bins = trace(scene, sub, cams, bins_photons, seed=3, estimator="bins", aperture_half_angle_deg=1.0)
-    err_nee = median_rel_error(nee.f_scattered, nee.f_stderr)
-    err_bins = median_rel_error(nee.f_scattered, bins.f_stderr)
-    empty = float(np.mean(bins.f_scattered[nee.f_scattered >= 0.01 * nee.f_scattered.max()] == 0))
+    err_nee = median_relative_error(nee.f_scattered, nee.f_stderr)
+    err_bins = median_relative_error(nee.f_scattered, bins.f_stderr)  # against the NEE values, as err_nee
+    empty = float(np.mean(bins.f_scattered[nee.f_scattered >= SIGNAL_FRACTION * nee.f_scattered.max()] == 0))
     fom_nee, fom_bins = 1 / (err_nee ** 2 * nee.seconds), 1 / (err_bins ** 2 * bins.seconds)
     rows.append(dict(benchmark="figure of merit", measure="1/(median rel. error^2 x seconds)", value=fom_nee,
                      baseline="bin counting, 1 deg aperture cones", baseline_value=fom_bins, ratio=fom_nee / fom_bins,
@@ -140,14 +132,9 @@ def main(argv=None) -> int:
         verdict = "meets" if r["ratio"] >= r["goal"] else "MISSES"
         print(f"{r['benchmark']}: {r['value']:.4g} vs {r['baseline']} {r['baseline_value']:.4g} "
               f"-> {r['ratio']:.3g}x ({verdict} goal {r['goal']}x)\n    {r['settings']} [{r['machine']}]")
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
-    writer.writeheader()
-    writer.writerows(rows)
-    from weave.atomic import write_text
+    from bench.results_io import write_records
 
-    Path(args.csv).parent.mkdir(parents=True, exist_ok=True)
-    write_text(args.csv, buf.getvalue())
+    write_records(args.csv, rows)
     print(f"wrote {args.csv}")
     return 0
 

@@ -7,7 +7,7 @@ the scattered part, so that is what is compared.
 
 Steps, all in one process:
 
-1. **Convention check** on a homogeneous slab: volpath's ``L / (E cos θ_i)`` against
+1. **Convention check** on a homogeneous slab: volpath's ``L / (E cos(incidence))`` against
    :func:`sim.slab.run_slab` (z-scores; an independent implementation of the same physics).
 2. **Our sweep**: the full OGM-3 sweep (1920 points) of the fabric at ``--rel-error``,
    on the scene of :func:`sim.prepare_fabric`, as ``weave-sim simulate`` runs it
@@ -21,7 +21,8 @@ Steps, all in one process:
    wall time; goal >= 4), and agreement: z = (f_volpath − f_ours) / hypot(σ_volpath, σ_ours)
    per point (goal: consistent with N(0, 1): |z| < 3 everywhere, χ²/dof near 1; the 40
    points of one light come from the same photons and renders' seeds, so they are correlated
-   and χ²/dof of a two-light subset scatters far more than 80 independent points would).
+   and χ²/dof of a subset of a few lights scatters far more than as many independent points
+   would).
 
 Our time is the sweep's whole wall time (ballistic part, all batches, compilation: Dr.Jit
 caches compiled kernels on disk, so a second run compiles almost nothing; both figures are
@@ -37,10 +38,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import csv
-import io
-import math
-import platform
 import sys
 import time
 from pathlib import Path
@@ -77,12 +74,11 @@ def slab_check(spp: int, renders: int) -> dict:
     """volpath's BSSTDF convention on a homogeneous slab against sim.slab.run_slab."""
     from bench.volpath_baseline import render_configurations, slab_volpath_scene
     from sim.optics import YarnOptics
-    from sim.slab import run_slab
+    from sim.slab import incidence_light, run_slab
 
     tau, albedo, g, inc = 2.0, 0.9, 0.5, 30.0
     polar = np.array([0.0, 30.0, 60.0])
-    th = math.radians(inc)
-    light = np.array([[math.sin(th), 0.0, math.cos(th)]])
+    light = incidence_light(inc)
     cams = np.stack([-np.sin(np.radians(polar)), 0 * polar, -np.cos(np.radians(polar))], axis=1)  # azimuth 180
     vs = slab_volpath_scene(YarnOptics(tau, albedo, g))
     vp = render_configurations(vs, np.repeat(light, len(polar), axis=0), cams, spp=4 * spp, renders=renders, seed=7)
@@ -97,6 +93,7 @@ def run(fabric: Path, rel_error: float, lights_text: str, spp: int, renders: int
     """All figures of the benchmark as a dict (module docstring)."""
     import mitsuba as mi
 
+    from bench.results_io import machine
     from bench.volpath_baseline import build_volpath_scene, render_configurations
     from sim import prepare_fabric
     from sim.presets import load_preset
@@ -135,7 +132,7 @@ def run(fabric: Path, rel_error: float, lights_text: str, spp: int, renders: int
     z = (f_vp - f_ours) / np.hypot(e_vp, e_ours)
     tracing_s = sweep.timings["total"] - sweep.timings["jit"]
     return {
-        "fabric": str(fabric), "variant": mi.variant(), "machine": f"{platform.machine()}, 2-core CPU shared",
+        "fabric": str(fabric), "variant": mi.variant(), "machine": machine(),
         "slab": slab,
         "ours_sweep_s": ours_s, "ours_sweep_s_without_jit": tracing_s, "ours_photons_per_light": sweep.photons,
         "ours_median_rel_error_sweep": sweep.median_rel_error, "ours_median_rel_error_subset": err_ours,
@@ -182,26 +179,17 @@ def report(fig: dict) -> str:
 
 def write_csv(fig: dict, path: Path) -> None:
     """``path``: one row per subset point (both estimates, errors, z); ``<stem>_summary.csv``: the figures."""
+    from bench.results_io import write_rows, write_summary
     from sim.sweepfile import COLUMNS
-    from weave.atomic import write_text
 
     p = fig["points"]
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow([*COLUMNS[:4], "f_ours", "stderr_ours", "f_volpath", "stderr_volpath", "z"])
-    for k in range(len(p["z"])):
-        w.writerow([*p["light"][k], *p["camera"][k], p["f_ours"][k], p["stderr_ours"][k], p["f_volpath"][k],
-                    p["stderr_volpath"][k], p["z"][k]])
-    write_text(path, buf.getvalue())
+    write_rows(path, [*COLUMNS[:4], "f_ours", "stderr_ours", "f_volpath", "stderr_volpath", "z"],
+               ([*p["light"][k], *p["camera"][k], p["f_ours"][k], p["stderr_ours"][k], p["f_volpath"][k],
+                 p["stderr_volpath"][k], p["z"][k]] for k in range(len(p["z"]))))
     summary = {k: v for k, v in fig.items() if k not in ("points", "slab")}
-    buf = io.StringIO()
-    w = csv.writer(buf)
-    w.writerow(["figure", "value"])
-    for k, v in summary.items():
-        w.writerow([k, v])
-    for k, zk in enumerate(fig["slab"]["z"]):
-        w.writerow([f"slab_z_polar_{fig['slab']['polar_deg'][k]:g}", zk])
-    write_text(path.with_name(path.stem + "_summary.csv"), buf.getvalue())
+    slab = fig["slab"]
+    summary.update({f"slab_z_polar_{polar:g}": zk for polar, zk in zip(slab["polar_deg"], slab["z"])})
+    write_summary(path.with_name(path.stem + "_summary.csv"), summary)
 
 
 def main(argv=None) -> int:
@@ -220,7 +208,6 @@ def main(argv=None) -> int:
     fig = run(args.fabric, args.rel_error, args.lights, args.spp, args.renders, args.resolution, args.variant,
               args.seed)
     print(report(fig))
-    args.csv.parent.mkdir(parents=True, exist_ok=True)
     write_csv(fig, args.csv)
     print(f"wrote {args.csv} and {args.csv.with_name(args.csv.stem + '_summary.csv')}")
     return 0

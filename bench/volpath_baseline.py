@@ -12,17 +12,19 @@ A configuration (light direction ω_i, camera direction ω_o) is rendered with
 * a ``directional`` emitter of irradiance E = 1 travelling along ``-ω_i``, and
 * an ``orthographic`` sensor looking at the patch's centre from ``ω_o``, whose square
   film covers exactly ``film_tiles × film_tiles`` tiles in the middle of the patch: the
-  film is ``film_tiles·L_x·|cos θ_o|`` wide across the plane of the camera (the film's
+  film is ``film_tiles·L_x·|cos(polar_o)|`` wide across the plane of the camera (the film's
   footprint on any plane z = c is ``film_tiles·L_x`` long in x, because parallel rays at
-  polar angle θ_o stretch it by 1 / |cos θ_o|) and ``film_tiles·L_y`` high along y.
+  polar angle polar_o from the normal stretch it by 1 / |cos(polar_o)|) and ``film_tiles·L_y``
+  high along y.
   The radiance along parallel rays is periodic in their lateral offset, so the pixel mean
   is the tile average (SPEC: the beam covers the tile uniformly).
 
 The directional emitter is a delta in direction, so the camera never sees the unscattered
 beam: the render is the scattered part only. The BSSTDF follows from its definition
-(SPEC: f = dL_o / (L_i cos θ_i dω_i), and E = L_i dω_i for a collimated beam):
+(SPEC: f = dL_o / (L_i cos(incidence) dω_i), incidence the light's polar angle from the
+normal, and E = L_i dω_i for a collimated beam):
 
-    f = mean pixel radiance / (E · cos θ_i).
+    f = mean pixel radiance / (E · cos(incidence)).
 
 Error bars: the spread of ``renders`` independent renders (different seeds) over √renders,
 as the sweep does with its batches. Cameras lie in the xz-plane (the OGM-3 preset's
@@ -239,7 +241,7 @@ class VolpathEstimate:
     Attributes
     ----------
     f : (n,) float, sr⁻¹
-        Mean over renders of the pixel mean over E cos θ_i.
+        Mean over renders of the pixel mean over E cos(incidence).
     stderr : (n,) float, sr⁻¹
         Standard deviation over renders / √renders.
     seconds : (n,) float

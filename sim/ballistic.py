@@ -18,16 +18,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.periodic_geometry import PeriodicGeometry
-from sim.shadow import transmittance
-from sim.tracer import check_unit_dirs, dirs_to_vector3f
 from weave.errors import InputError
 
 #: 1/φ, the golden ratio's inverse: the lattice's second coordinate steps by it.
 INV_GOLDEN = (5 ** 0.5 - 1) / 2
+#: Default lattice points per light direction, the sweep's too (:mod:`sim.sweep`): the
+#: lattice's error falls as about 1/N (module docstring), so at this N it lies far below
+#: the Monte Carlo error of a default sweep; the cost is linear in N (bench/bench_sweep.py
+#: reports it as ``ballistic``).
+DEFAULT_BALLISTIC_RAYS = 16384
 
 
-def ballistic_transmittance(scene, light_dirs, rays_per_light: int = 16384) -> np.ndarray:
+def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BALLISTIC_RAYS) -> np.ndarray:
     """Unscattered transmittance T_b per light direction.
 
     Parameters
@@ -36,8 +38,8 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = 16384) -> n
     light_dirs : (L, 3) float
         Unit vectors from the sample towards each light (z > 0).
     rays_per_light : int
-        Lattice points N per light. The default resolves T_b of a 2 × 2 plain tile
-        to 1e-4 of its value (against 2^19 points); cost grows linearly.
+        Lattice points N per light (default :data:`DEFAULT_BALLISTIC_RAYS`); the error
+        falls as about 1/N, the cost grows linearly.
 
     Returns
     -------
@@ -46,6 +48,11 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = 16384) -> n
     """
     import drjit as dr
     import mitsuba as mi
+
+    # here, not at the top: sim.sweep imports this module for its default, and must not load Dr.Jit
+    from sim.periodic_geometry import PeriodicGeometry
+    from sim.shadow import transmittance
+    from sim.tracer import check_unit_dirs, dirs_to_vector3f
 
     light_dirs = check_unit_dirs(light_dirs, "light_dirs", front=True)
     if int(rays_per_light) < 1:

@@ -1,16 +1,16 @@
 r"""The instrument model: how a gonioreflectometer sees the ballistic delta, and its exposure.
 
 Light that crosses the cloth without a collision leaves in exactly the straight-through
-direction s: its BSSTDF is the delta :math:`T_b\,\delta(\omega_o - s)/|\cos\theta_o|`
-(so that its projected integral is the ballistic transmittance :math:`T_b`). A real
-instrument sees it as a finite peak because
+direction s: its BSSTDF is the delta :math:`T_b\,\delta(\omega_o - s)/|\cos(\mathrm{polar}_o)|`,
+polar_o the camera's polar angle from the normal (so that its projected integral is the
+ballistic transmittance :math:`T_b`). A real instrument sees it as a finite peak because
 
 * the source is a uniform disc of angular radius β (the incident radiance is spread
   uniformly over that cone around the nominal light direction), and
 * the camera averages radiance uniformly over its aperture, a cone of half-angle α
   around its nominal direction.
 
-The peak is therefore :math:`T_b\,K(\psi)/|\cos\theta_o|`, ψ the angle between the
+The peak is therefore :math:`T_b\,K(\psi)/|\cos(\mathrm{polar}_o)|`, ψ the angle between the
 camera direction and s, with K the convolution of the two normalised uniform discs. In
 the small-angle (flat) approximation
 
@@ -155,7 +155,7 @@ class Instrument:
 
         Returns
         -------
-        (L, C) float, sr^-1 : :math:`T_b K(\\psi)/|\\cos\\theta_o|`, 0 on the front side.
+        (L, C) float, sr^-1 : :math:`T_b K(\\psi)/|\\cos(\\mathrm{polar}_o)|`, 0 on the front side.
         """
         s = -np.asarray(light_dirs, dtype=float)  # straight-through directions (SPEC.md)
         cams = np.asarray(camera_dirs, dtype=float)
@@ -177,7 +177,7 @@ class Instrument:
         return self._peak(np.asarray(t_ballistic, dtype=float), np.einsum("ij,ij->i", s, out), out[:, 2])
 
     def _peak(self, t_ballistic, cos_psi, camera_z) -> np.ndarray:
-        """T_b K(ψ) / |cos θ_o| on the back side (camera_z < 0), 0 on the front; broadcasting."""
+        """T_b K(ψ) / |cos(polar_o)| on the back side (camera_z < 0), 0 on the front; broadcasting."""
         psi = np.arccos(np.clip(cos_psi, -1.0, 1.0))
         back = camera_z < 0
         cos_o = np.where(back, np.abs(camera_z), 1.0)

@@ -52,12 +52,18 @@ def slab_scene(optics: YarnOptics, variant: str | None = None):
     return _SCENES[key].with_optics({"weft": optics})
 
 
+def incidence_light(incidence_deg: float) -> np.ndarray:
+    """(1, 3) unit vector towards a light at polar angle ``incidence_deg`` from the normal, azimuth 0."""
+    incidence = math.radians(incidence_deg)
+    return np.array([[math.sin(incidence), 0.0, math.cos(incidence)]])
+
+
 def _camera_ring(polar_deg, n_azimuth: int, back: bool) -> np.ndarray:
     """(len(polar) * n_azimuth, 3) unit vectors at the given polar angles, azimuths evenly spread."""
-    th = np.radians(np.repeat(np.asarray(polar_deg, dtype=float), n_azimuth))
-    ph = np.tile(2 * np.pi * (np.arange(n_azimuth) + 0.5) / n_azimuth, len(polar_deg))
-    z = np.cos(th) * (-1.0 if back else 1.0)
-    return np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), z], axis=1)
+    polar = np.radians(np.repeat(np.asarray(polar_deg, dtype=float), n_azimuth))
+    azimuth = np.tile(2 * np.pi * (np.arange(n_azimuth) + 0.5) / n_azimuth, len(polar_deg))
+    z = np.cos(polar) * (-1.0 if back else 1.0)
+    return np.stack([np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth), z], axis=1)
 
 
 def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float, photons: int = 100_000,
@@ -92,7 +98,7 @@ def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float
     -------
     dict
         ``R``, ``T`` (total: scattered + ballistic), ``T_scattered``, ``T_b``
-        (exact, exp(−τ / cos θ_i) up to float32), ``T_b_sampled``, ``A``,
+        (exact, exp(−τ / cos(incidence)) up to float32), ``T_b_sampled``, ``A``,
         ``R_stderr``, ``T_stderr``, ``A_stderr``, ``photons``, ``segments``, ``seconds``
         and, with ``camera_polar_deg``, ``camera_polar_deg``, ``f_R``, ``f_T``,
         ``f_R_stderr``, ``f_T_stderr`` (lists; the stderr of an azimuth average is
@@ -107,8 +113,7 @@ def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float
         raise InputError(f"photons must be >= 2, got {photons}", section="--photons")
     optics = YarnOptics(sigma_t_per_mm=optical_depth / THICKNESS_MM, albedo=albedo, g=g)
     scene = slab_scene(optics, variant)
-    th = math.radians(incidence_deg)
-    light = np.array([[math.sin(th), 0.0, math.cos(th)]])
+    light = incidence_light(incidence_deg)
     polar = np.asarray([] if camera_polar_deg is None else camera_polar_deg, dtype=float)
     if np.any((polar < 0) | (polar >= 90)):
         raise InputError("camera polar angles must lie in [0, 90) degrees", section="camera_polar_deg")

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.ballistic import DEFAULT_BALLISTIC_RAYS  # rays per light of the exact T_b
 from sim.instrument import Instrument
 from sim.presets import Preset
 from sim.sweepfile import COLUMNS, SweepFile, sidecar, write_sweep
@@ -42,9 +43,6 @@ MIN_BATCHES = 4  # fewest batches behind a reported standard error
 DEFAULT_REL_ERROR = 0.02  # median relative standard error of a default sweep
 DEFAULT_BATCH_PHOTONS = 1024  # photons per light direction per batch
 SIGNAL_FRACTION = 0.01  # points below this fraction of the peak scattered value do not steer --rel-error
-# Rays per light direction of the exact T_b (sim.ballistic's golden-ratio lattice): within 7e-4 (relative)
-# of 262 144 rays on the plain sample, far below the Monte Carlo error, at a quarter of the time of 65 536.
-DEFAULT_BALLISTIC_RAYS = 16384
 SIDES = {"T": ("T",), "R": ("R",), "both": ("T", "R")}
 TALLIED = ("f_scattered", "R", "T", "A", "t_ballistic_sampled")  # tracer Tally fields averaged over batches
 

@@ -2,8 +2,8 @@
 
 One Dr.Jit kernel traces all photons of all light directions at once (lane ``i``
 belongs to light ``i // photons_per_light``), each as a symbolic loop over its
-collisions (measured: as fast as the same loop in Dr.Jit's evaluated/wavefront
-mode, and it compiles to a single kernel):
+collisions (not Dr.Jit's evaluated/wavefront mode: the whole walk compiles to a
+single kernel; bench/bench_tracer.py measures its throughput):
 
 1. **Free flight** to the next collision, in an inner loop over segments
    (:mod:`sim.periodic_geometry`): per segment a distance is drawn from the segment medium's
@@ -13,13 +13,14 @@ mode, and it compiles to a single kernel):
    the next-event estimation has collided (SIMD lanes stay busy).
 2. **Next-event estimation** (``estimator="nee"``): at every collision, for every
    camera direction ω_o, the expected scattered radiance
-   ``w · albedo · p(d · ω_o) · Tr(x → out along ω_o) / |cos θ_o|`` is added to the
+   ``w · albedo · p(d · ω_o) · Tr(x → out along ω_o) / |cos(polar_o)|`` is added to the
    photon's tally (:mod:`sim.shadow`; shadow rays deeper than a transmittance of
    ``shadow_roulette`` play unbiased Russian roulette). With N photons per light
    spread uniformly over the tile, ``f(ω_o) = (1/N) Σ`` this, in sr⁻¹ (SPEC:
-   f = dL_o / (L_i cos θ_i dω_i)). ``estimator="bins"`` instead counts scattered
+   f = dL_o / (L_i cos(incidence) dω_i), polar_o and incidence the camera's and the
+   light's polar angles from the normal). ``estimator="bins"`` instead counts scattered
    photons leaving within the instrument's aperture cone around ω_o, divided by its
-   solid angle and |cos θ_o| (the baseline the benchmark beats).
+   solid angle and |cos(polar_o)| (the baseline of bench/bench_tracer.py's figure of merit).
 3. **Absorption.** ``absorption="weight"`` multiplies the weight by the albedo and
    books ``w (1 − albedo)`` as absorbed, with Russian roulette below weight
    :data:`RR_WEIGHT` (survivors get weight ``RR_WEIGHT``: unbiased).
