@@ -22,9 +22,12 @@ Renderer inputs
     for a side not fitted). Stock Mitsuba 3 has no diffuse transmitter, so this
     stand-in keeps the energy but passes transmitted light unscattered.
 ``klems``
-    An LBNL BSDF XML file (:func:`fit.klems.write_klems`): the Klems full basis,
-    patch-averaged, Transmission Front/Back and, given a reflection fit,
-    Reflection Front/Back; what Radiance, WINDOW and EnergyPlus read.
+    An LBNL BSDF XML file in the layout WINDOW writes (:func:`export_klems`,
+    :func:`fit.klems.write_klems`): the Klems full basis, patch-averaged, visible and
+    solar bands, Transmission Front/Back (the ballistic part on the diagonal) and, given
+    a reflection fit, Reflection Front/Back; the ``Material`` block with name,
+    manufacturer, thickness and openness. pywincalc (WINDOW's engine), Radiance and,
+    through WINDOW's IDF export, EnergyPlus read it.
 """
 
 from __future__ import annotations
@@ -259,8 +262,16 @@ def mitsuba_snippet(records) -> str:
     return "\n".join(parts) + "\n"
 
 
-def export_klems(records, path, reflection_back=None) -> dict:
+def export_klems(records, path, reflection_back=None, solar=None, fabric=None, name: str | None = None,
+                 manufacturer: str = "weave-sim", variant: str | None = None):
     """Write the Klems XML for one transmission fit and optionally a reflection fit (front, and back).
+
+    The file is what WINDOW writes (:func:`fit.klems.klems_xml`): both bands, the four
+    blocks each (transmission only without a reflection fit), and a ``Material`` block
+    with the fabric's name, the tile's thickness, its openness and WINDOW's woven-shade
+    estimates of the thermal IR properties (:meth:`fit.klems.KlemsMaterial.woven`). The
+    ballistic (unscattered) part, which a fit to a simulated sweep leaves out, is added
+    on the transmission diagonals (:mod:`fit.klems_fabric`).
 
     Parameters
     ----------
@@ -269,25 +280,61 @@ def export_klems(records, path, reflection_back=None) -> dict:
     path : str or Path
     reflection_back : Record, optional
         A reflection fit of the back face (fitted to a back block, turned-over frame).
+    solar : list of Record, optional
+        Fits (one T, at most one R) of a solar-band simulation; default: the solar band
+        is the visible one (the simulation is grey).
+    fabric : str or Path, optional
+        The draft, when the sweep's sidecar names one that has moved.
+    name, manufacturer : str, optional
+        The ``Material`` names (default: the draft's title, ``weave-sim``).
 
     Returns
     -------
-    dict
-        The matrices written (:func:`fit.klems.write_klems`).
+    (fit.klems.KlemsBSDF, fit.klems_fabric.ExportFabric)
+        The blocks written, and the fabric facts with their warnings.
     """
-    by_side = {"T": [r for r in records if r.side == "T"], "R": [r for r in records if r.side == "R"]}
-    if len(by_side["T"]) != 1 or len(by_side["R"]) > 1:
-        raise InputError(f"klems export needs exactly one transmission fit and at most one reflection fit, got "
-                         f"{len(by_side['T'])} T and {len(by_side['R'])} R", section="--format klems")
-    t = by_side["T"][0]
-    r = by_side["R"][0] if by_side["R"] else None
+    from fit.klems import KlemsMaterial
+    from fit.klems_fabric import fabric_for_export
+
+    t, r = _klems_pair(records, "--format klems")
+    facts = fabric_for_export(t.doc.get("source", {}).get("file", "") if isinstance(t.doc.get("source"), dict)
+                              else "", t.path, fabric, variant)
+    if facts.thickness_mm is None:
+        facts.warnings.append("the thickness is unknown (no tile): Thickness 0 mm is written")
+    material = KlemsMaterial.woven(name or facts.name or t.fabric, manufacturer, facts.thickness_mm or 0.0,
+                                   facts.openness)
+    solar_spec = None
+    if solar:
+        st, sr = _klems_pair(solar, "--solar")
+        solar_spec = dict(model=st.fitted.model, params=st.fitted.params,
+                          reflection=(sr.fitted.model, sr.fitted.params) if sr else None)
     describe = "; ".join(f"{rec.side}: {rec.model} {rec.fitted.values} from {rec.path}"
                          for rec in (t, r, reflection_back) if rec is not None)
-    return write_klems(path, t.fitted.model, t.fitted.params,
+    bands = ("solar band: " + ", ".join(rec.path for rec in solar)) if solar else \
+        "solar band = visible band (grey simulation: one albedo, sigma_t and g for all wavelengths)"
+    comment = (f"weave-sim export, patch-averaged Klems full basis; {describe}; {facts.note or 'no ballistic part'}; "
+               f"{bands}; thermal IR values are estimates (not simulated): emissivity 0.9 (1 - openness), "
+               "TIR = openness, conductivity 0.15 W/m K")
+    bsdf = write_klems(path, t.fitted.model, t.fitted.params,
                        reflection=(r.fitted.model, r.fitted.params) if r else None,
                        reflection_back=(reflection_back.fitted.model, reflection_back.fitted.params)
                        if reflection_back else None,
-                       name=t.fabric, comment=f"weave-sim export, patch-averaged Klems full basis; {describe}")
+                       ballistic=facts.ballistic, solar=solar_spec, material=material, comment=comment)
+    worst = max((v, band, face) for band, faces in bsdf.meta["energy_excess"].items() for face, v in faces.items())
+    if worst[0] > 1e-9:
+        facts.warnings.append(f"the fitted models send out up to {1 + worst[0]:.3f} times the incident light "
+                              f"({worst[1]} band, {worst[2]} face) at incidences the sweep does not cover: those "
+                              "columns are scaled to T + R = 1")
+    return bsdf, facts
+
+
+def _klems_pair(records, section: str):
+    """The one transmission record and the optional reflection record of a Klems export."""
+    by_side = {"T": [r for r in records if r.side == "T"], "R": [r for r in records if r.side == "R"]}
+    if len(by_side["T"]) != 1 or len(by_side["R"]) > 1:
+        raise InputError(f"klems export needs exactly one transmission fit and at most one reflection fit, got "
+                         f"{len(by_side['T'])} T and {len(by_side['R'])} R", section=section)
+    return by_side["T"][0], (by_side["R"][0] if by_side["R"] else None)
 
 
 def export_text(records, fmt: str) -> str:

@@ -13,6 +13,16 @@ direction, not the label, says which it is). With ``IncidentDataStructure`` =
 ``matrix[o, i]``, columns = incident patch. ``Rows`` stores the transpose; both are read
 into ``matrix[o, i]``.
 
+Writing (:func:`write_klems`) follows the layout WINDOW writes (the CGDB files), which is
+what pywincalc, LBNL's WinCalc engine behind WINDOW, reads: its parser (OpticsParser)
+splits a whole ``ScatteringData`` text at one separator, the first of ``,``, ``;`` or a
+space present, so values are written ``"v, "`` with a comma after every value including
+each row's last (tab-separated text, as ``bsdf2klems`` writes, is one number to it and
+gives its "Only LBNL/Klems Full is supported" refusal); and its dual-band layer needs all
+four blocks in both the Visible and the Solar band, and non-empty ``Name``,
+``Manufacturer`` and a ``Thickness`` with a unit (:func:`wincalc_problems` checks a file
+for all of these without running pywincalc).
+
 Directions (the WINDOW / Radiance convention, checked against Radiance's own reader in
 the tests)
 -----------
@@ -61,6 +71,7 @@ transmitted energy into the fit (T at normal incidence 0.0065 against the file's
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -316,6 +327,67 @@ def read_klems(path) -> KlemsBSDF:
     return KlemsBSDF(basis, blocks, meta.pop("Name", ""), meta.pop("Manufacturer", ""), str(path), meta)
 
 
+def _wincalc_split(text: str) -> list[str]:
+    """ScatteringData text split as pywincalc's parser (LBNL OpticsParser) splits it.
+
+    It takes one separator for the whole text, the first of ``,``, ``;`` and a space that
+    occurs (``,`` when none does), and reads the number at the start of each piece.
+    """
+    separator = next((c for c in ",; " if c in text), ",")
+    pieces = text.split(separator)
+    if pieces and pieces[-1].strip() == "":
+        pieces = pieces[:-1]  # std::getline yields no piece after a trailing separator
+    return pieces
+
+
+def wincalc_problems(path) -> list[str]:
+    """Why pywincalc (WINDOW's engine) would refuse or crash on a Klems file: [] when it reads it.
+
+    Checks what its parser and its dual-band BSDF layer require, read from the file's
+    text (so no crash here): non-empty ``Name`` and ``Manufacturer`` (empty ones crash
+    the parser), a ``Thickness`` in millimetres or metres (without a ``unit`` it fails),
+    a 145 × 145 full-basis matrix for each of Transmission/Reflection Front/Back in both
+    the Visible and the Solar band, each as its separator rule splits it
+    (:func:`_wincalc_split`: tab-separated text is one number).
+    """
+    path = Path(path)
+    root = ET.fromstring(path.read_bytes())
+    _strip_namespaces(root)
+    layer = root.find("Optical/Layer")
+    if layer is None:
+        return ["no Optical/Layer"]
+    problems = []
+    material = layer.find("Material")
+    for tag in ("Name", "Manufacturer"):
+        if material is None or not _text(material.find(tag)):
+            problems.append(f"empty or missing Material/{tag} (pywincalc's parser crashes: segmentation fault)")
+    thickness = material.find("Thickness") if material is not None else None
+    if thickness is None or (thickness.get("unit") or "").lower() not in ("millimeter", "meter"):
+        problems.append("Material/Thickness without unit=\"Millimeter\" or \"Meter\" (pywincalc raises)")
+    found = {}
+    for wavelength_data in layer.findall("WavelengthData"):
+        band = _text(wavelength_data.find("Wavelength")).lower()
+        block = wavelength_data.find("WavelengthDataBlock")
+        if block is None:
+            continue
+        direction = _text(block.find("WavelengthDataDirection")).lower()
+        values = _wincalc_split(_text(block.find("ScatteringData")))
+        bases = {_text(block.find(tag)) for tag in ("ColumnAngleBasis", "RowAngleBasis")}
+        found[(band, direction)] = (len(values), bases)
+    for band in ("visible", "solar"):
+        for direction in ("transmission front", "transmission back", "reflection front", "reflection back"):
+            if (band, direction) not in found:
+                problems.append(f"no {direction.title()} block in the {band.title()} band")
+                continue
+            count, bases = found[(band, direction)]
+            if bases != {FULL_NAME}:
+                problems.append(f"{band} {direction}: angle basis {sorted(bases)} is not {FULL_NAME}")
+            elif count != FULL.size ** 2:
+                problems.append(f"{band} {direction}: ScatteringData splits into {count} values, not "
+                                f"{FULL.size ** 2} (pywincalc splits at the first of ',', ';', ' ' present)")
+    return problems
+
+
 # ---------------------------------------------------------------------------------------
 # A block as a sweep
 # ---------------------------------------------------------------------------------------
@@ -467,6 +539,116 @@ def reciprocal_back(front: np.ndarray, basis: KlemsBasis = FULL) -> np.ndarray:
 
 _BLOCK_NAMES = {("T", "front"): "Transmission Front", ("T", "back"): "Transmission Back",
                 ("R", "front"): "Reflection Front", ("R", "back"): "Reflection Back"}
+#: The bands WINDOW writes, with the spectra it names for them (as in the CGDB files).
+BANDS = {"visible": ("Visible", "CIE Illuminant D65 1nm.ssp", "ASTM E308 1931 Y.dsp"),
+         "solar": ("Solar", "ISO8859-1", "None")}
+
+
+def ballistic_diagonal(t_ballistic, basis: KlemsBasis = FULL) -> np.ndarray:
+    """The unscattered (ballistic) part of a transmission matrix: a diagonal, sr⁻¹.
+
+    Light that crosses unscattered leaves in the straight-through direction, which lies
+    in the incident patch's own index (the diagonal of a T matrix, exactly, for every
+    direction within the patch). A patch-averaged delta of power T_b in patch i is
+    therefore ``T_b[i] / Λ_i`` on the diagonal and nothing elsewhere: Σ_o f[o, i] Λ_o gains
+    T_b[i], and WINDOW's direct-direct transmittance (diagonal × Λ) is T_b.
+
+    Parameters
+    ----------
+    t_ballistic : (n,) float
+        T_b averaged over each front-incident patch (:func:`patch_average`).
+    """
+    t_ballistic = np.asarray(t_ballistic, dtype=float)
+    if t_ballistic.shape != (basis.size,) or not np.all(np.isfinite(t_ballistic)):
+        raise ValueError(f"t_ballistic must hold {basis.size} finite values, one per incident patch")
+    return np.diag(np.clip(t_ballistic, 0.0, 1.0) / basis.projected_solid_angle)
+
+
+def patch_average(function, basis: KlemsBasis = FULL, quadrature: tuple[int, int] = (4, 4),
+                  face: str = "front") -> np.ndarray:
+    """A function of the light direction averaged over each incident patch (projected solid angle).
+
+    Parameters
+    ----------
+    function : callable
+        ``function(incident (m, 3)) -> (m,)``, unit vectors towards the light in SPEC.md's
+        frame (light on +z; for ``face="back"`` in the turned-over frame, also on +z).
+    quadrature : (int, int)
+        Points per patch in (sin² ϑ, φ).
+
+    Returns
+    -------
+    (n,) float
+    """
+    polar, phi, weights = basis.quadrature(*quadrature)
+    vectors = patch_vectors(polar, phi, "incident", "T", face, turned=face == "back")
+    values = np.asarray(function(vectors.reshape(-1, 3)), dtype=float).reshape(polar.shape)
+    return (values * weights).sum(axis=1)
+
+
+@dataclass
+class KlemsMaterial:
+    """The ``Material`` block of an LBNL BSDF XML file, in WINDOW's order.
+
+    Attributes
+    ----------
+    name, manufacturer : str
+        Never empty: pywincalc's parser dereferences the text of both (an empty
+        ``<Manufacturer></Manufacturer>`` crashes it).
+    thickness_mm : float
+        Layer thickness (the yarn tile's, for a simulated fabric).
+    openness : float, optional
+        ``PermeabilityFactor``: the open fraction WINDOW uses for air flow through the
+        layer, here the ballistic transmittance at normal incidence (the direct-direct
+        openness an optical measurement reports).
+    conductivity, emissivity_front, emissivity_back, ir_transmittance : float, optional
+        ``ThermalConductivity`` (W/m·K), ``EmissivityFront/Back``, ``TIR``: thermal
+        infrared properties WINDOW's thermal model needs; written only when given.
+    device_type : str
+    """
+
+    name: str = "weave-sim fabric"
+    manufacturer: str = "weave-sim"
+    thickness_mm: float = 0.0
+    openness: float | None = None
+    conductivity: float | None = None
+    emissivity_front: float | None = None
+    emissivity_back: float | None = None
+    ir_transmittance: float | None = None
+    device_type: str = "Other"
+
+    @classmethod
+    def woven(cls, name: str, manufacturer: str, thickness_mm: float, openness: float | None,
+              yarn_emissivity: float = 0.9, yarn_ir_transmittance: float = 0.0,
+              conductivity: float = 0.15) -> "KlemsMaterial":
+        """A woven layer with WINDOW's woven-shade estimates of its thermal IR properties.
+
+        ε = ε_yarn (1 − O) and τ_IR = O + τ_yarn (1 − O) for openness O (the relations the
+        CGDB woven screens follow, e.g. Satiné 5500: O 0.0499, ε 0.796, TIR 0.109). The
+        yarn's ε, τ_IR and the conductivity are assumptions (not simulated: the tracer is
+        optical only), defaults those of a polyester-type screen.
+        """
+        o = 0.0 if openness is None else float(np.clip(openness, 0.0, 1.0))
+        emissivity = yarn_emissivity * (1.0 - o)
+        return cls(name=name, manufacturer=manufacturer, thickness_mm=thickness_mm, openness=openness,
+                   conductivity=conductivity, emissivity_front=emissivity, emissivity_back=emissivity,
+                   ir_transmittance=o + yarn_ir_transmittance * (1.0 - o))
+
+    def xml(self) -> str:
+        def number(tag, value, attribute=""):
+            return f"\t\t\t<{tag}{attribute}>{value:.6g}</{tag}>\n" if value is not None else ""
+
+        return ("\t\t<Material>\n"
+                f"\t\t\t<Name>{_xml_escape(self.name.strip() or 'weave-sim fabric')}</Name>\n"
+                f"\t\t\t<Manufacturer>{_xml_escape(self.manufacturer.strip() or 'weave-sim')}</Manufacturer>\n"
+                + number("Thickness", float(self.thickness_mm), ' unit="Millimeter"')
+                + f"\t\t\t<DeviceType>{_xml_escape(self.device_type)}</DeviceType>\n"
+                + number("ThermalConductivity", self.conductivity)
+                + number("EmissivityFront", self.emissivity_front)
+                + number("EmissivityBack", self.emissivity_back)
+                + number("TIR", self.ir_transmittance)
+                + number("PermeabilityFactor", self.openness)
+                + "\t\t</Material>\n")
 
 
 def _xml_escape(text: str) -> str:
@@ -474,76 +656,209 @@ def _xml_escape(text: str) -> str:
             .replace('"', "&quot;").replace("--", "- -"))
 
 
-def klems_xml(matrices: dict, basis: KlemsBasis = FULL, name: str = "weave-sim", manufacturer: str = "weave-sim",
-              wavelength: str = "Visible", comment: str = "") -> str:
-    """The text of an LBNL BSDF XML file (WINDOW format) for ``{(side, face): matrix[o, i]}``."""
+def _scattering_data(matrix: np.ndarray) -> str:
+    """WINDOW's text layout: one row per outgoing patch, every value followed by ``", "``.
+
+    The comma after the last value of each row matters: pywincalc's parser splits the
+    whole text at one separator, the first of ``,``, ``;`` or a space that it finds, so
+    without it a row's last and the next row's first value fuse into one token, and
+    tab-separated text (what ``bsdf2klems`` writes) is read as a single number.
+    """
+    return "\n".join("".join(f"{v:.6e}, " for v in row) for row in np.clip(matrix, 0.0, None))
+
+
+def klems_xml(bands: dict, basis: KlemsBasis = FULL, material: KlemsMaterial | None = None,
+              comment: str = "") -> str:
+    """The text of an LBNL BSDF XML file in the layout WINDOW writes (CGDB files).
+
+    Parameters
+    ----------
+    bands : dict
+        ``{band: {(side, face): matrix[o, i]}}``, band ``"visible"`` or ``"solar"``; or
+        ``{(side, face): matrix}`` alone for one visible band.
+    material : KlemsMaterial, optional
+    comment : str
+        The header comment (provenance).
+
+    Layout: ``WindowElement`` / ``WindowElementType`` System / ``Optical`` / ``Layer`` with
+    ``Material``, ``DataDefinition`` (``IncidentDataStructure`` Columns and the angle
+    basis, each block ``Theta``, ``ThetaBounds``, ``nPhis``), then one ``WavelengthData``
+    per band and block (visible first; Transmission Front, Transmission Back, Reflection
+    Front, Reflection Back), each holding one ``WavelengthDataBlock`` whose
+    ``ScatteringData`` rows end in a comma (:func:`_scattering_data`).
+    """
+    if bands and all(isinstance(k, tuple) for k in bands):
+        bands = {"visible": bands}
+    material = material or KlemsMaterial()
     rows = []
     for k, (centre, n_phi) in enumerate(zip(basis.polar_centre_deg, basis.n_phi)):
-        rows.append(f"\t\t\t<AngleBasisBlock>\n\t\t\t\t<Theta>{centre:g}</Theta>\n\t\t\t\t<nPhis>{n_phi}</nPhis>\n"
+        rows.append(f"\t\t\t<AngleBasisBlock>\n\t\t\t\t<Theta>{centre:g}</Theta>\n"
                     f"\t\t\t\t<ThetaBounds>\n\t\t\t\t\t<LowerTheta>{basis.polar_bounds_deg[k]:g}</LowerTheta>\n"
                     f"\t\t\t\t\t<UpperTheta>{basis.polar_bounds_deg[k + 1]:g}</UpperTheta>\n"
-                    "\t\t\t\t</ThetaBounds>\n\t\t\t</AngleBasisBlock>\n")
+                    f"\t\t\t\t</ThetaBounds>\n\t\t\t\t<nPhis>{n_phi}</nPhis>\n\t\t\t</AngleBasisBlock>\n")
     blocks = []
-    for key in (("T", "front"), ("T", "back"), ("R", "front"), ("R", "back")):
-        if key not in matrices:
-            continue
-        matrix = np.asarray(matrices[key], dtype=float)
-        data = "\n".join("\t".join(f"{v:.6e}" for v in row) for row in np.clip(matrix, 0.0, None))
-        blocks.append(
-            "\t<WavelengthData>\n\t\t<LayerNumber>System</LayerNumber>\n"
-            f"\t\t<Wavelength unit=\"Integral\">{_xml_escape(wavelength)}</Wavelength>\n"
-            "\t\t<SourceSpectrum>CIE Illuminant D65 1nm.ssp</SourceSpectrum>\n"
-            "\t\t<DetectorSpectrum>ASTM E308 1931 Y.dsp</DetectorSpectrum>\n"
-            "\t\t<WavelengthDataBlock>\n"
-            f"\t\t\t<WavelengthDataDirection>{_BLOCK_NAMES[key]}</WavelengthDataDirection>\n"
-            f"\t\t\t<ColumnAngleBasis>{basis.name}</ColumnAngleBasis>\n"
-            f"\t\t\t<RowAngleBasis>{basis.name}</RowAngleBasis>\n"
-            f"\t\t\t<ScatteringDataType>{'BTDF' if key[0] == 'T' else 'BRDF'}</ScatteringDataType>\n"
-            f"\t\t\t<ScatteringData>\n{data}\n\t\t\t</ScatteringData>\n"
-            "\t\t</WavelengthDataBlock>\n\t</WavelengthData>\n")
+    for band in sorted(bands, key=lambda b: list(BANDS).index(b) if b in BANDS else len(BANDS)):
+        if band not in BANDS:
+            raise ValueError(f"unknown band {band!r}; WINDOW files hold {', '.join(BANDS)}")
+        label, source, detector = BANDS[band]
+        for key in (("T", "front"), ("T", "back"), ("R", "front"), ("R", "back")):
+            if key not in bands[band]:
+                continue
+            matrix = np.asarray(bands[band][key], dtype=float)
+            if matrix.shape != (basis.size, basis.size):
+                raise ValueError(f"{band} {key}: a {basis.size} × {basis.size} matrix is needed, got {matrix.shape}")
+            blocks.append(
+                "\t<WavelengthData>\n\t<LayerNumber>System</LayerNumber>\n"
+                f"\t<Wavelength unit=\"Integral\">{label}</Wavelength>\n"
+                f"\t<SourceSpectrum>{source}</SourceSpectrum>\n\t<DetectorSpectrum>{detector}</DetectorSpectrum>\n"
+                "\t<WavelengthDataBlock>\n"
+                f"\t\t<WavelengthDataDirection>{_BLOCK_NAMES[key]}</WavelengthDataDirection>\n"
+                f"\t\t<ColumnAngleBasis>{basis.name}</ColumnAngleBasis>\n"
+                f"\t\t<RowAngleBasis>{basis.name}</RowAngleBasis>\n"
+                f"\t\t<ScatteringDataType>{'BTDF' if key[0] == 'T' else 'BRDF'}</ScatteringDataType>\n"
+                f"\t\t<ScatteringData>\n{_scattering_data(matrix)}\n\t\t</ScatteringData>\n"
+                "\t</WavelengthDataBlock>\n\t</WavelengthData>\n")
     return ("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
             f"<!-- {_xml_escape(comment)} -->\n"
             f"<WindowElement xmlns=\"{NAMESPACE}\" xmlns:xsi=\"http://www.w3.org/2001/XMLSchema-instance\" "
-            "xsi:schemaLocation=\"http://windows.lbl.gov/BSDF-v1.4.xsd\">\n"
-            "<WindowElementType>System</WindowElementType>\n<FileType>BSDF</FileType>\n<Optical>\n<Layer>\n"
-            f"\t<Material>\n\t\t<Name>{_xml_escape(name)}</Name>\n"
-            f"\t\t<Manufacturer>{_xml_escape(manufacturer)}</Manufacturer>\n"
-            "\t\t<Thickness unit=\"Millimeter\">0</Thickness>\n\t\t<DeviceType>Other</DeviceType>\n"
-            "\t</Material>\n"
-            "\t<DataDefinition>\n\t\t<IncidentDataStructure>Columns</IncidentDataStructure>\n"
-            f"\t\t<AngleBasis>\n\t\t\t<AngleBasisName>{basis.name}</AngleBasisName>\n{''.join(rows)}"
+            f"xsi:schemaLocation=\"{NAMESPACE} BSDF-v1.4.xsd\">\n"
+            "\t<WindowElementType>System</WindowElementType>\n\t<Optical>\n\t\t<Layer>\n"
+            f"{material.xml()}"
+            "\t\t<DataDefinition>\n\t\t\t<IncidentDataStructure>Columns</IncidentDataStructure>\n"
+            f"\t\t\t<AngleBasis>\n\t\t\t<AngleBasisName>{basis.name}</AngleBasisName>\n{''.join(rows)}"
             "\t\t</AngleBasis>\n\t</DataDefinition>\n"
             f"{''.join(blocks)}</Layer>\n</Optical>\n</WindowElement>\n")
 
 
-def write_klems(path, model, params, *, reflection=None, reflection_back=None, transmission_back=None,
-                name: str = "weave-sim", manufacturer: str = "weave-sim", wavelength: str = "Visible",
-                comment: str = "", quadrature: tuple[int, int] = (4, 4),
-                incident_quadrature: tuple[int, int] = (4, 4)) -> dict:
-    """Write a fitted model as an LBNL BSDF XML file (Klems full basis, patch-averaged).
+def cap_energy(transmission, reflection, ballistic=None, basis: KlemsBasis = FULL) -> tuple:
+    """Scale the scattered parts of the columns whose T + R exceeds 1 down to T + R = 1.
 
-    Blocks written: Transmission Front from ``(model, params)``; Transmission Back from
-    ``transmission_back`` (a ``(model, params)`` fitted to a back block, turned-over
-    frame) or else by reciprocity from the front (:func:`reciprocal_back`); Reflection Front from
-    ``reflection`` and Reflection Back from ``reflection_back`` (or, when only
-    ``reflection`` is given, the same reflection for both faces). Without
-    ``reflection`` the file holds transmission only.
+    A fit describes the sweep's incidence range; a Klems file needs every incident
+    patch, and a model extrapolated to grazing light can send out more than arrives.
+    Where Σ_o (T + R)[o, i] Λ_o > 1, the scattered transmission and the reflection of
+    column i are scaled by one factor so that it is 1 (the ballistic part, a property of
+    the tile, is kept).
+
+    Parameters
+    ----------
+    transmission, reflection : (n, n) float or None
+        One face's blocks, ``matrix[o, i]``.
+    ballistic : (n,) float, optional
+        The ballistic power in each column's diagonal.
 
     Returns
     -------
-    dict
-        ``{(side, face): matrix[o, i]}`` as written; the file is written whole or not at all.
+    transmission, reflection, excess : the capped blocks and the largest T + R − 1 found (≤ 0: none).
+    """
+    lam = basis.projected_solid_angle
+    tb = np.zeros(basis.size) if ballistic is None else np.asarray(ballistic, dtype=float)
+    total = lam @ transmission + (lam @ reflection if reflection is not None else 0.0)
+    excess = float(np.max(total - 1.0))
+    if excess <= 0:
+        return transmission, reflection, excess
+    scale = np.where(total > 1.0, (1.0 - tb) / np.maximum(total - tb, 1e-300), 1.0)
+    direct = np.diag(tb / lam)
+    transmission = (transmission - direct) * scale[None, :] + direct
+    if reflection is not None:
+        reflection = reflection * scale[None, :]
+    return transmission, reflection, excess
+
+
+def model_matrices(model, params, *, reflection=None, reflection_back=None, transmission_back=None,
+                   ballistic=None, basis: KlemsBasis = FULL, quadrature: tuple[int, int] = (4, 4),
+                   incident_quadrature: tuple[int, int] = (4, 4), excess: dict | None = None) -> dict:
+    """The blocks of one band: ``{(side, face): matrix[o, i]}`` (see :func:`write_klems`).
+
+    Each face's columns are capped at T + R = 1 (:func:`cap_energy`); ``excess``, when
+    given, receives the largest excess found per face before capping.
+    """
+    options = dict(basis=basis, quadrature=quadrature, incident_quadrature=incident_quadrature)
+    star = basis.patch_index(basis.polar_deg, basis.phi_deg + 180.0)
+    tb_front = None if ballistic is None else np.clip(np.asarray(ballistic, dtype=float), 0.0, 1.0)
+    # the same straight line crossed the other way: back patch i is front patch i*
+    tb_back = None if tb_front is None else tb_front[star]
+    r_front = model_matrix(*reflection, "R", "front", **options) if reflection is not None else None
+    r_back = (model_matrix(*(reflection_back or reflection), "R", "back", **options)
+              if reflection is not None else None)
+    front = model_matrix(model, params, "T", "front", **options)
+    if tb_front is not None:
+        front = front + ballistic_diagonal(tb_front, basis)
+    front, r_front, excess_front = cap_energy(front, r_front, tb_front, basis)
+    if transmission_back is not None:
+        back = model_matrix(*transmission_back, "T", "back", **options)
+        if tb_back is not None:
+            back = back + ballistic_diagonal(tb_back, basis)
+    else:
+        back = reciprocal_back(front, basis)
+    back, r_back, excess_back = cap_energy(back, r_back, tb_back, basis)
+    if excess is not None:
+        excess.update(front=excess_front, back=excess_back)
+    matrices = {("T", "front"): front, ("T", "back"): back}
+    if reflection is not None:
+        matrices[("R", "front")] = r_front
+        matrices[("R", "back")] = r_back
+    return matrices
+
+
+def write_klems(path, model, params, *, reflection=None, reflection_back=None, transmission_back=None,
+                ballistic=None, solar=None, material: KlemsMaterial | None = None, name: str | None = None,
+                manufacturer: str | None = None, comment: str = "", quadrature: tuple[int, int] = (4, 4),
+                incident_quadrature: tuple[int, int] = (4, 4)) -> KlemsBSDF:
+    """Write a fitted model as an LBNL BSDF XML file (Klems full basis, patch-averaged, WINDOW layout).
+
+    Blocks written, per band: Transmission Front from ``(model, params)`` plus the
+    ``ballistic`` diagonal; Transmission Back from ``transmission_back`` (a ``(model,
+    params)`` fitted to a back block, turned-over frame, plus the same ballistic part) or
+    else by reciprocity from the front (:func:`reciprocal_back`); Reflection Front from
+    ``reflection`` and Reflection Back from ``reflection_back`` (or, when only
+    ``reflection`` is given, the same reflection for both faces). Without ``reflection``
+    the file holds transmission only (Radiance reads it; pywincalc and WINDOW need all
+    four blocks in both bands).
+
+    Bands: the visible band is the model as given. ``solar`` is ``None`` for a grey
+    model (the simulation's yarn optics are one albedo, one σ_t, one g for every
+    wavelength): the solar band is then the same matrices. Otherwise a dict of the same
+    keyword arguments (``model``, ``params``, ``reflection``, …, ``ballistic``) for
+    fits of a solar-band simulation; what it leaves out is taken from the visible band.
+
+    Every column (incident patch) is capped at T + R = 1 (:func:`cap_energy`): a model
+    extrapolated beyond the sweep's light directions may exceed it at grazing incidence.
+
+    Parameters
+    ----------
+    ballistic : (n,) float, optional
+        T_b averaged over each front-incident patch (:func:`patch_average`): the
+        unscattered light, which a fit to the scattered part of a sweep leaves out.
+    material : KlemsMaterial, optional
+        ``name`` and ``manufacturer`` override its fields.
+
+    Returns
+    -------
+    KlemsBSDF
+        Every block as written (``blocks[(side, face, band)]``); ``meta["energy_excess"]``
+        holds ``{band: {face: largest T + R − 1 before capping}}``. The file is written
+        whole or not at all.
     """
     from weave.atomic import write_text
 
+    material = dataclasses.replace(material or KlemsMaterial(),
+                                   **{k: v for k, v in (("name", name), ("manufacturer", manufacturer)) if v})
     options = dict(quadrature=quadrature, incident_quadrature=incident_quadrature)
-    matrices = {("T", "front"): model_matrix(model, params, "T", "front", **options)}
-    if transmission_back is not None:
-        matrices[("T", "back")] = model_matrix(*transmission_back, "T", "back", **options)
+    visible_spec = dict(model=model, params=params, reflection=reflection, reflection_back=reflection_back,
+                        transmission_back=transmission_back, ballistic=ballistic)
+    excess = {"visible": {}, "solar": {}}
+    bands = {"visible": model_matrices(**visible_spec, **options, excess=excess["visible"])}
+    if solar is not None:
+        unknown = set(solar) - set(visible_spec)
+        if unknown:
+            raise ValueError(f"solar takes {', '.join(visible_spec)}, not {', '.join(sorted(unknown))}")
+        bands["solar"] = model_matrices(**{**visible_spec, **solar}, **options, excess=excess["solar"])
     else:
-        matrices[("T", "back")] = reciprocal_back(matrices[("T", "front")])
-    if reflection is not None:
-        matrices[("R", "front")] = model_matrix(*reflection, "R", "front", **options)
-        matrices[("R", "back")] = model_matrix(*(reflection_back or reflection), "R", "back", **options)
-    write_text(path, klems_xml(matrices, FULL, name, manufacturer, wavelength, comment))
-    return matrices
+        excess["solar"] = excess["visible"]
+        bands["solar"] = {key: matrix.copy() for key, matrix in bands["visible"].items()}
+    write_text(path, klems_xml(bands, FULL, material, comment))
+    blocks = {(side, face, band): matrix for band, matrices in bands.items() for (side, face), matrix in matrices.items()}
+    meta = {"Thickness": f"{material.thickness_mm:g}", "energy_excess": excess}
+    if material.openness is not None:
+        meta["PermeabilityFactor"] = f"{material.openness:g}"
+    return KlemsBSDF(FULL, blocks, material.name, material.manufacturer, str(path), meta)

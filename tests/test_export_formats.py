@@ -117,9 +117,11 @@ def test_klems_export_round_trip(tmp_path, capsys):
     r = _params(tmp_path / "f.R.json", "reflect-lobe", "reflect-lobe", (0.3, 0.05, 0.5), (0.01,) * 3, side="R")
     xml = tmp_path / "f.xml"
     code, out, err = run(["export", str(t), str(r), "--format", "klems", "-o", str(xml)], capsys)
-    assert code == 0 and "4 Klems blocks" in out and err == ""
+    assert code == 0 and "8 Klems blocks" in out
+    # the source sweep of these hand-made fits does not exist: no ballistic part, said so
+    assert "ballistic" in err and "not found" in err
     bsdf = read_klems(xml)
-    assert set(bsdf.blocks) == {(s, f, "visible") for s in "TR" for f in ("front", "back")}
+    assert set(bsdf.blocks) == {(s, f, b) for s in "TR" for f in ("front", "back") for b in ("visible", "solar")}
     data = read_klems_sweep(xml, incidence_max_deg=20, averaging="patch")
     refit = fit_sweep(data, model="two-lobe", starts=4)
     assert refit.params == pytest.approx(theta, rel=0.03)
@@ -132,7 +134,7 @@ def test_klems_export_without_reflection_warns(params, tmp_path, capsys):
     xml = tmp_path / "t.xml"
     code, out, err = run(["export", str(params[0]), "--format", "klems", "-o", str(xml)], capsys)
     assert code == 0 and "no reflection fit" in err
-    assert set(read_klems(xml).blocks) == {("T", "front", "visible"), ("T", "back", "visible")}
+    assert set(read_klems(xml).blocks) == {("T", f, b) for f in ("front", "back") for b in ("visible", "solar")}
     assert np.allclose(FULL.projected_solid_angle @ read_klems(xml).block("T", "back"),
                        FULL.projected_solid_angle @ read_klems(xml).block("T", "front"), rtol=2e-2)
 
@@ -150,3 +152,17 @@ def test_bad_input_exits_2_with_one_line(params, tmp_path, capsys, case):
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("weave-sim: error:")
     assert not (tmp_path / "x.xml").exists()
+
+
+def test_klems_export_needs_the_sweeps_draft_for_the_ballistic_part(tmp_path, capsys):
+    """A simulated sweep's fit without its draft: exit 2, one line saying to give --fabric."""
+    sweep = tmp_path / "gone.csv"
+    sweep.write_text("light_elevation_deg\n")
+    (tmp_path / "gone.json").write_text(json.dumps({
+        "fabric": {"file": str(tmp_path / "moved.wif"), "title": "moved"},
+        "ballistic": [{"light_elevation_deg": 40.0, "light_azimuth_deg": 0.0, "T_b": 0.2}]}))
+    t = _params(tmp_path / "g.T.json", "two-lobe", "two-lobe", TWO_LOBE, TWO_LOBE_ERR, source=str(sweep))
+    code, out, err = run(["export", str(t), "--format", "klems", "-o", str(tmp_path / "g.xml")], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "moved.wif" in err and "--fabric" in err
+    assert not (tmp_path / "g.xml").exists()

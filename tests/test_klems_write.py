@@ -30,9 +30,9 @@ def checkbsdf() -> Path:
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     path = tmp_path_factory.mktemp("klems") / "fabric.xml"
-    matrices = write_klems(path, get_model("two-lobe"), TWO_LOBE, reflection=(get_model("reflect-lobe"), REFLECT),
-                           name="test fabric", comment="two-lobe test export")
-    return path, matrices
+    written = write_klems(path, get_model("two-lobe"), TWO_LOBE, reflection=(get_model("reflect-lobe"), REFLECT),
+                          name="test fabric", comment="two-lobe test export")
+    return path, written
 
 
 def patch_hemispherical(model, theta, side, n=2):
@@ -50,9 +50,9 @@ def expected():
 
 def test_columns_conserve_the_model_energy(exported, expected):
     """Σ_o f[o, i] Λ_o equals the model's analytic hemispherical integral over patch i."""
-    _, matrices = exported
+    _, written = exported
     for side, tol in (("T", 1e-2), ("R", 1e-3)):
-        columns = FULL.projected_solid_angle @ matrices[(side, "front")]
+        columns = FULL.projected_solid_angle @ written.block(side, "front")
         assert np.allclose(columns, expected[side], rtol=tol)
 
 
@@ -87,17 +87,51 @@ def test_radiance_direct_hemispherical_at_normal_incidence(exported):
 
 
 def test_reading_the_export_gives_the_matrices_back(exported):
-    path, matrices = exported
+    """Every block of both bands, in WINDOW's comma layout, read back to the written precision."""
+    path, written = exported
     bsdf = read_klems(path)
     assert bsdf.name == "test fabric" and bsdf.basis == FULL
-    for key, matrix in matrices.items():
+    assert set(bsdf.blocks) == set(written.blocks) == {(s, f, b) for s in "TR" for f in ("front", "back")
+                                                       for b in ("visible", "solar")}
+    for key, matrix in written.blocks.items():
         assert np.allclose(bsdf.block(*key), matrix, rtol=1e-6, atol=0)
+    # grey model: the solar band is the visible one
+    assert all(np.array_equal(bsdf.block(s, f, "solar"), bsdf.block(s, f, "visible")) for s, f, _ in bsdf.blocks)
+
+
+def test_ballistic_part_sits_on_the_diagonal(tmp_path):
+    """T_b per patch adds T_b / Λ to the T diagonals (front, and the back's by reciprocity), nothing else."""
+    t_b = np.linspace(0.2, 0.0, FULL.size)
+    plain = write_klems(tmp_path / "a.xml", get_model("two-lobe"), TWO_LOBE)
+    with_direct = write_klems(tmp_path / "b.xml", get_model("two-lobe"), TWO_LOBE, ballistic=t_b)
+    lam = FULL.projected_solid_angle
+    added = with_direct.block("T", "front") - plain.block("T", "front")
+    assert np.allclose(np.diag(added) * lam, t_b, rtol=1e-9, atol=1e-12)
+    assert np.allclose(added - np.diag(np.diag(added)), 0.0)
+    back = with_direct.block("T", "back") - plain.block("T", "back")
+    star = FULL.patch_index(FULL.polar_deg, FULL.phi_deg + 180.0)
+    assert np.allclose(np.diag(back) * lam, t_b[star], rtol=1e-9, atol=1e-12)
+
+
+def test_columns_that_create_energy_are_capped(tmp_path):
+    """A model sending out more than arrives has those columns scaled to T + R = 1, the ballistic part kept."""
+    t_b = np.full(FULL.size, 0.1)
+    written = write_klems(tmp_path / "c.xml", get_model("two-lobe"), np.array([1.2, 0.2, 0.6, 0.6]),
+                          reflection=(get_model("reflect-lobe"), np.array([0.4, 0.05, 0.6])), ballistic=t_b)
+    lam = FULL.projected_solid_angle
+    for face in ("front", "back"):
+        total = lam @ written.block("T", face) + lam @ written.block("R", face)
+        assert total.max() <= 1.0 + 1e-9
+        assert np.all(np.diag(written.block("T", face)) * lam >= 0.1 - 1e-12)
+    front = lam @ written.block("T", "front") + lam @ written.block("R", "front")
+    assert front.max() == pytest.approx(1.0, abs=1e-9)
+    assert written.meta["energy_excess"]["visible"]["front"] > 0.1
 
 
 def test_back_transmission_is_reciprocal(exported):
     """f_back(l, c) = f_front(c, l); for this isotropic model also T_back = T_frontᵀ."""
-    _, matrices = exported
-    assert np.allclose(matrices[("T", "back")], matrices[("T", "front")].T, rtol=1e-10)
+    _, written = exported
+    assert np.allclose(written.block("T", "back"), written.block("T", "front").T, rtol=1e-10)
 
 
 def test_patch_averages_match_a_brute_force_average():
