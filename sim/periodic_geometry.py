@@ -16,6 +16,16 @@ points, but must not *share faces*: of two coincident faces the ray tracer repor
 one, and the transition through the other is lost (a test stand-in with yarns 1 µm
 apart behaves as a closed slab; the geometry of :mod:`weave.geometry` keeps yarns
 apart by its clearance).
+
+Float32 resolution: the push off a surface is 32 ulps of the largest lateral coordinate
+of the replicated region (or of |z| where that is larger), so a photon entering a yarn
+starts that far inside it. The free path 1/σ_t must be long against it:
+:meth:`PeriodicGeometry.check_free_paths` (called by :func:`sim.tracer.trace`) refuses σ_t above
+:meth:`PeriodicGeometry.max_sigma_t`, where the skipped optical depth would exceed
+:data:`MAX_SKIPPED_DEPTH`, and warns above :data:`WARN_SKIPPED_DEPTH`. Large repeats have
+large coordinates and so a lower limit (about 120/mm for a 110 mm × 80 mm repeat, 2.2/mm
+for a 6 m one); the homogeneous slab of
+:mod:`sim.slab` keeps σ_t <= 1/mm and puts its optical depth in its thickness instead.
 """
 
 from __future__ import annotations
@@ -27,6 +37,17 @@ prepare_llvm()  # before Dr.Jit loads: it must pick libLLVM >= 16
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+
+#: Largest optical depth a photon may skip where it enters a yarn (σ_t × the surface offset):
+#: above it :meth:`PeriodicGeometry.check_free_paths` refuses the media, above
+#: :data:`WARN_SKIPPED_DEPTH` it warns. Measured on a semi-infinite slab (albedo 0.999, g 0.9,
+#: 100 000 photons, against adding–doubling) with the skip set by σ_t in a 1 mm slab: skips of
+#: 0.009 / 0.03 / 0.09 lowered R by 0.004 / 0.009 / 0.018 (± 0.0006) at 89.9° incidence and by
+#: at most 0.002 at 0° and 60°. So 0.1 bounds the bias near 2 % at grazing entry (a default
+#: sweep's error) and well below it at moderate angles.
+MAX_SKIPPED_DEPTH = 0.1
+#: Skipped optical depth above which the media are traced with a warning (bias near 1 % at grazing entry).
+WARN_SKIPPED_DEPTH = 0.03
 
 
 class PeriodicGeometry:
@@ -42,17 +63,78 @@ class PeriodicGeometry:
         lx, ly = (float(v) for v in scene.period)
         z0, z1 = (float(v) for v in scene.z_range)
         half = (scene.replicas - 1) // 2
-        lateral_margin = 1e-4 * min(lx, ly)
         self.period = (lx, ly)
-        self.lo = (-half * lx + lateral_margin, -half * ly + lateral_margin)
-        self.hi = ((half + 1) * lx - lateral_margin, (half + 1) * ly - lateral_margin)
-        z_margin = 1e-4 * max(z1 - z0, min(lx, ly))
-        self.z_bot, self.z_top = z0 - z_margin, z1 + z_margin
-        extent = max(abs(self.lo[0]), abs(self.lo[1]), self.hi[0], self.hi[1], abs(z0), abs(z1), 1.0)
-        # Offset off a surface: a few float32 ulps at the largest coordinate.
-        self.surface_eps = float(32 * np.finfo(np.float32).eps * extent)
+        self.single = half == 0
+        if self.single:
+            # One tile: segments end on its edges, where advance() moves the end point to the
+            # opposite edge exactly (a modulo could leave it on the edge it leaves through)
+            self.lo, self.hi = (0.0, 0.0), (lx, ly)
+            self.edge_snap = tuple(4 * float(np.finfo(np.float32).eps) * v for v in (lx, ly))
+        else:
+            lateral_margin = 1e-4 * min(lx, ly)
+            self.lo = (-half * lx + lateral_margin, -half * ly + lateral_margin)
+            self.hi = ((half + 1) * lx - lateral_margin, (half + 1) * ly - lateral_margin)
+        eps32 = float(np.finfo(np.float32).eps)
+        # Escape planes just outside the cloth: a margin on the scale of the tile (capped by its
+        # lateral size, so that a very thick slab does not put them far above its surface, where
+        # grazing escapes would wrap for ever), and at least a few ulps of the coordinate there.
+        z_margin = 1e-4 * max(min(z1 - z0, max(lx, ly)), min(lx, ly))
+        self.z_bot = z0 - max(z_margin, 64 * eps32 * abs(z0))
+        self.z_top = z1 + max(z_margin, 64 * eps32 * abs(z1))
+        extent = max(abs(self.lo[0]), abs(self.lo[1]), self.hi[0], self.hi[1], 1.0)
+        self.extent = extent
+        # Offset off a surface: a few float32 ulps at the largest lateral coordinate; :meth:`advance`
+        # raises it to a few ulps of |z| where that is larger (deep in a thick slab), so that near
+        # z = 0 the offset stays small however thick the cloth is.
+        self.surface_eps = float(32 * eps32 * extent)
+        self._z_eps = 32 * eps32
         self.empty = scene.empty
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
+
+    def max_sigma_t(self) -> float:
+        """Largest σ_t (1/mm) the walk resolves here: :data:`MAX_SKIPPED_DEPTH` / the surface offset.
+
+        A ray crossing a surface is pushed :attr:`surface_eps` off it (along the normal), so a
+        photon entering a yarn skips ``σ_t × surface_eps`` of optical depth; the free path
+        1/σ_t must be long against that offset, which grows with the tile's coordinates
+        (32 float32 ulps of the replicated region's extent).
+        """
+        return MAX_SKIPPED_DEPTH / self.surface_eps
+
+    def check_free_paths(self) -> None:
+        """Refuse media whose free path float32 cannot resolve at this tile's coordinates.
+
+        Warns (:func:`warnings.warn`) where the skipped optical depth exceeds
+        :data:`WARN_SKIPPED_DEPTH`.
+
+        Raises
+        ------
+        InputError
+            A medium with σ_t above :meth:`max_sigma_t`: its walk would skip more than
+            :data:`MAX_SKIPPED_DEPTH` of optical depth at every entry (a bias of up to a few
+            per cent in R and T) or not move at all; the message gives the largest usable σ_t.
+        """
+        import warnings
+
+        from weave.errors import InputError
+
+        sigma = np.asarray(self.sigma_t.numpy(), dtype=float)[: self.empty]
+        if not sigma.size:
+            return
+        k = int(np.argmax(sigma))
+        system, thread = self.scene.media[k]
+        skip = float(sigma[k]) * self.surface_eps
+        why = (f"a ray is pushed {self.surface_eps:.2g} mm off each surface it crosses at these float32 "
+               f"coordinates (the tile's copies reach {self.extent:.4g} mm), so each entry into the {system} "
+               f"yarns (σ_t = {sigma[k]:.4g}/mm, free path {1 / sigma[k]:.2g} mm) skips {skip:.2g} optical depths")
+        if skip > MAX_SKIPPED_DEPTH:
+            raise InputError(f"σ_t too large for this tile: {why}, more than {MAX_SKIPPED_DEPTH:g}; the largest "
+                             f"usable σ_t here is {self.max_sigma_t():.4g}/mm (--sigma-t; a smaller repeat "
+                             "raises it)", section="optics")
+        if skip > WARN_SKIPPED_DEPTH:
+            warnings.warn(f"{why} (above {WARN_SKIPPED_DEPTH:g}: R and T may be off by about 1 % where light "
+                          f"enters yarns at grazing angles; below {WARN_SKIPPED_DEPTH / self.surface_eps:.4g}/mm "
+                          "they are not)", stacklevel=2)
 
     @staticmethod
     def _dist_to(o, d, lo, hi):
@@ -104,5 +186,17 @@ class PeriodicGeometry:
         """End point of a segment, pushed off the surface it hit (to the side ``d`` goes), wrapped."""
         p = o + d * t_end
         side = dr.select(dr.dot(d, n_hit) > 0, 1.0, -1.0)
-        p = dr.select(hit, p + n_hit * (side * self.surface_eps), p)
-        return self.wrap(p)
+        eps = dr.maximum(self.surface_eps, self._z_eps * dr.abs(p.z))
+        p = dr.select(hit, p + n_hit * (side * eps), p)
+        p = self.wrap(p)
+        if self.single:
+            # an end on a tile edge, going out through it: continue from the opposite edge (after
+            # the modulo, which maps the edge x = Lx to 0, where a ray going -x would stop at once)
+            lx, ly = self.period
+            ex, ey = self.edge_snap
+            x = dr.select(~hit & (d.x > 0) & (p.x >= lx - ex), 0.0,
+                          dr.select(~hit & (d.x < 0) & (p.x <= ex), lx, p.x))
+            y = dr.select(~hit & (d.y > 0) & (p.y >= ly - ey), 0.0,
+                          dr.select(~hit & (d.y < 0) & (p.y <= ey), ly, p.y))
+            p = mi.Point3f(x, y, p.z)
+        return p

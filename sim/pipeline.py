@@ -7,17 +7,27 @@ and the tests call it the same way.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from sim.ballistic import DEFAULT_BALLISTIC_RAYS
+from sim.budget import DEFAULT_MEMORY_BUDGET_GB
+from sim.budget import plan as memory_plan
 from sim.instrument import Instrument
 from sim.optics import YarnOptics, optics_from_settings
 from sim.presets import Preset, load_preset
-from sim.sweep import DEFAULT_BATCH_PHOTONS, SweepResult, check_budget, simulate_sweep
+from sim.sweep import (DEFAULT_BATCH_PHOTONS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
+                       check_resume, load_state, plan_batches, run_settings, simulate_sweep)
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC
 from weave.analysis import cover_factor
+from weave.defaults import DefaultWarning, describe_defaults
 from weave.draft import Draft
 from weave.errors import InputError
 from weave.private_settings import WeaveSimSettings, override, settings
@@ -31,8 +41,10 @@ OPTICS_FIELDS = tuple(f.name for f in dataclasses.fields(YarnOptics))
 def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: float | None = None,
                    photons: int | None = None, seed: int = 0, optics: Mapping | None = None,
                    variant: str | None = None, progress: bool = False,
-                   batch_photons: int | None = None, max_seconds: float | None = None,
-                   instrument: Instrument | None = None) -> SweepResult:
+                   batch_photons: int | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
+                   instrument: Instrument | None = None, resume_from=None,
+                   max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB,
+                   tolerance_mm: float | None = None) -> SweepResult:
     """Simulate the virtual gonioreflectometer's sweep of a weaving draft.
 
     Parameters
@@ -64,10 +76,22 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     batch_photons : int, optional
         Photons per light direction in one batch (default
         :data:`sim.sweep.DEFAULT_BATCH_PHOTONS`).
-    max_seconds : float, optional
-        Stop adding batches after this many seconds (the result says ``converged=False``).
+    max_seconds : float or None
+        Time limit, seconds (default :data:`sim.sweep.DEFAULT_MAX_SECONDS`, 600; None: none).
+        A run estimated to need longer is refused with :class:`sim.sweep.BudgetExceeded` (an
+        InputError) after its first batches; one that reaches the limit anyway returns an
+        incomplete sweep (``converged=False``, ``stopped="time limit"``) that can be resumed.
     instrument : sim.instrument.Instrument, optional
         Camera aperture, source size and exposure emulation (default 1°, 1°, none).
+    resume_from : str, Path, SweepResult or sim.sweep.SweepState, optional
+        Continue an incomplete sweep: the CSV of one written by :meth:`SweepResult.write`
+        (its ``.resume.npz`` beside it), or the result or state itself. The draft, optics,
+        variant, preset, side, seed, photons per batch and instrument must be those it was made
+        with (else InputError); the budget and the time limit may differ. Ends with the
+        numbers an uninterrupted run ending at the same batch count gives, bit for bit.
+    max_memory_gb, tolerance_mm : float, optional
+        The memory budget and the mesh tolerance (:func:`prepare_fabric`; not used with a
+        prepared fabric).
 
     Returns
     -------
@@ -81,8 +105,12 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     Raises
     ------
     InputError
-        An unreadable draft, a bad override, budget, preset or variant (checked before any
-        tracing).
+        An unreadable draft, a bad override, budget, preset or variant, a resume that does not
+        match (checked before any tracing); a run whose estimated time exceeds ``max_seconds``
+        (:class:`sim.sweep.BudgetExceeded`, after its first batches).
+    sim.sweep.SweepInterrupted
+        Ctrl-C after the first batch: its ``result`` is the incomplete sweep so far (with the
+        fabric's record), ready to :meth:`~SweepResult.write` and to resume.
 
     Examples
     --------
@@ -94,17 +122,32 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed, batch_photons=batch_photons,
                  max_seconds=max_seconds)
     layout = preset if isinstance(preset, Preset) else load_preset(preset)
+    if resume_from is not None:  # the settings now (before the tile is built), the fabric in simulate_sweep
+        state = load_state(resume_from)
+        where = str(resume_from) if isinstance(resume_from, (str, Path)) else ""
+        per_batch = plan_batches(check_budget(photons=photons, rel_error=rel_error)[0], batch_photons)[1]
+        check_resume(state, run_settings(layout, side, seed, per_batch, "nee", instrument or Instrument(),
+                                         DEFAULT_BALLISTIC_RAYS), where=where)
     if isinstance(draft_or_path, PreparedFabric):
         if optics is not None or variant is not None:
             raise InputError("a prepared fabric has its optics and variant already: give neither", section="optics")
         fabric = draft_or_path
     else:
-        fabric = prepare_fabric(draft_or_path, optics=optics, variant=variant)
-    result = simulate_sweep(fabric.scene, layout, side=side, photons=photons, rel_error=rel_error, seed=seed,
-                            batch_photons=batch_photons, instrument=instrument, max_seconds=max_seconds,
-                            progress=progress)
-    return dataclasses.replace(result, meta={**result.meta, **fabric.sidecar_record()},
-                               timings={**result.timings, **fabric.timings})
+        fabric = prepare_fabric(draft_or_path, optics=optics, variant=variant, max_memory_gb=max_memory_gb,
+                                tolerance_mm=tolerance_mm)
+    fabric_id = fabric.fingerprint()  # simulate_sweep checks it against the state's
+
+    def described(result):
+        return dataclasses.replace(result, meta={**result.meta, **fabric.sidecar_record()},
+                                   timings={**result.timings, **fabric.timings})
+
+    try:
+        result = simulate_sweep(fabric.scene, layout, side=side, photons=photons, rel_error=rel_error, seed=seed,
+                                batch_photons=batch_photons, instrument=instrument, max_seconds=max_seconds,
+                                progress=progress, resume_from=resume_from, fabric_id=fabric_id)
+    except SweepInterrupted as exc:
+        raise SweepInterrupted(described(exc.result)) from None
+    return described(result)
 
 
 @dataclass(frozen=True)
@@ -124,6 +167,9 @@ class PreparedFabric:
         The Mitsuba variant the scene was built in.
     timings : dict of str -> float, seconds
         ``start`` (Mitsuba), ``read`` (draft and settings), ``geometry`` (tile), ``scene``.
+    defaults : dict
+        What the draft left unsaid and was assumed (:func:`weave.defaults.describe_defaults`);
+        the sidecar's ``fabric.defaults``.
     """
 
     draft: Draft
@@ -133,6 +179,23 @@ class PreparedFabric:
     scene: object
     variant: str
     timings: dict = field(default_factory=dict)
+    defaults: dict = field(default_factory=dict)
+
+    def fingerprint(self) -> str:
+        """A digest of what fixes the traced numbers: the tile (every yarn's mesh, period, z range,
+        tolerance), the yarns' optics and settings and the Mitsuba variant (not the file's name).
+        A resumed sweep must have the fingerprint it was begun with."""
+        h = hashlib.blake2b(digest_size=16)
+        tile = self.tile
+        h.update(json.dumps({"optics": {s: dataclasses.asdict(o) for s, o in sorted(self.optics.items())},
+                             "settings": dataclasses.asdict(self.settings), "variant": self.variant,
+                             "period": [float(v) for v in tile.period], "z_range": [float(v) for v in tile.z_range],
+                             "tolerance_mm": float(tile.tolerance_mm)}, sort_keys=True, default=str).encode())
+        h.update(memoryview(np.ascontiguousarray(tile.interlacement, dtype=np.uint8)))
+        for yarn in tile.yarns:
+            h.update(f"{yarn.system}:{yarn.thread}:{len(yarn.mesh.faces)}:{len(yarn.cap_faces)}".encode())
+            h.update(memoryview(np.ascontiguousarray(yarn.mesh.vertices, dtype=np.float64)))
+        return h.hexdigest()
 
     def sidecar_record(self) -> dict:
         """The sweep sidecar's ``fabric``, ``parameters`` and ``variant`` entries (:mod:`sim.sweepfile`)."""
@@ -140,7 +203,8 @@ class PreparedFabric:
         return {
             SIDECAR_FABRIC: {"file": self.draft.source, "title": self.draft.title, "ends": self.draft.ends,
                              "picks": self.draft.picks, FABRIC_COVER: float(cover_factor(self.draft)["total"]),
-                             FABRIC_OPTICAL_DEPTH: mean_optical_depth(self.draft, self.optics)},
+                             FABRIC_OPTICAL_DEPTH: mean_optical_depth(self.draft, self.optics),
+                             "defaults": self.defaults},
             "parameters": {"optics": {s: dataclasses.asdict(o) for s, o in self.optics.items()},
                            "settings": dataclasses.asdict(self.settings),
                            "tile": {"period_mm": [float(v) for v in tile.period],
@@ -151,7 +215,8 @@ class PreparedFabric:
 
 
 def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str | None = None,
-                   tolerance_mm: float | None = None) -> PreparedFabric:
+                   tolerance_mm: float | None = None,
+                   max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB) -> PreparedFabric:
     """Read a draft (if given a path), apply optics overrides, build its yarn tile and tracer scene.
 
     Parameters
@@ -169,6 +234,11 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     tolerance_mm : float, optional
         Geometric tolerance of the yarn meshes, mm (default: that of
         :func:`weave.geometry.tile_from_draft`).
+    max_memory_gb : float or None
+        Memory budget of the tile and the scene, GB (default
+        :data:`sim.budget.DEFAULT_MEMORY_BUDGET_GB`; None: none). Estimated before the meshes
+        are built (:mod:`sim.budget`): a default tolerance is coarsened to fit it (with a
+        warning), a given one or a repeat that cannot fit is refused.
 
     Returns
     -------
@@ -177,7 +247,15 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     Raises
     ------
     InputError
-        A missing or bad WIF file, a bad override or an unknown variant.
+        A missing or bad WIF file, a bad override or an unknown variant; a tile over the
+        memory budget (one line: the triangles or crossings, the budget, what to pass).
+
+    Warns
+    -----
+    weave.defaults.DefaultWarning
+        Where a default stands in for what the draft does not say and drives the answer:
+        yarns as thick as their spacing (touching), optics not given
+        (:func:`weave.defaults.default_warnings`).
     """
     overrides = _optics_overrides(optics)
     if not isinstance(draft_or_path, Draft) and not Path(draft_or_path).is_file():
@@ -195,20 +273,29 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     config = settings(draft)
     for system, fields in overrides.items():
         config = override(config, system, **fields)
+    overridden = {system: [f for f, v in fields.items() if v is not None] for system, fields in overrides.items()}
+    defaults = describe_defaults(draft, config, overridden)
+    for message in defaults["warnings"]:  # where a default, not the file, drives the answer
+        warnings.warn(message, DefaultWarning, stacklevel=2)
     timings["read"] = time.perf_counter() - t0
 
     from sim.scene import build_scene
     from weave.geometry import tile_from_draft
 
     t0 = time.perf_counter()
-    tile = tile_from_draft(draft, tolerance_mm=tolerance_mm)
+    limits = {}
+    if max_memory_gb is not None:
+        memory = memory_plan(max_memory_gb)
+        limits = dict(max_triangles=memory.max_triangles, max_crossings=memory.max_crossings,
+                      limit_note=memory.note)
+    tile = tile_from_draft(draft, tolerance_mm=tolerance_mm, **limits)
     timings["geometry"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     yarn_optics = optics_from_settings(config)
     scene = build_scene(tile, yarn_optics)
     timings["scene"] = time.perf_counter() - t0
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,
-                          variant=variant, timings=timings)
+                          variant=variant, timings=timings, defaults=defaults)
 
 
 def mean_optical_depth(draft: Draft, optics: Mapping) -> float:

@@ -117,7 +117,8 @@ def _open_replicated_mesh(tile: Tile, replicas: int):
     return np.concatenate(verts), np.concatenate(faces), np.concatenate(medium)
 
 
-def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 3) -> TracerScene:
+def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 3,
+                instanced: bool = False) -> TracerScene:
     """Build the tracer scene of a periodic tile.
 
     Parameters
@@ -144,8 +145,8 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
 
     from sim.tracer import dirs_to_vector3f  # loads Dr.Jit: only once a variant is set
 
-    if replicas < 3 or replicas % 2 == 0:
-        raise InputError(f"replicas must be an odd number >= 3, got {replicas}", section="scene")
+    if replicas < 1 or replicas % 2 == 0:
+        raise InputError(f"replicas must be an odd number >= 1, got {replicas}", section="scene")
     if not tile.yarns:
         raise InputError("the tile has no yarns", section="scene")
     period = np.asarray(tile.period, dtype=float)
@@ -157,7 +158,8 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     media = [(y.system, int(y.thread)) for y in tile.yarns]
     sigma_t, albedo, g = _medium_tables(media, optics, per_thread)
 
-    verts, faces, face_medium = _open_replicated_mesh(tile, replicas)
+    copies = 1 if instanced else replicas
+    verts, faces, face_medium = _open_replicated_mesh(tile, copies)
     normals = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])
     area2 = np.linalg.norm(normals, axis=1)
     good = area2 > 0  # degenerate triangles are never hit; dropping them keeps the normals finite
@@ -168,7 +170,18 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     params["vertex_positions"] = mi.Float(np.ravel(verts).astype(np.float32))
     params["faces"] = mi.UInt32(np.ravel(faces).astype(np.uint32))
     params.update()
-    mi_scene = mi.load_dict({"type": "scene", "yarns": mesh})
+    if instanced and replicas > 1:
+        half = (replicas - 1) // 2
+        lx, ly = (float(v) for v in period)
+        spec = {"type": "scene", "tile": {"type": "shapegroup", "yarns": mesh}}
+        for i in range(-half, half + 1):
+            for j in range(-half, half + 1):
+                spec[f"copy_{i + half}_{j + half}"] = {
+                    "type": "instance", "tile": {"type": "ref", "id": "tile"},
+                    "to_world": mi.ScalarTransform4f().translate([i * lx, j * ly, 0.0])}
+        mi_scene = mi.load_dict(spec)
+    else:
+        mi_scene = mi.load_dict({"type": "scene", "yarns": mesh})
     face_normal = dirs_to_vector3f(normals)
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period, z_range=z_range,

@@ -1,21 +1,51 @@
-"""The virtual gonioreflectometer's sweep: independent batches, error control, progress.
+"""The virtual gonioreflectometer's sweep: independent batches, error control, time limit, resume.
 
 A sweep traces every light direction of a :class:`~sim.presets.Preset` against every
 camera direction of the chosen side(s) in independent *batches*. Batch ``i`` uses the
 seed :func:`batch_seed` ``(seed, i)``, so the same seed gives the same numbers (for the
 same variant), and the batches are statistically independent. The estimate is the mean
-over batches, its standard error the batches' sample standard deviation over √n: honest
-as long as each batch is an unbiased, independent estimate, whatever the tracer does
-inside (next-event estimation, Russian roulette).
+over batches.
+
+Standard errors come from the photons, not from the batches: the tracer reports each
+batch mean's standard error from the photon-to-photon spread inside the batch
+(``Tally.f_stderr``, ``R_stderr``, ...; its photons are independent), and for B equal
+batches the mean's variance is Σ_b stderr_b² / B². With ~1000 photons per batch this is
+far steadier than the spread of a handful of batch means (with 9 batches that one
+scatters by about 25 %), and it exists from the first batch on. The batches' own spread
+is kept as a cross-check (sidecar ``stderr.batch_spread_ratio``, ≈ 1 when all is well).
 
 Budget (exactly one of):
 
 * ``photons=N``: N photons per light direction in all, split into at least
-  :data:`MIN_BATCHES` equal batches;
+  :data:`SPLIT_BATCHES` equal batches (so a fixed budget has points at which Ctrl-C and
+  the time limit can stop it);
 * ``rel_error=E``: batches of ``batch_photons`` until the median relative standard error
   over the points carrying at least 1 % of the sweep's peak scattered value
   (:func:`median_relative_error`) is at most E, after at least :data:`MIN_BATCHES`
-  batches (fewer give no honest error bar), or until ``max_seconds``.
+  batches.
+
+Time limit (``max_seconds``, default :data:`DEFAULT_MAX_SECONDS`; None: none). Once a
+batch time free of compilation is known (after the second batch, or at once when resuming)
+the time to the budget is estimated (error ∝ 1/√photons): a run whose estimate exceeds the
+limit is refused there and then with :class:`BudgetExceeded` (an :class:`InputError`;
+nothing is returned, nothing written). That check is made once. A run that passed it but
+would overrun later (the estimate was optimistic) stops before the batch that would end past
+the limit and returns what it has, marked incomplete (``stopped="time limit"``,
+``converged=False``), with the state to resume it.
+
+Ctrl-C (KeyboardInterrupt) during the batches raises :class:`SweepInterrupted` (a
+KeyboardInterrupt) carrying the sweep of the batches finished so far, marked incomplete
+(``stopped="interrupted"``); before the first batch finished it is a plain KeyboardInterrupt.
+
+Resume: every result carries its :class:`SweepState` (the running means, the pooled
+per-photon variances, the batch count, the exact T_b, the settings and the fabric's
+fingerprint); :meth:`SweepResult.write` stores it beside an incomplete sweep as
+``SWEEP.resume.npz`` (:mod:`sim.sweepfile`). ``simulate_sweep(..., resume_from=...)`` continues
+from it: batch i is still traced with ``batch_seed(seed, i)`` and added in the same order, so
+a resumed run ends with exactly the numbers (every column, bit for bit) of an uninterrupted
+run that ends at the same batch count. Everything that fixes the batches' numbers (preset
+axes, side, seed, photons per batch, estimator, instrument, ballistic rays, the fabric) must
+match, or the resume is refused; the budget and the time limit may change.
 
 The ballistic transmittance T_b comes from the exact ballistic routine, not from the
 photons, and becomes a finite peak only through the :class:`~sim.instrument.Instrument`.
@@ -26,25 +56,35 @@ azimuth, camera elevation, camera azimuth, outer to inner.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
 from sim.ballistic import DEFAULT_BALLISTIC_RAYS  # rays per light of the exact T_b
 from sim.instrument import Instrument
 from sim.presets import Preset
+from sim.truncation import check_truncated
 from sim.sweepfile import COLUMNS, SweepFile, sidecar, write_sweep
 from weave.errors import InputError
 
-MIN_BATCHES = 4  # fewest batches behind a reported standard error
+MIN_BATCHES = 2  # fewest batches before the error control may stop (the 2nd gives a batch time free of JIT)
+SPLIT_BATCHES = 4  # a photon budget is split into at least this many batches (points to stop and resume at)
+DEFAULT_MAX_SECONDS = 600.0  # time limit of a sweep, seconds (None: no limit)
 DEFAULT_REL_ERROR = 0.02  # median relative standard error of a default sweep
 DEFAULT_BATCH_PHOTONS = 1024  # photons per light direction per batch
 SIGNAL_FRACTION = 0.01  # points below this fraction of the peak scattered value do not steer --rel-error
+TRUNCATION_REMEDY = ("lower the yarns' albedo (--albedo) or σ_t (--sigma-t), or raise the tracer's "
+                     "collision bound (sim.tracer.MAX_COLLISIONS)")  # what a refused sweep is told
 SIDES = {"T": ("T",), "R": ("R",), "both": ("T", "R")}
-TALLIED = ("f_scattered", "R", "T", "A", "t_ballistic_sampled")  # tracer Tally fields averaged over batches
+TALLIED = ("f_scattered", "R", "T", "A", "t_ballistic_sampled", "truncated")  # Tally fields averaged over batches
+STDERR_FIELDS = {"f_scattered": "f_stderr", "R": "R_stderr", "T": "T_stderr", "A": "A_stderr"}
+"""Tally fields whose per-photon standard error (the Tally field named by the value) is pooled over batches."""
+STATE_FORMAT = "weave-sim sweep state 1"
 
 
 @dataclass
@@ -70,7 +110,8 @@ class SweepResult:
     T_scattered : (L,) float
         The scattered part of T.
     R_stderr, T_stderr, A_stderr : (L,) float
-        Standard errors over batches (T's is T_scattered's: T_b is exact).
+        Standard errors from the per-photon spread, pooled over batches (T's is
+        T_scattered's: T_b is exact).
     t_ballistic_sampled : (L,) float
         The tracer's own sampled ballistic fraction (a cross-check on ``t_ballistic``).
     photons : int
@@ -81,12 +122,21 @@ class SweepResult:
     median_rel_error : float
         The error-control figure (:func:`median_relative_error`) reached.
     converged : bool
-        False when ``rel_error`` was asked for and ``max_seconds`` stopped the run first.
+        True when the run reached its budget (the ``rel_error`` target, or all ``photons``);
+        False when the time limit or Ctrl-C stopped it first (an incomplete sweep).
     timings : dict of str -> float, seconds
         ``ballistic``, ``first_batch``, ``batch_median``, ``jit`` (the first batch's excess
         over a typical batch: compilation), ``tracing`` (the rest), ``total``.
     meta : dict
         Settings (seed, budget, instrument, preset) for the sidecar file.
+    stopped : str
+        Why the batches ended: ``"target"`` (``rel_error`` reached), ``"budget"`` (all
+        ``photons`` traced), ``"time limit"`` or ``"interrupted"`` (Ctrl-C).
+    state : SweepState or None
+        What a later run needs to continue this one (``resume_from``).
+    truncated : (L,) float or None
+        Weight of the walks cut at the tracer's collision bound (booked in A), per light
+        direction (:mod:`sim.truncation`: a warning above 1e-4, an error above 1e-2).
     """
 
     columns: dict
@@ -109,19 +159,28 @@ class SweepResult:
     converged: bool
     timings: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    stopped: str = "budget"
+    state: "SweepState | None" = None
+    truncated: "np.ndarray | None" = None
+
+    @property
+    def complete(self) -> bool:
+        """False for a sweep stopped by the time limit or Ctrl-C before its budget."""
+        return self.converged
 
     def __len__(self) -> int:
         return len(self.columns["bsstdf"])
 
-    def write(self, csv_path, *, exr: bool = True) -> dict:
+    def write(self, csv_path, *, exr: bool = True, state: bool | None = None) -> dict:
         """Write ``SWEEP.csv`` with its sidecar ``SWEEP.json`` and image ``SWEEP.exr``, all or nothing
-        (:func:`sim.sweepfile.write_sweep`).
+        (:func:`sim.sweepfile.write_sweep`); an incomplete sweep also gets ``SWEEP.resume.npz``, its
+        :class:`SweepState` (``state=True``: whatever the sweep, ``False``: never).
 
         Returns
         -------
-        dict of str -> Path : the files written (``csv``, ``json``, ``exr``).
+        dict of str -> Path : the files written (``csv``, ``json``, ``exr``, ``state``).
         """
-        return write_sweep(self, csv_path, exr=exr)
+        return write_sweep(self, csv_path, exr=exr, state=state)
 
     def time_breakdown(self, write_seconds: float = 0.0) -> dict:
         """Where the time went, seconds: ``JIT``, ``tracing``, ``ballistic``, ``start+geometry+scene``
@@ -142,34 +201,281 @@ class SweepResult:
         return np.asarray(self.columns[name])[mask].reshape(self.preset.n_lights, self.preset.n_cameras)
 
 
-class BatchMean:
-    """Running mean and standard error over equally weighted batches (Welford, vectorised)."""
+class BudgetExceeded(InputError):
+    """A run refused because its estimated time exceeds the time limit (:func:`simulate_sweep`).
 
-    def __init__(self):
-        self.n = 0
-        self._mean = None
-        self._m2 = None
+    Attributes
+    ----------
+    estimated_seconds : float
+        The estimated time of the whole run (elapsed + still to trace), seconds.
+    max_seconds : float
+    """
 
-    def add(self, x) -> None:
-        x = np.asarray(x, dtype=float)
-        self.n += 1
-        if self._mean is None:
-            self._mean, self._m2 = x.copy(), np.zeros_like(x)
-            return
-        delta = x - self._mean
-        self._mean += delta / self.n
-        self._m2 += delta * (x - self._mean)
+    def __init__(self, message: str, *, estimated_seconds: float, max_seconds: float):
+        self.estimated_seconds, self.max_seconds = estimated_seconds, max_seconds
+        super().__init__(message, section="--max-seconds")
 
-    @property
-    def mean(self) -> np.ndarray:
-        return self._mean
 
-    @property
-    def stderr(self) -> np.ndarray:
-        """Sample standard deviation over √n; NaN with fewer than 2 batches."""
-        if self.n < 2:
-            return np.full_like(self._mean, np.nan)
-        return np.sqrt(self._m2 / (self.n - 1) / self.n)
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep's batches; ``result`` is the sweep of the batches finished before it
+    (``stopped="interrupted"``, ``converged=False``), ready to write and to resume."""
+
+    def __init__(self, result: "SweepResult"):
+        super().__init__(f"sweep interrupted after {result.batches} batches")
+        self.result = result
+
+
+@dataclass(frozen=True)
+class SweepState:
+    """Everything a sweep needs to go on where it stopped (``resume_from`` of :func:`simulate_sweep`).
+
+    Each batch gives a new state (:meth:`added`); the old one is left as it was, so a Ctrl-C
+    anywhere leaves a consistent state of whole batches.
+
+    Attributes
+    ----------
+    settings : dict
+        What fixes every batch's numbers (:func:`run_settings`); a resume must match it.
+    fabric_id : str or None
+        Fingerprint of the scene's fabric (:meth:`sim.pipeline.PreparedFabric.fingerprint`);
+        None when the caller gave none (then a resume cannot check it).
+    batches : int
+    mean, m2 : dict of str -> array
+        Per :data:`TALLIED` field: the running mean over batches and the sum of squared
+        deviations from it (Welford; ``m2`` gives the batches' own spread, a cross-check).
+    var_sum : dict of str -> array
+        Per :data:`STDERR_FIELDS` field: Σ over batches of the batch mean's per-photon variance
+        (the tracer's standard error squared); the mean's variance is ``var_sum / batches²``.
+    t_ballistic : (L,) array
+        The exact ballistic transmittance (computed once, reused on resume).
+    ballistic_seconds : float
+    batch_seconds : tuple of float
+        Wall time of every batch, all sessions.
+    session_starts : tuple of int
+        Index of each session's first batch (its time includes the kernels' compilation).
+    segments : int
+        Ray segments traced in all.
+    seconds : float
+        Wall time of all sessions before the current one.
+    """
+
+    settings: dict
+    fabric_id: str | None
+    batches: int
+    mean: dict
+    m2: dict
+    var_sum: dict
+    t_ballistic: np.ndarray
+    ballistic_seconds: float = 0.0
+    batch_seconds: tuple = ()
+    session_starts: tuple = ()
+    segments: int = 0
+    seconds: float = 0.0
+
+    @classmethod
+    def empty(cls, settings: dict, fabric_id, t_ballistic, ballistic_seconds: float = 0.0) -> "SweepState":
+        return cls(settings=settings, fabric_id=fabric_id, batches=0, mean={}, m2={}, var_sum={},
+                   t_ballistic=np.asarray(t_ballistic, dtype=float), ballistic_seconds=float(ballistic_seconds))
+
+    def added(self, tally, seconds: float) -> "SweepState":
+        """The state with one more batch (``tally``, traced in ``seconds``)."""
+        n = self.batches + 1
+        mean, m2, var_sum = dict(self.mean), dict(self.m2), dict(self.var_sum)
+        for name in TALLIED:
+            x = np.asarray(getattr(tally, name), dtype=float)
+            if n == 1:
+                mean[name], m2[name] = x.copy(), np.zeros_like(x)
+            else:  # Welford, as before per-photon errors: the means are bit for bit those of earlier versions
+                delta = x - self.mean[name]
+                mean[name] = self.mean[name] + delta / n
+                m2[name] = self.m2[name] + delta * (x - mean[name])
+        for name, err in STDERR_FIELDS.items():
+            v = np.asarray(getattr(tally, err), dtype=float) ** 2
+            var_sum[name] = v if n == 1 else self.var_sum[name] + v
+        return replace(self, batches=n, mean=mean, m2=m2, var_sum=var_sum,
+                       batch_seconds=self.batch_seconds + (float(seconds),),
+                       segments=self.segments + int(np.sum(tally.segments)))
+
+    def new_session(self) -> "SweepState":
+        """The state at the start of a run that continues it (its next batch compiles the kernels)."""
+        return replace(self, session_starts=self.session_starts + (self.batches,))
+
+    def stderr(self, name: str) -> np.ndarray:
+        """Standard error of the mean of ``name`` from the per-photon spread, pooled over batches."""
+        return np.sqrt(self.var_sum[name]) / self.batches
+
+    def batch_stderr(self, name: str) -> np.ndarray:
+        """Standard error from the spread of the batch means (NaN with fewer than 2 batches)."""
+        if self.batches < 2:
+            return np.full_like(self.mean[name], np.nan)
+        return np.sqrt(self.m2[name] / (self.batches - 1) / self.batches)
+
+    def rel_error(self) -> float:
+        """The error-control figure (:func:`median_relative_error`); inf before the first batch."""
+        if self.batches == 0:
+            return math.inf
+        return median_relative_error(self.mean["f_scattered"], self.stderr("f_scattered"))
+
+    def batch_spread_ratio(self) -> float | None:
+        """√(mean over the signal points of (batch-spread variance) / (per-photon variance)): ≈ 1 when
+        the per-photon errors are honest (both variances are unbiased); None under 2 batches."""
+        if self.batches < 2:
+            return None
+        f, e, b = self.mean["f_scattered"], self.stderr("f_scattered"), self.batch_stderr("f_scattered")
+        peak = float(np.max(f)) if f.size else 0.0
+        keep = (f >= SIGNAL_FRACTION * peak) & (e > 0) if peak > 0 else np.zeros(f.shape, bool)
+        return float(np.sqrt(np.mean((b[keep] / e[keep]) ** 2))) if np.any(keep) else None
+
+    def typical_batch_seconds(self) -> float | None:
+        """Median time of the batches that compiled nothing (not a session's first); None before one."""
+        starts = set(self.session_starts)
+        times = [t for i, t in enumerate(self.batch_seconds) if i not in starts]
+        return float(np.median(times)) if times else None
+
+    # ---- file form: one .npz, arrays as they are (float64: exact), the rest as JSON
+    def save(self, file) -> None:
+        """Write the state as ``.npz`` to a path or binary file object (exact: a resume continues bit for bit)."""
+        header = {"format": STATE_FORMAT, "settings": self.settings, "fabric_id": self.fabric_id,
+                  "batches": self.batches, "ballistic_seconds": self.ballistic_seconds,
+                  "batch_seconds": list(self.batch_seconds), "session_starts": list(self.session_starts),
+                  "segments": self.segments, "seconds": self.seconds}
+        arrays = {"t_ballistic": self.t_ballistic}
+        for kind in ("mean", "m2", "var_sum"):
+            arrays.update({f"{kind}.{name}": a for name, a in getattr(self, kind).items()})
+        np.savez(file, header=np.array(json.dumps(header, allow_nan=False)), **arrays)
+
+    @classmethod
+    def load(cls, path) -> "SweepState":
+        """Read a state written by :meth:`save`.
+
+        Raises
+        ------
+        InputError
+            A missing, unreadable or foreign file.
+        """
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                header = json.loads(str(data["header"]))
+                arrays = {k: data[k] for k in data.files if k != "header"}
+        except FileNotFoundError:
+            raise InputError("no resume state beside this sweep (only an incomplete sweep keeps one)",
+                             file=str(path)) from None
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+            raise InputError(f"not a sweep resume state ({type(exc).__name__}: {exc})", file=str(path)) from None
+        if not isinstance(header, dict) or header.get("format") != STATE_FORMAT:
+            raise InputError(f"not a {STATE_FORMAT} file", file=str(path))
+        parts = {kind: {k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith(kind + ".")}
+                 for kind in ("mean", "m2", "var_sum")}
+        try:
+            return cls(settings=header["settings"], fabric_id=header["fabric_id"], batches=int(header["batches"]),
+                       t_ballistic=arrays["t_ballistic"], ballistic_seconds=float(header["ballistic_seconds"]),
+                       batch_seconds=tuple(header["batch_seconds"]), session_starts=tuple(header["session_starts"]),
+                       segments=int(header["segments"]), seconds=float(header["seconds"]), **parts)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"incomplete sweep resume state ({type(exc).__name__}: {exc})", file=str(path)) from None
+
+
+def run_settings(preset: Preset, side: str, seed: int, batch_photons: int, estimator: str,
+                 instrument: Instrument, ballistic_rays: int) -> dict:
+    """What fixes the numbers of every batch of a sweep (a resume must match it), JSON-ready.
+
+    ``batch_photons`` is the photons per light direction of one batch as traced (for a photon
+    budget: ``ceil(photons / batches)``, :func:`plan_batches`). The budget itself is not part
+    of it: a resume may aim further or stop earlier.
+    """
+    axes = {k: v for k, v in preset.to_dict().items() if k not in ("name", "description")}
+    record = {"preset": axes, "side": side, "seed": int(seed), "batch_photons": int(batch_photons),
+              "estimator": estimator, "instrument": instrument.to_dict(), "ballistic_rays": int(ballistic_rays),
+              "tallied": list(TALLIED)}
+    return json.loads(json.dumps(record))  # as a file would give it back (lists, floats)
+
+
+SETTING_NAMES = {"preset": "preset", "side": "--side", "seed": "--seed", "batch_photons": "photons per batch",
+                 "estimator": "estimator", "instrument": "instrument (--aperture-deg, --source-radius-deg, "
+                 "--dynamic-range-db)", "ballistic_rays": "ballistic rays", "tallied": "tallied fields"}
+
+
+def check_resume(state: SweepState, settings: dict, fabric_id=None, *, where: str = "") -> None:
+    """Refuse to continue ``state`` with other ``settings`` (:func:`run_settings`) or another fabric.
+
+    ``fabric_id`` None skips the fabric check (a caller that has no fingerprint).
+
+    Raises
+    ------
+    InputError
+        One line naming what differs.
+    """
+    differ = [k for k in sorted(set(settings) | set(state.settings)) if state.settings.get(k) != settings.get(k)]
+    if differ:
+        def show(v):
+            return json.dumps(v)
+        what = "; ".join(f"{SETTING_NAMES.get(k, k)} differs" if isinstance(state.settings.get(k), dict)
+                         else f"{SETTING_NAMES.get(k, k)} {show(state.settings.get(k))} there, "
+                              f"{show(settings.get(k))} now" for k in differ)
+        raise InputError(f"cannot resume: it was traced with other settings ({what}); give the same "
+                         "settings, or run afresh without resuming", file=where or None, section="--resume")
+    if fabric_id is not None and state.fabric_id is not None and fabric_id != state.fabric_id:
+        raise InputError("cannot resume: it was traced on another fabric (draft, optics, tile or variant "
+                         "differ); resume with the fabric it was made from, or run afresh", file=where or None,
+                         section="--resume")
+
+
+def load_state(source) -> SweepState:
+    """The :class:`SweepState` to resume from: a state, a :class:`SweepResult` (its ``state``), or
+    the path of a sweep CSV written by :meth:`SweepResult.write` (its ``SWEEP.resume.npz``).
+
+    Raises
+    ------
+    InputError
+        No such sweep, a complete sweep (it keeps no state), or a state that does not belong
+        to its sidecar.
+    """
+    if isinstance(source, SweepState):
+        return source
+    if isinstance(source, SweepResult):
+        if source.state is None:
+            raise InputError("this sweep result carries no state to resume from", section="--resume")
+        return source.state
+    from sim.sweepfile import read_sidecar, state_path
+
+    csv_path = Path(source)
+    if not csv_path.is_file():
+        raise InputError("no such sweep to resume", file=str(csv_path), section="--resume")
+    record = read_sidecar(csv_path)
+    if record.get("format") != "weave-sim sweep":
+        raise InputError("not a simulated sweep (its sidecar is missing or foreign): nothing to resume",
+                         file=str(csv_path), section="--resume")
+    if record.get("complete", True) and not (record.get("files") or {}).get("state"):
+        rel = record.get("median_rel_error")
+        raise InputError(f"the sweep is complete ({record.get('batches')} batches, median rel. error "
+                         f"{rel if rel is None else f'{rel:.4g}'}) and keeps no resume state: nothing to resume",
+                         file=str(csv_path), section="--resume")
+    state = SweepState.load(state_path(csv_path))
+    if state.batches != record.get("batches"):
+        raise InputError(f"the resume state holds {state.batches} batches, the sweep {record.get('batches')}: "
+                         "they do not belong together", file=str(state_path(csv_path)), section="--resume")
+    return state
+
+
+def plan_batches(photons: int | None, batch_photons: int) -> tuple:
+    """(batches planned or None, photons per light per batch) of a budget."""
+    if photons is None:
+        return None, int(batch_photons)
+    n_planned = max(SPLIT_BATCHES, math.ceil(photons / batch_photons))
+    return n_planned, math.ceil(photons / n_planned)
+
+
+def format_duration(seconds: float) -> str:
+    """A duration for messages: ``45 s``, ``12 min``, ``5.3 h``, ``41 days``, ``3.2e+04 years``."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    if seconds < 172800:
+        return f"{seconds / 3600:.1f} h"
+    days = seconds / 86400
+    return f"{days:.0f} days" if days < 1000 else f"{days / 365.25:.2g} years"
 
 
 def batch_seed(seed: int, index: int) -> int:
@@ -239,9 +545,10 @@ def _default_ballistic():
 
 def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | None = None,
                    rel_error: float | None = None, seed: int = 0, batch_photons: int = DEFAULT_BATCH_PHOTONS,
-                   instrument: Instrument | None = None, max_seconds: float | None = None,
+                   instrument: Instrument | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
                    progress: bool = True, estimator: str = "nee", ballistic_rays: int = DEFAULT_BALLISTIC_RAYS,
-                   trace=None, ballistic=None) -> SweepResult:
+                   resume_from=None, fabric_id: str | None = None,
+                   trace=None, ballistic=None, clock=None) -> SweepResult:
     """Run the sweep of ``preset`` on ``scene``.
 
     Parameters
@@ -261,113 +568,203 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
         Photons per light direction in one batch (``rel_error`` mode).
     instrument : Instrument, optional
         Default ``Instrument()`` (1° aperture, 1° source, no exposure).
-    max_seconds : float, optional
-        Stop adding batches after this wall time (once :data:`MIN_BATCHES` are done);
-        the result then says ``converged=False``.
+    max_seconds : float or None
+        Time limit of this run's sweep (ballistic part and batches, not the tile and scene
+        built before it), seconds (default :data:`DEFAULT_MAX_SECONDS`; None: none).
+        A run estimated to exceed it is refused (:class:`BudgetExceeded`) as soon as the
+        estimate exists; one that still runs into it stops before the batch that would end
+        past it and returns an incomplete sweep (``converged=False``, ``stopped="time limit"``).
     progress : bool
         A tqdm bar on stderr with the time left (only when stderr is a terminal).
     estimator : str
         Passed to the tracer (``"nee"``; the tracer may offer a bin-counting baseline).
     ballistic_rays : int
         Rays per light direction of the exact ballistic transmittance.
+    resume_from : SweepState, SweepResult or path, optional
+        Continue that sweep (:func:`load_state`: a path is the sweep CSV of an incomplete
+        sweep). Its settings and fabric must be this run's; the budget may differ. The
+        result equals, bit for bit, that of one uninterrupted run ending at the same batch.
+    fabric_id : str, optional
+        Fingerprint of the scene's fabric, stored in the state and checked on resume
+        (:func:`sim.simulate_draft` passes :meth:`~sim.pipeline.PreparedFabric.fingerprint`).
     trace, ballistic : callable, optional
         The tracer and the exact ballistic routine; default :func:`sim.tracer.trace` and
-        :func:`sim.ballistic.ballistic_transmittance` (tests pass stand-ins).
+        :func:`sim.ballistic.ballistic_transmittance` (tests pass stand-ins). ``trace`` must
+        return a Tally with the means and their per-photon standard errors
+        (:data:`STDERR_FIELDS`).
+    clock : callable, optional
+        Seconds now (default :func:`time.perf_counter`; tests pass a fake one).
 
     Returns
     -------
     SweepResult
+
+    Raises
+    ------
+    InputError
+        Bad settings, a resume that does not match (before any tracing).
+    BudgetExceeded
+        The estimated time exceeds ``max_seconds`` (after the first batches; nothing returned).
+    SweepInterrupted
+        Ctrl-C after at least one batch: ``.result`` is the incomplete sweep so far.
     """
     photons, rel_error = check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed,
                                       batch_photons=batch_photons, max_seconds=max_seconds)
     instrument = instrument or Instrument()
     trace = trace or _default_trace()
     ballistic = ballistic or _default_ballistic()
+    clock = clock or time.perf_counter
     sides = SIDES[side]
-
-    if photons is not None:
-        n_planned = max(MIN_BATCHES, math.ceil(photons / batch_photons))
-        per_batch = math.ceil(photons / n_planned)
-    else:
-        n_planned, per_batch = MIN_BATCHES, batch_photons
+    n_planned, per_batch = plan_batches(photons, batch_photons)
+    settings = run_settings(preset, side, seed, per_batch, estimator, instrument, ballistic_rays)
 
     light_dirs = preset.light_dirs
     camera_dirs = np.concatenate([preset.camera_dirs(s) for s in sides])
     n_lights, n_cams = len(light_dirs), len(camera_dirs)
 
-    start = time.perf_counter()
-    t_ballistic = np.asarray(ballistic(scene, light_dirs, rays_per_light=ballistic_rays), dtype=float)
-    ballistic_s = time.perf_counter() - start
+    start = clock()
+    if resume_from is not None:
+        state = load_state(resume_from)
+        where = "" if isinstance(resume_from, (SweepState, SweepResult)) else str(resume_from)
+        check_resume(state, settings, fabric_id, where=where)
+        if n_planned is not None and state.batches > n_planned:
+            raise InputError(f"cannot resume: the sweep has {state.batches} batches already, more than the "
+                             f"{n_planned} that --photons {photons} plans", file=where or None, section="--resume")
+        state = state.new_session()
+        ballistic_s = 0.0
+    else:
+        t_ballistic = np.asarray(ballistic(scene, light_dirs, rays_per_light=ballistic_rays), dtype=float)
+        ballistic_s = clock() - start
+        state = SweepState.empty(settings, fabric_id, t_ballistic, ballistic_s).new_session()
+    first_batch = state.batches  # this session's first batch (it compiles the kernels)
+    earlier_seconds = state.seconds
 
-    stats = {name: BatchMean() for name in TALLIED}
-    f_stats = stats["f_scattered"]
-    batch_seconds = []
-    segments = 0
-    rel = math.inf
-    converged = True
-    bar = _progress_bar(progress, n_planned, "photons" if photons is not None else f"rel-error {rel_error:g}")
+    stopped = None
+    estimate_checked = max_seconds is None
+    bar = _progress_bar(progress, n_planned or MIN_BATCHES,
+                        "photons" if photons is not None else f"rel-error {rel_error:g}")
+    bar.update(state.batches)
     try:
         while True:
-            t0 = time.perf_counter()
-            tally = trace(scene, light_dirs, camera_dirs, per_batch, seed=batch_seed(seed, f_stats.n),
-                          estimator=estimator, aperture_half_angle_deg=instrument.aperture_deg)
-            batch_seconds.append(time.perf_counter() - t0)
-            f = np.asarray(tally.f_scattered, dtype=float)
-            _check_tally(f, (n_lights, n_cams))
-            for name, stat in stats.items():
-                stat.add(getattr(tally, name))
-            segments += int(np.sum(tally.segments))
-            n = f_stats.n
-            if n >= 2:
-                rel = median_relative_error(f_stats.mean, f_stats.stderr)
-            bar.update(1)
+            n, rel = state.batches, state.rel_error()
+            if photons is not None and n >= n_planned:
+                stopped = "budget"
+                break
+            if photons is None and n >= MIN_BATCHES and rel <= rel_error:
+                stopped = "target"
+                break
+            # batches still to trace: a photon budget's rest, or rel ∝ 1/√n projected
             if photons is not None:
-                if n >= n_planned:
-                    break
-                continue
-            if np.isfinite(rel):
-                bar.set_postfix_str(f"median rel. error {rel:.4f}")
-            if n >= MIN_BATCHES and rel <= rel_error:
-                break
-            if n >= MIN_BATCHES and max_seconds is not None and time.perf_counter() - start >= max_seconds:
-                converged = False
-                break
-            # rel ∝ 1/√n: project the batches still needed for the time-left estimate
-            if np.isfinite(rel) and rel > 0:
-                bar.total = max(n + 1, math.ceil(n * (rel / rel_error) ** 2), MIN_BATCHES)
+                todo = n_planned - n
+            elif np.isfinite(rel):
+                todo = max(MIN_BATCHES - n, math.ceil(n * (rel / rel_error) ** 2) - n, 1)
+                bar.total = n + todo
                 bar.refresh()
+            else:
+                todo = None
+            typical = state.typical_batch_seconds()
+            if max_seconds is not None and typical is not None and todo is not None:
+                elapsed = clock() - start
+                if not estimate_checked:  # once, as soon as an estimate exists: refuse before wasting time
+                    estimate_checked = True
+                    estimate = elapsed + todo * typical
+                    if estimate > max_seconds:
+                        raise BudgetExceeded(_over_budget(photons, rel_error, rel, n, todo, per_batch, typical,
+                                                          estimate, max_seconds),
+                                             estimated_seconds=estimate, max_seconds=max_seconds)
+                if n > 0 and elapsed + typical > max_seconds:  # the next batch would end past the limit
+                    stopped = "time limit"
+                    break
+            elif max_seconds is not None and n > first_batch and clock() - start >= max_seconds:
+                stopped = "time limit"  # over the limit before any batch time free of compilation
+                break
+            t0 = clock()
+            tally = trace(scene, light_dirs, camera_dirs, per_batch, seed=batch_seed(seed, n),
+                          estimator=estimator, aperture_half_angle_deg=instrument.aperture_deg)
+            seconds = clock() - t0
+            _check_tally(tally, (n_lights, n_cams))
+            state = state.added(tally, seconds)  # one assignment: a Ctrl-C leaves whole batches only
+            bar.update(1)
+            if photons is None:
+                bar.set_postfix_str(f"median rel. error {state.rel_error():.4f}")
+    except KeyboardInterrupt:
+        if state.batches == 0:
+            raise
+        stopped = "interrupted"
     finally:
         bar.close()
-    seconds = time.perf_counter() - start
+    seconds = clock() - start
+    state = replace(state, seconds=earlier_seconds + seconds)
 
-    columns, saturation = _table(preset, sides, f_stats.mean, f_stats.stderr,
+    result = _result(state, preset, sides, side, instrument, light_dirs, camera_dirs, photons, rel_error,
+                     max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch, estimator, ballistic_rays)
+    if stopped != "interrupted":  # Ctrl-C keeps what was traced; its sidecar carries the truncated weight
+        check_truncated(result.truncated, what="the sweep", remedy=TRUNCATION_REMEDY, section="optics")
+    if stopped == "interrupted":
+        raise SweepInterrupted(result)
+    return result
+
+
+def _over_budget(photons, rel_error, rel, n, todo, per_batch, typical, estimate, max_seconds) -> str:
+    """The one line of a refused run (:class:`BudgetExceeded`)."""
+    if photons is not None:
+        return (f"--photons {photons} needs {todo} more batches of {per_batch} photons at {typical:.2g} s each: "
+                f"an estimated {format_duration(estimate)} in all, over --max-seconds {max_seconds:g}; "
+                "raise --max-seconds or lower --photons")
+    return (f"reaching --rel-error {rel_error:g} (now {rel:.3g} after {n} batches) needs about {todo:.3g} more "
+            f"batches of {per_batch} photons at {typical:.2g} s each: an estimated {format_duration(estimate)} in "
+            f"all, over --max-seconds {max_seconds:g}; raise --max-seconds or loosen --rel-error")
+
+
+def _result(state: SweepState, preset, sides, side, instrument, light_dirs, camera_dirs, photons, rel_error,
+            max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch, estimator,
+            ballistic_rays) -> SweepResult:
+    """The :class:`SweepResult` of ``state``."""
+    f_mean, f_err = state.mean["f_scattered"], state.stderr("f_scattered")
+    t_ballistic = state.t_ballistic
+    columns, saturation = _table(preset, sides, f_mean, f_err,
                                  instrument.ballistic_peak(t_ballistic, light_dirs, camera_dirs), instrument)
-    first = batch_seconds[0]
-    typical = float(np.median(batch_seconds[1:])) if len(batch_seconds) > 1 else first
+    session = state.batch_seconds[first_batch:]
+    first = session[0] if session else 0.0
+    typical = float(np.median(session[1:])) if len(session) > 1 else (state.typical_batch_seconds() or first)
     jit = max(first - typical, 0.0)
     timings = {"ballistic": ballistic_s, "first_batch": first, "batch_median": typical, "jit": jit,
-               "tracing": float(np.sum(batch_seconds)) - jit, "total": seconds}
-    meta = {"preset": preset.to_dict(), "side": side, "seed": int(seed), "estimator": estimator,
+               "tracing": float(np.sum(session)) - jit, "total": seconds}
+    converged = stopped in ("target", "budget")
+    meta = {"preset": preset.to_dict(), "side": side, "seed": int(state.settings["seed"]), "estimator": estimator,
             "ballistic_rays": ballistic_rays,
             "budget": {"photons": photons, "rel_error": rel_error, "batch_photons": per_batch,
-                       "max_seconds": max_seconds, "min_batches": MIN_BATCHES,
+                       "max_seconds": max_seconds, "min_batches": MIN_BATCHES, "split_batches": SPLIT_BATCHES,
                        "signal_fraction": SIGNAL_FRACTION},
-            "instrument": instrument.to_dict(), "exposure_saturation": saturation, "segments": segments}
-    r, t, a = stats["R"], stats["T"], stats["A"]
+            "complete": converged, "stopped": stopped,
+            "stderr": {"method": "per-photon spread within each batch, pooled over batches",
+                       "batch_spread_ratio": state.batch_spread_ratio()},
+            "instrument": instrument.to_dict(), "exposure_saturation": saturation, "segments": state.segments}
+    if first_batch > 0:
+        meta["resumed"] = {"from_batches": first_batch, "seconds_before": state.seconds - seconds,
+                           "seconds_all_runs": state.seconds}
     return SweepResult(columns=columns, preset=preset, sides=sides, light_angles=preset.light_angles,
-                       t_ballistic=t_ballistic, R=r.mean, T=t.mean + t_ballistic, A=a.mean, T_scattered=t.mean,
-                       R_stderr=r.stderr, T_stderr=t.stderr, A_stderr=a.stderr,
-                       t_ballistic_sampled=stats["t_ballistic_sampled"].mean, photons=per_batch * f_stats.n,
-                       batches=f_stats.n,
-                       seconds=seconds, median_rel_error=rel, converged=converged, timings=timings, meta=meta)
+                       t_ballistic=t_ballistic, R=state.mean["R"], T=state.mean["T"] + t_ballistic,
+                       A=state.mean["A"], T_scattered=state.mean["T"], R_stderr=state.stderr("R"),
+                       T_stderr=state.stderr("T"), A_stderr=state.stderr("A"),
+                       t_ballistic_sampled=state.mean["t_ballistic_sampled"], photons=per_batch * state.batches,
+                       batches=state.batches, seconds=seconds, median_rel_error=state.rel_error(),
+                       converged=converged, timings=timings, meta=meta, stopped=stopped, state=state,
+                       truncated=state.mean.get("truncated"))
 
 
-def _check_tally(f: np.ndarray, shape: tuple) -> None:
+def _check_tally(tally, shape: tuple) -> None:
     """A tracer bug must not pass silently into a sweep file."""
-    if f.shape != shape:
-        raise RuntimeError(f"tracer returned f_scattered of shape {f.shape}, expected {shape}")
+    missing = [e for e in STDERR_FIELDS.values() if not hasattr(tally, e)]
+    if missing:
+        raise RuntimeError(f"the tracer's tally lacks the per-photon standard errors {', '.join(missing)}")
+    f, e = np.asarray(tally.f_scattered, dtype=float), np.asarray(tally.f_stderr, dtype=float)
+    if f.shape != shape or e.shape != shape:
+        raise RuntimeError(f"tracer returned f_scattered of shape {f.shape} (f_stderr {e.shape}), expected {shape}")
     if not np.all(np.isfinite(f)) or np.any(f < 0):
         raise RuntimeError("tracer returned a negative or non-finite scattered value")
+    if not np.all(np.isfinite(e)) or np.any(e < 0):
+        raise RuntimeError("tracer returned a negative or non-finite standard error")
 
 
 def _table(preset: Preset, sides: tuple, scattered: np.ndarray, stderr: np.ndarray, peak: np.ndarray,

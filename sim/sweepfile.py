@@ -15,9 +15,21 @@
     ``{light_elevation_deg, light_azimuth_deg, T_b, T_b_sampled}`` with the exact ballistic
     transmittance (and the tracer's sampled estimate of it, a cross-check);
     ``hemispherical``: the same records with ``R``, ``T`` (total: ``T_scattered`` + ``T_b``),
-    ``T_scattered``, ``A`` and their standard errors ``R_stderr``, ``T_stderr``, ``A_stderr``.
+    ``T_scattered``, ``A`` and their standard errors ``R_stderr``, ``T_stderr``, ``A_stderr``,
+    and ``truncated`` (weight of walks cut at the tracer's collision bound, booked in ``A``);
+    ``truncated``: the largest of those (:mod:`sim.truncation`: above 1e-4 the run warned);
+    ``complete`` (false: stopped by the time limit or Ctrl-C before its budget, the error reached
+    is ``median_rel_error``), ``stopped`` (``target``, ``budget``, ``time limit``, ``interrupted``),
+    ``stderr`` (how the standard errors were made, and ``batch_spread_ratio``: the batch means'
+    own variance over the per-photon one, root of the mean over the signal points, ≈ 1),
+    ``resumed`` (``from_batches``, seconds before and in all) for a continued run.
     A measured sweep may come without a sidecar, or with one that gives only ``ballistic``
     (``T_b`` per light direction) and ``instrument``.
+``SWEEP.resume.npz`` (same stem; only beside an incomplete sweep, ``complete: false``)
+    What a run needs to continue it (:class:`sim.sweep.SweepState`: running means, pooled
+    per-photon variances, batch count, T_b, settings, the fabric's fingerprint), written with
+    the other files; ``files.state`` in the sidecar names it. When a later write of the same
+    sweep is complete, a state left from before is removed.
 ``SWEEP.exr`` (same stem)
     One row per (side, light configuration) in file order, one column per camera
     configuration, so pixel (row, col) is CSV data row ``row * C + col``; float32
@@ -74,6 +86,7 @@ SIDECAR_BALLISTIC = "ballistic"
 SIDECAR_HEMISPHERICAL = "hemispherical"
 SIDECAR_INSTRUMENT = "instrument"
 SIDECAR_TIMINGS = "timings"
+SIDECAR_TRUNCATED = "truncated"
 LIGHT_ELEVATION = "light_elevation_deg"
 LIGHT_AZIMUTH = "light_azimuth_deg"
 T_B = "T_b"
@@ -83,6 +96,11 @@ T_B_SAMPLED = "T_b_sampled"
 def sidecar_path(csv_path) -> Path:
     """The sidecar JSON beside a sweep CSV (same stem)."""
     return Path(csv_path).with_suffix(".json")
+
+
+def state_path(csv_path) -> Path:
+    """The resume state beside a sweep CSV (same stem, ``.resume.npz``)."""
+    return Path(csv_path).with_suffix(".resume.npz")
 
 
 def exr_path(csv_path) -> Path:
@@ -205,8 +223,9 @@ class SweepFile:
         return BallisticTable.from_sidecar(self.sidecar, str(sidecar_path(self.source)) if self.source else "")
 
 
-def write_sweep(result, csv_path, *, exr: bool = True) -> dict:
-    """Write a finished sweep's CSV, its sidecar JSON and (optionally) the EXR image, all or nothing.
+def write_sweep(result, csv_path, *, exr: bool = True, state: bool | None = None) -> dict:
+    """Write a finished sweep's CSV, its sidecar JSON, (optionally) the EXR image and the resume
+    state, all or nothing.
 
     Parameters
     ----------
@@ -214,10 +233,14 @@ def write_sweep(result, csv_path, *, exr: bool = True) -> dict:
     csv_path : path
         The CSV; the other files take its stem.
     exr : bool
+    state : bool or None
+        Write ``SWEEP.resume.npz`` (``result.state``): None (default) when the sweep is
+        incomplete, True whenever it has a state, False never. When none is written, one
+        left beside the CSV by an earlier write is removed.
 
     Returns
     -------
-    dict of str -> Path : ``csv``, ``json`` and ``exr`` (when written).
+    dict of str -> Path : ``csv``, ``json``, ``exr`` and ``state`` (those written).
 
     Raises
     ------
@@ -227,6 +250,10 @@ def write_sweep(result, csv_path, *, exr: bool = True) -> dict:
     paths = {"csv": Path(csv_path), "json": sidecar_path(csv_path)}
     if exr:
         paths["exr"] = exr_path(csv_path)
+    keep_state = getattr(result, "state", None) is not None and (
+        state if state is not None else not getattr(result, "complete", True))
+    if keep_state:
+        paths["state"] = state_path(csv_path)
     if len(set(paths.values())) != len(paths):
         raise InputError("the sweep file needs a .csv name (its sidecar and image take the same stem)",
                          file=str(csv_path))
@@ -238,6 +265,12 @@ def write_sweep(result, csv_path, *, exr: bool = True) -> dict:
                                encoding="utf-8")
         if exr:
             write_exr(tmp["exr"], result)
+        if keep_state:
+            with open(tmp["state"], "wb") as fh:
+                result.state.save(fh)
+    if not keep_state:  # a state left from an earlier, incomplete write of this sweep is stale now
+        with contextlib.suppress(FileNotFoundError):
+            state_path(csv_path).unlink()
     return paths
 
 
@@ -266,6 +299,7 @@ def sidecar(result, paths: dict) -> dict:
     angles = result.light_angles
     per_light = {"light_elevation_deg": angles[:, 0], "light_azimuth_deg": angles[:, 1]}
     ballistic = BallisticTable(angles[:, 0], angles[:, 1], result.t_ballistic)
+    truncated = getattr(result, "truncated", None)
     record = {
         "format": "weave-sim sweep", "version": version(),
         "files": {kind: Path(path).name for kind, path in paths.items()},
@@ -273,11 +307,13 @@ def sidecar(result, paths: dict) -> dict:
         "rows": len(result), "sides": list(result.sides),
         "photons": result.photons, "batches": result.batches,
         "median_rel_error": _json_number(result.median_rel_error), "converged": result.converged,
+        SIDECAR_TRUNCATED: None if truncated is None else _json_number(np.max(truncated)),
         **result.meta,
         SIDECAR_BALLISTIC: ballistic.to_records(result.t_ballistic_sampled),
         SIDECAR_HEMISPHERICAL: light_records(**per_light, R=result.R, R_stderr=result.R_stderr, T=result.T,
                                              T_stderr=result.T_stderr, T_scattered=result.T_scattered,
-                                             A=result.A, A_stderr=result.A_stderr),
+                                             A=result.A, A_stderr=result.A_stderr,
+                                             **({} if truncated is None else {SIDECAR_TRUNCATED: truncated})),
         SIDECAR_TIMINGS: dict(result.timings),
     }
     return record

@@ -29,7 +29,10 @@ single kernel; bench/bench_tracer.py measures its throughput):
 4. **Scattering** by Henyey–Greenstein sampling (:mod:`sim.phase`).
 
 Walks are bounded: a photon still alive after ``max_collisions`` collisions is
-booked as absorbed and reported in :attr:`Tally.truncated`. Photons leaving through
+booked as absorbed and reported in :attr:`Tally.truncated` (the results that carry it judge
+it with :func:`sim.truncation.check_truncated`: a warning above 1e-4, an error above 1e-2).
+Media whose free path float32 cannot resolve at the tile's coordinates are refused
+before tracing (:meth:`sim.periodic_geometry.PeriodicGeometry.check_free_paths`). Photons leaving through
 the front are reflection R, through the back transmission: T if scattered at least
 once, :attr:`Tally.t_ballistic_sampled` if not. Per photon,
 R + T + T_b + A = 1 exactly with ``absorption="survival"`` and in expectation with
@@ -67,6 +70,13 @@ RR_WEIGHT = 0.1
 SHADOW_ROULETTE = 0.1
 #: Default bound on collisions per photon.
 MAX_COLLISIONS = 20000
+#: Default shadow rays per collision past the first NEE_FULL_COLLISIONS (None: every camera).
+NEE_CAMERAS = None
+#: Default number of first collisions of a photon that send shadow rays to every camera.
+NEE_FULL_COLLISIONS = 1
+#: Default way of choosing the subset: "phase" (by unoccluded value) or "uniform".
+NEE_SAMPLING = "phase"
+NEE_SAMPLINGS = ("phase", "uniform")
 #: Largest photons × cameras of one launch (its per-photon tally: 1 GiB of float32).
 MAX_TALLY = 2**28
 ESTIMATORS = ("nee", "bins")
@@ -152,13 +162,15 @@ def dirs_to_vector3f(v: np.ndarray):
 
 @dr.syntax
 def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_aperture, max_collisions,
-          shadow_roulette):
+          shadow_roulette, nee_sampling, nee_cameras, nee_full_collisions):
     """Trace the photons to their ends; return per-lane (R, T, T_b, A, truncated, segments).
 
-    ``estimator``, ``absorption``, ``cos_aperture``, ``max_collisions`` and
-    ``shadow_roulette`` are fixed while the kernel is traced; everything else is a
+    ``estimator``, ``absorption``, ``cos_aperture``, ``max_collisions``,
+    ``shadow_roulette``, ``nee_cameras`` (None: every camera at every collision) and
+    ``nee_full_collisions`` are fixed while the kernel is traced; everything else is a
     Dr.Jit array.
     """
+    n_cams_f = mi.Float(n_cams)
     lane = dr.arange(mi.UInt32, dr.width(p))
     inv_cone = 1.0 / (2.0 * np.pi * (1.0 - cos_aperture))
     medium = mi.UInt32(geo.empty)      # medium the photon is in (starts above the cloth)
@@ -209,15 +221,62 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
         g = dr.gather(mi.Float, geo.g, medium, collide)
 
         if dr.hint(estimator == "nee", mode="scalar"):
-            # Next-event estimation: expected scattered radiance towards every camera
-            c = dr.select(collide, 0, n_cams)
-            while dr.hint(c < n_cams, label="nee"):
-                o = dr.gather(mi.Vector3f, cams, c)
-                tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
-                segs += s
-                value = w * albedo * hg_eval(dr.dot(d, o), g) * tr / dr.abs(o.z)
-                dr.scatter_add(tally, value, lane * n_cams + c, value > 0)
-                c += 1
+            # Next-event estimation: the expected scattered radiance towards the cameras
+            # (module docstring), towards all of them or, past the first nee_full_collisions
+            # collisions, towards a subset of nee_cameras (see trace)
+            if dr.hint(nee_sampling == "all", mode="scalar"):
+                c = dr.select(collide, 0, n_cams)
+                while dr.hint(c < n_cams, label="nee"):
+                    o = dr.gather(mi.Vector3f, cams, c)
+                    tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
+                    segs += s
+                    value = w * albedo * hg_eval(dr.dot(d, o), g) * tr / dr.abs(o.z)
+                    dr.scatter_add(tally, value, lane * n_cams + c, value > 0)
+                    c += 1
+            else:
+                full = depth < nee_full_collisions
+                count = dr.select(collide, dr.select(full, n_cams, nee_cameras), 0)
+                u = dr.select(full, 0.0, rng.next_float32(collide))
+                total = mi.Float(0.0)  # unoccluded value summed over the cameras ("phase")
+                c = mi.UInt32(0)       # camera reached along the cumulative sum ("phase")
+                cum = mi.Float(0.0)    # cumulative unoccluded value up to camera c ("phase")
+                if dr.hint(nee_sampling == "phase", mode="scalar"):
+                    # the subset is drawn with probabilities v_c / V, stratified along their
+                    # cumulative sum (v_c the unoccluded value p / |cos|, V their total)
+                    k = dr.select(collide & ~full, 0, n_cams)
+                    while dr.hint(k < n_cams, label="nee total"):
+                        o = dr.gather(mi.Vector3f, cams, k)
+                        total += hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                        k += 1
+                    o = dr.gather(mi.Vector3f, cams, c)
+                    cum = hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                j = mi.UInt32(0)
+                while dr.hint(j < count, label="nee"):
+                    if dr.hint(nee_sampling == "phase", mode="scalar"):
+                        # the camera whose cumulative value first reaches (j + u) / K of the total
+                        target = (mi.Float(j) + u) * (total * (1.0 / nee_cameras))
+                        seek = ~full & (cum < target) & (c < n_cams - 1)
+                        while dr.hint(seek, label="nee seek"):
+                            c += 1
+                            o = dr.gather(mi.Vector3f, cams, c)
+                            cum += hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                            seek &= (cum < target) & (c < n_cams - 1)
+                        cam = dr.select(full, j, c)
+                    else:
+                        # stratified uniform subset: camera floor((j + u) C / K)
+                        cam = dr.minimum(mi.UInt32((mi.Float(j) + u) * (n_cams_f * (1.0 / nee_cameras))), n_cams - 1)
+                        cam = dr.select(full, j, cam)
+                    o = dr.gather(mi.Vector3f, cams, cam)
+                    tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
+                    segs += s
+                    unoccluded = hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                    if dr.hint(nee_sampling == "phase", mode="scalar"):
+                        weighted = dr.select(full, unoccluded, total * (1.0 / nee_cameras))
+                    else:
+                        weighted = dr.select(full, unoccluded, unoccluded * (n_cams_f * (1.0 / nee_cameras)))
+                    value = w * albedo * weighted * tr
+                    dr.scatter_add(tally, value, lane * n_cams + cam, value > 0)
+                    j += 1
 
         # Absorption, and Russian roulette on low weights (unbiased: survivors carry RR_WEIGHT)
         depth = dr.select(collide, depth + 1, depth)
@@ -247,7 +306,9 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
 
 def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
           absorption: str = "weight", aperture_half_angle_deg: float = 1.0,
-          max_collisions: int = MAX_COLLISIONS, shadow_roulette: float = SHADOW_ROULETTE) -> Tally:
+          max_collisions: int = MAX_COLLISIONS, shadow_roulette: float = SHADOW_ROULETTE,
+          nee_cameras: int | None = NEE_CAMERAS, nee_full_collisions: int = NEE_FULL_COLLISIONS,
+          nee_sampling: str = NEE_SAMPLING) -> Tally:
     """Shoot a uniform parallel beam per light direction through the tile; tally the cameras.
 
     Parameters
@@ -274,6 +335,13 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
     shadow_roulette : float
         Transmittance below which shadow rays play Russian roulette
         (:func:`sim.shadow.transmittance`); 0 traces them to the end.
+    nee_cameras : int or None
+        Shadow rays per collision after the first ``nee_full_collisions`` collisions: a
+        stratified random subset of that many camera directions, each weighted by
+        ``C / nee_cameras`` (unbiased). None, or at least the number of cameras C: every
+        camera at every collision.
+    nee_full_collisions : int >= 0
+        Collisions per photon (the first ones) that send a shadow ray to every camera.
 
     Returns
     -------
@@ -302,7 +370,14 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         raise InputError(f"shadow_roulette must lie in [0, 1), got {shadow_roulette}", section="shadow_roulette")
     if int(max_collisions) < 1:
         raise InputError(f"max_collisions must be >= 1, got {max_collisions}", section="max_collisions")
+    if nee_cameras is not None and int(nee_cameras) < 1:
+        raise InputError(f"nee_cameras must be >= 1 or None, got {nee_cameras}", section="nee_cameras")
+    if nee_sampling not in NEE_SAMPLINGS:
+        raise InputError(f"nee_sampling must be one of {NEE_SAMPLINGS}, got {nee_sampling!r}", section="nee_cameras")
+    if int(nee_full_collisions) < 0:
+        raise InputError(f"nee_full_collisions must be >= 0, got {nee_full_collisions}", section="nee_cameras")
     n_lights, n_cams_py, per = len(light_dirs), len(camera_dirs), int(photons_per_light)
+    subset = None if nee_cameras is None or int(nee_cameras) >= n_cams_py else int(nee_cameras)
     n = n_lights * per
     if n * n_cams_py > MAX_TALLY:
         raise InputError(f"{n} photons × {n_cams_py} cameras exceed one launch ({MAX_TALLY} tallies); use batches",
@@ -310,6 +385,7 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
 
     start = time.perf_counter()
     geo = PeriodicGeometry(scene)
+    geo.check_free_paths()  # σ_t the walk cannot resolve in float32 here: refused, not traced
     rng = _rng(n, int(seed))
     light = dr.arange(mi.UInt32, n) // per
     d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
@@ -319,7 +395,8 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
     n_cams = dr.opaque(mi.UInt32, n_cams_py)
     tally = dr.zeros(mi.Float, n * n_cams_py)
     outs = _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption,
-                 float(np.cos(np.radians(aperture_half_angle_deg))), int(max_collisions), float(shadow_roulette))
+                 float(np.cos(np.radians(aperture_half_angle_deg))), int(max_collisions), float(shadow_roulette),
+                 nee_sampling if subset else "all", subset or 0, int(nee_full_collisions))
     dr.eval(tally, *outs)
     R, T, t_ballistic, A, trunc = (o.numpy().reshape(n_lights, per).astype(np.float64) for o in outs[:5])
     segments = int(outs[5].numpy().astype(np.int64).sum())

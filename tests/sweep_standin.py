@@ -3,7 +3,12 @@
 Each call is one independent batch: the scattered value of every (light, camera) pair is
 drawn from a gamma distribution with mean ``truth`` and relative standard deviation
 ``noise(truth) / sqrt(photons_per_light)``, seeded by ``seed`` alone, so the same seed
-gives the same numbers and the exact standard error of a batch mean is known.
+gives the same numbers and the exact standard error of a batch mean is known. Its
+per-photon standard error (``f_stderr``, as the real tracer reports it) is that exact value
+times the scatter a sample standard deviation of ``photons_per_light`` normal draws has.
+
+:class:`FakeClock` and the tracer's ``clock``/``seconds_per_batch`` give every batch a known
+duration without waiting; ``interrupt_at`` raises KeyboardInterrupt (Ctrl-C) in that call.
 """
 
 from __future__ import annotations
@@ -13,16 +18,34 @@ from dataclasses import dataclass
 import numpy as np
 
 
+class FakeClock:
+    """A clock for ``simulate_sweep(clock=...)``: stands still until :meth:`advance`."""
+
+    def __init__(self, now: float = 0.0):
+        self.now = now
+
+    def __call__(self) -> float:
+        return self.now
+
+    def advance(self, seconds: float) -> None:
+        self.now += seconds
+
+
 @dataclass
 class Tally:
     f_scattered: np.ndarray
+    f_stderr: np.ndarray
     R: np.ndarray
     T: np.ndarray
     A: np.ndarray
     t_ballistic_sampled: np.ndarray
+    R_stderr: np.ndarray
+    T_stderr: np.ndarray
+    A_stderr: np.ndarray
     photons: int
     segments: int
     seconds: float
+    truncated: np.ndarray | None = None  # weight cut at the collision bound (sim.tracer.Tally.truncated)
 
 
 def lobe(light_dirs, camera_dirs, g=0.6, scale=0.2):
@@ -52,15 +75,34 @@ class StandInTracer:
         The same for points below 1 % of the peak truth (default ``noise``).
     negative : bool
         Return one negative value (a tracer bug).
+    clock : FakeClock, optional
+        Advanced by ``seconds_per_batch`` (seconds, or a callable of the call's 0-based index)
+        in every call; the first call also by ``first_extra`` (a compilation).
+    interrupt_at : int, optional
+        Raise KeyboardInterrupt in this call (0-based), as Ctrl-C would.
+    truncated : float
+        Weight cut at the collision bound in every batch, per light direction (default 0).
     """
 
-    def __init__(self, truth=lobe, noise=1.0, faint_noise=None, negative=False):
+    def __init__(self, truth=lobe, noise=1.0, faint_noise=None, negative=False, clock=None,
+                 seconds_per_batch=1.0, first_extra=0.0, interrupt_at=None, truncated=0.0):
         self.truth, self.noise, self.negative = truth, noise, negative
         self.faint_noise = noise if faint_noise is None else faint_noise
+        self.clock, self.seconds_per_batch, self.first_extra = clock, seconds_per_batch, first_extra
+        self.interrupt_at = interrupt_at
+        self.truncated = truncated
         self.seeds = []
+        self.tallies = []
 
     def __call__(self, scene, light_dirs, camera_dirs, photons_per_light, seed, estimator="nee",
                  aperture_half_angle_deg=1.0):
+        if self.clock is not None:
+            k = len(self.seeds)
+            per = self.seconds_per_batch(k) if callable(self.seconds_per_batch) else self.seconds_per_batch
+            self.clock.advance(per + (self.first_extra if k == 0 else 0.0))
+        if self.interrupt_at is not None and len(self.seeds) == self.interrupt_at:
+            self.seeds.append(None)
+            raise KeyboardInterrupt
         self.seeds.append(seed)
         rng = np.random.default_rng(seed)
         mu = self.truth(light_dirs, camera_dirs)
@@ -75,5 +117,13 @@ class StandInTracer:
         t = 0.4 + 0.01 * rng.standard_normal(n_l)
         r = 0.2 + 0.01 * rng.standard_normal(n_l)
         t_b = ballistic(None, light_dirs)
-        return Tally(f_scattered=f, R=r, T=t, A=1 - r - t - t_b, t_ballistic_sampled=t_b,
-                     photons=photons_per_light * n_l, segments=10 * photons_per_light * n_l, seconds=0.0)
+        # per-photon errors: exact ones times a sample standard deviation's scatter (drawn last: f, R, T as before)
+        dof = photons_per_light - 1
+        f_err = mu * rel * np.sqrt(rng.chisquare(dof, mu.shape) / dof)
+        small = 0.01 * np.sqrt(rng.chisquare(dof, (3, n_l)) / dof)
+        tally = Tally(f_scattered=f, f_stderr=f_err, R=r, T=t, A=1 - r - t - t_b, t_ballistic_sampled=t_b,
+                      R_stderr=small[0], T_stderr=small[1], A_stderr=np.sqrt(2) * small[2],
+                      photons=photons_per_light * n_l, segments=10 * photons_per_light * n_l, seconds=0.0,
+                      truncated=np.full(n_l, self.truncated))
+        self.tallies.append(tally)
+        return tally

@@ -71,3 +71,105 @@ def test_end_to_end_small_sweep(tmp_path, mi, capsys):
     assert len(meta["ballistic"]) == 4 and all(0 <= b["T_b"] <= 1 for b in meta["ballistic"])  # 2 × 2 lights
     assert {p.name for p in out.parent.iterdir()} == {"sweep.csv", "sweep.json", "sweep.exr", "sweep.png"}
     assert "median rel. error" in captured.out and "dominated by" in captured.out
+
+
+# ---- time limit, Ctrl-C and --resume
+
+SMALL = {"name": "small", "light_elevation_deg": [50, 70], "light_azimuth_deg": [0, 180],
+         "camera_elevation_deg": {"start": 30, "stop": 80, "step": 10}, "camera_azimuth_deg": [0]}
+
+
+@pytest.fixture()
+def small(tmp_path):
+    path = tmp_path / "small.json"
+    path.write_text(json.dumps(SMALL))
+    return path
+
+
+def test_a_hopeless_target_is_refused_with_one_line(tmp_path, small, mi, capsys):
+    """--rel-error 1e-5 would trace for years: refused after the first batches, nothing written."""
+    out = tmp_path / "s.csv"
+    code = main(["simulate", str(SAMPLES / "plain.wif"), "-o", str(out), "--preset", str(small),
+                 "--rel-error", "0.00001", "--batch-photons", "256", "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "[--max-seconds]" in err and "estimated" in err and "over --max-seconds 600" in err
+    assert "raise --max-seconds or loosen --rel-error" in err
+    assert list(tmp_path.iterdir()) == [small]
+
+
+def with_standin(monkeypatch, **tracer_kwargs):
+    """Route the CLI's sweep through the stand-in tracer (and its fake clock)."""
+    import sim.pipeline
+    from sweep_standin import FakeClock, StandInTracer
+
+    from sim.sweep import simulate_sweep
+
+    clock = FakeClock()
+    tracer = StandInTracer(clock=clock, **tracer_kwargs)
+
+    def sweep(*args, **kwargs):
+        return simulate_sweep(*args, trace=tracer, clock=clock, **kwargs)
+
+    monkeypatch.setattr(sim.pipeline, "simulate_sweep", sweep)
+    return tracer
+
+
+def simulate(out, small, *extra):
+    return main(["simulate", str(SAMPLES / "plain.wif"), "-o", str(out), "--preset", str(small), "--photons", "800",
+                 "--batch-photons", "100", "--seed", "5", "--no-progress", *extra])
+
+
+def test_ctrl_c_writes_an_incomplete_sweep_and_resume_finishes_it(tmp_path, small, mi, capsys, monkeypatch):
+    from sim.sweepfile import read_sidecar, read_sweep
+
+    whole = tmp_path / "whole.csv"
+    with_standin(monkeypatch)
+    assert simulate(whole, small) == 0
+    capsys.readouterr()
+
+    out = tmp_path / "s.csv"
+    with_standin(monkeypatch, interrupt_at=3)
+    assert simulate(out, small) == 1
+    captured = capsys.readouterr()
+    assert "weave-sim: interrupted:" in captured.err and "--resume" in captured.err
+    assert len(captured.err.strip().splitlines()) == 1
+    assert "INCOMPLETE: interrupted (Ctrl-C)" in captured.out
+    assert {p.name for p in tmp_path.iterdir()} >= {"s.csv", "s.json", "s.exr", "s.resume.npz"}
+    meta = read_sidecar(out)
+    assert meta["complete"] is False and meta["batches"] == 3 and meta["median_rel_error"] > 0
+    assert len(read_sweep(out)) == 2 * 2 * 6
+
+    # another seed, another fabric: refused with one line, the incomplete sweep left as it was
+    before = out.read_bytes()
+    assert simulate(out, small, "--resume", "--seed", "6") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "cannot resume" in err and "--seed 5 there, 6 now" in err
+    assert main(["simulate", str(SAMPLES / "satin_5.wif"), "-o", str(out), "--preset", str(small), "--photons", "800",
+                 "--batch-photons", "100", "--seed", "5", "--no-progress", "--resume"]) == 2
+    assert "another fabric" in capsys.readouterr().err
+    assert out.read_bytes() == before
+
+    tracer = with_standin(monkeypatch)
+    assert simulate(out, small, "--resume") == 0
+    assert len(tracer.seeds) == 5 and "resumed from 3 batches" in capsys.readouterr().out
+    assert not (tmp_path / "s.resume.npz").exists() and read_sidecar(out)["complete"] is True
+    a, b = read_sweep(out).columns, read_sweep(whole).columns
+    for name in b:
+        np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_limit_reached_writes_an_incomplete_sweep_with_a_warning(tmp_path, small, mi, capsys, monkeypatch):
+    from sim.sweepfile import read_sidecar
+
+    out = tmp_path / "s.csv"
+    with_standin(monkeypatch, seconds_per_batch=lambda k: 1.0 if k < 2 else 30.0)
+    assert simulate(out, small, "--max-seconds", "60") == 0
+    captured = capsys.readouterr()
+    assert "weave-sim: warning: --max-seconds 60 reached before its photon budget" in captured.err
+    assert "INCOMPLETE: stopped by --max-seconds before the photon budget" in captured.out
+    meta = read_sidecar(out)
+    assert meta["complete"] is False and meta["stopped"] == "time limit" and meta["batches"] < 8
+    assert (tmp_path / "s.resume.npz").exists()
+    assert simulate(tmp_path / "none.csv", small, "--resume") == 2
+    assert "no such sweep to resume" in capsys.readouterr().err

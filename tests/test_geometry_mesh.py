@@ -95,7 +95,8 @@ def test04_crimp_follows_the_interlacement():
 
 def test05_round_uncrimped_yarns_are_cylinders_within_tolerance():
     """Independent of the tessellation code: every mesh point (vertices, centroids, edge
-    midpoints) lies between radius r - tol and r from the cylinder's axis."""
+    midpoints) lies within tol of radius r from the cylinder's axis, and the sections have
+    the circle's area (area-preserving rings: an inscribed polygon would make the yarns thinner)."""
     d, tol = 0.3, 0.004
     tile = _tile(PLAIN, d=d, crimp=False, flatten=False, tolerance_mm=tol)
     for yarn in tile.yarns:
@@ -107,8 +108,12 @@ def test05_round_uncrimped_yarns_are_cylinders_within_tolerance():
         r0 = d / 2 if yarn.system == "warp" else 1.1 * d / 2
         centre = np.array([pts[:, lateral].mean(), pts[:, 2].mean()])
         r = np.hypot(pts[:, lateral] - centre[0], pts[:, 2] - centre[1])
-        assert r.max() <= r0 * (1 + 1e-9) and r.min() >= r0 - tol
+        assert r.max() <= r0 + tol and r.min() >= r0 - tol
+        assert r.max() > r0 > r.min()  # vertices outside, chord midpoints inside
         assert len(m.faces) < 100  # straight even yarn: two sections and the caps only
+        # cross-section area = volume / length, against the circle's
+        length = tile.period[1] if yarn.system == "warp" else tile.period[0]
+        assert m.volume / length == pytest.approx(np.pi * r0 ** 2, rel=1e-9)
 
 
 @pytest.mark.parametrize("inter", [PLAIN, TWILL], ids=["plain", "twill"])

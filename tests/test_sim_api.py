@@ -126,3 +126,39 @@ def test_fit_takes_the_sweep_in_memory_as_from_its_file(plain_sweep, tmp_path):
     assert in_memory.metrics == from_file.metrics and in_memory.success
     reflection = fit.fit_sweep(plain_sweep.as_sweep_file(), model="reflect-lobe", side="R", starts=4)
     assert reflection.side == "R" and reflection.metrics["points"] > 0
+
+
+def test_resume_with_the_real_tracer_gives_the_uninterrupted_numbers(mi, small_preset, plain_sweep, tmp_path,
+                                                                      monkeypatch):
+    """Ctrl-C after two of the four batches, the incomplete sweep written, then resumed from its files."""
+    import sim.sweep
+    from sim.tracer import trace
+
+    calls = []
+
+    def interrupted(*args, **kwargs):
+        calls.append(kwargs["seed"])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return trace(*args, **kwargs)
+
+    monkeypatch.setattr(sim.sweep, "_default_trace", lambda: interrupted)
+    with pytest.raises(sim.sweep.SweepInterrupted) as err:
+        sim.simulate_draft(PLAIN, preset=small_preset, side="both", **RUN)
+    part = err.value.result
+    assert part.batches == 2 and not part.converged and part.meta[SIDECAR_FABRIC]["ends"] == 8
+    paths = part.write(tmp_path / "part.csv")
+    assert paths["state"].exists() and read_sweep(paths["csv"]).sidecar["complete"] is False
+    monkeypatch.undo()
+    resumed = sim.simulate_draft(PLAIN, preset=small_preset, side="both", resume_from=paths["csv"], **RUN)
+    assert resumed.batches == 4 and resumed.converged and resumed.meta["resumed"]["from_batches"] == 2
+    for name, column in plain_sweep.columns.items():
+        np.testing.assert_array_equal(resumed.columns[name], column)
+    for name in ("R", "T", "A", "R_stderr", "T_stderr", "A_stderr", "t_ballistic"):
+        np.testing.assert_array_equal(getattr(resumed, name), getattr(plain_sweep, name))
+    # other optics: another fabric, refused before any tracing
+    with pytest.raises(InputError, match="another fabric"):
+        sim.simulate_draft(PLAIN, preset=small_preset, side="both", optics={"warp": {"g": 0.3}},
+                           resume_from=paths["csv"], **RUN)
+    with pytest.raises(InputError, match="--seed 4 there, 5 now"):
+        sim.simulate_draft(PLAIN, preset=small_preset, side="both", resume_from=paths["csv"], **{**RUN, "seed": 5})

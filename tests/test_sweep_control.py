@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sweep_standin import StandInTracer, ballistic, lobe, nothing
+from sweep_standin import FakeClock, StandInTracer, ballistic, lobe, nothing
 
+import sim.sweepfile as sweepfile
 from sim.instrument import Exposure, Instrument
 from sim.presets import load_preset
-from sim.sweep import MIN_BATCHES, batch_seed, median_relative_error, simulate_sweep
+from sim.sweep import (MIN_BATCHES, SPLIT_BATCHES, BudgetExceeded, SweepInterrupted, batch_seed,
+                       median_relative_error, simulate_sweep)
 from weave.errors import InputError
 from weave.frame import direction, straight_through
 
@@ -76,11 +78,154 @@ def test_error_control_stops_exactly_when_the_criterion_holds(ogm3):
     assert res.photons == res.batches * batch
 
 
-def test_at_least_min_batches_and_max_seconds(ogm3):
+def test_at_least_min_batches(ogm3):
     res = sweep(ogm3, StandInTracer(noise=1e-3), rel_error=0.5, batch_photons=10)
-    assert res.batches == MIN_BATCHES and res.converged
-    res = sweep(ogm3, StandInTracer(noise=100.0), rel_error=1e-4, batch_photons=10, max_seconds=0.0)
-    assert res.batches == MIN_BATCHES and not res.converged
+    assert res.batches == MIN_BATCHES and res.converged and res.stopped == "target"
+
+
+def test_stderr_pools_the_per_photon_errors(ogm3):
+    """For B equal batches the mean's variance is Σ_b f_stderr_b² / B² (R, T, A alike); the means
+    are the batch means' running (Welford) mean, as before the per-photon errors."""
+    tracer = StandInTracer()
+    res = sweep(ogm3, tracer, photons=600, batch_photons=100)
+    f = np.array([t.f_scattered for t in tracer.tallies])
+    e = np.array([t.f_stderr for t in tracer.tallies])
+    np.testing.assert_allclose(res.side_block("stderr", "T"), np.sqrt(np.sum(e**2, 0)) / 6, rtol=1e-12)
+    np.testing.assert_allclose(res.side_block("bsstdf_scattered", "T"), f.mean(0), rtol=1e-12)
+    mean = f[0].copy()
+    for k in range(1, 6):  # the running mean, operation for operation: the numbers of earlier versions
+        mean += (f[k] - mean) / (k + 1)
+    np.testing.assert_array_equal(res.side_block("bsstdf_scattered", "T"), mean)
+    r_err = np.array([t.R_stderr for t in tracer.tallies])
+    np.testing.assert_allclose(res.R_stderr, np.sqrt(np.sum(r_err**2, 0)) / 6, rtol=1e-12)
+    ratio = res.meta["stderr"]["batch_spread_ratio"]  # the batch means' own spread agrees
+    assert 0.8 < ratio < 1.2
+
+
+# ---- time limit: refused when the estimate is over it, incomplete when it is reached while converging
+
+def test_hopeless_target_is_refused_after_two_batches(ogm3):
+    clock = FakeClock()
+    tracer = StandInTracer(clock=clock, seconds_per_batch=1.0, first_extra=5.0)  # batch 1 compiles: 6 s
+    with pytest.raises(BudgetExceeded) as err:
+        sweep(ogm3, tracer, rel_error=1e-5, batch_photons=100, max_seconds=600, clock=clock)
+    assert len(tracer.seeds) == 2  # refused at the first estimate (batch 2: a batch time without compilation)
+    message = str(err.value)
+    assert len(message.splitlines()) == 1 and "[--max-seconds]" in message
+    assert "raise --max-seconds or loosen --rel-error" in message and "over --max-seconds 600" in message
+    # rel. error after 2 batches of 100: 1/√200; (√(1/200) / 1e-5)² x 2 = 1e8 batches of 1 s
+    assert 0.5e8 < err.value.estimated_seconds < 2e8 and err.value.max_seconds == 600
+    assert "years" in message
+
+
+def test_photon_budget_over_the_limit_is_refused(ogm3):
+    clock = FakeClock()
+    with pytest.raises(BudgetExceeded, match=r"--photons 1000000 needs 9998 more batches.*lower --photons"):
+        sweep(ogm3, StandInTracer(clock=clock, seconds_per_batch=0.5), photons=10**6, batch_photons=100,
+              max_seconds=600, clock=clock)
+
+
+def test_a_target_within_the_limit_runs_as_without_one(ogm3):
+    clock = FakeClock()
+    kw = dict(rel_error=0.02, batch_photons=100)
+    limited = sweep(ogm3, StandInTracer(clock=clock, first_extra=5.0), max_seconds=600, clock=clock, **kw)
+    free = sweep(ogm3, StandInTracer(), max_seconds=None, **kw)
+    assert limited.converged and limited.batches == free.batches and clock() < 600
+    for name, column in free.columns.items():
+        np.testing.assert_array_equal(limited.columns[name], column)
+
+
+def slow_later(k):
+    """1 s a batch for the first 3, then 10 s: the estimate made after batch 2 is optimistic."""
+    return 1.0 if k < 3 else 10.0
+
+
+def test_limit_reached_while_converging_gives_an_incomplete_sweep_that_resumes(ogm3, tmp_path):
+    kw = dict(rel_error=0.02, batch_photons=100)
+    clock = FakeClock()
+    cut = sweep(ogm3, StandInTracer(clock=clock, seconds_per_batch=slow_later), max_seconds=60, clock=clock, **kw)
+    assert cut.stopped == "time limit" and not cut.converged and not cut.complete
+    assert clock() <= 60 and 3 < cut.batches < 10 and cut.median_rel_error > 0.02
+    paths = cut.write(tmp_path / "cut.csv")
+    assert set(paths) == {"csv", "json", "exr", "state"} and paths["state"].name == "cut.resume.npz"
+    meta = sweepfile.read_sidecar(paths["csv"])
+    assert meta["complete"] is False and meta["stopped"] == "time limit" and meta["converged"] is False
+    assert meta["median_rel_error"] == cut.median_rel_error and meta["files"]["state"] == "cut.resume.npz"
+    resumed = sweep(ogm3, StandInTracer(), max_seconds=None, resume_from=paths["csv"], **kw)
+    whole = sweep(ogm3, StandInTracer(), max_seconds=None, **kw)
+    assert resumed.converged and resumed.batches == whole.batches
+    assert resumed.meta["resumed"]["from_batches"] == cut.batches
+    assert_same_sweep(resumed, whole)
+    resumed.write(paths["csv"])  # complete now: the stale state goes
+    assert not paths["state"].exists() and sweepfile.read_sidecar(paths["csv"])["complete"] is True
+    with pytest.raises(InputError, match="complete .* nothing to resume"):
+        sweep(ogm3, StandInTracer(), resume_from=paths["csv"], **kw)
+
+
+def assert_same_sweep(a, b):
+    """Every column and every hemispherical figure, bit for bit."""
+    assert list(a.columns) == list(b.columns)
+    for name, column in b.columns.items():
+        np.testing.assert_array_equal(a.columns[name], column, err_msg=name)
+    for name in ("R", "T", "A", "R_stderr", "T_stderr", "A_stderr", "t_ballistic", "t_ballistic_sampled"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert (a.batches, a.photons, a.median_rel_error) == (b.batches, b.photons, b.median_rel_error)
+
+
+# ---- Ctrl-C and resume
+
+def test_ctrl_c_writes_a_valid_incomplete_sweep_and_resume_gives_the_uninterrupted_numbers(ogm3, tmp_path):
+    kw = dict(photons=800, batch_photons=100, side="both", seed=7)
+    with pytest.raises(SweepInterrupted) as err:
+        sweep(ogm3, StandInTracer(interrupt_at=3), **kw)
+    part = err.value.result
+    assert isinstance(err.value, KeyboardInterrupt)
+    assert part.batches == 3 and part.photons == 300 and part.stopped == "interrupted" and not part.converged
+    assert np.isfinite(part.median_rel_error) and np.all(part.columns["stderr"] >= 0)
+    paths = part.write(tmp_path / "part.csv")
+    back = sweepfile.read_sweep(paths["csv"])  # a valid sweep file
+    assert len(back) == 3840 and back.sidecar["complete"] is False and back.sidecar["stopped"] == "interrupted"
+    assert back.sidecar["batches"] == 3 and back.sidecar["median_rel_error"] == part.median_rel_error
+    whole = sweep(ogm3, **kw)
+    tracer = StandInTracer()
+    resumed = sweep(ogm3, tracer, resume_from=paths["csv"], **kw)
+    assert tracer.seeds == [batch_seed(7, i) for i in range(3, 8)]  # only the batches still missing
+    assert_same_sweep(resumed, whole)
+    # in memory too, and through an interruption of the resumed run itself
+    with pytest.raises(SweepInterrupted) as again:
+        sweep(ogm3, StandInTracer(interrupt_at=2), resume_from=part, **kw)
+    assert again.value.result.batches == 5
+    assert_same_sweep(sweep(ogm3, resume_from=again.value.result.state, **kw), whole)
+
+
+def test_ctrl_c_before_the_first_batch_is_a_plain_interrupt(ogm3):
+    with pytest.raises(KeyboardInterrupt) as err:
+        sweep(ogm3, StandInTracer(interrupt_at=0), photons=400, batch_photons=100)
+    assert not isinstance(err.value, SweepInterrupted)
+
+
+def test_resume_with_other_settings_or_fabric_is_refused(ogm3, tmp_path):
+    kw = dict(photons=800, batch_photons=100, seed=7)
+    with pytest.raises(SweepInterrupted) as err:
+        sweep(ogm3, StandInTracer(interrupt_at=2), fabric_id="fabric-a", **kw)
+    path = err.value.result.write(tmp_path / "part.csv")["csv"]
+    for change, message in [(dict(seed=8), "--seed 7 there, 8 now"),
+                            (dict(batch_photons=200), "photons per batch 100 there, 200 now"),
+                            (dict(side="both"), '--side "T" there, "both" now'),
+                            (dict(instrument=Instrument(aperture_deg=2.0)), "instrument"),
+                            (dict(fabric_id="fabric-b"), "another fabric")]:
+        with pytest.raises(InputError, match=message) as refused:
+            sweep(ogm3, StandInTracer(), resume_from=path, **{**kw, "fabric_id": "fabric-a", **change})
+        assert len(str(refused.value).splitlines()) == 1 and str(path) in str(refused.value)
+    with pytest.raises(SweepInterrupted) as six:
+        sweep(ogm3, StandInTracer(interrupt_at=6), **kw)
+    with pytest.raises(InputError, match="has 6 batches already, more than the 4 that --photons 400 plans"):
+        sweep(ogm3, StandInTracer(), resume_from=six.value.result, **{**kw, "photons": 400})
+    with pytest.raises(InputError, match="no such sweep"):
+        sweep(ogm3, StandInTracer(), resume_from=tmp_path / "absent.csv", **kw)
+    # a larger photon budget with the same batch size continues: the budget may change
+    more = sweep(ogm3, StandInTracer(), resume_from=path, fabric_id="fabric-a", **{**kw, "photons": 1200})
+    assert more.batches == 12
 
 
 def test_photon_budget_is_split_into_batches(ogm3):
@@ -88,8 +233,8 @@ def test_photon_budget_is_split_into_batches(ogm3):
     res = sweep(ogm3, tracer, photons=1000, batch_photons=300)
     assert res.batches == 4 and res.photons == 1000 and len(tracer.seeds) == 4
     assert tracer.seeds == [batch_seed(0, i) for i in range(4)] and len(set(tracer.seeds)) == 4
-    res = sweep(ogm3, photons=100, batch_photons=1000)  # never fewer than MIN_BATCHES
-    assert res.batches == MIN_BATCHES
+    res = sweep(ogm3, photons=100, batch_photons=1000)  # never fewer than SPLIT_BATCHES
+    assert res.batches == SPLIT_BATCHES
 
 
 def test_same_seed_same_numbers_other_seed_other_numbers(ogm3):

@@ -15,15 +15,16 @@ pytestmark = pytest.mark.filterwarnings("ignore::weave.wif_lexer.WIFWarning")
 
 
 def differences(a, b) -> list:
-    """Fields in which two drafts differ, ignoring where they came from (``source``, ``meta["wif"]``)
-    and the line numbers of the private section."""
+    """Fields in which two drafts differ, ignoring where they came from (``source``, ``meta["wif"]``,
+    ``meta["defaults"]``: a written draft states the thickness a default gave it) and the line numbers
+    of the private section."""
     out = []
     for field in dataclasses.fields(a):
         x, y = getattr(a, field.name), getattr(b, field.name)
         if field.name == "source":
             continue
         if field.name == "meta":
-            x, y = ({k: v for k, v in m.items() if k != "wif"} for m in (x, y))
+            x, y = ({k: v for k, v in m.items() if k not in ("wif", "defaults")} for m in (x, y))
         if field.name == "private":
             x, y = ({k: v for k, (v, _line) in m.items()} for m in (x, y))
         same = np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y

@@ -49,7 +49,9 @@ class Draft:
     meta : dict
         Other header facts: ``"wif"`` (the ``[WIF]`` entries: version, source program, date...),
         ``"text"`` (the ``[TEXT]`` entries), ``"color_range"`` (the palette's (low, high)) and
-        ``"units"`` (the ``Units`` each system was given in), as read.
+        ``"units"`` (the ``Units`` each system was given in), as read, and ``"defaults"``
+        (``{"warp thickness": n, ...}``: threads whose spacing or thickness the file did not
+        give, so that a default stands in: :mod:`weave.defaults`).
     extra_sections : dict of str -> list of (key, value)
         Sections the reader does not interpret (``[NOTES]``, PRIVATE and program-specific
         ones, v1.2's ``[YARNS]``...), kept verbatim in file order, otherwise ignored.

@@ -38,15 +38,18 @@ from weave.atomic import atomic_path
 from weave.centerline import CrimpProfile, neighbour_pitches, thread_centres
 from weave.clearance import CrossingSamples, mesh_overlap_depth
 from weave.errors import InputError
-from weave.mesh import tessellate
+from weave.mesh import predict_triangles, tessellate
 from weave.section import FILL, RadiusField
 from weave.tile import Tile, Yarn
 from weave.yarn_model import YarnSystem
 
 #: Default tolerance as a fraction of the thinnest yarn's thickness.
 DEFAULT_TOLERANCE_FRACTION = 0.01
+#: Coarsest tolerance (fraction of the thinnest yarn) a memory budget may coarsen a default one to.
+MAX_TOLERANCE_FRACTION = 0.16
 #: Keywords of build_tile that tile_from_draft accepts as overrides.
-_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "seed", "crimp", "flatten")
+_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "seed", "crimp", "flatten",
+                "max_triangles", "max_crossings", "limit_note")
 #: How often the crimp may be raised when the mesh check finds an overlap the samples missed.
 MAX_SEPARATION_RAISES = 3
 #: Plateau half-length around a crossing, as a fraction of the crossing thread's half-width.
@@ -75,6 +78,10 @@ class GeometryReport:
         Deepest point of one system's meshes inside the other's ideal volume (<= 0: none).
     separation_raises : int
         How often the mesh check made the crimp rise (0 when the sampled crossings sufficed).
+    triangles_predicted : int
+        The count predicted before meshing (0 when no ``max_triangles`` was given).
+    tolerance_coarsened_from_mm : float
+        The tolerance asked for where ``max_triangles`` made it coarser (else 0).
     seconds : dict of str -> float
         Wall time of each stage.
     """
@@ -87,12 +94,14 @@ class GeometryReport:
     separation_mm: float = 0.0
     overlap_depth_mm: float = 0.0
     separation_raises: int = 0
+    triangles_predicted: int = 0
+    tolerance_coarsened_from_mm: float = 0.0
     seconds: dict = field(default_factory=dict)
 
 
 def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
                tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, seed=0,
-               crimp=True, flatten=True) -> Tile:
+               crimp=True, flatten=True, max_triangles=None, max_crossings=None, limit_note: str = "") -> Tile:
     """The periodic yarn tile of one repeat (module docstring); see :func:`build_tile_report`.
 
     Examples
@@ -106,12 +115,14 @@ def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness
     return build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm,
                              weft_spacing_mm, tolerance_mm=tolerance_mm, warp_cv=warp_cv, weft_cv=weft_cv,
                              correlation_length_mm=correlation_length_mm, seed=seed, crimp=crimp,
-                             flatten=flatten)[0]
+                             flatten=flatten, max_triangles=max_triangles, max_crossings=max_crossings,
+                             limit_note=limit_note)[0]
 
 
 def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
                       tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, seed=0,
-                      crimp=True, flatten=True) -> tuple[Tile, GeometryReport]:
+                      crimp=True, flatten=True, max_triangles=None, max_crossings=None,
+                      limit_note: str = "") -> tuple[Tile, GeometryReport]:
     """Build the tile and say what it took.
 
     Parameters
@@ -133,6 +144,16 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
         Seed of the unevenness.
     crimp, flatten : bool, default True
         ``False, False`` gives straight round cylinders, warp above weft.
+    max_triangles : int, optional
+        Most triangles the tile may have (a memory budget): the count is predicted before
+        meshing (:func:`weave.mesh.predict_triangles`); over it, a default tolerance is
+        coarsened (up to :data:`MAX_TOLERANCE_FRACTION` of the thinnest yarn, with a warning)
+        and a given one refused.
+    max_crossings : int, optional
+        Most crossings (ends × picks of the repeat) the tile may have: what building a tile
+        costs before its meshes grows with them.
+    limit_note : str
+        Appended to the message of a refusal by either limit (what raises it).
 
     Returns
     -------
@@ -141,7 +162,8 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     Raises
     ------
     InputError
-        For inconsistent sizes, non-positive lengths, or yarns that cannot be kept apart.
+        For inconsistent sizes, non-positive lengths, yarns that cannot be kept apart, or a
+        tile over ``max_crossings`` or ``max_triangles``.
     """
     clock = time.perf_counter()
     report = GeometryReport()
@@ -150,6 +172,10 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
         raise InputError(f"interlacement must be a non-empty (picks, ends) array, got shape {inter.shape}")
     inter = inter.astype(bool)
     picks, ends = inter.shape
+    if max_crossings is not None and ends * picks > max_crossings:
+        raise InputError(f"the repeat of {ends} × {picks} threads has {ends * picks:,} crossings: building its "
+                         f"tile would take more memory than the budget allows ({int(max_crossings):,} crossings "
+                         f"fit){limit_note}", section="geometry")
     warp_d = _lengths(warp_thickness_mm, ends, "warp thickness")
     warp_s = _lengths(warp_spacing_mm, ends, "warp spacing")
     weft_d = _lengths(weft_thickness_mm, picks, "weft thickness")
@@ -172,6 +198,11 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     hw, hf = warp.max_half_height().max(), weft.max_half_height().max()
     alpha = hf / (hw + hf)
     separation = CrossingSamples(warp, weft, inflate_mm=tol).separation(alpha)
+    if max_triangles is not None:
+        thinnest = min(warp_d.min(), weft_d.min())
+        tol, separation = _fit_triangle_budget(warp, weft, alpha, tol, separation, int(max_triangles),
+                                               MAX_TOLERANCE_FRACTION * thinnest if tolerance_mm is None else tol,
+                                               limit_note, report)
     report.seconds["sections and crimp"] = time.perf_counter() - clock
 
     for _ in range(MAX_SEPARATION_RAISES + 1):
@@ -197,6 +228,39 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     tile = Tile(yarns=yarns, period=np.array([weft.length, warp.length]),
                 z_range=np.array([z.min(), z.max()]), interlacement=inter, tolerance_mm=tol)
     return tile, report
+
+
+def _fit_triangle_budget(warp, weft, alpha, tol, separation, max_triangles, coarsest, note, report):
+    """``(tol, separation)`` whose predicted triangles fit ``max_triangles``, the tolerance coarsened
+    (at most to ``coarsest``) where they do not; InputError where even that is too fine."""
+    import warnings
+
+    asked = tol
+    for _ in range(4):
+        warp.amplitude, weft.amplitude = alpha * separation, (1.0 - alpha) * separation
+        predicted = predict_triangles(warp, tol) + predict_triangles(weft, tol)
+        report.triangles_predicted = predicted
+        if predicted <= max_triangles:
+            break
+        if tol >= coarsest:
+            given = coarsest == asked  # the caller fixed the tolerance: it may pass a coarser one
+            coarser = f"; a coarser tolerance than the {tol:.3g} mm given needs fewer" if given else ""
+            raise InputError(f"the tile of this {warp.count} × {weft.count} repeat needs about "
+                             f"{predicted / 1e6:.3g} M triangles at a tolerance of {tol:.3g} mm, more than the "
+                             f"{max_triangles / 1e6:.3g} M that fit the memory budget{note}{coarser}",
+                             section="geometry")
+        # triangles ~ 1/tolerance (chords in both directions, module docstring of weave.mesh)
+        tol = min(coarsest, tol * 1.1 * predicted / max_triangles)
+        separation = CrossingSamples(warp, weft, inflate_mm=tol).separation(alpha)
+    else:
+        raise InputError(f"the tile of this {warp.count} × {weft.count} repeat does not fit "
+                         f"{max_triangles / 1e6:.3g} M triangles{note}", section="geometry")
+    if tol > asked:
+        report.tolerance_coarsened_from_mm = asked
+        warnings.warn(f"mesh tolerance coarsened from {asked:.3g} to {tol:.3g} mm "
+                      f"({tol / min(warp.thickness.min(), weft.thickness.min()):.1%} of the thinnest yarn) so that "
+                      f"the tile's {predicted / 1e6:.3g} M triangles fit the memory budget{note}", stacklevel=3)
+    return tol, separation
 
 
 def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:

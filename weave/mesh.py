@@ -16,9 +16,20 @@ two one-dimensional bounds do not see):
   are caught); stations equidistribute ``integral sqrt(M(t) / (8 tol))``, so a straight
   stretch gets no stations at all and an even uncrimped yarn just its two end sections.
 
+Area-preserving rings: the ``M`` vertices of a section sit at ``k(M) = sqrt(2 pi / (M sin(2 pi /
+M)))`` times the ellipse's semi-axes (:func:`ring_scale`), so that the polygon has the
+ellipse's area (a polygon inscribed in the ellipse has less: at 1 % of the yarn's thickness
+its yarns would be about 1.2 % thinner in cross-section, which opens the gaps and moves the
+sweep by more than its error; bench/bench_tolerance.py). Vertices then lie about 2/3 of a
+chord's sagitta outside the ideal surface and chord midpoints 1/3 inside it: the
+deviation from the surface is smaller than an inscribed polygon's, and within the
+clearance that keeps warp and weft apart (:mod:`weave.clearance` inflates by the whole
+tolerance).
+
 :func:`tessellation_error` measures the result a posteriori: the distance between the
-ideal surface at the parameter midpoints of edges and quads and the mesh point there
-(the quad's centre is compared with the middle of its diagonal, which lies on the mesh).
+ideal surface at the vertices and at the parameter midpoints of edges and quads and the
+mesh point there (the quad's centre is compared with the middle of its diagonal, which
+lies on the mesh).
 """
 
 from __future__ import annotations
@@ -36,6 +47,12 @@ MAX_REFINEMENTS = 3
 MIN_SEGMENTS_AROUND = 6
 #: Fine-grid points per crossing pitch used to estimate the curvature along a yarn.
 FINE_PER_PITCH = 32
+
+
+def ring_scale(m: int) -> float:
+    """Factor on a section's semi-axes that gives its ``m``-gon of vertices the ellipse's area."""
+    x = 2.0 * np.pi / m
+    return float(np.sqrt(x / np.sin(x)))
 
 
 def segments_around(max_semi_axis_mm: float, tol_mm: float) -> int:
@@ -106,7 +123,7 @@ def stations(t: np.ndarray, bound: np.ndarray, length: float, tol_mm: float) -> 
     return out
 
 
-def _rings(system: YarnSystem, yarn: np.ndarray, t: np.ndarray, phi: np.ndarray):
+def _rings(system: YarnSystem, yarn: np.ndarray, t: np.ndarray, phi: np.ndarray, scale: float = 1.0):
     """Ideal-surface rings ``(lateral, along, z)`` at stations ``(yarn, t)`` and angles ``phi``.
 
     The yarn model is evaluated once per station (its height and semi-axes do not depend
@@ -121,9 +138,9 @@ def _rings(system: YarnSystem, yarn: np.ndarray, t: np.ndarray, phi: np.ndarray)
         Centreline heights (for cap centres).
     """
     z, _, a, b = system.evaluate(yarn, np.mod(t, system.length))
-    rings = np.stack([system.lateral[yarn][:, None] + a[:, None] * np.cos(phi),
+    rings = np.stack([system.lateral[yarn][:, None] + (scale * a)[:, None] * np.cos(phi),
                       np.broadcast_to(t[:, None], (len(t), len(phi))),
-                      z[:, None] + b[:, None] * np.sin(phi)], axis=-1)
+                      z[:, None] + (scale * b)[:, None] * np.sin(phi)], axis=-1)
     return rings, z
 
 
@@ -163,6 +180,18 @@ def ring_faces(n_stations: int, m: int) -> tuple[np.ndarray, np.ndarray]:
     return faces, np.arange(len(side), len(faces))
 
 
+def predict_triangles(system: YarnSystem, tol_mm: float) -> int:
+    """Triangles :func:`tessellate` gives ``system`` at ``tol_mm`` before any refinement (caps included).
+
+    The a-priori counts of the module docstring, without building a mesh: a refinement, where the
+    quads' twist needs one, adds a few per cent.
+    """
+    t_fine, bound, max_axis = curvature_bound(system)
+    m = segments_around(max_axis, TOLERANCE_SHARE * tol_mm)
+    along = stations(t_fine, bound, system.length, TOLERANCE_SHARE * tol_mm)
+    return int(sum(2 * m * (len(s) - 1) + 2 * m for s in along))
+
+
 def tessellate(system: YarnSystem, tol_mm: float):
     """Meshes of every yarn of ``system`` within ``tol_mm`` of the ideal surface.
 
@@ -198,7 +227,7 @@ def _meshes(system: YarnSystem, along: list, m: int) -> list:
     phi = 2.0 * np.pi * np.arange(m) / m
     sizes = np.array([len(s) for s in along])
     yarn = np.repeat(np.arange(system.count), sizes)
-    ring, z = _rings(system, yarn, np.concatenate(along), phi)  # (stations, m, 3)
+    ring, z = _rings(system, yarn, np.concatenate(along), phi, ring_scale(m))  # (stations, m, 3)
     flip = system.name != "warp"  # the x <-> y swap mirrors the frame
     out = []
     start = 0
@@ -216,7 +245,7 @@ def _meshes(system: YarnSystem, along: list, m: int) -> list:
 
 
 def tessellation_error(system: YarnSystem, along: list, m: int) -> float:
-    """Largest distance (mm) between the ideal surface and the mesh at edge and quad midpoints.
+    """Largest distance (mm) between the ideal surface and the mesh at vertices and edge and quad midpoints.
 
     Parameters
     ----------
@@ -233,13 +262,15 @@ def tessellation_error(system: YarnSystem, along: list, m: int) -> float:
         ph = np.concatenate([phi, 0.5 * (phi[1:] + phi[:-1])])
         p, _ = _rings(system, np.full(len(tt), k), tt, ph)  # (len(tt), len(ph), 3)
         n = len(s)
-        corner = p[:n, :m + 1]  # mesh vertices (with the seam repeated)
+        ideal_corner = p[:n, :m + 1]
+        corner, _ = _rings(system, np.full(n, k), s, phi, ring_scale(m))  # mesh vertices (seam repeated)
         ideal_around = p[:n, m + 1:]  # ideal points between vertices of a ring
         ideal_along = p[n:, :m]  # ideal points halfway between rings
         ideal_centre = p[n:, m + 1:]  # ideal quad centres
         mesh_around = 0.5 * (corner[:, 1:] + corner[:, :-1])
         mesh_along = 0.5 * (corner[1:, :m] + corner[:-1, :m])
         mesh_centre = 0.5 * (corner[:-1, :-1] + corner[1:, 1:])  # on the quad's diagonal
-        for ideal, mesh in ((ideal_around, mesh_around), (ideal_along, mesh_along), (ideal_centre, mesh_centre)):
+        for ideal, mesh in ((ideal_corner, corner), (ideal_around, mesh_around), (ideal_along, mesh_along),
+                            (ideal_centre, mesh_centre)):
             worst = max(worst, float(np.linalg.norm(ideal - mesh, axis=-1).max()))
     return worst

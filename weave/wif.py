@@ -30,6 +30,8 @@ Lengths
     centimeters; default centimeters) to millimetres. With no spacing anywhere,
     12 threads per inch is assumed (warning); a missing thickness equals the
     thread's spacing (a drafting program's picture: each thread fills its space).
+    ``Draft.meta["defaults"]`` counts the threads whose spacing or thickness the file did
+    not give (:mod:`weave.defaults` says what that implies).
 
 Every problem that makes the data unusable raises :class:`weave.errors.InputError`
 with the file, section and line; recoverable ones are :class:`weave.wif_lexer.WIFWarning`
@@ -115,6 +117,7 @@ class _Reader:
         self.source = source
         self._palette = None
         self._past_table: list = []  # (section, entry, index) of colour references past the table
+        self.defaulted: dict = {}  # "warp thickness" ... -> threads whose value the file did not give
 
     # ---- typed values -------------------------------------------------------------------
 
@@ -222,6 +225,7 @@ class _Reader:
         )
         if liftplan is not None and tieup is not None:
             self.check_lifts_agree(draft)
+        draft.meta["defaults"] = dict(self.defaulted)
         return draft
 
     def thread_count(self, system: str, sections: tuple) -> int:
@@ -383,17 +387,21 @@ class _Reader:
             if f"{system.upper()} SPACING" not in self.sections:
                 warn(f"no {system} spacing given; {DEFAULT_SPACING_MM:.4g} mm (12 per inch) assumed",
                      self.source, None, system.upper())
-        self.overlay(f"{system.upper()} {what}", out, lambda s, e: self.positive(s, e) * unit)
+        given = self.overlay(f"{system.upper()} {what}", out, lambda s, e: self.positive(s, e) * unit)
+        if entry is None and len(given) < n:  # provenance for weave.defaults: how many threads took the default
+            self.defaulted[f"{system} {what.lower()}"] = n - len(given)
         return out
 
-    def overlay(self, name: str, out: np.ndarray, convert) -> None:
-        """Write the non-empty entries of per-thread section ``name`` over the defaults in ``out``."""
+    def overlay(self, name: str, out: np.ndarray, convert) -> list:
+        """Write the non-empty entries of per-thread section ``name`` over the defaults in ``out``;
+        return the indices written."""
         if name not in self.sections:
-            return
+            return []
         values = self.per_thread(name, len(out), lambda s, e: convert(s, e) if self.value(e) else None, None)
         for i, value in enumerate(values):
             if value is not None:
                 out[i] = value
+        return [i for i, value in enumerate(values) if value is not None]
 
     # ---- text, metadata and sections kept as they are -----------------------------------------
 

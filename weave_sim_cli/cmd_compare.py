@@ -40,9 +40,11 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from fit.compare import compare, write_comparison
+    from weave.atomic import check_writable
     from weave_sim_cli.checks import check_fit_options
 
     check_fit_options(args)
+    check_writable(args.output, folder=True, section="-o")
     comparison = compare(args.a, args.b, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
                          klems_averaging=args.klems_averaging, preset=args.preset, starts=args.starts,
                          seed=args.seed)

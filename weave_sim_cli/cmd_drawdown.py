@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from weave.atomic import check_writable
 from weave.errors import InputError
 from weave.wif import read_wif
 
@@ -30,6 +31,7 @@ def run(args) -> int:
         raise InputError(f"output {args.output!r}: the suffix must be one of {', '.join(FORMATS)}")
     if args.dpi <= 0:
         raise InputError(f"--dpi {args.dpi}: must be positive")
+    check_writable(args.output, section="-o")
     draft = read_wif(args.wif)
     from weave.drawdown_plot import render_drawdown
 

@@ -39,9 +39,13 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     import fit
+    from weave.atomic import check_writable
     from weave_sim_cli.checks import check_fit_options
 
     check_fit_options(args)
+    check_writable(args.output, section="-o")
+    if args.plot:
+        check_writable(args.plot, section="--plot")
     result = fit.fit_sweep(args.sweep, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
                            robust=args.robust or False, seed=args.seed, starts=args.starts, local=args.local,
                            global_=args.global_)

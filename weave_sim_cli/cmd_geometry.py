@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from weave.atomic import check_writable
 from weave.errors import InputError
 from weave.geometry import build_tile_report, draft_tile_arguments, save_ply
 from weave.wif import read_wif
@@ -39,6 +40,9 @@ def run(args) -> int:
         raise InputError(f"--tolerance must be a positive length in mm, got {args.tolerance}")
     if Path(args.output).suffix.lower() != ".ply":
         raise InputError(f"{args.output}: the tile is written as PLY; name the file *.ply", section="-o")
+    check_writable(args.output, section="-o")
+    if args.preview:
+        check_writable(args.preview, section="--preview")
     overrides = {"crimp": not args.no_crimp, "flatten": not args.no_flatten}
     for key in ("warp_cv", "weft_cv", "seed"):
         if getattr(args, key) is not None:

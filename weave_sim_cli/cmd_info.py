@@ -1,4 +1,9 @@
-"""``weave-sim info``: what a draft is (counts, repeat, weave class, yarns, cover, drawdown)."""
+"""``weave-sim info``: what a draft is (counts, repeat, weave class, yarns, cover, optics, drawdown).
+
+It also says what the file leaves unsaid and weave-sim assumes (thickness = spacing, default
+optics: :mod:`weave.defaults`) and what that implies (cover, optical depth): the ``optics``,
+``defaults`` and ``note`` lines, and ``optics`` / ``defaults`` in ``--json``.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +12,9 @@ import json
 import numpy as np
 
 from weave.analysis import describe
+from weave.defaults import LABELS, describe_defaults
+from weave.errors import InputError
+from weave.private_settings import WeaveSimSettings, settings
 from weave.wif import read_wif
 
 #: Largest repeat side printed as a text drawdown.
@@ -28,10 +36,60 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    doc = describe(read_wif(args.wif))
+    doc = document(read_wif(args.wif))
     text = json.dumps(doc, indent=1) if args.json else format_text(doc)
     print(text)
     return 0
+
+
+def document(draft) -> dict:
+    """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
+    used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``) and ``defaults``
+    (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
+    ``[PRIVATE WEAVE-SIM]`` section is bad: ``simulate`` would refuse it)."""
+    doc = describe(draft)
+    try:
+        config, problem = settings(draft), None
+    except InputError as exc:  # info still describes the draft; the section's fault is reported
+        config, problem = WeaveSimSettings(), str(exc)
+    doc["optics"] = {s: {f: getattr(getattr(config, s), f) for f in ("sigma_t_per_mm", "albedo", "g")}
+                     for s in ("warp", "weft")}
+    doc["defaults"] = describe_defaults(draft, config)
+    if problem:
+        doc["defaults"]["settings_error"] = problem
+    return doc
+
+
+def optics_lines(doc: dict) -> list:
+    """The ``optics``, ``defaults`` and ``note`` lines of the text description."""
+    optics, defaults = doc.get("optics"), doc.get("defaults")
+    if not optics or not defaults:
+        return []
+
+    def values(o):
+        return f"σ_t {o['sigma_t_per_mm']:g}/mm, albedo {o['albedo']:g}, g {o['g']:g}"
+
+    used = (f"{values(optics['warp'])} for both systems" if optics["warp"] == optics["weft"]
+            else f"warp {values(optics['warp'])}; weft {values(optics['weft'])}")
+    defaulted = defaults["optics"]  # system -> {field: value} of the fields the file did not give
+    if not defaulted:
+        origin = "from the file"
+    elif all(len(defaulted.get(s, ())) == 3 for s in ("warp", "weft")):
+        origin = "defaults: not in the file"
+    else:
+        origin = "defaults for " + "; ".join(f"{s} {', '.join(LABELS[f] for f in defaulted[s])}"
+                                             for s in ("warp", "weft") if s in defaulted)
+    depth = defaults["optical_depth"]
+    lines = [f"  optics     {used} ({origin}); optical depth σ_t × thickness {depth['warp']:.3g} warp, "
+             f"{depth['weft']:.3g} weft"]
+    if defaults["lengths"]:
+        parts = [f"{key} {d['value']} ({d['threads']} of {d['of']} threads)" for key, d in defaults["lengths"].items()]
+        lines.append(f"  defaults   {', '.join(parts)}: not in the file")
+    prefix = f"{doc['source']}: " if doc.get("source") else ""
+    lines += [f"  note       {m[len(prefix):] if prefix and m.startswith(prefix) else m}" for m in defaults["warnings"]]
+    if defaults.get("settings_error"):
+        lines.append(f"  note       bad [PRIVATE WEAVE-SIM] section: {defaults['settings_error']}")
+    return lines
 
 
 def _yarns(doc: dict, system: str) -> str:
@@ -76,4 +134,4 @@ def format_text(doc: dict) -> str:
         f"  cover      warp {cover['warp']:.3f}, weft {cover['weft']:.3f}, total {cover['total']:.3f}; "
         f"open {100 * doc['openness']:.1f} % at normal incidence",
     ]
-    return "\n".join(lines + text_drawdown(doc))
+    return "\n".join(lines + optics_lines(doc) + text_drawdown(doc))

@@ -5,21 +5,35 @@ a preset (error control or a fixed budget), writes ``SWEEP.csv`` with its sideca
 ``SWEEP.json`` and image ``SWEEP.exr`` (and optionally the paper-style figure), and
 prints a summary: T_b, T, R, A for a few light directions, the error reached, the time
 and what took it.
+
+Time limit and resume (``--max-seconds``, default 600 s; ``inf`` for none): once a batch time
+free of compilation is known (after the 2nd batch) the time to the target is estimated; a
+run estimated to need longer than the limit stops there with exit 2 and one line (the
+estimate, the option that raises the limit), writing nothing. A run that passed that check
+but still reaches the limit, or one stopped by Ctrl-C, writes what it has traced as a valid
+sweep marked incomplete (sidecar ``complete: false``, its error stated) with
+``SWEEP.resume.npz`` beside it; rerunning the same command with ``--resume`` continues it to
+exactly the numbers of an uninterrupted run. Exit status: 0 for a complete sweep and for one
+stopped by the time limit (a warning says so), 1 after Ctrl-C (the partial sweep written).
 """
 
 from __future__ import annotations
 
 import argparse
-import os
+import sys
 import time
+import warnings
 from pathlib import Path
 
+from weave.atomic import check_writable
 from weave.errors import InputError
 
 EPILOG = """examples:
   weave-sim simulate wif_samples/plain.wif -o out/plain.csv --rel-error 0.02 --plot out/plain.png
   weave-sim simulate twill.wif -o twill.csv --photons 20000 --side both --seed 3
   weave-sim simulate plain.wif -o clipped.csv --dynamic-range-db 30   # emulate one exposure
+  weave-sim simulate plain.wif -o s.csv --rel-error 0.005 --max-seconds 3600
+  weave-sim simulate plain.wif -o s.csv --rel-error 0.005 --max-seconds 3600 --resume  # after Ctrl-C
 
 Optical settings default to the WIF's [PRIVATE WEAVE-SIM] section (or 4/mm, 0.9, 0.7);
 --sigma-t/--albedo/--g take one value (both yarn systems) or two (warp, weft)."""
@@ -38,8 +52,17 @@ def register(subparsers) -> None:
     p.add_argument("--photons", type=int, metavar="N", help="fixed budget: N photons per light direction")
     p.add_argument("--batch-photons", type=int, metavar="N", default=None,
                    help="photons per light direction in one batch (default 1024)")
-    p.add_argument("--max-seconds", type=float, metavar="S", help="stop adding batches after S seconds")
+    p.add_argument("--max-seconds", type=float, metavar="S", default=600.0,
+                   help="time limit of the sweep (default 600; inf: none): a run estimated to need longer is "
+                        "refused after its first batches; one that reaches it anyway writes an incomplete sweep")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the incomplete sweep at -o (same fabric and options; the budget may change)")
     p.add_argument("--seed", type=int, default=0, help="random seed (same seed, same numbers; default 0)")
+    p.add_argument("--max-memory-gb", type=float, default=4.0, metavar="GB",
+                   help="memory budget of the tile and scene (default 4): estimated before they are built; a "
+                        "default mesh tolerance is coarsened to fit, a draft that cannot fit is refused")
+    p.add_argument("--tolerance-mm", type=float, metavar="MM",
+                   help="mesh tolerance (default: a fraction of the thinnest yarn, weave.geometry)")
     p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
     p.add_argument("--side", default="T", help="T (transmission), R (reflection) or both (default T)")
     for name, unit in (("sigma-t", "extinction, 1/mm"), ("albedo", "single-scattering albedo"),
@@ -58,12 +81,23 @@ def register(subparsers) -> None:
 def run(args) -> int:
     result, paths, seconds_writing = execute(args)
     print(summary(result, paths, seconds_writing, Path(args.fabric).name))
+    if result.stopped == "interrupted":
+        print(f"weave-sim: interrupted: {paths['csv']} holds the {result.batches} batches traced so far "
+              f"(incomplete, median rel. error {result.median_rel_error:.4f}); rerun with --resume to continue",
+              file=sys.stderr)
+        return 1
+    if not result.converged:
+        goal = "the target" if result.meta["budget"]["rel_error"] is not None else "its photon budget"
+        warnings.warn(f"--max-seconds {args.max_seconds:g} reached before {goal}: {paths['csv']} is incomplete "
+                      f"(median rel. error {result.median_rel_error:.4f} after {result.batches} batches); "
+                      "rerun with --resume to continue")
     return 0
 
 
 def execute(args):
     """Do the work of ``simulate`` for parsed ``args``: check the outputs, :func:`sim.simulate_draft`,
-    :meth:`~sim.sweep.SweepResult.write` and the figure.
+    :meth:`~sim.sweep.SweepResult.write` and the figure. After Ctrl-C during the batches the sweep
+    so far is written (incomplete, with its resume state) and returned (``stopped="interrupted"``).
 
     Returns
     -------
@@ -74,6 +108,7 @@ def execute(args):
     """
     from sim import simulate_draft
     from sim.instrument import Exposure, Instrument
+    from sim.sweep import SweepInterrupted
 
     # ---- every check before any work (simulate_draft checks the rest before tracing)
     output = Path(args.output)
@@ -88,10 +123,16 @@ def execute(args):
                                               ("albedo", "albedo", "--albedo"), ("g", "g", "--g"))}
     optics = {system: {f: v[i] for f, v in per_system.items() if v} for i, system in enumerate(("warp", "weft"))}
 
-    result = simulate_draft(args.fabric, preset=args.preset, side=args.side, rel_error=args.rel_error,
-                            photons=args.photons, seed=args.seed, optics=optics, variant=args.variant,
-                            progress=not args.no_progress, batch_photons=args.batch_photons,
-                            max_seconds=args.max_seconds, instrument=instrument)
+    max_seconds = None if args.max_seconds == float("inf") else args.max_seconds
+    try:
+        result = simulate_draft(args.fabric, preset=args.preset, side=args.side, rel_error=args.rel_error,
+                                photons=args.photons, seed=args.seed, optics=optics, variant=args.variant,
+                                progress=not args.no_progress, batch_photons=args.batch_photons,
+                                max_seconds=max_seconds, instrument=instrument,
+                                resume_from=output if args.resume else None,
+                                max_memory_gb=args.max_memory_gb, tolerance_mm=args.tolerance_mm)
+    except SweepInterrupted as exc:
+        result = exc.result
     t0 = time.perf_counter()
     paths = result.write(output)
     if args.plot:
@@ -107,11 +148,7 @@ def _check_output(path: Path, suffix: str, option: str) -> None:
     """Refuse an output path that cannot be written, before any work."""
     if path.suffix.lower() != suffix:
         raise InputError(f"the output must end in {suffix}", file=str(path), section=option)
-    if path.is_dir():
-        raise InputError("is a directory", file=str(path), section=option)
-    parent = next((p for p in [path.parent, *path.parent.parents] if p.exists()), Path("."))
-    if not parent.is_dir() or not os.access(parent, os.W_OK):
-        raise InputError(f"cannot write into {parent}", file=str(path), section=option)
+    check_writable(path, section=option)  # a real probe: os.access says yes to root where writing fails
 
 
 def _per_system(values, option: str):
@@ -134,9 +171,18 @@ def summary(result, paths, seconds_writing: float, fabric: str) -> str:
                          f"{result.R[i]:.4f}   {result.A[i]:.4f}")
     target = result.meta["budget"]["rel_error"]
     goal = f" (target {target:g})" if target is not None else ""
-    state = "" if result.converged else ", stopped by --max-seconds before the target"
     lines.append(f"  median rel. error {result.median_rel_error:.4f}{goal} after {result.batches} batches, "
-                 f"{result.photons} photons per light direction{state}")
+                 f"{result.photons} photons per light direction")
+    if result.truncated is not None:
+        lines.append(f"  truncated weight (walks cut at the collision bound, in A): {float(max(result.truncated)):.2g}")
+    if not result.converged:
+        why = {"interrupted": "interrupted (Ctrl-C)"}.get(result.stopped, "stopped by --max-seconds")
+        lines.append(f"  INCOMPLETE: {why} before the {'target' if target is not None else 'photon budget'}; "
+                     "the error above is what was reached; --resume continues")
+    resumed = result.meta.get("resumed")
+    if resumed:
+        lines.append(f"  resumed from {resumed['from_batches']} batches "
+                     f"({resumed['seconds_all_runs']:.1f} s in all runs)")
     parts = result.time_breakdown(seconds_writing)
     total = sum(parts.values())
     lines.append(f"  time {total:.1f} s: " + ", ".join(f"{k} {v:.1f} s" for k, v in parts.items())
