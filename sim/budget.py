@@ -2,7 +2,8 @@
 
 A sweep's memory is the tile's meshes and the tracer scene (the mesh in float32, its
 acceleration structure, the per-face medium and normal tables), all proportional to the
-triangles of ONE tile (:mod:`sim.scene` instances the neighbouring copies), on top of a
+triangles of ONE tile when the scene holds one tile's mesh (``build_scene(..., instanced=True)``;
+the default merged 3 × 3 copies hold nine: see the note in the README), on top of a
 fixed base (Python, Mitsuba, Dr.Jit's LLVM backend); the photon tallies of a batch are
 small beside them. The constants below are peaks measured on real drafts (0.9 M to
 19 M triangles per tile, ``bench/bench_real_drafts.py`` checks them against every draft):
