@@ -84,7 +84,7 @@ def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
                thinnest_mm=float(min(draft.warp_thickness_mm.min(), draft.weft_thickness_mm.min())),
                cover=fab.get("cover"), optical_depth=fab.get("optical_depth"),
                median_rel_error=result.median_rel_error, batches=result.batches, photons=result.photons,
-               segments=result.meta.get("segments"), model=getattr(fitted, "model", ""),
+               segments=result.meta.get("segments"), model=str(getattr(getattr(fitted, "model", ""), "name", "")),
                fit_success=bool(getattr(fitted, "success", False)),
                total_s=sweep_s + fit_s, **{f"{k}_s": v for k, v in parts.items()},
                estimated_peak_gb=peak_bytes(tile["triangles"]) / 2**30,
@@ -111,16 +111,18 @@ def run_child(path: Path, rel_error: float, max_seconds, kill_gb: float, timeout
            "--json", str(out)] + (["--max-seconds", str(max_seconds)] if max_seconds is not None else [])
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     start, killed = time.perf_counter(), ""
-    while proc.poll() is None:
-        if _rss_gb(proc.pid) > kill_gb:
+    while True:  # wait4, not poll: it reaps the child with its own resource usage (peak RSS)
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        if not killed and _rss_gb(proc.pid) > kill_gb:
             killed = f"killed by the benchmark's watchdog above {kill_gb:g} GB resident"
-        elif time.perf_counter() - start > timeout_s:
+        elif not killed and time.perf_counter() - start > timeout_s:
             killed = f"killed by the benchmark's watchdog after {timeout_s:g} s"
         if killed:
             proc.kill()
-            break
         time.sleep(0.2)
-    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = status
     stderr = proc.stderr.read() if proc.stderr else ""
     peak = usage.ru_maxrss / 2**20  # KiB -> GiB
     try:

@@ -3,7 +3,7 @@
 Runs :func:`sim.simulate_draft` and writes the files (what ``weave-sim simulate`` runs) and reports
 the wall time with its breakdown (JIT = the first batch's excess over a typical batch, tracing,
 ballistic, Mitsuba start + geometry + scene, I/O), the error reached, the throughput and the peak
-resident memory, against the goals of 20 s or less on the 2-core CPU machine and 4 GB or less.
+resident memory, against the goals of 12 s or less on the 2-core CPU machine and 4 GB or less.
 
 Usage::
 
@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-GOAL_SECONDS = 20.0
+GOAL_SECONDS = 12.0
 GOAL_MEMORY_GB = 4.0
 
 

@@ -16,7 +16,17 @@ benchmark reports, over the points that steer the error control (at least 1 % of
 
 The rule is met where ``shift_rms`` < 1/3: halving the tolerance moves the sweep by less
 than a third of its standard error. The coarsest fraction that meets it on every fabric is
-what :data:`weave.geometry.DEFAULT_TOLERANCE_FRACTION` should be.
+what :data:`weave.geometry.DEFAULT_TOLERANCE_FRACTION` should be. (What made the first
+measurements fail even at 1 % was not the meshes' resolution but two biases that followed the
+tolerance: inscribed polygons, about 1.2 % less yarn area per 1 % of tolerance, fixed by
+area-preserving rings, :func:`weave.mesh.ring_scale`; and a clearance between warp and
+weft equal to the tolerance, which lowered the crimp as the tolerance was halved, now
+:data:`weave.geometry.CLEARANCE_FRACTION` of the yarn whatever the tolerance.)
+
+Common random numbers make the difference far more precise than either sweep, but its
+noise-corrected mean square is biased upwards with few batches: rerun with ``--seed`` and
+more ``--batches`` near the threshold (on one dense real draft 4 batches gave 0.58, 8
+batches 0.34-0.35 on two seeds).
 
 Usage::
 
@@ -100,7 +110,7 @@ def ladder(fabric: Path, fractions, batches: int, photons: int, rel_error: float
             noise_over_sigma=float(np.median(d_err / s)),
             mean_rel_shift=float(np.mean(d_mean) / np.mean(mean[keep])),
             t_b_shift=float(np.max(np.abs(coarse["t_b"] - fine["t_b"]))),
-            meets=bool(np.sqrt(max(ms, 0.0)) < RULE), rel_error=rel_error, batches=batches,
+            meets=bool(np.sqrt(max(ms, 0.0)) < RULE), rel_error=rel_error, batches=batches, seed=seed,
             photons_per_batch=photons, load=os.getloadavg()[0]))
     return rows
 
@@ -113,12 +123,13 @@ def main(argv=None) -> int:
     p.add_argument("--batches", type=int, default=16)
     p.add_argument("--photons", type=int, default=1024, help="photons per light direction per batch")
     p.add_argument("--rel-error", type=float, default=0.02, help="the sweep error the shift is compared with")
+    p.add_argument("--seed", type=int, default=0, help="base seed of the batches (rerun with another to see the spread)")
     p.add_argument("--csv", type=Path, default=REPO / "bench" / "results" / "bench_tolerance.csv")
     args = p.parse_args(argv)
     fractions = [float(v) for v in args.fractions.split(",")]
     rows = []
     for fabric in args.fabrics:
-        rows += ladder(fabric, fractions, args.batches, args.photons, args.rel_error)
+        rows += ladder(fabric, fractions, args.batches, args.photons, args.rel_error, args.seed)
     for r in rows:
         print(f"{r['fabric']}: tolerance {r['fraction']:g} vs {r['halved']:g}: shift {r['shift_rms']:.3f} sigma "
               f"(ms {r['shift_ms']:+.4f} +- {r['ms_noise']:.4f}), whole sweep {r['mean_rel_shift']:+.4f}, "

@@ -18,7 +18,7 @@ Steps, all in one process:
    to the 1920 configurations, and to our error by time ∝ 1/error² (Monte Carlo).
 4. **Figures**: median relative standard error of both on the subset's points, the speed
    ratio at equal error (volpath's extrapolated sweep time at our error over our sweep's
-   wall time; goal >= 4), and agreement: z = (f_volpath − f_ours) / hypot(σ_volpath, σ_ours)
+   wall time; goal >= 8), and agreement: z = (f_volpath − f_ours) / hypot(σ_volpath, σ_ours)
    per point (goal: consistent with N(0, 1): |z| < 3 everywhere, χ²/dof near 1; the 40
    points of one light come from the same photons and renders' seeds, so they are correlated
    and χ²/dof of a subset of a few lights scatters far more than as many independent points
@@ -47,7 +47,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-GOAL_SPEED = 4.0
+GOAL_SPEED = 8.0
 SIGMA_AGREE = 3.0
 DEFAULT_LIGHTS = "40:0,60:90,50:180,70:270"
 

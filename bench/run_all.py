@@ -24,6 +24,9 @@ def commands(out: Path, quick: bool) -> list:
         ("tracer throughput and figure of merit", ["bench_tracer.py", "--csv", str(out / "bench_tracer.csv")]),
         ("full OGM-3 sweep", ["bench_sweep.py", "--json", str(out / "bench_sweep.json")]),
         ("against Mitsuba volpath", ["bench_volpath.py", "--csv", str(out / "bench_volpath.csv")]),
+        ("shadow rays per collision", ["bench_nee_subsets.py", "--csv", str(out / "bench_nee_subsets.csv")]),
+        ("mesh tolerance against the sweep", ["bench_tolerance.py", "--csv", str(out / "bench_tolerance.csv")]),
+        ("real drafts, weave-sim run's pipeline", ["bench_real_drafts.py", "--out", str(out)]),
         ("speed against accuracy", ["bench_speed_accuracy.py", "--out", str(out), *q]),
         ("fitting", ["bench_fit.py", str(out), *q]),
     ]

@@ -2,11 +2,11 @@
 
 A sweep's memory is the tile's meshes and the tracer scene (the mesh in float32, its
 acceleration structure, the per-face medium and normal tables), all proportional to the
-triangles of ONE tile when the scene holds one tile's mesh (``build_scene(..., instanced=True)``;
-the default merged 3 × 3 copies hold nine: see the note in the README), on top of a
-fixed base (Python, Mitsuba, Dr.Jit's LLVM backend); the photon tallies of a batch are
-small beside them. The constants below are peaks measured on real drafts (0.9 M to
-19 M triangles per tile, ``bench/bench_real_drafts.py`` checks them against every draft):
+triangles of ONE tile (:func:`sim.scene.build_scene` holds the tile alone by default, or
+instances of it; only ``instanced=False`` copies would hold nine), on top of a fixed base (Python, Mitsuba, Dr.Jit's LLVM backend); the photon tallies of a batch are
+small beside them. The constants below are peaks measured on real drafts (about 1 M to
+19 M triangles per tile); ``bench/bench_real_drafts.py`` sets the estimate beside the measured
+peak of every draft:
 
 * building the tile (sections, meshes, the overlap check): about 150 bytes per triangle;
 * the tile kept while the scene is built, plus the scene's own peak while Embree builds its
@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 #: Default memory budget of a simulation, GB (2**30 bytes).
 DEFAULT_MEMORY_BUDGET_GB = 4.0
-#: Process memory before any tile: Python, numpy, Mitsuba and Dr.Jit's LLVM backend, bytes.
+#: Process memory besides the tile and scene: Python, numpy, Mitsuba, Dr.Jit's LLVM backend, the
+#: photon tallies of a batch and the fit, bytes: an upper estimate.
 BASE_BYTES = 450 * 2**20
 #: Peak bytes per triangle of one tile while the tile is built.
 GEOMETRY_BYTES_PER_TRIANGLE = 150

@@ -3,10 +3,12 @@
 A segment starts at a point inside the central tile ``[0, Lx] × [0, Ly]`` and ends at
 the first of: a yarn surface, the escape planes just outside the cloth
 (``z_range`` widened by a small margin) or the edge of the replicated region of
-:class:`sim.scene.TracerScene`. End points are wrapped back into the central tile
-by modulo, which keeps every lateral coordinate in [0, L] (no signed distances that
-could turn into a negative optical depth), and pushed a few float32 ulps off the
-surface they hit, to the side the ray goes.
+:class:`sim.scene.TracerScene` (with one tile, the default, the tile's own edges). End
+points are wrapped back into the central tile by modulo, which keeps every lateral
+coordinate in [0, L] (no signed distances that could turn into a negative optical depth),
+and pushed a few float32 ulps off the surface they hit, to the side the ray goes; with one
+tile, an end point on an edge it leaves through is put on the opposite edge exactly (the
+modulo alone maps x = Lx to 0, where a ray going -x would end at once, for ever).
 
 Medium tracking: the segment's medium is the carried state, except when it ends on
 a face that it *leaves*: that face names the medium authoritatively, which repairs

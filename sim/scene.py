@@ -2,22 +2,32 @@
 
 Periodicity
 -----------
-The tile-edge caps (:attr:`weave.tile.Yarn.cap_faces`) are dropped and the open yarn
-meshes are replicated on a ``replicas × replicas`` grid of tile copies centred on the
-tile, so that yarns continue seamlessly across tile edges. The tracer keeps every ray
-origin inside the central tile (positions are wrapped by modulo, never by a signed
-lateral distance) and limits each ray segment to the replicated region; a segment that
-reaches the region's edge is continued from the wrapped end point with its medium
-unchanged.
+The tile-edge caps (:attr:`weave.tile.Yarn.cap_faces`) are dropped, so that yarns continue
+seamlessly across tile edges, and the tracer keeps every ray origin inside the central tile
+(positions are wrapped by modulo, never by a signed lateral distance). By default
+(``replicas=1``) the scene holds that one tile: each ray segment ends at the tile's edge at
+the latest and is continued from the opposite edge with its medium unchanged
+(:mod:`sim.periodic_geometry`). That needs every yarn inside the tile's lateral bounds (the
+cells of :mod:`weave.geometry` keep them there); a tile with a yarn reaching past an edge is
+built with ``3 × 3`` copies instead. ``replicas=k`` (odd, >= 3) puts a ``k × k`` grid of
+copies centred on the tile into the scene, as Mitsuba instances of one shape group
+(``instanced=True``: one tile's memory and build time) or as one merged mesh, and segments
+then end at the grid's edge.
+
+One tile costs one tile's memory and build time where 3 × 3 merged copies cost nine; on
+small tiles it traces a few per cent more segments (more edge crossings) and is still no
+slower (a smaller BVH); the sweeps agree within their errors, not bit for bit (the extra
+segments draw their own random numbers).
 
 Medium lookup
 -------------
-All copies of all yarns form ONE Mitsuba mesh (one acceleration structure). Each
-triangle carries the index of its yarn's medium (:attr:`TracerScene.face_medium`) and
-its outward unit normal; a ray hitting a face with ``dot(d, n) > 0`` leaves that
-medium, with ``dot(d, n) < 0`` it enters it. Index ``TracerScene.empty`` (the last
-table entry, σ_t = 0) is the empty space between yarns. Boundaries are index-matched
-(no refraction, no Fresnel reflection).
+The yarns form ONE Mitsuba mesh (one acceleration structure; with instances, the shape
+group's). Each triangle carries the index of its yarn's medium
+(:attr:`TracerScene.face_medium`) and its outward unit normal, looked up by the hit's
+``prim_index`` (the face index within the mesh, instanced or not); a ray hitting a face with
+``dot(d, n) > 0`` leaves that medium, with ``dot(d, n) < 0`` it enters it. Index
+``TracerScene.empty`` (the last table entry, σ_t = 0) is the empty space between yarns.
+Boundaries are index-matched (no refraction, no Fresnel reflection).
 """
 
 from __future__ import annotations
@@ -38,7 +48,7 @@ class TracerScene:
     Attributes
     ----------
     mi_scene : mitsuba.Scene
-        One mesh: the open yarn surfaces of all tile copies.
+        The open yarn surfaces of the tile (and of its copies, module docstring).
     face_medium : mitsuba.UInt32, (F,)
         Medium index of each triangle.
     face_normal : mitsuba.Vector3f, (F,)
@@ -52,7 +62,7 @@ class TracerScene:
     z_range : (2,) float, mm
         Back and front faces of the cloth.
     replicas : int
-        Odd number of tile copies per lateral axis in :attr:`mi_scene`.
+        Odd number of tile copies per lateral axis in :attr:`mi_scene` (1: the tile alone).
     """
 
     mi_scene: object
@@ -117,8 +127,25 @@ def _open_replicated_mesh(tile: Tile, replicas: int):
     return np.concatenate(verts), np.concatenate(faces), np.concatenate(medium)
 
 
-def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 3,
-                instanced: bool = False) -> TracerScene:
+def _reaches_past_edges(tile: Tile) -> bool:
+    """Whether a yarn leaves the tile's lateral bounds, or reaches the edges across its length (a
+    yarn filling the tile, as a slab does, has faces lying on the edges): a one-tile scene would
+    miss the first and stop rays on the second's faces exactly where it wraps them."""
+    lx, ly = (float(v) for v in tile.period)
+    slack = 1e-9 * max(lx, ly)
+    for yarn in tile.yarns:
+        v = np.asarray(yarn.mesh.vertices)
+        along, across = (1, 0) if yarn.system == "warp" else (0, 1)
+        length, width = (ly, lx) if yarn.system == "warp" else (lx, ly)
+        if v[:, along].min() < -slack or v[:, along].max() > length + slack:
+            return True
+        if v[:, across].min() <= slack or v[:, across].max() >= width - slack:
+            return True
+    return False
+
+
+def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 1,
+                instanced: bool = True) -> TracerScene:
     """Build the tracer scene of a periodic tile.
 
     Parameters
@@ -130,7 +157,11 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     per_thread : dict of (str, int) -> YarnOptics, optional
         Overrides for single threads, keyed ``(system, thread)``.
     replicas : int
-        Odd number >= 3 of tile copies per lateral axis.
+        Odd number of tile copies per lateral axis: 1 (default) the tile alone, rays wrapping at
+        its edges (3 where a yarn reaches past an edge); >= 3 a grid of copies.
+    instanced : bool
+        With ``replicas >= 3``: the copies as Mitsuba instances of one shape group (default) or
+        one merged mesh.
 
     Returns
     -------
@@ -158,6 +189,8 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     media = [(y.system, int(y.thread)) for y in tile.yarns]
     sigma_t, albedo, g = _medium_tables(media, optics, per_thread)
 
+    if replicas == 1 and _reaches_past_edges(tile):
+        replicas = 3
     copies = 1 if instanced else replicas
     verts, faces, face_medium = _open_replicated_mesh(tile, copies)
     normals = np.cross(verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]])

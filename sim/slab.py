@@ -164,8 +164,9 @@ def run_slab(optical_depth: float, albedo: float, g: float, incidence_deg: float
         cams = np.concatenate([_camera_ring(polar, n_azimuth, back=False), _camera_ring(polar, n_azimuth, back=True)])
     else:
         cams = np.array([[0.0, 0.0, -1.0]])
+    # every camera at every collision: the validation case keeps the plain estimator
     tally = trace(scene, light, cams, int(photons), int(seed), estimator=estimator, absorption=absorption,
-                  max_collisions=max_collisions)
+                  max_collisions=max_collisions, nee_cameras=None)
     t_ballistic = float(ballistic_transmittance(scene, light, rays_per_light=16)[0])
     out = {
         "optical_depth": float(optical_depth), "albedo": float(albedo), "g": float(g),

@@ -15,7 +15,12 @@ single kernel; bench/bench_tracer.py measures its throughput):
    camera direction ω_o, the expected scattered radiance
    ``w · albedo · p(d · ω_o) · Tr(x → out along ω_o) / |cos(polar_o)|`` is added to the
    photon's tally (:mod:`sim.shadow`; shadow rays deeper than a transmittance of
-   ``shadow_roulette`` play unbiased Russian roulette). With N photons per light
+   ``shadow_roulette`` play unbiased Russian roulette). By default only ``nee_cameras``
+   (:data:`NEE_CAMERAS`) of the C cameras get a shadow ray per collision, drawn with
+   probabilities ``v_c / V`` (``v_c = p(d · ω_c) / |cos(polar_c)|``, ``V`` their sum),
+   stratified along the cumulative sum, each carrying ``w · albedo · Tr · V / K`` (unbiased:
+   camera c is drawn K v_c / V times on average); ``nee_sampling="uniform"`` draws a
+   stratified uniform subset (weight C/K) instead, ``nee_cameras=None`` every camera. With N photons per light
    spread uniformly over the tile, ``f(ω_o) = (1/N) Σ`` this, in sr⁻¹ (SPEC:
    f = dL_o / (L_i cos(incidence) dω_i), polar_o and incidence the camera's and the
    light's polar angles from the normal). ``estimator="bins"`` instead counts scattered
@@ -70,11 +75,20 @@ RR_WEIGHT = 0.1
 SHADOW_ROULETTE = 0.1
 #: Default bound on collisions per photon.
 MAX_COLLISIONS = 20000
-#: Default shadow rays per collision past the first NEE_FULL_COLLISIONS (None: every camera).
-NEE_CAMERAS = None
-#: Default number of first collisions of a photon that send shadow rays to every camera.
-NEE_FULL_COLLISIONS = 1
-#: Default way of choosing the subset: "phase" (by unoccluded value) or "uniform".
+#: Default shadow rays per collision past the first NEE_FULL_COLLISIONS (None: every camera;
+#: "auto": NEE_CAMERA_FRACTION of them), chosen by figure of merit (bench/bench_nee_subsets.py):
+#: subsets drawn by the cameras' unoccluded values at every collision beat every camera, uniform
+#: subsets and subsets past the first collision only; whole sweeps with 8 to 20 of the 40 OGM-3
+#: cameras take about the same time, and fewer skew small batches' error bars more.
+NEE_CAMERAS = "auto"
+#: With ``nee_cameras="auto"``: this fraction of the cameras (12 of the 40 OGM-3 ones), where
+#: there are at least NEE_SUBSET_MIN_CAMERAS of them (fewer: every camera, the gain is small).
+NEE_CAMERA_FRACTION = 0.3
+NEE_SUBSET_MIN_CAMERAS = 20
+#: Default number of first collisions of a photon that send shadow rays to every camera (the
+#: first collision gains no more from all of them than the later ones do: ibid.).
+NEE_FULL_COLLISIONS = 0
+#: Default way of choosing the subset: "phase" (by unoccluded value p(d·ω)/|cos|) or "uniform".
 NEE_SAMPLING = "phase"
 NEE_SAMPLINGS = ("phase", "uniform")
 #: Largest photons × cameras of one launch (its per-photon tally: 1 GiB of float32).
@@ -307,7 +321,7 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
 def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
           absorption: str = "weight", aperture_half_angle_deg: float = 1.0,
           max_collisions: int = MAX_COLLISIONS, shadow_roulette: float = SHADOW_ROULETTE,
-          nee_cameras: int | None = NEE_CAMERAS, nee_full_collisions: int = NEE_FULL_COLLISIONS,
+          nee_cameras: int | str | None = NEE_CAMERAS, nee_full_collisions: int = NEE_FULL_COLLISIONS,
           nee_sampling: str = NEE_SAMPLING) -> Tally:
     """Shoot a uniform parallel beam per light direction through the tile; tally the cameras.
 
@@ -335,13 +349,16 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
     shadow_roulette : float
         Transmittance below which shadow rays play Russian roulette
         (:func:`sim.shadow.transmittance`); 0 traces them to the end.
-    nee_cameras : int or None
+    nee_cameras : int, "auto" or None
         Shadow rays per collision after the first ``nee_full_collisions`` collisions: a
-        stratified random subset of that many camera directions, each weighted by
-        ``C / nee_cameras`` (unbiased). None, or at least the number of cameras C: every
-        camera at every collision.
+        random subset of that many camera directions (module docstring). ``"auto"``
+        (default): :data:`NEE_CAMERA_FRACTION` of the C cameras where C >=
+        :data:`NEE_SUBSET_MIN_CAMERAS`, else every camera. None, or at least C: every camera
+        at every collision.
     nee_full_collisions : int >= 0
         Collisions per photon (the first ones) that send a shadow ray to every camera.
+    nee_sampling : {"phase", "uniform"}
+        How the subset is drawn: by the cameras' unoccluded values or uniformly.
 
     Returns
     -------
@@ -370,8 +387,11 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         raise InputError(f"shadow_roulette must lie in [0, 1), got {shadow_roulette}", section="shadow_roulette")
     if int(max_collisions) < 1:
         raise InputError(f"max_collisions must be >= 1, got {max_collisions}", section="max_collisions")
-    if nee_cameras is not None and int(nee_cameras) < 1:
-        raise InputError(f"nee_cameras must be >= 1 or None, got {nee_cameras}", section="nee_cameras")
+    if nee_cameras == "auto":
+        nee_cameras = (max(1, int(round(NEE_CAMERA_FRACTION * len(camera_dirs))))
+                       if len(camera_dirs) >= NEE_SUBSET_MIN_CAMERAS else None)
+    if nee_cameras is not None and not (isinstance(nee_cameras, (int, np.integer)) and nee_cameras >= 1):
+        raise InputError(f"nee_cameras must be an integer >= 1, 'auto' or None, got {nee_cameras}", section="nee_cameras")
     if nee_sampling not in NEE_SAMPLINGS:
         raise InputError(f"nee_sampling must be one of {NEE_SAMPLINGS}, got {nee_sampling!r}", section="nee_cameras")
     if int(nee_full_collisions) < 0:

@@ -129,9 +129,9 @@ def test06_tolerance_is_reached_and_drives_the_triangle_count(inter):
     assert 2.5 < counts[1] / counts[0] < 6.0
 
 
-def test07_default_tolerance_is_one_percent_and_a_plain_tile_is_small():
+def test07_default_tolerance_is_two_percent_and_a_plain_tile_is_small():
     tile, report = build_tile_report(PLAIN, [0.3, 0.3], [0.5, 0.5], [0.36, 0.36], [0.6, 0.6])
-    assert report.tolerance_mm == pytest.approx(0.003)
-    assert report.tolerance_reached_mm <= 0.003
+    assert report.tolerance_mm == pytest.approx(0.006)
+    assert report.tolerance_reached_mm <= 0.006
     assert 2000 <= tile.triangle_count <= 25000
     assert tile.tolerance_mm == report.tolerance_mm

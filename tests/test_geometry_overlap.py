@@ -49,10 +49,12 @@ def test02_mesh_points_stay_out_and_are_caught_when_moved_in(monkeypatch):
 
 def test03_the_separation_is_the_least_that_keeps_the_yarns_apart():
     """Plain weave of even, thin yarns: at the crossing centre the sections just touch, so
-    S equals the sum of the (tolerance-grown) vertical semi-axes there."""
-    tile, report = build_tile_report(PLAIN, [0.3, 0.3], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5], flatten=False)
-    tol = report.tolerance_mm
-    assert report.separation_mm == pytest.approx(2 * (0.15 + tol), rel=1e-6)
+    S equals the sum of the (clearance-grown) vertical semi-axes there, whatever the mesh tolerance."""
+    for tol in (None, 0.006):
+        tile, report = build_tile_report(PLAIN, [0.3, 0.3], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5], flatten=False,
+                                         tolerance_mm=tol)
+        assert report.clearance_mm == pytest.approx(0.003)
+        assert report.separation_mm == pytest.approx(2 * (0.15 + report.clearance_mm), rel=1e-6)
 
 
 def test04_round_yarns_wider_than_their_spacing_are_refused():

@@ -15,12 +15,13 @@ spacing into a :class:`weave.tile.Tile` (frame and contract in :mod:`weave.tile`
    thread's half-width, joined by C1 cosine ramps. Warp and weft amplitudes are
    ``alpha S`` and ``(1 - alpha) S`` with ``alpha = b_weft / (b_warp + b_weft)`` (the
    thinner system bends more), and the separation ``S`` is the smallest that keeps the
-   yarns, grown by the tolerance, apart (:mod:`weave.clearance`). ``crimp=False`` puts
+   yarns, grown by the clearance (:data:`CLEARANCE_FRACTION` of the thinnest yarn, whatever
+   the mesh tolerance), apart (:mod:`weave.clearance`). ``crimp=False`` puts
    every warp end at ``+alpha S`` and every pick at ``-(1 - alpha) S``: straight,
    non-overlapping cylinders (the uncrimped limit).
-4. Meshes (:mod:`weave.mesh`) within ``tolerance_mm`` of the ideal surface (default 1 %
-   of the thinnest yarn), each yarn closed by caps in the tile-edge planes, then checked
-   for overlap once more: every vertex and face centroid of one system against the
+4. Meshes (:mod:`weave.mesh`) within ``tolerance_mm`` of the ideal surface (default
+   :data:`DEFAULT_TOLERANCE_FRACTION`, 2 % of the thinnest yarn), each yarn closed by caps
+   in the tile-edge planes, then checked for overlap once more: every vertex and face centroid of one system against the
    implicit volume of the other (:func:`weave.clearance.mesh_overlap_depth`). Should
    that find a point the sampled crossings missed, the crimp is raised by twice the
    depth and the tile meshed again (at most :data:`MAX_SEPARATION_RAISES` times).
@@ -43,10 +44,19 @@ from weave.section import FILL, RadiusField
 from weave.tile import Tile, Yarn
 from weave.yarn_model import YarnSystem
 
-#: Default tolerance as a fraction of the thinnest yarn's thickness.
-DEFAULT_TOLERANCE_FRACTION = 0.01
-#: Coarsest tolerance (fraction of the thinnest yarn) a memory budget may coarsen a default one to.
-MAX_TOLERANCE_FRACTION = 0.16
+#: Default tolerance as a fraction of the thinnest yarn's thickness: the coarsest for which halving
+#: it moves the OGM-3 sweep by less than a third of its standard error on the samples and on real
+#: drafts with touching yarns (at the 3 % that ``weave-sim run`` aims at), bench/bench_tolerance.py.
+DEFAULT_TOLERANCE_FRACTION = 0.02
+#: Clearance between warp and weft (fraction of the thinnest yarn): the yarns are grown by it when
+#: the crossings fix the separation. It does not follow the mesh tolerance, which would then move
+#: the crimp, and with it the sweep of dense cloth, far more than the meshes themselves do
+#: (bench/bench_tolerance.py); the mesh check (module docstring, step 4) still raises the crimp
+#: should a coarse mesh reach further.
+CLEARANCE_FRACTION = 0.01
+#: Coarsest tolerance (fraction of the thinnest yarn) a memory budget may coarsen a default one to
+#: (ibid.: beyond it the sweep of dense cloth moves by several standard errors).
+MAX_TOLERANCE_FRACTION = 0.04
 #: Keywords of build_tile that tile_from_draft accepts as overrides.
 _OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "seed", "crimp", "flatten",
                 "max_triangles", "max_crossings", "limit_note")
@@ -78,6 +88,8 @@ class GeometryReport:
         Deepest point of one system's meshes inside the other's ideal volume (<= 0: none).
     separation_raises : int
         How often the mesh check made the crimp rise (0 when the sampled crossings sufficed).
+    clearance_mm : float
+        How far the yarns are grown when the crossings fix the separation (:data:`CLEARANCE_FRACTION`).
     triangles_predicted : int
         The count predicted before meshing (0 when no ``max_triangles`` was given).
     tolerance_coarsened_from_mm : float
@@ -94,6 +106,7 @@ class GeometryReport:
     separation_mm: float = 0.0
     overlap_depth_mm: float = 0.0
     separation_raises: int = 0
+    clearance_mm: float = 0.0
     triangles_predicted: int = 0
     tolerance_coarsened_from_mm: float = 0.0
     seconds: dict = field(default_factory=dict)
@@ -134,7 +147,7 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     weft_thickness_mm, weft_spacing_mm : (picks,) float, mm
         The same for each pick.
     tolerance_mm : float, optional
-        Bound on the distance between mesh and ideal surface; default 1 % of the
+        Bound on the distance between mesh and ideal surface; default 2 % of the
         thinnest yarn.
     warp_cv, weft_cv : float or array, default 0
         Coefficient of variation of the radius along each yarn (scalar or per thread).
@@ -174,8 +187,8 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     picks, ends = inter.shape
     if max_crossings is not None and ends * picks > max_crossings:
         raise InputError(f"the repeat of {ends} × {picks} threads has {ends * picks:,} crossings: building its "
-                         f"tile would take more memory than the budget allows ({int(max_crossings):,} crossings "
-                         f"fit){limit_note}", section="geometry")
+                         f"tile would take more memory than the budget allows, which fits {int(max_crossings):,}"
+                         f"{limit_note}", section="geometry")
     warp_d = _lengths(warp_thickness_mm, ends, "warp thickness")
     warp_s = _lengths(warp_spacing_mm, ends, "warp spacing")
     weft_d = _lengths(weft_thickness_mm, picks, "weft thickness")
@@ -197,12 +210,14 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
 
     hw, hf = warp.max_half_height().max(), weft.max_half_height().max()
     alpha = hf / (hw + hf)
-    separation = CrossingSamples(warp, weft, inflate_mm=tol).separation(alpha)
+    thinnest = min(warp_d.min(), weft_d.min())
+    clearance = CLEARANCE_FRACTION * thinnest
+    separation = CrossingSamples(warp, weft, inflate_mm=clearance).separation(alpha)
+    warp.amplitude, weft.amplitude = alpha * separation, (1.0 - alpha) * separation
     if max_triangles is not None:
-        thinnest = min(warp_d.min(), weft_d.min())
-        tol, separation = _fit_triangle_budget(warp, weft, alpha, tol, separation, int(max_triangles),
-                                               MAX_TOLERANCE_FRACTION * thinnest if tolerance_mm is None else tol,
-                                               limit_note, report)
+        tol = _fit_triangle_budget(warp, weft, tol, int(max_triangles),
+                                   MAX_TOLERANCE_FRACTION * thinnest if tolerance_mm is None else tol,
+                                   limit_note, report)
     report.seconds["sections and crimp"] = time.perf_counter() - clock
 
     for _ in range(MAX_SEPARATION_RAISES + 1):
@@ -221,6 +236,7 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     else:
         raise RuntimeError(f"warp and weft meshes still overlap by {depth:.3g} mm after raising the crimp")
     report.separation_mm = separation
+    report.clearance_mm = clearance
     report.overlap_depth_mm = depth
     report.tolerance_mm = tol
 
@@ -230,28 +246,26 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     return tile, report
 
 
-def _fit_triangle_budget(warp, weft, alpha, tol, separation, max_triangles, coarsest, note, report):
-    """``(tol, separation)`` whose predicted triangles fit ``max_triangles``, the tolerance coarsened
-    (at most to ``coarsest``) where they do not; InputError where even that is too fine."""
+def _fit_triangle_budget(warp, weft, tol, max_triangles, coarsest, note, report):
+    """A tolerance whose predicted triangles fit ``max_triangles``: ``tol`` coarsened (at most to
+    ``coarsest``) where they do not; InputError where even that is too fine."""
     import warnings
 
     asked = tol
     for _ in range(4):
-        warp.amplitude, weft.amplitude = alpha * separation, (1.0 - alpha) * separation
         predicted = predict_triangles(warp, tol) + predict_triangles(weft, tol)
         report.triangles_predicted = predicted
         if predicted <= max_triangles:
             break
         if tol >= coarsest:
             given = coarsest == asked  # the caller fixed the tolerance: it may pass a coarser one
-            coarser = f"; a coarser tolerance than the {tol:.3g} mm given needs fewer" if given else ""
+            coarser = f"; a coarser --tolerance than the {tol:.3g} mm given needs fewer" if given else ""
             raise InputError(f"the tile of this {warp.count} × {weft.count} repeat needs about "
                              f"{predicted / 1e6:.3g} M triangles at a tolerance of {tol:.3g} mm, more than the "
                              f"{max_triangles / 1e6:.3g} M that fit the memory budget{note}{coarser}",
                              section="geometry")
         # triangles ~ 1/tolerance (chords in both directions, module docstring of weave.mesh)
         tol = min(coarsest, tol * 1.1 * predicted / max_triangles)
-        separation = CrossingSamples(warp, weft, inflate_mm=tol).separation(alpha)
     else:
         raise InputError(f"the tile of this {warp.count} × {weft.count} repeat does not fit "
                          f"{max_triangles / 1e6:.3g} M triangles{note}", section="geometry")
@@ -260,7 +274,7 @@ def _fit_triangle_budget(warp, weft, alpha, tol, separation, max_triangles, coar
         warnings.warn(f"mesh tolerance coarsened from {asked:.3g} to {tol:.3g} mm "
                       f"({tol / min(warp.thickness.min(), weft.thickness.min()):.1%} of the thinnest yarn) so that "
                       f"the tile's {predicted / 1e6:.3g} M triangles fit the memory budget{note}", stacklevel=3)
-    return tol, separation
+    return tol
 
 
 def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:

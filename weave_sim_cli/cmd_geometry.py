@@ -25,7 +25,7 @@ def register(subparsers) -> None:
     p.add_argument("-o", "--output", metavar="TILE.ply", required=True, help="where to write the mesh (PLY)")
     p.add_argument("--preview", metavar="TILE.png", help="also write a picture of the tile")
     p.add_argument("--tolerance", metavar="MM", type=float,
-                   help="largest distance between mesh and ideal yarn surface, mm (default 1%% of the "
+                   help="largest distance between mesh and ideal yarn surface, mm (default 2%% of the "
                         "thinnest yarn)")
     p.add_argument("--no-crimp", action="store_true", help="straight yarns: warp above weft, no interlacing")
     p.add_argument("--no-flatten", action="store_true", help="round sections instead of flattened ones")

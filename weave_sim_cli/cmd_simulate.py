@@ -61,8 +61,9 @@ def register(subparsers) -> None:
     p.add_argument("--max-memory-gb", type=float, default=4.0, metavar="GB",
                    help="memory budget of the tile and scene (default 4): estimated before they are built; a "
                         "default mesh tolerance is coarsened to fit, a draft that cannot fit is refused")
-    p.add_argument("--tolerance-mm", type=float, metavar="MM",
-                   help="mesh tolerance (default: a fraction of the thinnest yarn, weave.geometry)")
+    p.add_argument("--tolerance", type=float, metavar="MM",
+                   help="largest distance between mesh and ideal yarn surface, mm (default 2%% of the thinnest "
+                        "yarn, coarsened up to 4%% where the memory budget needs it)")
     p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
     p.add_argument("--side", default="T", help="T (transmission), R (reflection) or both (default T)")
     for name, unit in (("sigma-t", "extinction, 1/mm"), ("albedo", "single-scattering albedo"),
@@ -130,7 +131,7 @@ def execute(args):
                                 progress=not args.no_progress, batch_photons=args.batch_photons,
                                 max_seconds=max_seconds, instrument=instrument,
                                 resume_from=output if args.resume else None,
-                                max_memory_gb=args.max_memory_gb, tolerance_mm=args.tolerance_mm)
+                                max_memory_gb=args.max_memory_gb, tolerance_mm=args.tolerance)
     except SweepInterrupted as exc:
         result = exc.result
     t0 = time.perf_counter()
