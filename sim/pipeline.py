@@ -17,14 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.ballistic import DEFAULT_BALLISTIC_RAYS
 from sim.budget import DEFAULT_MEMORY_BUDGET_GB
 from sim.budget import plan as memory_plan
 from sim.instrument import Instrument
 from sim.optics import YarnOptics, optics_from_settings
 from sim.presets import Preset, load_preset
 from sim.sweep import (DEFAULT_BATCH_PHOTONS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
-                       check_resume, load_state, plan_batches, run_settings, simulate_sweep)
+                       resumable_state, simulate_sweep, sweep_settings)
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC
 from weave.analysis import cover_factor
 from weave.defaults import DefaultWarning, describe_defaults
@@ -123,11 +122,8 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
                  max_seconds=max_seconds)
     layout = preset if isinstance(preset, Preset) else load_preset(preset)
     if resume_from is not None:  # the settings now (before the tile is built), the fabric in simulate_sweep
-        state = load_state(resume_from)
-        where = str(resume_from) if isinstance(resume_from, (str, Path)) else ""
-        per_batch = plan_batches(check_budget(photons=photons, rel_error=rel_error)[0], batch_photons)[1]
-        check_resume(state, run_settings(layout, side, seed, per_batch, "nee", instrument or Instrument(),
-                                         DEFAULT_BALLISTIC_RAYS), where=where)
+        n_planned, _, settings_now = sweep_settings(layout, side, seed, photons, batch_photons, instrument)
+        resumable_state(resume_from, settings_now, n_planned=n_planned, photons=photons)
     if isinstance(draft_or_path, PreparedFabric):
         if optics is not None or variant is not None:
             raise InputError("a prepared fabric has its optics and variant already: give neither", section="optics")

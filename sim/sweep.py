@@ -65,11 +65,11 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.ballistic import DEFAULT_BALLISTIC_RAYS  # rays per light of the exact T_b
+from sim.ballistic import DEFAULT_BALLISTIC_RAYS, ballistic_transmittance  # the exact T_b (no Dr.Jit import)
 from sim.instrument import Instrument
 from sim.presets import Preset
 from sim.truncation import check_truncated
-from sim.sweepfile import COLUMNS, SweepFile, sidecar, write_sweep
+from sim.sweepfile import COLUMNS, SweepFile, read_sidecar, sidecar, state_path, write_sweep
 from weave.errors import InputError
 
 MIN_BATCHES = 2  # fewest batches before the error control may stop (the 2nd gives a batch time free of JIT)
@@ -437,8 +437,6 @@ def load_state(source) -> SweepState:
         if source.state is None:
             raise InputError("this sweep result carries no state to resume from", section="--resume")
         return source.state
-    from sim.sweepfile import read_sidecar, state_path
-
     csv_path = Path(source)
     if not csv_path.is_file():
         raise InputError("no such sweep to resume", file=str(csv_path), section="--resume")
@@ -455,6 +453,30 @@ def load_state(source) -> SweepState:
     if state.batches != record.get("batches"):
         raise InputError(f"the resume state holds {state.batches} batches, the sweep {record.get('batches')}: "
                          "they do not belong together", file=str(state_path(csv_path)), section="--resume")
+    return state
+
+
+def sweep_settings(preset: Preset, side: str, seed: int, photons: int | None, batch_photons: int,
+                   instrument: Instrument | None = None, estimator: str = "nee",
+                   ballistic_rays: int = DEFAULT_BALLISTIC_RAYS) -> tuple:
+    """(batches planned or None, photons per light per batch, :func:`run_settings`) of a run of
+    :func:`simulate_sweep` with these arguments (its defaults too)."""
+    n_planned, per_batch = plan_batches(photons, batch_photons)
+    return n_planned, per_batch, run_settings(preset, side, seed, per_batch, estimator, instrument or Instrument(),
+                                              ballistic_rays)
+
+
+def resumable_state(resume_from, settings: dict, fabric_id=None, *, n_planned: int | None = None,
+                    photons: int | None = None) -> SweepState:
+    """The state of ``resume_from`` (:func:`load_state`), refused (InputError naming the sweep file)
+    unless it was traced with ``settings`` on the fabric ``fabric_id`` (:func:`check_resume`) and
+    holds no more batches than a photon budget plans (``n_planned``)."""
+    state = load_state(resume_from)
+    where = "" if isinstance(resume_from, (SweepState, SweepResult)) else str(resume_from)
+    check_resume(state, settings, fabric_id, where=where)
+    if n_planned is not None and state.batches > n_planned:
+        raise InputError(f"cannot resume: the sweep has {state.batches} batches already, more than the "
+                         f"{n_planned} that --photons {photons} plans", file=where or None, section="--resume")
     return state
 
 
@@ -537,12 +559,6 @@ def _default_trace():
     return trace
 
 
-def _default_ballistic():
-    from sim.ballistic import ballistic_transmittance
-
-    return ballistic_transmittance
-
-
 def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | None = None,
                    rel_error: float | None = None, seed: int = 0, batch_photons: int = DEFAULT_BATCH_PHOTONS,
                    instrument: Instrument | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
@@ -612,11 +628,11 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
                                       batch_photons=batch_photons, max_seconds=max_seconds)
     instrument = instrument or Instrument()
     trace = trace or _default_trace()
-    ballistic = ballistic or _default_ballistic()
+    ballistic = ballistic or ballistic_transmittance
     clock = clock or time.perf_counter
     sides = SIDES[side]
-    n_planned, per_batch = plan_batches(photons, batch_photons)
-    settings = run_settings(preset, side, seed, per_batch, estimator, instrument, ballistic_rays)
+    n_planned, per_batch, settings = sweep_settings(preset, side, seed, photons, batch_photons, instrument,
+                                                    estimator, ballistic_rays)
 
     light_dirs = preset.light_dirs
     camera_dirs = np.concatenate([preset.camera_dirs(s) for s in sides])
@@ -624,13 +640,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
 
     start = clock()
     if resume_from is not None:
-        state = load_state(resume_from)
-        where = "" if isinstance(resume_from, (SweepState, SweepResult)) else str(resume_from)
-        check_resume(state, settings, fabric_id, where=where)
-        if n_planned is not None and state.batches > n_planned:
-            raise InputError(f"cannot resume: the sweep has {state.batches} batches already, more than the "
-                             f"{n_planned} that --photons {photons} plans", file=where or None, section="--resume")
-        state = state.new_session()
+        state = resumable_state(resume_from, settings, fabric_id, n_planned=n_planned, photons=photons).new_session()
         ballistic_s = 0.0
     else:
         t_ballistic = np.asarray(ballistic(scene, light_dirs, rays_per_light=ballistic_rays), dtype=float)
@@ -698,10 +708,9 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
 
     result = _result(state, preset, sides, side, instrument, light_dirs, camera_dirs, photons, rel_error,
                      max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch, estimator, ballistic_rays)
-    if stopped != "interrupted":  # Ctrl-C keeps what was traced; its sidecar carries the truncated weight
-        check_truncated(result.truncated, what="the sweep", remedy=TRUNCATION_REMEDY, section="optics")
-    if stopped == "interrupted":
+    if stopped == "interrupted":  # Ctrl-C keeps what was traced; its sidecar carries the truncated weight
         raise SweepInterrupted(result)
+    check_truncated(result.truncated, what="the sweep", remedy=TRUNCATION_REMEDY, section="optics")
     return result
 
 
