@@ -4,8 +4,8 @@ Reads sweep files (SPEC.md CSV layout) and LBNL Klems BSDF XML. Of ``sim`` it us
 numpy-only pieces that both stages must share: the instrument's peak kernel (``sim.instrument``),
 the sweep presets (``sim.presets``, to put Klems data on the OGM-3 layout) and the sweep-file
 module (``sim.sweepfile``: the CSV, its sidecar and the sidecar's key names); it never starts
-Mitsuba, except in :mod:`fit.klems_fabric`: a Klems export of a fit to a simulated sweep rebuilds
-the sweep's tile there (``sim.pipeline``) for the ballistic part of the file.
+Mitsuba. What needs the tile again (a Klems export's ballistic part) is in :mod:`twin`, above
+both, and reaches :func:`fit.export.export_klems` as data.
 
 The public entry point::
 

@@ -262,8 +262,8 @@ def mitsuba_snippet(records) -> str:
     return "\n".join(parts) + "\n"
 
 
-def export_klems(records, path, reflection_back=None, solar=None, fabric=None, name: str | None = None,
-                 manufacturer: str = "weave-sim", variant: str | None = None):
+def export_klems(records, path, reflection_back=None, solar=None, facts=None, name: str | None = None,
+                 manufacturer: str = "weave-sim"):
     """Write the Klems XML for one transmission fit and optionally a reflection fit (front, and back).
 
     The file is what WINDOW writes (:func:`fit.klems.klems_xml`): both bands, the four
@@ -271,7 +271,8 @@ def export_klems(records, path, reflection_back=None, solar=None, fabric=None, n
     with the fabric's name, the tile's thickness, its openness and WINDOW's woven-shade
     estimates of the thermal IR properties (:meth:`fit.klems.KlemsMaterial.woven`). The
     ballistic (unscattered) part, which a fit to a simulated sweep leaves out, is added
-    on the transmission diagonals (:mod:`fit.klems_fabric`).
+    on the transmission diagonals from ``facts`` (found by
+    :func:`twin.klems_fabric.fabric_for_export`, which rebuilds the sweep's tile).
 
     Parameters
     ----------
@@ -283,8 +284,9 @@ def export_klems(records, path, reflection_back=None, solar=None, fabric=None, n
     solar : list of Record, optional
         Fits (one T, at most one R) of a solar-band simulation; default: the solar band
         is the visible one (the simulation is grey).
-    fabric : str or Path, optional
-        The draft, when the sweep's sidecar names one that has moved.
+    facts : fit.klems_fabric.ExportFabric, optional
+        The fabric's name, thickness, openness and T_b per patch (default: none known, the
+        file holds the fitted model only).
     name, manufacturer : str, optional
         The ``Material`` names (default: the draft's title, ``weave-sim``).
 
@@ -294,11 +296,11 @@ def export_klems(records, path, reflection_back=None, solar=None, fabric=None, n
         The blocks written, and the fabric facts with their warnings.
     """
     from fit.klems import KlemsMaterial
-    from fit.klems_fabric import fabric_for_export
+    from fit.klems_fabric import ExportFabric
 
     t, r = _klems_pair(records, "--format klems")
-    facts = fabric_for_export(t.doc.get("source", {}).get("file", "") if isinstance(t.doc.get("source"), dict)
-                              else "", t.path, fabric, variant)
+    facts = facts or ExportFabric(name=t.fabric, warnings=[
+        "no fabric facts given: the ballistic (unscattered) part and the thickness are unknown"])
     if facts.thickness_mm is None:
         facts.warnings.append("the thickness is unknown (no tile): Thickness 0 mm is written")
     material = KlemsMaterial.woven(name or facts.name or t.fabric, manufacturer, facts.thickness_mm or 0.0,
@@ -326,6 +328,13 @@ def export_klems(records, path, reflection_back=None, solar=None, fabric=None, n
                               f"({worst[1]} band, {worst[2]} face) at incidences the sweep does not cover: those "
                               "columns are scaled to T + R = 1")
     return bsdf, facts
+
+
+def klems_source(records) -> tuple[str, str | None]:
+    """(the data file, the PARAMS.json) of the transmission fit of a Klems export's records."""
+    t, _ = _klems_pair(records, "--format klems")
+    source = t.doc.get("source", {})
+    return (source.get("file", "") if isinstance(source, dict) else ""), t.path
 
 
 def _klems_pair(records, section: str):

@@ -14,6 +14,7 @@ prepare_llvm()  # before Dr.Jit loads: it must pick libLLVM >= 16
 
 import drjit as dr
 import mitsuba as mi
+import numpy as np
 
 #: Below this |g| the phase function is sampled as isotropic: the inverse-CDF
 #: formula divides by 2g and loses all precision as g → 0.
@@ -21,10 +22,16 @@ G_ISOTROPIC = 1e-3
 
 
 def hg_eval(mu, g):
-    """HG phase function value (sr⁻¹) for scattering-angle cosine ``mu`` and asymmetry ``g``."""
+    """HG phase function value (sr⁻¹) for scattering-angle cosine ``mu`` and asymmetry ``g``.
+
+    Dr.Jit arrays in the kernels; numpy arrays (broadcast) where the tracer combines its
+    per-photon outputs afterwards.
+    """
+    xp = np if isinstance(mu, np.ndarray) else dr
     # 1 + g² − 2gμ written as (1 − g)² + 2g(1 − μ): no cancellation near the forward peak as g → 1
-    denom = dr.maximum(dr.square(1.0 - g) + 2.0 * g * (1.0 - mu), 1e-12)
-    return (1.0 - g * g) * dr.rcp(4.0 * dr.pi * denom * dr.sqrt(denom))
+    denom = xp.maximum(xp.square(1.0 - g) + 2.0 * g * (1.0 - mu), 1e-12)
+    norm = 4.0 * np.pi * denom * xp.sqrt(denom)
+    return (1.0 - g * g) * (dr.rcp(norm) if xp is dr else 1.0 / norm)
 
 
 def hg_sample(d_in, g, u1, u2):

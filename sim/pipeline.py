@@ -22,7 +22,7 @@ from sim.budget import plan as memory_plan
 from sim.instrument import Instrument
 from sim.optics import YarnOptics, optics_from_settings
 from sim.presets import Preset, load_preset
-from sim.sweep import (DEFAULT_BATCH_PHOTONS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
+from sim.sweep import (DEFAULT_LIGHTS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
                        resumable_state, simulate_sweep, sweep_settings)
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC
 from weave.analysis import cover_factor
@@ -43,7 +43,7 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
                    batch_photons: int | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
                    instrument: Instrument | None = None, resume_from=None,
                    max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB,
-                   tolerance_mm: float | None = None) -> SweepResult:
+                   tolerance_mm: float | None = None, lights: str = DEFAULT_LIGHTS) -> SweepResult:
     """Simulate the virtual gonioreflectometer's sweep of a weaving draft.
 
     Parameters
@@ -73,8 +73,8 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     progress : bool
         A progress bar with the time left on stderr (when it is a terminal).
     batch_photons : int, optional
-        Photons per light direction in one batch (default
-        :data:`sim.sweep.DEFAULT_BATCH_PHOTONS`).
+        Photons per light direction in one batch (default :data:`sim.sweep.BATCH_PHOTONS` of
+        ``lights``).
     max_seconds : float or None
         Time limit, seconds (default :data:`sim.sweep.DEFAULT_MAX_SECONDS`, 600; None: none).
         A run estimated to need longer is refused with :class:`sim.sweep.BudgetExceeded` (an
@@ -91,6 +91,10 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     max_memory_gb, tolerance_mm : float, optional
         The memory budget and the mesh tolerance (:func:`prepare_fabric`; not used with a
         prepared fabric).
+    lights : {"shared", "separate"}
+        One walk serves every light direction (default) or each light traces its own photons
+        (:func:`sim.tracer.trace`); the same sweep in expectation, the shared walks 3-7x faster
+        at equal error (README, Benchmarks).
 
     Returns
     -------
@@ -117,12 +121,12 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     >>> sweep = simulate_draft("wif_samples/plain.wif", rel_error=0.05)    # doctest: +SKIP
     >>> sweep.write("out/plain.csv")                                      # doctest: +SKIP
     """
-    batch_photons = DEFAULT_BATCH_PHOTONS if batch_photons is None else batch_photons
     check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed, batch_photons=batch_photons,
-                 max_seconds=max_seconds)
+                 max_seconds=max_seconds, lights=lights)
     layout = preset if isinstance(preset, Preset) else load_preset(preset)
     if resume_from is not None:  # the settings now (before the tile is built), the fabric in simulate_sweep
-        n_planned, _, settings_now = sweep_settings(layout, side, seed, photons, batch_photons, instrument)
+        n_planned, _, settings_now = sweep_settings(layout, side, seed, photons, batch_photons, instrument,
+                                                    lights=lights)
         resumable_state(resume_from, settings_now, n_planned=n_planned, photons=photons)
     if isinstance(draft_or_path, PreparedFabric):
         if optics is not None or variant is not None:
@@ -140,7 +144,7 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     try:
         result = simulate_sweep(fabric.scene, layout, side=side, photons=photons, rel_error=rel_error, seed=seed,
                                 batch_photons=batch_photons, instrument=instrument, max_seconds=max_seconds,
-                                progress=progress, resume_from=resume_from, fabric_id=fabric_id)
+                                progress=progress, resume_from=resume_from, fabric_id=fabric_id, lights=lights)
     except SweepInterrupted as exc:
         raise SweepInterrupted(described(exc.result)) from None
     return described(result)

@@ -44,7 +44,7 @@ fingerprint); :meth:`SweepResult.write` stores it beside an incomplete sweep as
 from it: batch i is still traced with ``batch_seed(seed, i)`` and added in the same order, so
 a resumed run ends with exactly the numbers (every column, bit for bit) of an uninterrupted
 run that ends at the same batch count. Everything that fixes the batches' numbers (preset
-axes, side, seed, photons per batch, estimator, instrument, ballistic rays, the fabric) must
+axes, side, seed, photons per batch, estimator and light sharing, instrument, ballistic rays, the fabric) must
 match, or the resume is refused; the budget and the time limit may change.
 
 The ballistic transmittance T_b comes from the exact ballistic routine, not from the
@@ -76,7 +76,12 @@ MIN_BATCHES = 2  # fewest batches before the error control may stop (the 2nd giv
 SPLIT_BATCHES = 4  # a photon budget is split into at least this many batches (points to stop and resume at)
 DEFAULT_MAX_SECONDS = 600.0  # time limit of a sweep, seconds (None: no limit)
 DEFAULT_REL_ERROR = 0.02  # median relative standard error of a default sweep
-DEFAULT_BATCH_PHOTONS = 1024  # photons per light direction per batch
+DEFAULT_LIGHTS = "shared"  # one walk serves every light (sim.tracer.trace, lights=); "separate": a beam per light
+#: Photons per light direction in one batch, by light sharing: with shared lights each of these
+#: walks serves every light (one batch of a real draft about 1-2 s on 2 cores), with separate
+#: lights each light gets its own (48 x as many walks at OGM-3).
+BATCH_PHOTONS = {"shared": 16384, "separate": 1024}
+DEFAULT_BATCH_PHOTONS = BATCH_PHOTONS[DEFAULT_LIGHTS]
 SIGNAL_FRACTION = 0.01  # points below this fraction of the peak scattered value do not steer --rel-error
 TRUNCATION_REMEDY = ("lower the yarns' albedo (--albedo) or σ_t (--sigma-t), or raise the tracer's "
                      "collision bound (sim.tracer.MAX_COLLISIONS)")  # what a refused sweep is told
@@ -376,7 +381,7 @@ class SweepState:
             raise InputError(f"incomplete sweep resume state ({type(exc).__name__}: {exc})", file=str(path)) from None
 
 
-def run_settings(preset: Preset, side: str, seed: int, batch_photons: int, estimator: str,
+def run_settings(preset: Preset, side: str, seed: int, batch_photons: int, estimator: str, lights: str,
                  instrument: Instrument, ballistic_rays: int) -> dict:
     """What fixes the numbers of every batch of a sweep (a resume must match it), JSON-ready.
 
@@ -386,13 +391,14 @@ def run_settings(preset: Preset, side: str, seed: int, batch_photons: int, estim
     """
     axes = {k: v for k, v in preset.to_dict().items() if k not in ("name", "description")}
     record = {"preset": axes, "side": side, "seed": int(seed), "batch_photons": int(batch_photons),
-              "estimator": estimator, "instrument": instrument.to_dict(), "ballistic_rays": int(ballistic_rays),
+              "estimator": estimator, "lights": lights, "instrument": instrument.to_dict(),
+              "ballistic_rays": int(ballistic_rays),
               "tallied": list(TALLIED)}
     return json.loads(json.dumps(record))  # as a file would give it back (lists, floats)
 
 
 SETTING_NAMES = {"preset": "preset", "side": "--side", "seed": "--seed", "batch_photons": "photons per batch",
-                 "estimator": "estimator", "instrument": "instrument (--aperture-deg, --source-radius-deg, "
+                 "estimator": "estimator", "lights": "light sharing (lights=)", "instrument": "instrument (--aperture-deg, --source-radius-deg, "
                  "--dynamic-range-db)", "ballistic_rays": "ballistic rays", "tallied": "tallied fields"}
 
 
@@ -456,14 +462,15 @@ def load_state(source) -> SweepState:
     return state
 
 
-def sweep_settings(preset: Preset, side: str, seed: int, photons: int | None, batch_photons: int,
-                   instrument: Instrument | None = None, estimator: str = "nee",
+def sweep_settings(preset: Preset, side: str, seed: int, photons: int | None, batch_photons: int | None,
+                   instrument: Instrument | None = None, estimator: str = "nee", lights: str = DEFAULT_LIGHTS,
                    ballistic_rays: int = DEFAULT_BALLISTIC_RAYS) -> tuple:
     """(batches planned or None, photons per light per batch, :func:`run_settings`) of a run of
-    :func:`simulate_sweep` with these arguments (its defaults too)."""
-    n_planned, per_batch = plan_batches(photons, batch_photons)
-    return n_planned, per_batch, run_settings(preset, side, seed, per_batch, estimator, instrument or Instrument(),
-                                              ballistic_rays)
+    :func:`simulate_sweep` with these arguments (its defaults too; ``batch_photons`` None: that
+    of :data:`BATCH_PHOTONS` for ``lights``)."""
+    n_planned, per_batch = plan_batches(photons, batch_photons or BATCH_PHOTONS[lights])
+    return n_planned, per_batch, run_settings(preset, side, seed, per_batch, estimator, lights,
+                                              instrument or Instrument(), ballistic_rays)
 
 
 def resumable_state(resume_from, settings: dict, fabric_id=None, *, n_planned: int | None = None,
@@ -520,7 +527,7 @@ def median_relative_error(mean, stderr, fraction: float = SIGNAL_FRACTION) -> fl
 
 
 def check_budget(*, side: str = "T", photons=None, rel_error=None, seed: int = 0,
-                 batch_photons: int = DEFAULT_BATCH_PHOTONS, max_seconds=None) -> tuple:
+                 batch_photons: int | None = None, max_seconds=None, lights: str = DEFAULT_LIGHTS) -> tuple:
     """Validate the run settings of :func:`simulate_sweep` (the CLI calls it before any work).
 
     Returns
@@ -546,7 +553,9 @@ def check_budget(*, side: str = "T", photons=None, rel_error=None, seed: int = 0
         raise InputError(f"the relative-error target must lie in (0, 1), not {rel_error!r}", section="--rel-error")
     if not (isinstance(seed, (int, np.integer)) and seed >= 0):
         raise InputError(f"seed must be a non-negative integer, not {seed!r}", section="--seed")
-    if not (isinstance(batch_photons, (int, np.integer)) and batch_photons >= 2):
+    if lights not in BATCH_PHOTONS:
+        raise InputError(f"lights must be one of {', '.join(BATCH_PHOTONS)}, not {lights!r}", section="--lights")
+    if batch_photons is not None and not (isinstance(batch_photons, (int, np.integer)) and batch_photons >= 2):
         raise InputError(f"batch_photons must be an integer >= 2, not {batch_photons!r}", section="--batch-photons")
     if max_seconds is not None and not max_seconds >= 0:
         raise InputError(f"max_seconds must be >= 0, not {max_seconds!r}", section="--max-seconds")
@@ -560,9 +569,10 @@ def _default_trace():
 
 
 def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | None = None,
-                   rel_error: float | None = None, seed: int = 0, batch_photons: int = DEFAULT_BATCH_PHOTONS,
+                   rel_error: float | None = None, seed: int = 0, batch_photons: int | None = None,
                    instrument: Instrument | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
-                   progress: bool = True, estimator: str = "nee", ballistic_rays: int = DEFAULT_BALLISTIC_RAYS,
+                   progress: bool = True, estimator: str = "nee", lights: str = DEFAULT_LIGHTS,
+                   ballistic_rays: int = DEFAULT_BALLISTIC_RAYS,
                    resume_from=None, fabric_id: str | None = None,
                    trace=None, ballistic=None, clock=None) -> SweepResult:
     """Run the sweep of ``preset`` on ``scene``.
@@ -580,8 +590,9 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
         Target of the error control; default :data:`DEFAULT_REL_ERROR` when neither
         budget is given. Giving both is an error.
     seed : int >= 0
-    batch_photons : int
-        Photons per light direction in one batch (``rel_error`` mode).
+    batch_photons : int, optional
+        Photons per light direction in one batch (``rel_error`` mode; default
+        :data:`BATCH_PHOTONS` for ``lights``).
     instrument : Instrument, optional
         Default ``Instrument()`` (1° aperture, 1° source, no exposure).
     max_seconds : float or None
@@ -594,6 +605,10 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
         A tqdm bar on stderr with the time left (only when stderr is a terminal).
     estimator : str
         Passed to the tracer (``"nee"``; the tracer may offer a bin-counting baseline).
+    lights : {"shared", "separate"}
+        Passed to the tracer (:func:`sim.tracer.trace`): one walk serves every light (default,
+        :data:`DEFAULT_LIGHTS`; "photons per light" then counts walks, each a weighted sample
+        of every light) or each light its own photons.
     ballistic_rays : int
         Rays per light direction of the exact ballistic transmittance.
     resume_from : SweepState, SweepResult or path, optional
@@ -625,14 +640,14 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
         Ctrl-C after at least one batch: ``.result`` is the incomplete sweep so far.
     """
     photons, rel_error = check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed,
-                                      batch_photons=batch_photons, max_seconds=max_seconds)
+                                      batch_photons=batch_photons, max_seconds=max_seconds, lights=lights)
     instrument = instrument or Instrument()
     trace = trace or _default_trace()
     ballistic = ballistic or ballistic_transmittance
     clock = clock or time.perf_counter
     sides = SIDES[side]
     n_planned, per_batch, settings = sweep_settings(preset, side, seed, photons, batch_photons, instrument,
-                                                    estimator, ballistic_rays)
+                                                    estimator, lights, ballistic_rays)
 
     light_dirs = preset.light_dirs
     camera_dirs = np.concatenate([preset.camera_dirs(s) for s in sides])
@@ -690,7 +705,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
                 break
             t0 = clock()
             tally = trace(scene, light_dirs, camera_dirs, per_batch, seed=batch_seed(seed, n),
-                          estimator=estimator, aperture_half_angle_deg=instrument.aperture_deg)
+                          estimator=estimator, aperture_half_angle_deg=instrument.aperture_deg, lights=lights)
             seconds = clock() - t0
             _check_tally(tally, (n_lights, n_cams))
             state = state.added(tally, seconds)  # one assignment: a Ctrl-C leaves whole batches only
@@ -707,7 +722,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
     state = replace(state, seconds=earlier_seconds + seconds)
 
     result = _result(state, preset, sides, side, instrument, light_dirs, camera_dirs, photons, rel_error,
-                     max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch, estimator, ballistic_rays)
+                     max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch)
     if stopped == "interrupted":  # Ctrl-C keeps what was traced; its sidecar carries the truncated weight
         raise SweepInterrupted(result)
     check_truncated(result.truncated, what="the sweep", remedy=TRUNCATION_REMEDY, section="optics")
@@ -726,9 +741,9 @@ def _over_budget(photons, rel_error, rel, n, todo, per_batch, typical, estimate,
 
 
 def _result(state: SweepState, preset, sides, side, instrument, light_dirs, camera_dirs, photons, rel_error,
-            max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch, estimator,
-            ballistic_rays) -> SweepResult:
-    """The :class:`SweepResult` of ``state``."""
+            max_seconds, per_batch, stopped, seconds, ballistic_s, first_batch) -> SweepResult:
+    """The :class:`SweepResult` of ``state`` (its estimator, light sharing and ballistic rays from
+    the state's settings)."""
     f_mean, f_err = state.mean["f_scattered"], state.stderr("f_scattered")
     t_ballistic = state.t_ballistic
     columns, saturation = _table(preset, sides, f_mean, f_err,
@@ -740,8 +755,9 @@ def _result(state: SweepState, preset, sides, side, instrument, light_dirs, came
     timings = {"ballistic": ballistic_s, "first_batch": first, "batch_median": typical, "jit": jit,
                "tracing": float(np.sum(session)) - jit, "total": seconds}
     converged = stopped in ("target", "budget")
-    meta = {"preset": preset.to_dict(), "side": side, "seed": int(state.settings["seed"]), "estimator": estimator,
-            "ballistic_rays": ballistic_rays,
+    meta = {"preset": preset.to_dict(), "side": side, "seed": int(state.settings["seed"]),
+            "estimator": state.settings["estimator"], "lights": state.settings["lights"],
+            "ballistic_rays": state.settings["ballistic_rays"],
             "budget": {"photons": photons, "rel_error": rel_error, "batch_photons": per_batch,
                        "max_seconds": max_seconds, "min_batches": MIN_BATCHES, "split_batches": SPLIT_BATCHES,
                        "signal_fraction": SIGNAL_FRACTION},

@@ -94,6 +94,7 @@ NEE_SAMPLINGS = ("phase", "uniform")
 #: Largest photons × cameras of one launch (its per-photon tally: 1 GiB of float32).
 MAX_TALLY = 2**28
 ESTIMATORS = ("nee", "bins")
+LIGHT_MODES = ("separate", "shared")
 ABSORPTION_MODES = ("weight", "survival")
 
 
@@ -121,6 +122,8 @@ class Tally:
         Ray segments (ray-scene intersections) traced in all, shadow rays included.
     seconds : float
         Wall time of the kernel (compilation included on a first call).
+    t_ballistic_stderr : (L,) float or None
+        Standard error of ``t_ballistic_sampled``.
     """
 
     f_scattered: np.ndarray
@@ -136,6 +139,7 @@ class Tally:
     photons: int
     segments: int
     seconds: float
+    t_ballistic_stderr: np.ndarray | None = None
 
 
 def check_unit_dirs(v, name: str, front: bool | None) -> np.ndarray:
@@ -175,9 +179,42 @@ def dirs_to_vector3f(v: np.ndarray):
 
 
 @dr.syntax
-def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_aperture, max_collisions,
-          shadow_roulette, nee_sampling, nee_cameras, nee_full_collisions):
-    """Trace the photons to their ends; return per-lane (R, T, T_b, A, truncated, segments).
+def _flight(geo, p, d, medium, rng, active):
+    """Free flight from ``p`` along ``d`` to the next collision or out of the cloth.
+
+    Across as many segments as it takes: a distance drawn per segment from its medium's σ_t
+    (gaps, σ_t = 0, are crossed without collision). Returns ``(p, medium, collide, escaped,
+    segments)``: the collision point (or the point of escape) and its medium, whether the
+    lane collided or left through an escape plane, and the segments traced.
+    """
+    collide = mi.Bool(False)
+    escaped = mi.Bool(False)
+    segs = mi.UInt32(0)
+    flying = mi.Bool(active)
+    while dr.hint(flying, label="free flight"):
+        t_end, seg_medium, next_medium, hit, esc, n_hit = geo.segment(p, d, medium, flying)
+        segs += 1
+        sigma = dr.gather(mi.Float, geo.sigma_t, seg_medium, flying)
+        u = rng.next_float32(flying)
+        t_coll = dr.select(sigma > 0, -dr.log(1.0 - u) * dr.rcp(sigma), dr.inf)
+        here = t_coll < t_end
+        gone = ~here & esc
+        p = dr.select(here, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit))
+        medium = dr.select(here, seg_medium, next_medium)
+        collide |= flying & here
+        escaped |= flying & gone
+        flying &= ~here & ~gone
+    return p, medium, collide, escaped, segs
+
+
+@dr.syntax
+def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimator, absorption, cos_aperture,
+          max_collisions, shadow_roulette, nee_sampling, nee_cameras, nee_full_collisions):
+    """Trace the photons from their present state to their ends.
+
+    A photon at ``p`` (mm) in ``medium``, travelling along ``d`` with weight ``w`` after
+    ``depth`` collisions (a fresh photon: above the cloth, ``geo.empty``, 1, 0). Tallies into
+    row ``lane`` of ``tally``; returns per-lane (R, T, T_b, A, truncated, segments).
 
     ``estimator``, ``absorption``, ``cos_aperture``, ``max_collisions``,
     ``shadow_roulette``, ``nee_cameras`` (None: every camera at every collision) and
@@ -187,10 +224,10 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
     n_cams_f = mi.Float(n_cams)
     lane = dr.arange(mi.UInt32, dr.width(p))
     inv_cone = 1.0 / (2.0 * np.pi * (1.0 - cos_aperture))
-    medium = mi.UInt32(geo.empty)      # medium the photon is in (starts above the cloth)
-    w = mi.Float(1.0)                  # photon weight
-    depth = mi.UInt32(0)               # collisions so far
-    active = mi.Bool(True)             # still travelling
+    medium = mi.UInt32(medium)         # medium the photon is in
+    w = mi.Float(w)                    # photon weight
+    depth = mi.UInt32(depth)           # collisions so far
+    active = mi.Bool(active)           # still travelling
     R = mi.Float(0.0)                  # weight left through the front
     T = mi.Float(0.0)                  # weight left through the back after scattering
     t_ballistic = mi.Float(0.0)                 # weight left through the back unscattered
@@ -199,36 +236,22 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
     segs = mi.UInt32(0)                # ray segments traced by this lane
 
     while dr.hint(active, label="photon walk"):
-        # Free flight to the next collision, across as many segments as it takes (gaps: none)
-        collide = mi.Bool(False)
-        flying = mi.Bool(active)
-        while dr.hint(flying, label="free flight"):
-            t_end, seg_medium, next_medium, hit, escaped, n_hit = geo.segment(p, d, medium, flying)
-            segs += 1
-            sigma = dr.gather(mi.Float, geo.sigma_t, seg_medium, flying)
-            u = rng.next_float32(flying)
-            t_coll = dr.select(sigma > 0, -dr.log(1.0 - u) * dr.rcp(sigma), dr.inf)
-            here = t_coll < t_end
-
-            # Escape: front = reflection, back = transmission (ballistic if never scattered)
-            esc = ~here & escaped
-            R = dr.select(esc & (d.z > 0), R + w, R)
-            T = dr.select(esc & (d.z < 0) & (depth > 0), T + w, T)
-            t_ballistic = dr.select(esc & (d.z < 0) & (depth == 0), t_ballistic + w, t_ballistic)
-            if dr.hint(estimator == "bins", mode="scalar"):
-                # Baseline: scattered photons leaving inside an aperture cone, per cone solid angle
-                count = esc & (depth > 0)
-                c = dr.select(count, 0, n_cams)
-                while dr.hint(c < n_cams, label="bins"):
-                    o = dr.gather(mi.Vector3f, cams, c)
-                    inside = dr.dot(d, o) >= cos_aperture
-                    dr.scatter_add(tally, w * inv_cone / dr.abs(o.z), lane * n_cams + c, inside)
-                    c += 1
-
-            p = dr.select(here, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit))
-            medium = dr.select(here, seg_medium, next_medium)
-            collide |= here
-            flying &= ~here & ~esc
+        # Free flight to the next collision; an escape is reflection through the front,
+        # transmission through the back (ballistic if never scattered)
+        p, medium, collide, esc, s = _flight(geo, p, d, medium, rng, active)
+        segs += s
+        R = dr.select(esc & (d.z > 0), R + w, R)
+        T = dr.select(esc & (d.z < 0) & (depth > 0), T + w, T)
+        t_ballistic = dr.select(esc & (d.z < 0) & (depth == 0), t_ballistic + w, t_ballistic)
+        if dr.hint(estimator == "bins", mode="scalar"):
+            # Baseline: scattered photons leaving inside an aperture cone, per cone solid angle
+            count = esc & (depth > 0)
+            c = dr.select(count, 0, n_cams)
+            while dr.hint(c < n_cams, label="bins"):
+                o = dr.gather(mi.Vector3f, cams, c)
+                inside = dr.dot(d, o) >= cos_aperture
+                dr.scatter_add(tally, w * inv_cone / dr.abs(o.z), lane * n_cams + c, inside)
+                c += 1
         active &= collide
 
         albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
@@ -292,23 +315,9 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
                     dr.scatter_add(tally, value, lane * n_cams + cam, value > 0)
                     j += 1
 
-        # Absorption, and Russian roulette on low weights (unbiased: survivors carry RR_WEIGHT)
-        depth = dr.select(collide, depth + 1, depth)
-        if dr.hint(absorption == "weight", mode="scalar"):
-            A = dr.select(collide, A + w * (1.0 - albedo), A)
-            w = dr.select(collide, w * albedo, w)
-            roulette = collide & (w < RR_WEIGHT)
-            survive = rng.next_float32(roulette) * RR_WEIGHT < w
-            w = dr.select(roulette, dr.select(survive, RR_WEIGHT, 0.0), w)
-            alive = ~roulette | survive
-        else:
-            alive = ~collide | (rng.next_float32(collide) < albedo)
-            A = dr.select(alive, A, A + w)
-        cut = collide & alive & (depth >= max_collisions)
-        A = dr.select(cut, A + w, A)
-        trunc = dr.select(cut, trunc + w, trunc)
-        scatter = collide & alive & ~cut
-        active &= alive & ~cut
+        # Absorption and scattering (Russian roulette on low weights)
+        w, depth, A, trunc, scatter = _absorb(w, depth, A, trunc, collide, albedo, rng, absorption, max_collisions)
+        active &= scatter
 
         # Scattering: a new direction from the HG phase function
         u1 = rng.next_float32(scatter)
@@ -318,11 +327,73 @@ def _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption, cos_apertu
     return R, T, t_ballistic, A, trunc, segs
 
 
+def _absorb(w, depth, A, trunc, collide, albedo, rng, absorption, max_collisions):
+    """Absorption at a collision: returns ``(w, depth, A, trunc, scatter)``.
+
+    ``absorption="weight"`` books ``w (1 − albedo)`` as absorbed and goes on with
+    ``w · albedo``, Russian roulette below :data:`RR_WEIGHT` (unbiased: survivors carry
+    RR_WEIGHT); ``"survival"`` absorbs the whole photon with probability 1 − albedo. A walk
+    past ``max_collisions`` is cut (booked in A and in ``trunc``). ``scatter``: the lanes
+    that go on to scatter.
+    """
+    depth = dr.select(collide, depth + 1, depth)
+    if absorption == "weight":
+        A = dr.select(collide, A + w * (1.0 - albedo), A)
+        w = dr.select(collide, w * albedo, w)
+        roulette = collide & (w < RR_WEIGHT)
+        survive = rng.next_float32(roulette) * RR_WEIGHT < w
+        w = dr.select(roulette, dr.select(survive, RR_WEIGHT, 0.0), w)
+        alive = ~roulette | survive
+    else:
+        alive = ~collide | (rng.next_float32(collide) < albedo)
+        A = dr.select(alive, A, A + w)
+    cut = collide & alive & (depth >= max_collisions)
+    A = dr.select(cut, A + w, A)
+    trunc = dr.select(cut, trunc + w, trunc)
+    return w, depth, A, trunc, collide & alive & ~cut
+
+
+@dr.syntax
+def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulette, density, tr_first):
+    """Shared-light walks (``lights="shared"``): the first flight and what every light needs at it.
+
+    Lane ``i`` enters at ``p`` along the beam of light ``k[i]`` and flies to its first
+    collision x₁. There, for every light j, the density of first collisions its own beam
+    would give at x₁ is written to ``density[i L + j]`` up to a common factor:
+    ``Tr(x₁ → front along l_j) / cos θ_j`` (a uniform beam over the tile area A along −l_j
+    collides at x₁ with density σ_t(x₁) Tr / (A cos θ_j) per unit volume; σ_t(x₁)/A is the
+    same for every light). These transmittances are exact (no roulette: they divide). And the
+    transmittance from x₁ to every camera goes to ``tr_first[i C + c]`` (with the shadow
+    rays' roulette: unbiased, it only multiplies).
+
+    Returns ``(p, d, medium, collide, segments)``: x₁, the direction it was reached along,
+    its medium, whether the lane collided at all (else it left unscattered) and the segments.
+    """
+    lane = dr.arange(mi.UInt32, dr.width(p))
+    d = -dr.gather(mi.Vector3f, lights, k)
+    p, medium, collide, _, segs = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
+    j = dr.select(collide, 0, n_lights)
+    while dr.hint(j < n_lights, label="light densities"):
+        light = dr.gather(mi.Vector3f, lights, j)
+        tr, s = transmittance(geo, p, light, medium, True)
+        segs += s
+        dr.scatter(density, tr / light.z, lane * n_lights + j)
+        j += 1
+    c = dr.select(collide, 0, n_cams)
+    while dr.hint(c < n_cams, label="first nee"):
+        o = dr.gather(mi.Vector3f, cams, c)
+        tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
+        segs += s
+        dr.scatter(tr_first, tr, lane * n_cams + c)
+        c += 1
+    return p, d, medium, collide, segs
+
+
 def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
           absorption: str = "weight", aperture_half_angle_deg: float = 1.0,
           max_collisions: int = MAX_COLLISIONS, shadow_roulette: float = SHADOW_ROULETTE,
           nee_cameras: int | str | None = NEE_CAMERAS, nee_full_collisions: int = NEE_FULL_COLLISIONS,
-          nee_sampling: str = NEE_SAMPLING) -> Tally:
+          nee_sampling: str = NEE_SAMPLING, lights: str = "separate") -> Tally:
     """Shoot a uniform parallel beam per light direction through the tile; tally the cameras.
 
     Parameters
@@ -359,6 +430,11 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         Collisions per photon (the first ones) that send a shadow ray to every camera.
     nee_sampling : {"phase", "uniform"}
         How the subset is drawn: by the cameras' unoccluded values or uniformly.
+    lights : {"separate", "shared"}
+        ``"separate"``: ``photons_per_light`` photons of each light's own beam.
+        ``"shared"``: ``photons_per_light`` walks, each serving every light with
+        multiple-importance weights (:func:`_trace_shared`; ``estimator="nee"`` only): the
+        walk after the first collision is traced once for all L lights.
 
     Returns
     -------
@@ -396,37 +472,130 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         raise InputError(f"nee_sampling must be one of {NEE_SAMPLINGS}, got {nee_sampling!r}", section="nee_cameras")
     if int(nee_full_collisions) < 0:
         raise InputError(f"nee_full_collisions must be >= 0, got {nee_full_collisions}", section="nee_cameras")
+    if lights not in LIGHT_MODES:
+        raise InputError(f"lights must be one of {LIGHT_MODES}, got {lights!r}", section="lights")
+    if lights == "shared" and estimator != "nee":
+        raise InputError("shared-light walks need the next-event estimator (estimator='nee')", section="lights")
     n_lights, n_cams_py, per = len(light_dirs), len(camera_dirs), int(photons_per_light)
     subset = None if nee_cameras is None or int(nee_cameras) >= n_cams_py else int(nee_cameras)
-    n = n_lights * per
-    if n * n_cams_py > MAX_TALLY:
+    n = per if lights == "shared" else n_lights * per
+    if n * max(n_cams_py, n_lights) > MAX_TALLY:
         raise InputError(f"{n} photons × {n_cams_py} cameras exceed one launch ({MAX_TALLY} tallies); use batches",
                          section="photons")
 
     start = time.perf_counter()
     geo = PeriodicGeometry(scene)
     geo.check_free_paths()  # σ_t the walk cannot resolve in float32 here: refused, not traced
-    rng = _rng(n, int(seed))
+    cams = dirs_to_vector3f(camera_dirs)
+    n_cams = dr.opaque(mi.UInt32, n_cams_py)
+    walk_settings = (estimator, absorption, float(np.cos(np.radians(aperture_half_angle_deg))), int(max_collisions),
+                     float(shadow_roulette), nee_sampling if subset else "all", subset or 0, int(nee_full_collisions))
+    if lights == "shared":
+        stats, segments = _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, int(seed), walk_settings)
+    else:
+        stats, segments = _trace_separate(geo, light_dirs, cams, n_cams, n_cams_py, per, int(seed), walk_settings)
+    (f_mean, f_err), (R_m, R_e), (T_m, T_e), (A_m, A_e), (t_b, t_b_e), (trunc, _) = stats
+    return Tally(f_scattered=f_mean, f_stderr=f_err, R=R_m, T=T_m, A=A_m, t_ballistic_sampled=t_b,
+                 R_stderr=R_e, T_stderr=T_e, A_stderr=A_e, truncated=trunc, photons=per,
+                 segments=segments, seconds=time.perf_counter() - start, t_ballistic_stderr=t_b_e)
+
+
+def _mean_err(x, axis: int = 1):
+    """Mean over photons and its standard error (photons independent; NaN entries: not samples)."""
+    n = np.sum(~np.isnan(x), axis=axis)
+    return np.nanmean(x, axis=axis), np.nanstd(x, axis=axis, ddof=1) / np.sqrt(n)
+
+
+def _trace_separate(geo, light_dirs, cams, n_cams, n_cams_py, per, seed, walk_settings):
+    """``lights="separate"``: ``per`` photons of each light's own beam; returns the moments
+    of (f, R, T, A, T_b, truncated) per light (and camera) and the segments traced."""
+    n_lights = len(light_dirs)
+    n = n_lights * per
+    rng = _rng(n, seed)
     light = dr.arange(mi.UInt32, n) // per
     d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
     lx, ly = geo.period
     p = mi.Point3f(rng.next_float32() * lx, rng.next_float32() * ly, geo.z_top)
-    cams = dirs_to_vector3f(camera_dirs)
-    n_cams = dr.opaque(mi.UInt32, n_cams_py)
     tally = dr.zeros(mi.Float, n * n_cams_py)
-    outs = _walk(geo, p, d, rng, cams, n_cams, tally, estimator, absorption,
-                 float(np.cos(np.radians(aperture_half_angle_deg))), int(max_collisions), float(shadow_roulette),
-                 nee_sampling if subset else "all", subset or 0, int(nee_full_collisions))
+    outs = _walk(geo, p, d, geo.empty, 1.0, 0, True, rng, cams, n_cams, tally, *walk_settings)
     dr.eval(tally, *outs)
     R, T, t_ballistic, A, trunc = (o.numpy().reshape(n_lights, per).astype(np.float64) for o in outs[:5])
-    segments = int(outs[5].numpy().astype(np.int64).sum())
     f = tally.numpy().reshape(n_lights, per, n_cams_py).astype(np.float64)
-    seconds = time.perf_counter() - start
+    stats = tuple(_mean_err(x) for x in (f, R, T, A, t_ballistic, trunc))
+    return stats, int(outs[5].numpy().astype(np.int64).sum())
 
-    def mean_err(x):
-        return x.mean(axis=1), x.std(axis=1, ddof=1) / np.sqrt(per)
 
-    (f_mean, f_err), (R_m, R_e), (T_m, T_e), (A_m, A_e) = (mean_err(x) for x in (f, R, T, A))
-    return Tally(f_scattered=f_mean, f_stderr=f_err, R=R_m, T=T_m, A=A_m, t_ballistic_sampled=t_ballistic.mean(axis=1),
-                 R_stderr=R_e, T_stderr=T_e, A_stderr=A_e, truncated=trunc.mean(axis=1), photons=per,
-                 segments=segments, seconds=seconds)
+def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_settings):
+    """``lights="shared"``: ``per`` walks, each serving every light (module docstring).
+
+    Walk i enters along light ``i mod L`` (each light's beam the same number of times: a
+    balanced mixture). With ``q_j`` light j's first-collision density at x₁ and ``h_j`` its
+    phase value for the first scattering direction d₁ (drawn from the lobe of the beam the
+    walk came along), light j weights
+    - what the walk sends to the cameras from x₁ by ``U_j = q_j / mean_k q_k`` (times its own
+      phase value towards each camera), and its absorption at x₁ the same way;
+    - everything after x₁ by ``W_j = q_j h_j / mean_k q_k h_k``
+    (the balance heuristic of multiple importance sampling: unbiased for every light, with
+    weights at most L). The sampled T_b of light j (a check on the exact one) counts the walks
+    that entered along j and left unscattered. Returns the moments of (f, R, T, A, T_b,
+    truncated) per light and the segments.
+    """
+    n_lights, n_cams_py = len(light_dirs), len(camera_dirs)
+    rng = _rng(per, seed)
+    lx, ly = geo.period
+    p = mi.Point3f(rng.next_float32() * lx, rng.next_float32() * ly, geo.z_top)
+    k = dr.arange(mi.UInt32, per) % n_lights
+    density = dr.zeros(mi.Float, per * n_lights)
+    tr_first = dr.zeros(mi.Float, per * n_cams_py)
+    p, d, medium, collide, segs = _first_vertex(geo, p, k, dirs_to_vector3f(light_dirs),
+                                                dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
+                                                walk_settings[4], density, tr_first)
+    albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
+    g = dr.gather(mi.Float, geo.g, medium, collide)
+    w, depth, absorbed, cut, scatter = _absorb(mi.Float(1.0), mi.UInt32(0), mi.Float(0.0), mi.Float(0.0), collide,
+                                               albedo, rng, walk_settings[1], walk_settings[3])
+    u1 = rng.next_float32(scatter)
+    u2 = rng.next_float32(scatter)
+    d = dr.select(scatter, hg_sample(d, g, u1, u2), d)
+    later = dr.zeros(mi.Float, per * n_cams_py)
+    outs = _walk(geo, p, d, medium, w, depth, scatter, rng, cams, n_cams, later, *walk_settings)
+    dr.eval(density, tr_first, later, d, albedo, g, collide, scatter, absorbed, cut, segs, *outs)
+
+    f64 = lambda a: np.asarray(a.numpy(), dtype=np.float64)  # noqa: E731
+    q = f64(density).reshape(per, n_lights)
+    collided, scattered = collide.numpy().astype(bool), scatter.numpy().astype(bool)
+    albedo, g = f64(albedo), f64(g)
+    d1 = np.stack([f64(d.x), f64(d.y), f64(d.z)], axis=1)
+    U = _balance(q, collided)
+    W = _balance(q * hg_eval(-d1 @ light_dirs.T, g[:, None]), scattered)
+    R, T, _, A, trunc = (f64(o) for o in outs[:5])
+    # T_b from the walks' own beams: walks along light j that left unscattered (L-fold fewer samples)
+    beam = np.arange(per) % n_lights
+    unscattered = np.where(beam[:, None] == np.arange(n_lights), ~collided[:, None], np.nan)
+    per_light = (W * R[:, None], W * T[:, None], U * f64(absorbed)[:, None] + W * A[:, None],
+                 unscattered, U * f64(cut)[:, None] + W * trunc[:, None])
+
+    # f per walk, light and camera: U_j a p_j(c) Tr_c / |cos_c| from x₁ plus W_j × the walk's later
+    # tally; its sums and sums of squares over the walks as matrix products, per phase parameter g
+    mu = -light_dirs @ camera_dirs.T                                  # (L, C): scattering cosine at x₁
+    first = f64(tr_first).reshape(per, n_cams_py) * albedo[:, None] / np.abs(camera_dirs[:, 2])
+    rest = f64(later).reshape(per, n_cams_py)
+    total, square = W.T @ rest, np.square(W).T @ np.square(rest)
+    for g_value in np.unique(g[collided]):
+        at = collided & (g == g_value)
+        phase = hg_eval(mu, g_value)
+        Ua, Fa = U[at], first[at]
+        total += phase * (Ua.T @ Fa)
+        square += np.square(phase) * (np.square(Ua).T @ np.square(Fa)) + 2.0 * phase * ((Ua * W[at]).T @ (Fa * rest[at]))
+    f_mean = total / per
+    f_err = np.sqrt(np.maximum(square - per * np.square(f_mean), 0.0) / (per - 1) / per)
+    stats = ((f_mean, f_err),) + tuple(_mean_err(x, axis=0) for x in per_light)
+    segments = int(f64(segs).sum() + outs[5].numpy().astype(np.int64).sum())
+    return stats, segments
+
+
+def _balance(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Balance-heuristic weights ``v_j / mean_k v_k`` per row (0 in rows not ``valid`` or all 0)."""
+    mean = values.mean(axis=1)
+    ok = valid & (mean > 0)
+    return np.where(ok[:, None], values / np.where(ok, mean, 1.0)[:, None], 0.0)

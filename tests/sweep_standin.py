@@ -95,7 +95,7 @@ class StandInTracer:
         self.tallies = []
 
     def __call__(self, scene, light_dirs, camera_dirs, photons_per_light, seed, estimator="nee",
-                 aperture_half_angle_deg=1.0):
+                 aperture_half_angle_deg=1.0, lights="separate"):
         if self.clock is not None:
             k = len(self.seeds)
             per = self.seconds_per_batch(k) if callable(self.seconds_per_batch) else self.seconds_per_batch

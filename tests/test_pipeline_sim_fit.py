@@ -16,7 +16,7 @@ from weave_sim_cli.main import main
 
 @pytest.fixture(scope="module")
 def simulated(mi, tmp_path_factory):
-    """``simulated(sample)``: the sample's simulated sweep CSV (2048 photons, seed 3), simulated once
+    """``simulated(sample)``: the sample's simulated sweep CSV (16384 shared walks, seed 3), simulated once
     per module: the plain sweep serves both tests."""
     folder = tmp_path_factory.mktemp("sweeps")
     sweeps = {}
@@ -24,7 +24,7 @@ def simulated(mi, tmp_path_factory):
     def sweep(sample):
         if sample not in sweeps:
             path = folder / f"{sample}.csv"
-            assert main(["simulate", str(SAMPLES / f"{sample}.wif"), "-o", str(path), "--photons", "2048",
+            assert main(["simulate", str(SAMPLES / f"{sample}.wif"), "-o", str(path), "--photons", "16384",
                          "--seed", "3", "--no-progress"]) == 0
             sweeps[sample] = path
         return sweeps[sample]

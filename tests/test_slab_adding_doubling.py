@@ -15,22 +15,9 @@ import itertools
 import numpy as np
 import pytest
 
-iadpython = pytest.importorskip("iadpython")
+pytest.importorskip("iadpython")
 
-QUAD_PTS = 16
-
-
-def adding_doubling(albedo, tau, g, incidence_deg):
-    """(nu, j, R matrix, T matrix, total R, total T) for incidence at quadrature index j."""
-    s = iadpython.Sample(a=albedo, b=tau, g=g, d=1, n=1, quad_pts=QUAD_PTS)
-    mu0 = float(np.cos(np.radians(incidence_deg)))
-    s.nu_0 = mu0
-    s.update_quadrature()
-    R, T = iadpython.simple_layer_matrices(s)
-    j = int(np.argmin(np.abs(s.nu - mu0)))
-    assert abs(s.nu[j] - mu0) < 1e-9
-    return s.nu, j, R, T, float((s.twonuw @ R)[j]), float((s.twonuw @ T)[j])
-
+from tracer_checks import adding_doubling  # noqa: E402  (after the skip: it needs iadpython)
 
 GRID = list(itertools.product((0.3, 0.9, 0.99), (0.0, 0.5, 0.9), (0.5, 2.0, 8.0), (0.0, 60.0)))
 

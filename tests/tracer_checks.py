@@ -1,4 +1,4 @@
-"""Checks shared by the tracer tests (tests/test_tracer_physics.py, tests/test_sim_weaves.py)."""
+"""Checks shared by the tracer tests (tests/test_tracer_physics.py, tests/test_sim_weaves.py, ...)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,8 @@ def check_tally(t, survival=False):
     if survival:  # every photon ends in exactly one bin
         np.testing.assert_allclose(total, 1.0, atol=1e-5)
     else:  # Russian roulette: in expectation
-        err = np.sqrt(t.R_stderr ** 2 + t.T_stderr ** 2 + t.A_stderr ** 2)
+        t_b_err = 0.0 if t.t_ballistic_stderr is None else t.t_ballistic_stderr
+        err = np.sqrt(t.R_stderr ** 2 + t.T_stderr ** 2 + t.A_stderr ** 2 + t_b_err ** 2)
         assert np.all(np.abs(total - 1) <= 4 * err + 1e-5), (total, err)
     assert t.segments > 0 and t.seconds > 0
 
@@ -35,3 +36,23 @@ def assert_hemispherical_agree(a, b, z_max):
         diff = np.abs(getattr(a, name) - getattr(b, name))
         err = np.hypot(getattr(a, name + "_stderr"), getattr(b, name + "_stderr"))
         assert np.all(diff <= z_max * err), (name, diff / err)
+
+
+#: Quadrature angles of the adding-doubling reference (iadpython).
+QUAD_PTS = 16
+
+
+def adding_doubling(albedo, tau, g, incidence_deg):
+    """Index-matched slab by adding-doubling (iadpython): (nu, j, R matrix, T matrix, total R, total T)
+    for incidence at quadrature index j (the quadrature is built to contain cos θ_i; the matrices
+    relate to the azimuth-averaged radiance factor by f(ν_i ← ν_j) = R_ij / π)."""
+    import iadpython
+
+    s = iadpython.Sample(a=albedo, b=tau, g=g, d=1, n=1, quad_pts=QUAD_PTS)
+    mu0 = float(np.cos(np.radians(incidence_deg)))
+    s.nu_0 = mu0
+    s.update_quadrature()
+    R, T = iadpython.simple_layer_matrices(s)
+    j = int(np.argmin(np.abs(s.nu - mu0)))
+    assert abs(s.nu[j] - mu0) < 1e-9
+    return s.nu, j, R, T, float((s.twonuw @ R)[j]), float((s.twonuw @ T)[j])

@@ -43,7 +43,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from fit.export import export_klems, export_text, load_records
+    from fit.export import export_klems, export_text, klems_source, load_records
     from weave.atomic import check_writable, write_text
 
     for path in [*args.params, *([args.reflection_back] if args.reflection_back else []), *(args.solar or []),
@@ -62,7 +62,10 @@ def run(args) -> int:
     if args.format == "klems":
         back = load_records([args.reflection_back])[0] if args.reflection_back else None
         solar = load_records(args.solar) if args.solar else None
-        bsdf, facts = export_klems(records, args.output, reflection_back=back, solar=solar, fabric=args.fabric,
+        from twin.klems_fabric import fabric_for_export
+
+        facts = fabric_for_export(*klems_source(records), wif=args.fabric)
+        bsdf, facts = export_klems(records, args.output, reflection_back=back, solar=solar, facts=facts,
                                    name=args.name, manufacturer=args.manufacturer)
         for warning in facts.warnings:
             print(f"weave-sim: warning: {warning}", file=sys.stderr)

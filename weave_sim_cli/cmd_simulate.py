@@ -51,7 +51,12 @@ def register(subparsers) -> None:
                    help="add batches until the median relative standard error is <= E (default 0.02)")
     p.add_argument("--photons", type=int, metavar="N", help="fixed budget: N photons per light direction")
     p.add_argument("--batch-photons", type=int, metavar="N", default=None,
-                   help="photons per light direction in one batch (default 1024)")
+                   help="photons per light direction in one batch (default 16384 with shared lights, "
+                        "1024 with separate ones)")
+    p.add_argument("--lights", choices=("shared", "separate"), default="shared",
+                   help="shared (default): each walk serves every light direction, weighted by multiple "
+                        "importance sampling; separate: each light its own photons (the same sweep in "
+                        "expectation, slower)")
     p.add_argument("--max-seconds", type=float, metavar="S", default=600.0,
                    help="time limit of the sweep (default 600; inf: none): a run estimated to need longer is "
                         "refused after its first batches; one that reaches it anyway writes an incomplete sweep")
@@ -131,7 +136,8 @@ def execute(args):
                                 progress=not args.no_progress, batch_photons=args.batch_photons,
                                 max_seconds=max_seconds, instrument=instrument,
                                 resume_from=output if args.resume else None,
-                                max_memory_gb=args.max_memory_gb, tolerance_mm=args.tolerance)
+                                max_memory_gb=args.max_memory_gb, tolerance_mm=args.tolerance,
+                                lights=args.lights)
     except SweepInterrupted as exc:
         result = exc.result
     t0 = time.perf_counter()
