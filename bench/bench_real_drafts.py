@@ -2,10 +2,12 @@
 
 For each well-formed draft in ``../shared/data/wif`` (``malformed_*`` skipped) and each sample
 in ``wif_samples/``, in a fresh process of its own (so that one draft's memory is not the
-next one's): :func:`sim.simulate_draft` at the run command's default error (0.03) and then
-:func:`fit.fit_sweep` with ``model="auto"``, as ``weave-sim run`` does, through the library.
+next one's): :func:`sim.simulate_draft` at the run command's default error (0.03),
+:func:`fit.fit_sweep` with ``model="auto"`` and the Klems export with the tile's ballistic part
+(:func:`twin.klems_fabric.fabric_for_export`, :func:`fit.export.export_klems`), as ``weave-sim
+run`` does, through the library (run's pictures and tables, 1-4 s, are not counted).
 Per draft it records the repeat, the tile's triangles and tolerance, the total time and its
-parts (Mitsuba start + reading, geometry, scene build, JIT, tracing, ballistic, fit), the
+parts (Mitsuba start + reading, geometry, scene build, JIT, tracing, ballistic, fit, Klems), the
 peak resident memory (the child's ``ru_maxrss``) beside the estimate of :mod:`sim.budget`,
 the error reached, and what stopped a draft that did not finish (a refusal's one line, or
 the memory guard). A watchdog kills a child whose resident memory passes ``--kill-gb``
@@ -33,7 +35,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "wif"
 GOAL_S, AIM_S, GOAL_GB = 60.0, 30.0, 4.0
-STAGES = ("start+read", "geometry", "scene", "JIT", "tracing", "ballistic", "fit")
+STAGES = ("start+read", "geometry", "scene", "JIT", "tracing", "ballistic", "fit", "klems")
 
 
 def drafts(only=()) -> list[Path]:
@@ -65,15 +67,19 @@ def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
             row["warnings"] = " | ".join(str(w.message).splitlines()[0] for w in caught)
             return row
         sweep_s = time.perf_counter() - t0
+        folder = tempfile.mkdtemp()
+        sweep_csv = Path(folder) / "sweep.csv"
+        result.write(sweep_csv)  # the fit reads the file, as run's does: its PARAMS.json names it for Klems
         t1 = time.perf_counter()
-        fitted = fit.fit_sweep(result, model="auto")
+        fitted = fit.fit_sweep(sweep_csv, model="auto")
         fit_s = time.perf_counter() - t1
+        klems_s = klems_stage(fitted, Path(folder))
     t = result.timings
     tile = result.meta["parameters"]["tile"]
     fab = result.meta["fabric"]
     parts = {"start+read": t.get("start", 0.0) + t.get("read", 0.0), "geometry": t.get("geometry", 0.0),
              "scene": t.get("scene", 0.0), "JIT": t["jit"], "tracing": t["tracing"], "ballistic": t["ballistic"],
-             "fit": fit_s}
+             "fit": fit_s, "klems": klems_s}
     from weave.analysis import minimal_repeat
     from weave.wif import read_wif
 
@@ -86,10 +92,29 @@ def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
                median_rel_error=result.median_rel_error, batches=result.batches, photons=result.photons,
                segments=result.meta.get("segments"), model=str(getattr(getattr(fitted, "model", ""), "name", "")),
                fit_success=bool(getattr(fitted, "success", False)),
-               total_s=sweep_s + fit_s, **{f"{k}_s": v for k, v in parts.items()},
+               total_s=sweep_s + fit_s + klems_s, **{f"{k}_s": v for k, v in parts.items()},
                estimated_peak_gb=peak_bytes(tile["triangles"]) / 2**30,
                warnings=" | ".join(str(w.message).splitlines()[0] for w in caught))
     return row
+
+
+def klems_stage(fitted, folder: Path) -> float:
+    """Seconds of run's Klems export of ``fitted`` (the tile's T_b per patch included); removes ``folder``."""
+    import shutil
+
+    from fit.export import export_klems, klems_source, load_records
+    from twin.klems_fabric import fabric_for_export
+
+    params = folder / "params.json"
+    fitted.write(params)
+    t0 = time.perf_counter()
+    records = load_records([params])
+    facts = fabric_for_export(*klems_source(records))
+    assert facts.ballistic is not None, facts.warnings  # the tile was traced, as run's export does
+    export_klems(records, folder / "klems.xml", facts=facts)
+    seconds = time.perf_counter() - t0
+    shutil.rmtree(folder)
+    return seconds
 
 
 def _rss_gb(pid: int) -> float:
@@ -163,7 +188,7 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.axvline(x, color="k", ls=style, lw=0.8)
     ax.set_yticks(y, names, fontsize=8)
     ax.invert_yaxis()
-    ax.set_xlabel("seconds (simulate_draft at --rel-error 0.03, then fit --model auto)")
+    ax.set_xlabel("seconds (simulate_draft at --rel-error 0.03, fit --model auto, Klems export)")
     ax.legend(fontsize=7, ncol=4, loc="lower right")
     am.barh(y, [float(r.get("peak_gb") or 0.0) for r in rows], color="0.5", label="measured")
     am.scatter([float(r.get("estimated_peak_gb") or 0.0) for r in rows], y, marker="|", color="r", s=80,

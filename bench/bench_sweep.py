@@ -3,7 +3,9 @@
 Runs :func:`sim.simulate_draft` and writes the files (what ``weave-sim simulate`` runs) and reports
 the wall time with its breakdown (JIT = the first batch's excess over a typical batch, tracing,
 ballistic, Mitsuba start + geometry + scene, I/O), the error reached, the throughput and the peak
-resident memory, against the goals of 12 s or less on the 2-core CPU machine and 4 GB or less.
+resident memory, against the goals of 12 s or less on the 2-core CPU machine and 4 GB or less; then
+the same sweep with separate light beams (``lights="separate"``, the estimator before shared-light
+walks) in the same run, as the baseline of the speed-up.
 
 Usage::
 
@@ -26,7 +28,7 @@ GOAL_SECONDS = 12.0
 GOAL_MEMORY_GB = 4.0
 
 
-def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> dict:
+def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0, lights: str = "shared") -> dict:
     """One sweep through :func:`sim.simulate_draft` and :meth:`SweepResult.write` (what ``weave-sim
     simulate`` runs); the figures as a dict."""
     from bench.results_io import machine
@@ -35,7 +37,7 @@ def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> d
     with tempfile.TemporaryDirectory() as tmp:
         load = os.getloadavg()[0]
         cpu0, start = _cpu_seconds(), time.perf_counter()
-        result = simulate_draft(fabric, rel_error=rel_error, seed=seed, variant=variant)
+        result = simulate_draft(fabric, rel_error=rel_error, seed=seed, variant=variant, lights=lights)
         t0 = time.perf_counter()
         result.write(Path(tmp) / "sweep.csv")
         write_s = time.perf_counter() - t0
@@ -44,7 +46,8 @@ def run(fabric: Path, rel_error: float, variant: str | None, seed: int = 0) -> d
     segments = result.meta["segments"]
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return {
-        "fabric": str(fabric), "preset": result.preset.name, "rows": len(result), "variant": result.meta["variant"],
+        "fabric": str(fabric), "lights": lights, "preset": result.preset.name, "rows": len(result),
+        "variant": result.meta["variant"],
         "machine": machine(),
         "rel_error_target": rel_error, "median_rel_error": result.median_rel_error, "converged": result.converged,
         "photons_per_light": result.photons, "batches": result.batches,
@@ -63,7 +66,8 @@ def _cpu_seconds() -> float:
 
 def report(fig: dict) -> str:
     b = fig["breakdown_s"]
-    lines = [f"OGM-3 sweep of {fig['fabric']} ({fig['rows']} rows, {fig['variant']}, {fig['machine']})",
+    lines = [f"OGM-3 sweep of {fig['fabric']} ({fig['rows']} rows, {fig['lights']} lights, {fig['variant']}, "
+             f"{fig['machine']})",
              f"  wall {fig['wall_s']:.1f} s (goal <= {fig['goal_s']:g} s), CPU {fig['cpu_s']:.1f} s, "
              f"load average {fig['load_average_at_start']:.1f} at the start   "
              f"peak memory {fig['peak_memory_gb']:.2f} GB (goal <= {fig['goal_memory_gb']:g} GB)",
@@ -84,10 +88,15 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     fig = run(args.fabric, args.rel_error, args.variant, args.seed)
     print(report(fig))
+    base = run(args.fabric, args.rel_error, args.variant, args.seed, lights="separate")
+    print(report(base))
+    speedup = base["wall_s"] / fig["wall_s"]
+    print(f"shared-light walks {speedup:.1f}x faster than separate beams at the same target (same run)")
     if args.json:
         from weave.atomic import write_text
 
-        write_text(args.json, json.dumps(fig, indent=2) + "\n")
+        write_text(args.json, json.dumps({**fig, "baseline_separate_lights": base, "speedup": speedup}, indent=2)
+                   + "\n")
     return 0
 
 

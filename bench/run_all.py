@@ -27,6 +27,7 @@ def commands(out: Path, quick: bool) -> list:
         ("shadow rays per collision", ["bench_nee_subsets.py", "--csv", str(out / "bench_nee_subsets.csv")]),
         ("mesh tolerance against the sweep", ["bench_tolerance.py", "--csv", str(out / "bench_tolerance.csv")]),
         ("real drafts, weave-sim run's pipeline", ["bench_real_drafts.py", "--out", str(out)]),
+        ("calibration to measured fabrics", ["bench_calibrate.py", "--out", str(out)]),
         ("speed against accuracy", ["bench_speed_accuracy.py", "--out", str(out), *q]),
         ("fitting", ["bench_fit.py", str(out), *q]),
     ]

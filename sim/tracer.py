@@ -1,9 +1,11 @@
 """Monte Carlo transport of a parallel beam through the periodic yarn tile.
 
-One Dr.Jit kernel traces all photons of all light directions at once (lane ``i``
-belongs to light ``i // photons_per_light``), each as a symbolic loop over its
-collisions (not Dr.Jit's evaluated/wavefront mode: the whole walk compiles to a
-single kernel; bench/bench_tracer.py measures its throughput):
+One Dr.Jit kernel traces all photons of all light directions at once, each as a symbolic
+loop over its collisions (not Dr.Jit's evaluated/wavefront mode: the whole walk compiles to
+a single kernel; bench/bench_tracer.py measures its throughput). With ``lights="separate"``
+lane ``i`` belongs to light ``i // photons_per_light``; with ``lights="shared"`` (the sweep's
+default) every walk serves every light, weighted by multiple importance sampling at its
+first collision (:func:`_trace_shared`). A walk:
 
 1. **Free flight** to the next collision, in an inner loop over segments
    (:mod:`sim.periodic_geometry`): per segment a distance is drawn from the segment medium's

@@ -58,7 +58,7 @@ CLEARANCE_FRACTION = 0.01
 #: (ibid.: beyond it the sweep of dense cloth moves by several standard errors).
 MAX_TOLERANCE_FRACTION = 0.04
 #: Keywords of build_tile that tile_from_draft accepts as overrides.
-_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "seed", "crimp", "flatten",
+_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "fill", "seed", "crimp", "flatten",
                 "max_triangles", "max_crossings", "limit_note")
 #: How often the crimp may be raised when the mesh check finds an overlap the samples missed.
 MAX_SEPARATION_RAISES = 3
@@ -113,7 +113,7 @@ class GeometryReport:
 
 
 def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
-               tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, seed=0,
+               tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, fill=FILL, seed=0,
                crimp=True, flatten=True, max_triangles=None, max_crossings=None, limit_note: str = "") -> Tile:
     """The periodic yarn tile of one repeat (module docstring); see :func:`build_tile_report`.
 
@@ -127,13 +127,13 @@ def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness
     """
     return build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm,
                              weft_spacing_mm, tolerance_mm=tolerance_mm, warp_cv=warp_cv, weft_cv=weft_cv,
-                             correlation_length_mm=correlation_length_mm, seed=seed, crimp=crimp,
+                             correlation_length_mm=correlation_length_mm, fill=fill, seed=seed, crimp=crimp,
                              flatten=flatten, max_triangles=max_triangles, max_crossings=max_crossings,
                              limit_note=limit_note)[0]
 
 
 def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
-                      tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, seed=0,
+                      tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, fill=FILL, seed=0,
                       crimp=True, flatten=True, max_triangles=None, max_crossings=None,
                       limit_note: str = "") -> tuple[Tile, GeometryReport]:
     """Build the tile and say what it took.
@@ -153,6 +153,9 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
         Coefficient of variation of the radius along each yarn (scalar or per thread).
     correlation_length_mm : float or (2,) float, default 1.0
         Correlation length of that variation; a pair gives (warp, weft).
+    fill : float or (2,) float, default :data:`weave.section.FILL`
+        Fraction of the room between neighbouring centres a flattened yarn may fill, in
+        (0, 1); a pair gives (warp, weft).
     seed : int, default 0
         Seed of the unevenness.
     crimp, flatten : bool, default True
@@ -196,14 +199,17 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     cv_w = _fractions(warp_cv, ends, "warp CV")
     cv_f = _fractions(weft_cv, picks, "weft CV")
     ell_w, ell_f = np.broadcast_to(np.asarray(correlation_length_mm, dtype=float), (2,))
+    fill_w, fill_f = np.broadcast_to(np.asarray(fill, dtype=float), (2,))
+    if not (np.isfinite([fill_w, fill_f]).all() and 0 < min(fill_w, fill_f) and max(fill_w, fill_f) < 1):
+        raise InputError(f"fill must lie in (0, 1), got {fill}")
     if not (np.isfinite([ell_w, ell_f]).all() and min(ell_w, ell_f) > 0):
         raise InputError(f"correlation length must be positive, got {correlation_length_mm}")
     tol = DEFAULT_TOLERANCE_FRACTION * min(warp_d.min(), weft_d.min()) if tolerance_mm is None else float(tolerance_mm)
     if not (np.isfinite(tol) and tol > 0):
         raise InputError(f"tolerance must be a positive length in mm, got {tolerance_mm}")
 
-    warp = _system("warp", warp_d, warp_s, cv_w, ell_w, weft_s, seed, flatten)
-    weft = _system("weft", weft_d, weft_s, cv_f, ell_f, warp_s, seed, flatten)
+    warp = _system("warp", warp_d, warp_s, cv_w, ell_w, weft_s, seed, flatten, fill_w)
+    weft = _system("weft", weft_d, weft_s, cv_f, ell_f, warp_s, seed, flatten, fill_f)
     over = np.where(inter.T, 1.0, -1.0) if crimp else np.ones((ends, picks))
     warp.profile = CrimpProfile.build(over, weft.lateral, warp.length, PLATEAU_FRACTION * weft.max_half_width())
     weft.profile = CrimpProfile.build(-over.T, warp.lateral, weft.length, PLATEAU_FRACTION * warp.max_half_width())
@@ -300,7 +306,7 @@ def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:
         weft_thickness_mm=draft.weft_thickness_mm[:picks], weft_spacing_mm=draft.weft_spacing_mm[:picks],
         tolerance_mm=tolerance_mm, warp_cv=private.warp.thickness_cv, weft_cv=private.weft.thickness_cv,
         correlation_length_mm=(private.warp.correlation_length_mm, private.weft.correlation_length_mm),
-        seed=private.seed, crimp=True, flatten=True,
+        fill=(private.warp.fill, private.weft.fill), seed=private.seed, crimp=True, flatten=True,
     )
     args.update(overrides)
     return args
@@ -347,12 +353,12 @@ def _fractions(values, n: int, name: str) -> np.ndarray:
     return np.array(a)
 
 
-def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten) -> YarnSystem:
+def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten, fill) -> YarnSystem:
     """A yarn system without its crimp profile yet (sizes, cells, unevenness)."""
     lateral, width = thread_centres(spacing)
     _, length = thread_centres(crossing_spacing)
     before, after = neighbour_pitches(lateral, width)
-    half_room = 0.5 * FILL * np.minimum(spacing, np.minimum(before, after))
+    half_room = 0.5 * fill * np.minimum(spacing, np.minimum(before, after))
     radius = RadiusField.draw(len(thickness), length, cv, ell, seed, name) if cv.any() else None
     system = YarnSystem(name=name, lateral=lateral, cell_edges=np.concatenate([[0.0], np.cumsum(spacing)]),
                         length=length, thickness=thickness, half_room=half_room, flatten=flatten,

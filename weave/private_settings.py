@@ -12,7 +12,10 @@ key                           meaning                                           
 ``Warp Thickness CV``         coefficient of variation of the yarn radius along      0
                               each yarn, [0, 1) (0 = uniform)
 ``Warp Correlation Length``   correlation length of that variation, mm (> 0)         1.0
-``Weft ...``                  the same five for the weft
+``Warp Fill``                 fraction of the room between neighbouring yarn         0.85
+                              centres a flattened yarn may fill, (0, 1): what
+                              leaves the openness of a dense cloth
+``Weft ...``                  the same six for the weft
 ``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
 ============================  =====================================================  =======
 
@@ -37,6 +40,7 @@ from dataclasses import dataclass
 
 from weave.draft import Draft
 from weave.errors import InputError
+from weave.section import FILL
 from weave.wif_format import NUMBER, PRIVATE_SECTION
 
 
@@ -57,6 +61,10 @@ class YarnSettings:
         Coefficient of variation of the yarn radius along each yarn, in [0, 1); 0 = uniform.
     correlation_length_mm : float
         Correlation length of the radius variation along the yarn, mm, > 0.
+    fill : float
+        Fraction of the room between neighbouring yarn centres that a flattened yarn may
+        fill, in (0, 1) (:data:`weave.section.FILL` by default): the gaps of a cloth whose
+        yarns are as thick as their spacing or thicker.
     """
 
     sigma_t_per_mm: float = 4.0
@@ -64,6 +72,7 @@ class YarnSettings:
     g: float = 0.7
     thickness_cv: float = 0.0
     correlation_length_mm: float = 1.0
+    fill: float = FILL
 
 
 @dataclass(frozen=True)
@@ -82,6 +91,7 @@ _YARN_FIELDS = {
     "g": ("G", lambda v: -1 < v < 1, "in (-1, 1)"),
     "thickness_cv": ("Thickness CV", lambda v: 0 <= v < 1, "in [0, 1)"),
     "correlation_length_mm": ("Correlation Length", lambda v: 0 < v < math.inf, "> 0 (mm)"),
+    "fill": ("Fill", lambda v: 0 < v < 1, "in (0, 1)"),
 }
 _SEED_MAX = 2 ** 32
 

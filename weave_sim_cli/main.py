@@ -20,7 +20,7 @@ import traceback
 from weave.errors import InputError
 from weave_sim_cli.messages import warnings_on_stderr
 
-COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "run")
+COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "calibrate", "run")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

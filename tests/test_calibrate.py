@@ -1,0 +1,142 @@
+"""Calibration of a draft to a measurement (issue 9): recovery, identifiability, misfit, bad input.
+
+The synthetic measurements are the simulator's own BSSTDF of a sample with known yarn
+parameters, at the Mecho 6216 file's Klems configurations (incidences up to 40°, training up to 30°), with
+log-normal noise: a calibration from other starting values must find the parameters again
+within 3 of its standard errors, flag what the data cannot fix, and report a draft that
+cannot match as a misfit. Fixed seeds; small budgets (the goals on real files are the
+benchmark's, bench/bench_calibrate.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from helpers import MECHO, SAMPLES, SHARED_DATA
+
+SMALL = dict(train_max_deg=30.0, incidence_max_deg=40.0, walks=(2048, 4096, 8192), final_walks=8192,
+             starts=2, search_evaluations=40, refine_evaluations=12, seeds=2, seed_evaluations=14, max_seconds=None)
+#: Round yarns well inside their cells: the cover sets the openness (thicker yarns flatten against the
+#: fill limit, and then their cover only sets the height, which trades with σ_t: a weak direction).
+TRUTH = {"cover_warp": 0.45, "cover_weft": 0.45, "sigma_t": 10.0, "albedo": 0.8, "g": 0.5, "fill": 0.85}
+NOISE_LOG10 = 0.03
+MEASURED = SHARED_DATA / MECHO
+
+
+def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
+    """The Mecho layout (T front, up to 30°) filled with the plain sample's simulation at ``truth``."""
+    from twin.calibrate import CalibrationSettings, Simulator, calibrated_draft
+    from twin.measurement import load_measurement
+    from weave.wif import read_wif
+
+    m = load_measurement(MEASURED, incidence_max_deg=SMALL["incidence_max_deg"])
+    draft = calibrated_draft(read_wif(SAMPLES / "plain.wif"), truth)
+    pred = Simulator(draft, m, CalibrationSettings()).simulate(truth, np.arange(len(m.lights)), 65536, seed=77)["T"]
+    rng = np.random.default_rng(seed)
+    value = np.maximum(pred.value, 1e-6) * 10.0 ** rng.normal(0.0, noise_log10, pred.value.size)
+    side = dataclasses.replace(m.transmission, data=dataclasses.replace(m.transmission.data, value=value))
+    return dataclasses.replace(m, transmission=side, reflection=None, source="synthetic plain")
+
+
+def start_draft(values: dict):
+    from twin.calibrate import calibrated_draft
+    from weave.wif import read_wif
+
+    return calibrated_draft(read_wif(SAMPLES / "plain.wif"), values)
+
+
+@pytest.fixture(scope="module")
+def recovered(mi):
+    from twin.calibrate import CalibrationSettings, calibrate
+
+    start = {**TRUTH, "sigma_t": 5.0, "albedo": 0.6, "g": 0.3, "fill": 0.7}
+    return calibrate(synthetic(TRUTH), start_draft(start), free=("sigma_t", "albedo", "g", "fill"),
+                     settings=CalibrationSettings(**SMALL))
+
+
+def test01_known_parameters_are_recovered_within_3_standard_errors(recovered):
+    """σ_t, albedo and g of yarns of known size. (With the cover free as well, T up to 30° leaves a
+    long shallow valley, cover against σ_t and albedo, whose far end fits as well as the truth within
+    1 %: bench/bench_calibrate.py reports the covers with that caveat.)"""
+    for name in ("sigma_t", "albedo", "g"):
+        value, err = recovered.values[name], recovered.stderr[name]
+        assert recovered.determined(name), (name, recovered.identifiability["noise_ratio"], recovered.stderr)
+        assert abs(value - TRUTH[name]) <= 3 * err, f"{name}: {value:.4g} ± {err:.2g}, truth {TRUTH[name]}"
+    assert recovered.metrics["train"]["log10_rms"] < 3 * NOISE_LOG10
+    assert recovered.verdict() == "match"
+    assert recovered.metrics["held_out"]["points"] > 0  # 30° held out, predicted
+
+
+def test02_a_parameter_the_data_cannot_fix_is_flagged_and_given_no_value(recovered):
+    # at cover 0.45 the yarns stay round, far from the fill limit: the fill changes nothing
+    assert not recovered.determined("fill")
+    report = recovered.report()
+    assert report["parameters"]["fill"]["value"] is None and report["parameters"]["fill"]["determined"] is False
+    assert report["parameters"]["fill"]["value_written"] is not None
+    assert any("fill" in c for c in report["identifiability"]["weakly_determined"]
+               + report["identifiability"]["undetermined"]) or "fill" in \
+        report["identifiability"]["poorly_determined_parameters"] or not np.isfinite(recovered.stderr_jacobian["fill"])
+
+
+def test03_the_report_and_the_written_draft_hold_the_calibrated_values(recovered, tmp_path):
+    from weave.private_settings import settings
+    from weave.wif import read_wif
+    from weave.wif_writer import save_wif
+
+    report = json.loads(json.dumps(recovered.report(), default=float))
+    assert report["evaluations"] == len(recovered.trace) > 0
+    assert report["stopped"] == "time limit" or report["stopped"].startswith("refinement: ")
+    assert {"train", "held_out"} <= set(report["metrics"]) and "T" in report["hemispherical"]
+    assert len(report["seeds"]["runs"]) == SMALL["seeds"]
+    assert len(report["simulated"]["T"]["measured"]) == len(report["simulated"]["T"]["simulated"])
+    save_wif(recovered.draft, tmp_path / "twin.wif")
+    back = read_wif(tmp_path / "twin.wif")
+    config = settings(back)
+    assert config.warp.albedo == pytest.approx(recovered.values["albedo"], rel=1e-5)
+    assert config.weft.sigma_t_per_mm == pytest.approx(recovered.values["sigma_t"], rel=1e-5)
+    assert np.mean(back.warp_thickness_mm) / np.mean(back.warp_spacing_mm) == pytest.approx(
+        recovered.values["cover_warp"], rel=1e-4)
+
+
+def test04_a_draft_that_cannot_match_ends_in_a_misfit_report(mi):
+    from twin.calibrate import CalibrationSettings, calibrate
+
+    open_cloth = {**TRUTH, "cover_warp": 0.4, "cover_weft": 0.4, "sigma_t": 2.0}  # about 30 % open
+    opaque = {**TRUTH, "cover_warp": 1.0, "cover_weft": 1.0, "sigma_t": 40.0, "fill": 0.985}
+    small = {**SMALL, "design_points": 3, "search_evaluations": 8, "refine_evaluations": 4, "seeds": 1}
+    result = calibrate(synthetic(open_cloth), start_draft(opaque), free=("albedo", "g"),
+                       settings=CalibrationSettings(**small))
+    verdict = result.verdict()
+    assert verdict.startswith("misfit") and "hemispherical T" in verdict, verdict
+    assert result.metrics["train"]["log10_rms"] > 0.25
+
+
+def test05_a_measurement_without_transmission_is_refused_in_one_line(mi, tmp_path, capsys):
+    import re
+
+    from weave_sim_cli.main import main
+
+    text = MEASURED.read_text()
+    no_front_t = re.sub(r"<WavelengthData>(?:(?!</WavelengthData>).)*?Transmission Front.*?</WavelengthData>", "",
+                        text, count=1, flags=re.S)
+    bad = tmp_path / "no_transmission.xml"
+    bad.write_text(no_front_t)
+    out = tmp_path / "twin.wif"
+    assert main(["calibrate", str(bad), "--draft", str(SAMPLES / "plain.wif"), "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no front transmission block" in err[0] and str(bad) in err[0]
+    assert not out.exists() and not out.with_suffix(".json").exists()
+
+
+def test06_bad_options_are_refused(mi):
+    from twin.calibrate import CalibrationSettings, calibrate
+    from weave.errors import InputError
+
+    with pytest.raises(InputError, match="--free"):
+        calibrate(MEASURED, SAMPLES / "plain.wif", free=("thickness",))
+    with pytest.raises(InputError, match="--train-max"):
+        calibrate(MEASURED, SAMPLES / "plain.wif", settings=CalibrationSettings(train_max_deg=60, incidence_max_deg=50))
