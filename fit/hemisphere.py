@@ -4,6 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Quadrature nodes per dimension of a directional-hemispherical integral (nodes × 2 nodes per axis).
+HEMISPHERE_NODES = 96
+#: Nodes of the energy closure of a Klems matrix (:func:`fit.klems.model_matrix`, 2320 directions):
+#: against 96 they change a unit lobe's integral by at most 9e-5 (g −0.5 to 0.99, η up to 1, κ up to 1)
+#: and a unit streak's by 5.5e-4, at a quarter of the cost.
+KLEMS_CLOSURE_NODES = 48
+
 
 def unit_gauss_legendre(nodes: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss–Legendre points and weights (nodes,) on [0, 1] (the weights sum to 1)."""

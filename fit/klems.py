@@ -80,6 +80,7 @@ from pathlib import Path
 import numpy as np
 
 from fit.sweep_data import SweepData
+from fit.hemisphere import KLEMS_CLOSURE_NODES
 from fit.klems_basis import FULL, FULL_NAME, KlemsBasis
 from weave.errors import InputError
 from weave.frame import angles
@@ -519,7 +520,8 @@ def model_matrix(model, params, side: str = "T", face: str = "front", basis: Kle
         f = model.evaluate(params, np.repeat(incident[i], n * q, axis=0), out_flat)
         matrix[:, i] = np.einsum("pnq,pnq->n", weights[i], f.reshape(p, n, q))
     # energy closure on the diagonal (see above)
-    total = (model.hemispherical(params, incident.reshape(-1, 3), warn=False).reshape(n, p) * iw).sum(axis=1)
+    total = (model.hemispherical(params, incident.reshape(-1, 3), warn=False, nodes=KLEMS_CLOSURE_NODES)
+             .reshape(n, p) * iw).sum(axis=1)
     lam = basis.projected_solid_angle
     diagonal = np.arange(n)
     matrix[diagonal, diagonal] += (total - lam @ matrix) / lam

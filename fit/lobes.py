@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fit.hemisphere import hemisphere_sum, unit_gauss_legendre
+from fit.hemisphere import HEMISPHERE_NODES, hemisphere_sum, unit_gauss_legendre
 from fit.hg import hg_derivatives, hg_inverse_cdf
 
 
@@ -83,7 +83,8 @@ def lobe_in_frame(a, b, c, g, eta=None):
     return p * jac, dp_dg * jac, dp_dmu * dmu * jac + p * djac
 
 
-def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = 96, power: float = 1.0) -> np.ndarray:
+def hemispherical_lobe(axis, g, eta=None, side: str = "T", nodes: int = HEMISPHERE_NODES,
+                       power: float = 1.0) -> np.ndarray:
     """∫ lobe(ω) |cos ϑ_ω|^power dω over the outgoing hemisphere (back for T, front for R;
     ϑ_ω the polar angle of ω from the normal).
 

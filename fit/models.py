@@ -40,6 +40,7 @@ from functools import cached_property
 import numpy as np
 
 from fit.direction_pairs import DirectionPairs
+from fit.hemisphere import HEMISPHERE_NODES
 from fit.lobes import hemispherical_lobe, lobe_in_frame
 from fit.streaks import YARN_AXES, hemispherical_streak, streak
 
@@ -184,24 +185,25 @@ class Model:
         """The model as a sum of lobes: list of (weight (m,), axis (m, 3), g, eta), and a Lambertian weight (m,)."""
         raise NotImplementedError
 
-    def hemispherical(self, params, incident, warn: bool = True) -> np.ndarray:
+    def hemispherical(self, params, incident, warn: bool = True, nodes: int = HEMISPHERE_NODES) -> np.ndarray:
         """Directional-hemispherical integral ∫ f |cos ϑ_o| dω_o over the model's side, (m,).
 
+        ``nodes``: quadrature nodes per dimension of each lobe and streak (nodes × 2 nodes).
         Warns (RuntimeWarning) where it exceeds 1: such parameters create energy.
         """
         incident = np.atleast_2d(np.asarray(incident, dtype=float))
-        total = self.hemispherical_terms(np.asarray(params, dtype=float), incident)
+        total = self.hemispherical_terms(np.asarray(params, dtype=float), incident, nodes)
         if warn and np.any(total > 1.0 + 1e-9):
             warnings.warn(f"model {self.name}: directional-hemispherical integral up to {total.max():.4g} > 1 "
                           "(the parameters create energy)", RuntimeWarning, stacklevel=2)
         return total
 
-    def hemispherical_terms(self, params, incident) -> np.ndarray:
+    def hemispherical_terms(self, params, incident, nodes: int = HEMISPHERE_NODES) -> np.ndarray:
         """The integral without the warning (m,): by default the sum over :meth:`components`."""
         lobes, lambert = self.components(params, incident)
         total = np.array(lambert, dtype=float, copy=True)
         for weight, axis, g, eta in lobes:
-            total += weight * hemispherical_lobe(axis, g, eta, side=self.side)
+            total += weight * hemispherical_lobe(axis, g, eta, side=self.side, nodes=nodes)
         return total
 
     # -- coordinates ------------------------------------------------------------------
@@ -509,7 +511,7 @@ class TwoLobeStreak(Model):
         rows *= mask
         return f, rows.T
 
-    def hemispherical_terms(self, params, incident) -> np.ndarray:
+    def hemispherical_terms(self, params, incident, nodes: int = HEMISPHERE_NODES) -> np.ndarray:
         params = np.asarray(params, dtype=float)
         i = self.param_index
         power = 1.0 + params[i["kappa"]]
@@ -517,10 +519,10 @@ class TwoLobeStreak(Model):
         total = np.zeros(len(incident))
         for amp, g, eta in self._LOBES:
             total += params[i[amp]] * hemispherical_lobe(axis, float(params[i[g]]), float(params[i[eta]]),
-                                                        side=self.side, power=power)
+                                                        side=self.side, power=power, nodes=nodes)
         for amp, width, forward, name in self._STREAKS:
             total += params[i[amp]] * hemispherical_streak(name, axis, float(params[i[width]]), float(params[i[forward]]),
-                                                          side=self.side, power=power)
+                                                          side=self.side, power=power, nodes=nodes)
         return total
 
     def canonical(self, params) -> np.ndarray:

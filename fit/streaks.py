@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import ndtr, ndtri
 
-from fit.hemisphere import hemisphere_sum, unit_gauss_legendre
+from fit.hemisphere import HEMISPHERE_NODES, hemisphere_sum, unit_gauss_legendre
 
 SQRT_2PI = np.sqrt(2.0 * np.pi)
 YARN_AXES = {"x": 0, "y": 1}
@@ -74,7 +74,7 @@ def streak(t, t0, w, cos_dpsi, r):
 
 
 def hemispherical_streak(axis: str, straight, w, r, side: str = "T", power: float = 1.0,
-                         nodes: int = 96) -> np.ndarray:
+                         nodes: int = HEMISPHERE_NODES) -> np.ndarray:
     """∫ S(ω) |cos ϑ_ω|^power dω over the outgoing hemisphere (back for T, front for R;
     ϑ_ω the polar angle of ω from the normal), (m,).
 
