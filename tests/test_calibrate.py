@@ -140,3 +140,19 @@ def test06_bad_options_are_refused(mi):
         calibrate(MEASURED, SAMPLES / "plain.wif", free=("thickness",))
     with pytest.raises(InputError, match="--train-max"):
         calibrate(MEASURED, SAMPLES / "plain.wif", settings=CalibrationSettings(train_max_deg=60, incidence_max_deg=50))
+
+
+def test07_the_twin_as_a_klems_file_reads_back_and_fits_beside_the_measurement(recovered, tmp_path):
+    from fit.klems import read_klems
+    from twin.twin_klems import macroscopic_pair, twin_klems_xml
+
+    path = tmp_path / "twin.xml"
+    path.write_text(twin_klems_xml(recovered))
+    bsdf = read_klems(path)
+    side = recovered.measurement.transmission
+    simulated = recovered.final["prediction"]["T"].value
+    block = bsdf.block("T", "front", "visible")
+    np.testing.assert_allclose(block[side.data.meta["outgoing_patch"], side.data.meta["incident_patch"]],
+                               simulated, rtol=1e-6, atol=1e-12)
+    pair = macroscopic_pair(MEASURED, path, incidence_max_deg=SMALL["incidence_max_deg"])
+    assert set(pair["measured"]) == set(pair["twin"]) and np.isfinite(pair["log10_rms"]["twin"])

@@ -75,6 +75,8 @@ class Measurement:
     reflection : SideData or None
     projected_solid_angle : (C,) float or None
         Λ of each outgoing Klems patch (hemispherical sums); None for a sweep.
+    basis : fit.klems_basis.KlemsBasis or None
+        The Klems file's angle basis; None for a sweep.
     """
 
     source: str
@@ -84,6 +86,7 @@ class Measurement:
     transmission: SideData
     reflection: SideData | None
     projected_solid_angle: np.ndarray | None = None
+    basis: object = None
 
     def hemispherical(self, values, side: str = "T") -> np.ndarray | None:
         """Σ_o Λ_o f(o, i) per light from per-point values of a side (NaN where a light has no
@@ -144,7 +147,8 @@ def _klems(path: Path, incidence_max_deg: float) -> Measurement:
         reflection = side_data(read_klems_sweep(bsdf, "R", "front", incidence_max_deg=incidence_max_deg,
                                                 averaging="centre"), "R")
     return Measurement(source=str(path), kind="klems", lights=lights, incidence_deg=basis.polar_deg[patches],
-                       transmission=side_data(t, "T"), reflection=reflection, projected_solid_angle=lam)
+                       transmission=side_data(t, "T"), reflection=reflection, projected_solid_angle=lam,
+                       basis=basis)
 
 
 def _unique_rows(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,9 @@ EPILOG = """examples:
 Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics) and
 CALIBRATED.json beside it: parameters with standard errors and determined flags, log10 RMS on the
 training and held-out incidences, hemispherical T (and R) per incidence against the measurement,
-the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason."""
+the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason;
+for a Klems measurement also CALIBRATED.twin.xml (the twin in the measurement's layout, for fit and
+compare) and, in the report, the two-lobe model fitted to the measurement and to the twin side by side."""
 
 
 def register(subparsers) -> None:
@@ -53,6 +55,7 @@ def run(args) -> int:
     import dataclasses
 
     from twin.calibrate import CalibrationSettings, calibrate
+    from twin.twin_klems import macroscopic_pair, twin_klems_xml
     from weave.atomic import check_writable, write_text
     from weave.wif_writer import write_wif
 
@@ -61,7 +64,8 @@ def run(args) -> int:
             raise InputError("no such file", file=path)
     output = Path(args.output)
     report_path = output.with_suffix(".json")
-    for path, option in ((output, "-o"), (report_path, "-o"), *(((args.plot, "--plot"),) if args.plot else ())):
+    for path, option in ((output, "-o"), (report_path, "-o"), (output.with_suffix(".twin.xml"), "-o"),
+                         *(((args.plot, "--plot"),) if args.plot else ())):
         check_writable(path, section=option)
     if args.max_seconds is not None and not args.max_seconds > 0:
         raise InputError(f"--max-seconds must be positive, not {args.max_seconds}", section="--max-seconds")
@@ -72,6 +76,12 @@ def run(args) -> int:
         result = calibrate(args.measured, args.draft, free=free, settings=settings, variant=args.variant,
                            progress=progress)
     report = result.report()
+    twin_text = twin_klems_xml(result)
+    if twin_text is not None:  # the twin as a Klems file, and the macroscopic model fitted to both
+        twin_path = output.with_suffix(".twin.xml")
+        write_text(twin_path, twin_text)
+        report["twin_klems"] = str(twin_path)
+        report["macroscopic"] = macroscopic_pair(args.measured, twin_path, args.incidence_max)
     write_text(report_path, json.dumps(report, indent=1, allow_nan=False, default=_plain) + "\n")
     write_text(output, write_wif(result.draft))
     if args.plot:
@@ -79,6 +89,14 @@ def run(args) -> int:
 
         plot_calibration(result, args.plot, title=f"{Path(args.measured).name} with {Path(args.draft).name}")
     print(_summary(result, output, report_path))
+    if "macroscopic" in report:
+        pair = report["macroscopic"]
+        print(f"  {pair['model']} fitted to both: log10 RMS measured {pair['log10_rms']['measured']:.3f}, twin "
+              f"{pair['log10_rms']['twin']:.3f}; " + ", ".join(
+                  f"{name} {pair['measured'][name]['value']:.3g} / {pair['twin'][name]['value']:.3g}"
+                  for name in pair["measured"] if pair["measured"][name]["value"] is not None
+                  and pair["twin"].get(name, {}).get("value") is not None)
+              + f" (measured / twin; {report['twin_klems']})")
     return 0
 
 
