@@ -64,7 +64,7 @@ def main(argv=None) -> int:
         report = result.report()
         stem = args.out / f"calibrate_{name}"
         report.pop("simulated")  # every point (3 MB): what weave-sim calibrate's CALIBRATED.json holds besides
-        stem.with_suffix(".json").write_text(json.dumps(report, indent=1, default=float) + "\n")
+        stem.with_suffix(".json").write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
         save_wif(result.draft, stem.with_suffix(".wif"))
         plot_calibration(result, stem.with_suffix(".png"), title=f"{measured} with {draft}")
         hemi = result.hemispherical.get("T", {})

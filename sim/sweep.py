@@ -81,7 +81,6 @@ DEFAULT_LIGHTS = "shared"  # one walk serves every light (sim.tracer.trace, ligh
 #: walks serves every light (one batch of a real draft about 1-2 s on 2 cores), with separate
 #: lights each light gets its own (48 x as many walks at OGM-3).
 BATCH_PHOTONS = {"shared": 16384, "separate": 1024}
-DEFAULT_BATCH_PHOTONS = BATCH_PHOTONS[DEFAULT_LIGHTS]
 SIGNAL_FRACTION = 0.01  # points below this fraction of the peak scattered value do not steer --rel-error
 TRUNCATION_REMEDY = ("lower the yarns' albedo (--albedo) or σ_t (--sigma-t), or raise the tracer's "
                      "collision bound (sim.tracer.MAX_COLLISIONS)")  # what a refused sweep is told
@@ -398,8 +397,9 @@ def run_settings(preset: Preset, side: str, seed: int, batch_photons: int, estim
 
 
 SETTING_NAMES = {"preset": "preset", "side": "--side", "seed": "--seed", "batch_photons": "photons per batch",
-                 "estimator": "estimator", "lights": "light sharing (lights=)", "instrument": "instrument (--aperture-deg, --source-radius-deg, "
-                 "--dynamic-range-db)", "ballistic_rays": "ballistic rays", "tallied": "tallied fields"}
+                 "estimator": "estimator", "lights": "light sharing (--lights)",
+                 "instrument": "instrument (--aperture-deg, --source-radius-deg, --dynamic-range-db)",
+                 "ballistic_rays": "ballistic rays", "tallied": "tallied fields"}
 
 
 def check_resume(state: SweepState, settings: dict, fabric_id=None, *, where: str = "") -> None:

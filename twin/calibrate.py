@@ -227,7 +227,6 @@ class Prediction:
 
     value: np.ndarray
     stderr: np.ndarray
-    t_ballistic: np.ndarray  # per simulated light
 
 
 class Simulator:
@@ -236,19 +235,16 @@ class Simulator:
     def __init__(self, draft: Draft, measurement: Measurement, settings: CalibrationSettings,
                  variant: str | None = None):
         self.draft, self.measurement, self.settings, self.variant = draft, measurement, settings, variant
-        self.evaluations = 0
 
     def simulate(self, values: dict, lights: np.ndarray, walks: int, seed: int,
                  reflection: bool = False) -> dict:
         """``{"T": Prediction, "R": Prediction}`` (R only when asked and measured) for ``lights`` (indices)."""
         from sim.ballistic import ballistic_transmittance
         from sim.pipeline import prepare_fabric
-        from sim.tracer import trace
+        from sim.tracer import trace  # loads Dr.Jit: here, so that `weave-sim calibrate --help` does not
 
         m = self.measurement
-        sides = {"T": m.transmission}
-        if reflection and m.reflection is not None:
-            sides["R"] = m.reflection
+        sides = {name: m.side(name) for name in (("T", "R") if reflection else ("T",)) if m.side(name) is not None}
         draft = calibrated_draft(self.draft, values)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -257,7 +253,6 @@ class Simulator:
         tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed), lights="shared",
                       nee_cameras=min(self.settings.nee_cameras, len(cams)))
         t_b = np.asarray(ballistic_transmittance(fabric.scene, m.lights[lights], self.settings.ballistic_rays))
-        self.evaluations += 1
         local = np.full(len(m.lights), -1)
         local[lights] = np.arange(len(lights))
         out, offset = {}, 0
@@ -271,7 +266,7 @@ class Simulator:
             value, err = np.full(li.size, np.nan), np.full(li.size, np.nan)
             value[ok] = f[li[ok], side.camera_index[ok]] + side.ballistic_weight[ok] * t_b[li[ok]]
             err[ok] = e[li[ok], side.camera_index[ok]]
-            out[name] = Prediction(value=value, stderr=err, t_ballistic=t_b)
+            out[name] = Prediction(value=value, stderr=err)
         return out
 
 
@@ -413,14 +408,30 @@ class CalibrationResult:
                             "seed_std": (self.seeds.get("parameter_std") or {}).get(name) if free else None,
                             "determined": self.determined(name) if free else None, "free": free,
                             "unit": p.unit, "what": p.what, "bounds": [p.lower, p.upper]}
-        return {"measurement": self.measurement.source, "kind": self.measurement.kind,
-                "draft": self.draft.source, "verdict": self.verdict(), "parameters": params, "identifiability": self.identifiability,
-                "metrics": self.metrics, "hemispherical": self.hemispherical, "seeds": self.seeds,
-                "search": {"stages": [dataclasses.asdict(s) for s in self.stages], "trace": self.trace,
-                           "lights": _light_list(self.measurement, self.final["search_lights"])},
-                "evaluations": len(self.trace), "seconds": self.seconds, "stopped": self.stopped,
-                "settings": dataclasses.asdict(self.settings), "notes": self.notes,
-                "simulated": self.final["table"]}
+        return _json_ready({
+            "measurement": self.measurement.source, "kind": self.measurement.kind, "draft": self.draft.source,
+            "verdict": self.verdict(), "parameters": params, "identifiability": self.identifiability,
+            "metrics": self.metrics, "hemispherical": self.hemispherical, "seeds": self.seeds,
+            "search": {"stages": [dataclasses.asdict(s) for s in self.stages], "trace": self.trace,
+                       "lights": _light_list(self.measurement, self.final["search_lights"])},
+            "evaluations": len(self.trace), "seconds": self.seconds, "stopped": self.stopped,
+            "settings": dataclasses.asdict(self.settings), "notes": self.notes, "simulated": self.final["table"]})
+
+
+def _json_ready(value):
+    """``value`` with numpy scalars and arrays as Python numbers and lists, and non-finite numbers
+    (an undetermined parameter's infinite standard error) as None: strict JSON."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def _light_list(measurement: Measurement, lights) -> list:
@@ -593,7 +604,8 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
              else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
     table = _table(measurement, final)
     return CalibrationResult(draft=calibrated_draft(draft, values), values=values, free=free, stderr=stderr,
-                             stderr_jacobian=stderr_jacobian, identifiability=ident, metrics=figures, hemispherical=hemi, seeds=seeds,
+                             stderr_jacobian=stderr_jacobian, identifiability=ident, metrics=figures,
+                             hemispherical=hemi, seeds=seeds,
                              stages=stages, trace=trace_log, final={"search_lights": lights, "table": table,
                                                                     "prediction": final},
                              seconds=time.perf_counter() - start, stopped=stopped, settings=settings,
@@ -634,9 +646,7 @@ def _bobyqa(f, x0, max_evaluations: int, step: float):
     try:
         opt.optimize(np.clip(np.asarray(x0, dtype=float), 1e-6, 1 - 1e-6))
         code = opt.last_optimize_result()
-    except TimeUp:
-        raise
-    except nlopt.RoundoffLimited:
+    except nlopt.RoundoffLimited:  # TimeUp from ``f`` passes through to the caller
         code = nlopt.ROUNDOFF_LIMITED
     reasons = {nlopt.MAXEVAL_REACHED: "evaluation limit", nlopt.XTOL_REACHED: "step below tolerance",
                nlopt.FTOL_REACHED: "objective change below tolerance", nlopt.ROUNDOFF_LIMITED: "roundoff",
@@ -668,7 +678,7 @@ def _hemispherical(measurement: Measurement, final: dict) -> dict:
     """Hemispherical T (and R) per incidence ring, measured against simulated (Klems files)."""
     out = {}
     for side in ("T", "R"):
-        data = measurement.transmission if side == "T" else measurement.reflection
+        data = measurement.side(side)
         if data is None or side not in final:
             continue
         measured = measurement.hemispherical(data.data.value, side)
@@ -688,8 +698,7 @@ def _table(measurement: Measurement, final: dict) -> dict:
     """The final simulated values per side, point by point beside the measured ones."""
     out = {}
     for side, pred in final.items():
-        data = measurement.transmission if side == "T" else measurement.reflection
-        d = data.data
+        d = measurement.side(side).data
         out[side] = {"light_incidence_deg": (90.0 - d.light_elevation_deg).round(4).tolist(),
                      "light_azimuth_deg": d.light_azimuth_deg.round(4).tolist(),
                      "camera_elevation_deg": d.camera_elevation_deg.round(4).tolist(),

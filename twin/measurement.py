@@ -88,10 +88,14 @@ class Measurement:
     projected_solid_angle: np.ndarray | None = None
     basis: object = None
 
+    def side(self, name: str) -> SideData | None:
+        """The measured side ``"T"`` or ``"R"`` (None: the file has no reflection)."""
+        return self.transmission if name == "T" else self.reflection
+
     def hemispherical(self, values, side: str = "T") -> np.ndarray | None:
         """Σ_o Λ_o f(o, i) per light from per-point values of a side (NaN where a light has no
         points); None without patch solid angles (a sweep)."""
-        data = self.transmission if side == "T" else self.reflection
+        data = self.side(side)
         if self.projected_solid_angle is None or data is None:
             return None
         out = np.full(len(self.lights), np.nan)

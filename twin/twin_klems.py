@@ -28,7 +28,7 @@ def twin_klems_xml(result) -> str | None:
     n = m.basis.size
     blocks = {}
     for side, pred in result.final["prediction"].items():
-        data = (m.transmission if side == "T" else m.reflection).data
+        data = m.side(side).data
         matrix = np.zeros((n, n))
         matrix[data.meta["outgoing_patch"], data.meta["incident_patch"]] = np.nan_to_num(np.maximum(pred.value, 0.0))
         blocks[(side, "front")] = matrix

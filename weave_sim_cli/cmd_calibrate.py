@@ -82,7 +82,7 @@ def run(args) -> int:
         write_text(twin_path, twin_text)
         report["twin_klems"] = str(twin_path)
         report["macroscopic"] = macroscopic_pair(args.measured, twin_path, args.incidence_max)
-    write_text(report_path, json.dumps(report, indent=1, allow_nan=False, default=_plain) + "\n")
+    write_text(report_path, json.dumps(report, indent=1, allow_nan=False) + "\n")
     write_text(output, write_wif(result.draft))
     if args.plot:
         from twin.calibration_plot import plot_calibration
@@ -98,21 +98,6 @@ def run(args) -> int:
                   and pair["twin"].get(name, {}).get("value") is not None)
               + f" (measured / twin; {report['twin_klems']})")
     return 0
-
-
-def _plain(value):
-    """JSON for numpy scalars and arrays (NaN and infinities as null)."""
-    import math
-
-    import numpy as np
-
-    if isinstance(value, np.ndarray):
-        return [_plain(v) for v in value.tolist()]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    raise TypeError(f"not JSON: {type(value).__name__}")
 
 
 class _progress:
