@@ -27,6 +27,12 @@ INV_GOLDEN = (5 ** 0.5 - 1) / 2
 #: the Monte Carlo error of a default sweep; the cost is linear in N (bench/bench_sweep.py
 #: reports it as ``ballistic``).
 DEFAULT_BALLISTIC_RAYS = 16384
+#: A lattice ray stops once its transmittance falls below this (optical depth 16): each ray's
+#: value is then low by less than 1.2e-7, T_b by less than that, far below the lattice's error at
+#: any N used here (about 1/N). Against the shadow rays' depth 40 (:data:`sim.shadow.TR_CUTOFF`)
+#: it makes the Klems export's 1305 patch directions 1.46x faster (grazing rays cross many
+#: yarns) and moved T_b by at most 1.3e-8 on a dense 4 x 6 draft (2026-12-17).
+BALLISTIC_CUTOFF = 1.2e-7
 
 
 def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BALLISTIC_RAYS) -> np.ndarray:
@@ -70,6 +76,7 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BAL
     t = (k + 0.5) * INV_GOLDEN
     y = mi.Float((t - dr.floor(t)) * ly)
     d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
-    tr, _ = transmittance(geo, mi.Point3f(x, y, geo.z_top), d, mi.UInt32(geo.empty), mi.Bool(True))
+    tr, _ = transmittance(geo, mi.Point3f(x, y, geo.z_top), d, mi.UInt32(geo.empty), mi.Bool(True),
+                          cutoff=BALLISTIC_CUTOFF)
     dr.eval(tr)
     return tr.numpy().astype(np.float64).reshape(n_lights, per).mean(axis=1)

@@ -29,11 +29,16 @@ from weave.analysis import cover_factor
 from weave.defaults import DefaultWarning, describe_defaults
 from weave.draft import Draft
 from weave.errors import InputError
+from weave.last_build import LastBuild, digest
 from weave.private_settings import WeaveSimSettings, override, settings
 from weave.tile import Tile
 from weave.wif import read_wif
 
 SYSTEMS = ("warp", "weft")
+#: The last fabric's tile and tracer scene, keyed by the tile's inputs, the yarn optics and the
+#: variant: inside :func:`weave.last_build.reusing`, ``weave-sim run``'s simulate stage and its
+#: Klems export build them once.
+_LAST_SCENE = LastBuild()
 OPTICS_FIELDS = tuple(f.name for f in dataclasses.fields(YarnOptics))
 
 
@@ -170,6 +175,9 @@ class PreparedFabric:
     defaults : dict
         What the draft left unsaid and was assumed (:func:`weave.defaults.describe_defaults`);
         the sidecar's ``fabric.defaults``.
+    reused : bool
+        The tile and scene are those of the previous call with the same inputs (:data:`_LAST_SCENE`;
+        ``timings`` then gives 0 s for ``geometry`` and ``scene``).
     """
 
     draft: Draft
@@ -180,6 +188,7 @@ class PreparedFabric:
     variant: str
     timings: dict = field(default_factory=dict)
     defaults: dict = field(default_factory=dict)
+    reused: bool = False
 
     def fingerprint(self) -> str:
         """A digest of what fixes the traced numbers: the tile (every yarn's mesh, period, z range,
@@ -280,22 +289,32 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     timings["read"] = time.perf_counter() - t0
 
     from sim.scene import build_scene
-    from weave.geometry import tile_from_draft
+    from weave.geometry import build_tile, draft_tile_arguments
 
-    t0 = time.perf_counter()
     limits = {}
     if max_memory_gb is not None:
         memory = memory_plan(max_memory_gb)
         limits = dict(max_triangles=memory.max_triangles, max_crossings=memory.max_crossings,
                       limit_note=memory.note)
-    tile = tile_from_draft(draft, tolerance_mm=tolerance_mm, **limits)
-    timings["geometry"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    tile_arguments = draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **limits)
     yarn_optics = optics_from_settings(config)
-    scene = build_scene(tile, yarn_optics)
-    timings["scene"] = time.perf_counter() - t0
+    key = digest(*(v for _, v in sorted(tile_arguments.items()) if isinstance(v, np.ndarray)),
+                 {k: v for k, v in tile_arguments.items() if not isinstance(v, np.ndarray)},
+                 {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant)
+    cached = _LAST_SCENE.get(key)  # drops a different fabric's scene before this one is built
+    if cached is not None:
+        tile, scene = cached
+        timings.update(geometry=0.0, scene=0.0)
+    else:
+        t0 = time.perf_counter()
+        tile = build_tile(**tile_arguments)
+        timings["geometry"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        scene = build_scene(tile, yarn_optics)
+        timings["scene"] = time.perf_counter() - t0
+        _LAST_SCENE.put(key, (tile, scene))
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,
-                          variant=variant, timings=timings, defaults=defaults)
+                          variant=variant, timings=timings, defaults=defaults, reused=cached is not None)
 
 
 def mean_optical_depth(draft: Draft, optics: Mapping) -> float:

@@ -23,7 +23,7 @@ TR_CUTOFF = float(np.exp(-40.0))
 
 
 @dr.syntax
-def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0.0):
+def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0.0, cutoff: float = TR_CUTOFF):
     """Transmittance from ``p`` (in ``medium``) along unit ``d`` to outside the cloth.
 
     Parameters
@@ -44,6 +44,9 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
         rays deep in the cloth stop early. Without it the result is deterministic.
     roulette_below : float
         Threshold of the roulette (fixed while the kernel is traced).
+    cutoff : float
+        Without roulette, a ray stops (transmittance 0) once its transmittance falls below
+        this (default :data:`TR_CUTOFF`): the result is low by less than ``cutoff``.
 
     Returns
     -------
@@ -70,7 +73,7 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
             tr = dr.select(roulette, dr.select(survive, roulette_below, 0.0), tr)
             alive &= ~roulette | survive
         else:
-            opaque = tr < TR_CUTOFF
+            opaque = tr < cutoff
             tr = dr.select(opaque, 0.0, tr)
             alive &= ~opaque
     return tr, segments

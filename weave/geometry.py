@@ -29,6 +29,8 @@ spacing into a :class:`weave.tile.Tile` (frame and contract in :mod:`weave.tile`
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -39,6 +41,7 @@ from weave.atomic import atomic_path
 from weave.centerline import CrimpProfile, neighbour_pitches, thread_centres
 from weave.clearance import CrossingSamples, mesh_overlap_depth
 from weave.errors import InputError
+from weave.last_build import LastBuild, digest
 from weave.mesh import predict_triangles, tessellate
 from weave.section import FILL, RadiusField
 from weave.tile import Tile, Yarn
@@ -64,6 +67,10 @@ _OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "fill", "seed", "
 MAX_SEPARATION_RAISES = 3
 #: Plateau half-length around a crossing, as a fraction of the crossing thread's half-width.
 PLATEAU_FRACTION = 0.5
+#: The last tile built, keyed by everything that fixes its meshes (the tolerance after any
+#: coarsening by a budget): inside :func:`weave.last_build.reusing` (``weave-sim run``'s stages)
+#: the same tile is built once.
+_LAST_TILE = LastBuild()
 
 
 @dataclass
@@ -96,6 +103,9 @@ class GeometryReport:
         The tolerance asked for where ``max_triangles`` made it coarser (else 0).
     seconds : dict of str -> float
         Wall time of each stage.
+    reused : bool
+        The meshes are those of the previous build with the same inputs (:data:`_LAST_TILE`);
+        ``seconds`` is that build's.
     """
 
     triangles: dict = field(default_factory=dict)
@@ -110,6 +120,7 @@ class GeometryReport:
     triangles_predicted: int = 0
     tolerance_coarsened_from_mm: float = 0.0
     seconds: dict = field(default_factory=dict)
+    reused: bool = False
 
 
 def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
@@ -226,6 +237,13 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
                                    limit_note, report)
     report.seconds["sections and crimp"] = time.perf_counter() - clock
 
+    key = digest(inter, warp_d, warp_s, weft_d, weft_s, cv_w, cv_f,
+                 [float(ell_w), float(ell_f), float(fill_w), float(fill_f), int(seed), bool(crimp), bool(flatten),
+                  float(tol)])
+    cached = _LAST_TILE.get(key)
+    if cached is not None:
+        tile, built = cached
+        return tile, dataclasses.replace(copy.deepcopy(built), reused=True)
     for _ in range(MAX_SEPARATION_RAISES + 1):
         warp.amplitude = alpha * separation
         weft.amplitude = (1.0 - alpha) * separation
@@ -249,6 +267,7 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     z = np.concatenate([y.mesh.vertices[:, 2] for y in yarns])
     tile = Tile(yarns=yarns, period=np.array([weft.length, warp.length]),
                 z_range=np.array([z.min(), z.max()]), interlacement=inter, tolerance_mm=tol)
+    _LAST_TILE.put(key, (tile, report))
     return tile, report
 
 

@@ -14,8 +14,9 @@ Stages, each the same code as its own subcommand (so they cannot drift apart):
 7. ``export --format klems`` -> ``DIR/klems.xml``: the LBNL BSDF file for WINDOW/pywincalc, Radiance
    and EnergyPlus (with ``--side both`` all four blocks; with ``T`` transmission only; none for ``R``)
 
-Every file is written whole or not at all; a failing stage stops the run with its
-own message and exit status, leaving the earlier stages' files in place.
+The stages run in one process and build the draft's tile and tracer scene once
+(:func:`weave.last_build.reusing`). Every file is written whole or not at all; a failing
+stage stops the run with its own message and exit status, leaving the earlier stages' files in place.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from pathlib import Path
 
 from weave.atomic import check_writable, write_text
 from weave.errors import InputError
+from weave.last_build import reusing
 
 EPILOG = """examples:
   weave-sim run wif_samples/plain.wif -o out/plain
@@ -114,14 +116,15 @@ def run(args) -> int:
     for line in optics_lines(json.loads(buffer.getvalue())):  # what the file left unsaid and was assumed
         print(f"        {line}")
 
-    for number, (name, argv) in enumerate(stages, start=2):
-        t0 = time.perf_counter()
-        print(f"[{number}/{total}] {name:<9} weave-sim {' '.join(argv)}", flush=True)
-        stage = parser.parse_args(argv)
-        status = stage.func(stage)
-        if status:
-            return status
-        print(f"          ({time.perf_counter() - t0:.1f} s)", flush=True)
+    with reusing():  # the tile and scene built once, shared by geometry, simulate and the Klems export
+        for number, (name, argv) in enumerate(stages, start=2):
+            t0 = time.perf_counter()
+            print(f"[{number}/{total}] {name:<9} weave-sim {' '.join(argv)}", flush=True)
+            stage = parser.parse_args(argv)
+            status = stage.func(stage)
+            if status:
+                return status
+            print(f"          ({time.perf_counter() - t0:.1f} s)", flush=True)
     klems = ("; klems.xml: the BSDF for WINDOW/pywincalc, Radiance, EnergyPlus"
              if any(name == "klems" for name, _ in stages) else "")
     print(f"run: all outputs in {out}/ (sweep.png: the sweep; fit.png: the fitted model; params.md: the table"
