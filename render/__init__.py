@@ -1,0 +1,23 @@
+"""Rendering with the fitted BSSTDF: the ``weave_bsstdf`` Mitsuba plugin and curtain scenes.
+
+Reads PARAMS.json files as any user does (:mod:`render.model_terms`); nothing upstream
+imports this package. Importing it registers the plugin for the current Mitsuba variant,
+if one is set; :func:`render.bsdf.register` does it once a variant is chosen later.
+"""
+
+from render.bsdf import PLUGIN_NAME, parse_ballistic, register
+
+
+def _register_if_variant_set() -> None:
+    from sim.variant import prepare_llvm
+
+    prepare_llvm()  # before Dr.Jit first loads: it must pick libLLVM >= 16
+    import mitsuba as mi
+
+    if mi.variant() is not None:
+        register()
+
+
+_register_if_variant_set()
+
+__all__ = ["PLUGIN_NAME", "parse_ballistic", "register"]

@@ -1,0 +1,288 @@
+"""``weave_bsstdf``: the fitted BSSTDF of a woven sheet as a Mitsuba 3 BSDF plugin.
+
+Load it as ``{"type": "weave_bsstdf", "transmission": "T.params.json", "reflection":
+"R.params.json", "ballistic": "0:0.33, 30:0.29, 60:0.12, 90:0"}`` (every entry optional)
+once :func:`register` has run for the current variant (importing :mod:`render` does it when a
+variant is set). The sheet is thin and two-sided, with no refraction:
+
+* the local frame is the shading frame: z the sheet's front normal, x the mesh's u
+  direction = the weft (SPEC.md: weft along x), y the warp;
+* transmission, for directions on opposite sides: the one on the front is the model's light
+  direction ω_i, the other its camera direction ω_o, f = f_T(ω_i, ω_o). Light from the back
+  thus gets the front model's reciprocal, f_T,back(ω_i, ω_o) = f_T(ω_o, ω_i), which is what
+  a Klems export's back block holds too, and the plugin is reciprocal for every model;
+* reflection, for directions on one side: the fitted reflect-lobe, the back side mirrored
+  from the front (one fit describes both faces);
+* ``ballistic``: the unscattered straight-through part T_b(ϑ) as a Null (pass-through)
+  component, linear in the polar angle ϑ (degrees) between the listed points.
+
+Mitsuba's ``eval`` returns f |cos ϑ_o| with ϑ_o the angle of ``wo``; ``sample`` picks a term
+with probability proportional to its weight at the known direction (the ballistic part by
+T_b), then samples that term's density exactly (:mod:`render.lobes`), folded onto the half
+where the term's side lives (a lobe's tail past the sheet's plane is mirrored back, so no
+sample is wasted); ``pdf`` is that mixture's density, zero where f is. Units: f in sr⁻¹, angles in degrees in the properties.
+"""
+
+from __future__ import annotations
+
+import math
+
+from render.model_terms import SideModel, load_side_model
+from weave.errors import InputError
+
+PLUGIN_NAME = "weave_bsstdf"
+_registered: set[str] = set()
+
+
+def parse_ballistic(text: str) -> list[tuple[float, float]]:
+    """``"ϑ:T_b, ϑ:T_b, ..."`` (degrees, ascending, in [0, 90]; T_b in [0, 1]) as a list of pairs.
+
+    A single number is a constant T_b at every angle.
+
+    >>> parse_ballistic("0:0.3, 90:0")
+    [(0.0, 0.3), (90.0, 0.0)]
+    """
+    text = (text or "").strip()
+    if not text:
+        return []
+    try:
+        if ":" not in text:
+            value = float(text)
+            pairs = [(0.0, value), (90.0, value)]
+        else:
+            pairs = [tuple(float(x) for x in item.split(":")) for item in text.replace(";", ",").split(",")
+                     if item.strip()]
+    except ValueError:
+        raise InputError(f"ballistic must read 'angle:T_b, angle:T_b, ...' (degrees), not {text!r}",
+                         section="ballistic") from None
+    angles = [a for a, _ in pairs]
+    if (any(len(p) != 2 for p in pairs) or angles != sorted(angles) or len(set(angles)) != len(angles)
+            or not all(0.0 <= a <= 90.0 for a in angles) or not all(0.0 <= t <= 1.0 for _, t in pairs)):
+        raise InputError(f"ballistic needs ascending distinct angles in [0, 90] deg with T_b in [0, 1], not {text!r}",
+                         section="ballistic")
+    return pairs
+
+
+def register() -> None:
+    """Register ``weave_bsstdf`` for the current Mitsuba variant (once per variant)."""
+    import mitsuba as mi
+
+    variant = mi.variant()
+    if variant is None:
+        raise RuntimeError("set a Mitsuba variant before registering weave_bsstdf")
+    if variant not in _registered:
+        cls = _plugin_class()
+        mi.register_bsdf(PLUGIN_NAME, lambda props: cls(props))
+        _registered.add(variant)
+
+
+def _plugin_class():
+    """The plugin class, built for the current variant (``mi.BSDF`` and the array types are per variant)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from render import lobes as L
+
+    Flags = mi.BSDFFlags
+    T_FLAGS = Flags.DiffuseTransmission | Flags.FrontSide | Flags.BackSide
+    R_FLAGS = Flags.DiffuseReflection | Flags.FrontSide | Flags.BackSide
+    N_FLAGS = Flags.Null | Flags.FrontSide | Flags.BackSide
+    T_COMPONENT, R_COMPONENT, NULL_COMPONENT = 0, 1, 2
+
+    def _mirror(w):
+        """w reflected in the sheet's plane (z -> -z)."""
+        return mi.Vector3f(w.x, w.y, -w.z)
+
+    def _fold(w, side_z):
+        """w moved onto the side of sign(side_z) by mirroring in the sheet's plane where needed."""
+        return mi.Vector3f(w.x, w.y, dr.copysign(w.z, side_z))
+
+    class WeaveBSSTDF(mi.BSDF):
+        """The fitted models of :mod:`render.model_terms` as a Mitsuba BSDF (module docstring)."""
+
+        def __init__(self, props):
+            mi.BSDF.__init__(self, props)
+            self.transmission = self._side(props, "transmission", "T")
+            self.reflection = self._side(props, "reflection", "R")
+            table = parse_ballistic(props.get("ballistic", "")) if "ballistic" in props else []
+            self.ballistic = table
+            if table:
+                self._tb_angles = [a for a, _ in table]
+                self._tb_values = mi.Float([t for _, t in table])
+            self.scales = {"T": dr.opaque(mi.Float, 1.0), "R": dr.opaque(mi.Float, 1.0)}
+            self.m_components = [T_FLAGS, R_FLAGS, N_FLAGS]
+            self.m_flags = (T_FLAGS if self.transmission else 0) | (R_FLAGS if self.reflection else 0) | \
+                           (N_FLAGS if table else 0)
+
+        @staticmethod
+        def _side(props, key, side) -> SideModel | None:
+            if key not in props:
+                return None
+            path = str(props.get(key, ""))
+            return load_side_model(path, side) if path else None
+
+        # -- pieces ---------------------------------------------------------------
+        def t_ballistic(self, cos_abs):
+            """T_b at |cos ϑ| (linear in ϑ between the table's points; 0 without a table)."""
+            if not self.ballistic:
+                return mi.Float(0.0)
+            theta = dr.acos(dr.clip(cos_abs, 0.0, 1.0)) * (180.0 / math.pi)
+            angles = self._tb_angles
+            if len(angles) == 1:
+                return dr.gather(mi.Float, self._tb_values, mi.UInt32(0))
+            value = dr.gather(mi.Float, self._tb_values, mi.UInt32(0))
+            for k in range(len(angles) - 1):  # a handful of points: piecewise-linear by selects
+                a0, a1 = angles[k], angles[k + 1]
+                v0 = dr.gather(mi.Float, self._tb_values, mi.UInt32(k))
+                v1 = dr.gather(mi.Float, self._tb_values, mi.UInt32(k + 1))
+                t = dr.clip((theta - a0) / (a1 - a0), 0.0, 1.0)
+                value = dr.select(theta >= a0, dr.lerp(v0, v1, t), value)
+            return value
+
+        def _term_value(self, term, w, light):
+            """A term's density at ``w`` for the light direction ``light`` (the model's convention)."""
+            if term.kind == "lambert":
+                return mi.Float(1.0 / math.pi)
+            axis = light if term.about == "incident" else -light
+            if term.kind == "streak":
+                return L.streak(w, axis, term.axis, term.width, term.forward)
+            return L.lobe(w, axis, term.g, term.eta)
+
+        def f(self, u, v):
+            """The BSSTDF f (sr⁻¹) of the pair of local directions (u, v), both orders alike."""
+            value = mi.Float(0.0)
+            opposite = u.z * v.z < 0
+            if self.transmission:
+                model = self.transmission
+                front_u = u.z > 0
+                light = dr.select(front_u, u, v)
+                cam = dr.select(front_u, v, u)
+                cos_i = dr.clip(light.z, 1e-6, 1.0)
+                total = mi.Float(0.0)
+                for term in model.terms:
+                    total += term.weight_at(cos_i) * self._term_value(term, cam, light)
+                if model.kappa != 0.0:
+                    total *= dr.power(dr.clip(dr.abs(cam.z), 1e-6, 1.0), model.kappa)
+                value = dr.select(opposite, total * self.scales["T"], value)
+            if self.reflection:
+                total = mi.Float(0.0)
+                for term in self.reflection.terms:
+                    total += term.weight_at(1.0) * self._term_value(term, v, u)
+                value = dr.select(~opposite & (u.z * v.z > 0), total * self.scales["R"], value)
+            return value
+
+        def _choices(self, ctx, u):
+            """[(probability (Float), sampler, density, component)] per term and the null probability."""
+            cos_u = dr.clip(dr.abs(u.z), 1e-6, 1.0)
+            entries = []
+            if self.transmission and ctx.is_enabled(Flags.DiffuseTransmission, T_COMPONENT):
+                for term in self.transmission.terms:
+                    entries.append((term.weight_at(cos_u) * self.scales["T"], term, "T"))
+            if self.reflection and ctx.is_enabled(Flags.DiffuseReflection, R_COMPONENT):
+                for term in self.reflection.terms:
+                    entries.append((term.weight_at(1.0) * self.scales["R"], term, "R"))
+            null = self.t_ballistic(cos_u) if self.ballistic and ctx.is_enabled(Flags.Null, NULL_COMPONENT) \
+                else mi.Float(0.0)
+            total = null + sum((w for w, _, _ in entries), mi.Float(0.0))
+            scale = dr.select(total > 0, dr.rcp(total), 0.0)
+            return [(w * scale, term, side) for w, term, side in entries], null * scale
+
+        def _density(self, term, side, u, wo):
+            """Density (sr⁻¹) with which a term's sampler, given u, proposes wo: the term's own
+            density folded onto the half where its side lives (wo opposite u for transmission,
+            beside u for reflection), so that no sample is wasted on the other half."""
+            if term.kind == "lambert":
+                return dr.select(u.z * wo.z > 0, dr.abs(wo.z) / math.pi, 0.0)
+            if side == "T":  # v about u as if u were the straight-through direction; wo = -v
+                v = -wo
+                if term.kind == "streak":
+                    unfolded = L.streak(v, u, term.axis, term.width, term.forward) + \
+                        L.streak(_mirror(v), u, term.axis, term.width, term.forward)
+                else:
+                    unfolded = L.lobe(v, u, term.g, term.eta) + L.lobe(_mirror(v), u, term.g, term.eta)
+                return dr.select(u.z * wo.z < 0, unfolded, 0.0)
+            unfolded = L.lobe(wo, u, term.g, term.eta) + L.lobe(_mirror(wo), u, term.g, term.eta)
+            return dr.select(u.z * wo.z > 0, unfolded, 0.0)
+
+        def _propose(self, term, side, u, sample):
+            """A direction from a term's sampler given u (folded as in :meth:`_density`)."""
+            if term.kind == "lambert":
+                return L.cosine_hemisphere(sample, u.z > 0)[0]
+            if term.kind == "streak":
+                v = L.sample_streak(sample, u, term.axis, term.width, term.forward)
+            else:
+                v = L.sample_lobe(sample, u, term.g, term.eta)
+            v = _fold(v, u.z)  # onto u's side
+            return -v if side == "T" else v
+
+        def _pdf(self, choices, u, wo):
+            pdf = mi.Float(0.0)
+            for probability, term, side in choices:
+                pdf += probability * self._density(term, side, u, wo)
+            return pdf
+
+        # -- the BSDF interface -----------------------------------------------------
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            u = si.wi
+            active = mi.Bool(active) & (u.z != 0)
+            choices, p_null = self._choices(ctx, u)
+            wo = -u  # the null (straight-through) direction unless a term is chosen
+            component = mi.UInt32(NULL_COMPONENT)
+            chosen = mi.Bool(False)
+            edge = p_null
+            for probability, term, side in choices:
+                pick = ~chosen & (sample1 >= edge) & (sample1 < edge + probability)
+                wo = dr.select(pick, self._propose(term, side, u, sample2), wo)
+                component = dr.select(pick, T_COMPONENT if side == "T" else R_COMPONENT, component)
+                chosen |= pick
+                edge = edge + probability  # not +=: edge starts as p_null itself
+            null = ~chosen & (sample1 < p_null)
+            valid = active & (chosen | null)
+            pdf = self._pdf(choices, u, wo)
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = wo
+            bs.eta = 1.0
+            bs.sampled_component = component
+            bs.sampled_type = dr.select(null, mi.UInt32(int(N_FLAGS)),
+                                        dr.select(u.z * wo.z < 0, mi.UInt32(int(Flags.DiffuseTransmission)),
+                                                  mi.UInt32(int(Flags.DiffuseReflection))))
+            bs.pdf = dr.select(null, p_null, pdf)
+            continuous = self.f(u, wo) * dr.abs(wo.z) / dr.maximum(pdf, 1e-30)
+            weight = dr.select(null, self.t_ballistic(dr.abs(u.z)) / dr.maximum(p_null, 1e-30), continuous)
+            valid &= dr.select(null, p_null > 0, pdf > 0)
+            bs.pdf = dr.select(valid, bs.pdf, 0.0)
+            return bs, mi.Spectrum(dr.select(valid, weight, 0.0))
+
+        def eval(self, ctx, si, wo, active=True):
+            enabled = self._enabled(ctx, si.wi, wo)
+            value = self.f(si.wi, wo) * dr.abs(wo.z)
+            return mi.Spectrum(dr.select(mi.Bool(active) & enabled, value, 0.0))
+
+        def pdf(self, ctx, si, wo, active=True):
+            choices, _ = self._choices(ctx, si.wi)
+            return dr.select(mi.Bool(active) & (si.wi.z != 0), self._pdf(choices, si.wi, wo), 0.0)
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+
+        def eval_null_transmission(self, si, active=True):
+            return mi.Spectrum(dr.select(mi.Bool(active), self.t_ballistic(dr.abs(si.wi.z)), 0.0))
+
+        def _enabled(self, ctx, u, wo):
+            opposite = u.z * wo.z < 0
+            t_on = ctx.is_enabled(Flags.DiffuseTransmission, T_COMPONENT)
+            r_on = ctx.is_enabled(Flags.DiffuseReflection, R_COMPONENT)
+            return dr.select(opposite, mi.Bool(t_on), mi.Bool(r_on))
+
+        def traverse(self, callback):
+            callback.put("transmission_scale", self.scales["T"], mi.ParamFlags.Differentiable)
+            callback.put("reflection_scale", self.scales["R"], mi.ParamFlags.Differentiable)
+
+        def parameters_changed(self, keys):
+            pass
+
+        def to_string(self):
+            names = [m.name for m in (self.transmission, self.reflection) if m]
+            return f"WeaveBSSTDF[{', '.join(names) or 'empty'}, ballistic points {len(self.ballistic)}]"
+
+    return WeaveBSSTDF

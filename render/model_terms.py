@@ -1,0 +1,122 @@
+"""A fitted PARAMS.json (``weave-sim fit``) as the terms the BSDF plugin evaluates and samples.
+
+Read like any user reads the file: its ``model``, ``side`` and ``parameters[name].value``
+(SPEC.md; the models' formulas in :mod:`fit.models`). Every model is a sum of terms, each a
+density on the sphere times a weight:
+
+* ``lobe``: an HG lobe about the straight-through direction s = −ω_i (transmission) or about
+  ω_i (``reflect-lobe``), optionally stretched by η along weft/warp;
+* ``streak``: a yarn system's cone of scattered light (two-lobe-streak);
+* ``lambert``: the reflect-lobe's A_l/π (its density on the hemisphere is cos/π);
+
+with weights that are constants or, for ``two-lobe-path``, A_d e^{−τ₀/cos ϑ_i} and
+A_s (1 − e^{−τ₀/cos ϑ_i}); two-lobe-streak also multiplies everything by |cos ϑ_o|^κ.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from weave.errors import InputError
+
+#: Models the plugin renders, per side (those :mod:`fit.models` fits).
+TRANSMISSION_MODELS = ("paper", "two-lobe", "two-lobe-path", "two-lobe-aniso", "two-lobe-streak")
+REFLECTION_MODELS = ("reflect-lobe",)
+
+
+@dataclass(frozen=True)
+class Term:
+    """One term: ``kind`` ("lobe", "streak", "lambert"), its weight and shape.
+
+    ``weight`` is a constant, or with ``path`` ("diffuse"/"directional") and ``tau0`` the
+    two-lobe-path weights weight·e^{−τ₀/cos ϑ_i} and weight·(1 − e^{−τ₀/cos ϑ_i}).
+    ``about`` is "straight" (s = −ω_i) or "incident" (ω_i); ``axis`` the yarn axis of a streak
+    (0 weft x, 1 warp y).
+    """
+
+    kind: str
+    weight: float
+    g: float = 0.0
+    eta: float | None = None
+    width: float = 0.0
+    forward: float = 0.0
+    axis: int = 0
+    about: str = "straight"
+    path: str = ""
+    tau0: float = 0.0
+
+    def weight_at(self, cos_i):
+        """The term's weight at cos ϑ_i (a float or a Dr.Jit array)."""
+        if not self.path:
+            return self.weight
+        import drjit as dr
+
+        attenuation = dr.exp(-self.tau0 / cos_i)
+        return self.weight * (attenuation if self.path == "diffuse" else 1.0 - attenuation)
+
+
+@dataclass(frozen=True)
+class SideModel:
+    """One side's fitted model: its name, terms and exit-mask exponent κ (0: none)."""
+
+    name: str
+    side: str
+    terms: tuple = field(default_factory=tuple)
+    kappa: float = 0.0
+    source: str = ""
+
+
+def model_terms(model: str, values: dict) -> tuple[tuple, float]:
+    """(terms, κ) of a model named ``model`` with physical parameters ``values`` (name -> float)."""
+    v = values
+    if model in ("two-lobe", "two-lobe-aniso"):
+        eta = v.get("eta") if model == "two-lobe-aniso" else None
+        return (Term("lobe", v["A_d"], g=v["g_d"], eta=eta), Term("lobe", v["A_s"], g=v["g_s"], eta=eta)), 0.0
+    if model == "two-lobe-path":
+        return (Term("lobe", v["A_d"], g=v["g_d"], path="diffuse", tau0=v["tau0"]),
+                Term("lobe", v["A_s"], g=v["g_s"], path="directional", tau0=v["tau0"])), 0.0
+    if model == "paper":
+        att = math.exp(-v["tau"])
+        return (Term("lobe", v["rho"] * v["k_d"] * att, g=v["g_d"]),
+                Term("lobe", v["rho"] * v["k_s"] * -math.expm1(-v["tau"]), g=v["g_s"])), 0.0
+    if model == "two-lobe-streak":
+        return (Term("lobe", v["A_d"], g=v["g_d"], eta=v["eta_d"]),
+                Term("lobe", v["A_s"], g=v["g_s"], eta=v["eta_s"]),
+                Term("streak", v["A_x"], width=v["w_x"], forward=v["r_x"], axis=0),
+                Term("streak", v["A_y"], width=v["w_y"], forward=v["r_y"], axis=1)), v["kappa"]
+    if model == "reflect-lobe":
+        return (Term("lambert", v["A_l"]), Term("lobe", v["A_r"], g=v["g_r"], about="incident")), 0.0
+    raise KeyError(model)
+
+
+def load_side_model(path, side: str) -> SideModel:
+    """The model of a PARAMS.json for ``side`` ("T" or "R").
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, a model of the other side, or one the plugin does not know.
+    """
+    path = Path(path)
+    try:
+        record = json.loads(path.read_text())
+        name, fitted_side = record["model"], record.get("side", "T")
+        values = {k: float(p["value"]) for k, p in record["parameters"].items()}
+    except FileNotFoundError:
+        raise InputError("no such PARAMS.json", file=str(path)) from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"not a PARAMS.json of weave-sim fit ({type(exc).__name__}: {exc}); expected model, "
+                         "side and parameters.NAME.value", file=str(path)) from None
+    known = TRANSMISSION_MODELS if side == "T" else REFLECTION_MODELS
+    if fitted_side != side or name not in known:
+        role = "transmission" if side == "T" else "reflection"
+        raise InputError(f"model {name!r} (side {fitted_side}) given as the {role}; the {role} takes one of "
+                         f"{', '.join(known)} fitted with --side {side}", file=str(path), section="model")
+    try:
+        terms, kappa = model_terms(name, values)
+    except KeyError as exc:
+        raise InputError(f"model {name!r} lacks parameter {exc}", file=str(path), section="parameters") from None
+    return SideModel(name=name, side=side, terms=terms, kappa=kappa, source=str(path))
