@@ -11,16 +11,17 @@ the data do not determine is left empty (``—``), never given an arbitrary valu
 Renderer inputs
 ---------------
 ``mitsuba``
-    A Mitsuba 3 XML fragment with, per row, ``<bsdf type="weave_bsstdf" id="FABRIC_MODEL_SIDE">``
-    holding ``<string name="model">``, ``<string name="side">`` and one
-    ``<float name="PARAM">`` per parameter (SPEC.md's frame: normal +z, weft along x),
-    for the project's renderer plugin of that name (stock Mitsuba has no such plugin),
-    and per fabric ``<bsdf type="mask" id="FABRIC_fallback">`` that stock Mitsuba 3
-    loads: a two-sided ``diffuse`` behind a ``mask`` whose see-through fraction is the
-    models' hemispherical transmittance at normal incidence and whose diffuse part
-    reflects their hemispherical reflectance (the fabric's first fit of each side; 0
-    for a side not fitted). Stock Mitsuba 3 has no diffuse transmitter, so this
-    stand-in keeps the energy but passes transmitted light unscattered.
+    A Mitsuba 3 XML fragment with, per fabric, ``<bsdf type="weave_bsstdf" id="FABRIC">``
+    naming its PARAMS.json files (``<string name="transmission">`` and/or
+    ``"reflection"``, absolute paths: the fabric's first fit of each side), which the
+    project's plugin (:mod:`render.bsdf`, registered by importing :mod:`render`) loads as
+    they are (SPEC.md's frame: normal +z, weft along the mesh's u; the unscattered part
+    is a ``ballistic`` table that ``weave-sim render`` adds from the sweep's tile). And per
+    fabric a clearly named approximation, ``<bsdf type="mask" id="FABRIC_stock_approximation">``,
+    for stock Mitsuba 3 without the plugin: a two-sided ``diffuse`` behind a ``mask`` whose
+    see-through fraction is the models' hemispherical transmittance at normal incidence
+    and whose diffuse part reflects their hemispherical reflectance (0 for a side not
+    fitted). It keeps the energy but passes transmitted light unscattered.
 ``klems``
     An LBNL BSDF XML file in the layout WINDOW writes (:func:`export_klems`,
     :func:`fit.klems.write_klems`): the Klems full basis, patch-averaged, visible and
@@ -231,13 +232,13 @@ def _xml_id(text: str) -> str:
     return "".join(c if c.isalnum() or c in "_-" else "_" for c in text)
 
 
-def _fallback(fabric: str, transmit: float, reflect: float) -> str:
+def _stock_approximation(fabric: str, transmit: float, reflect: float) -> str:
     """Stock-Mitsuba stand-in: Lambertian reflectance ``reflect``, unscattered transmittance ``transmit``."""
     # mask: a fraction 1 − opacity passes straight through (null); the rest meets the
     # two-sided diffuse of albedo ρ, so R = opacity·ρ and T = 1 − opacity
     opacity = float(np.clip(1.0 - transmit, 1e-6, 1.0))
     albedo = float(np.clip(reflect / opacity, 0.0, 1.0))
-    return (f'<bsdf type="mask" id="{_xml_id(fabric)}_fallback">\n'
+    return (f'<bsdf type="mask" id="{_xml_id(fabric)}_stock_approximation">\n'
             f'    <float name="opacity" value="{opacity:.9g}"/>\n'
             f'    <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="{albedo:.9g}"/></bsdf>'
             '</bsdf>\n'
@@ -247,18 +248,18 @@ def _fallback(fabric: str, transmit: float, reflect: float) -> str:
 def mitsuba_snippet(records) -> str:
     """Mitsuba 3 XML fragment (see the module docstring for what it holds)."""
     normal = np.array([[0.0, 0.0, 1.0]])
-    parts = ["<!-- weave-sim export: fitted BSSTDFs. weave_bsstdf needs the project's renderer plugin; "
-             "each *_fallback (mask over a two-sided diffuse) loads in stock Mitsuba 3. -->"]
-    totals = {}
+    parts = ["<!-- weave-sim export: the fitted BSSTDFs for the weave_bsstdf plugin (import render to register it); "
+             "each *_stock_approximation (mask over a two-sided diffuse) loads in stock Mitsuba 3. -->"]
+    fabrics = {}
     for record in records:
-        fitted = record.fitted
-        values = "\n".join(f'    <float name="{name}" value="{value:.9g}"/>' for name, value in fitted.values.items())
-        parts.append(f'<bsdf type="weave_bsstdf" id="{_xml_id(f"{record.fabric}_{record.model}_{record.side}")}">\n'
-                     f'    <string name="model" value="{fitted.model.name}"/>\n'
-                     f'    <string name="side" value="{record.side}"/>\n{values}\n</bsdf>')
-        sides = totals.setdefault(record.fabric, {})
-        sides.setdefault(record.side, float(np.clip(fitted.hemispherical(normal)[0], 0.0, 1.0)))
-    parts += [_fallback(fabric, sides.get("T", 0.0), sides.get("R", 0.0)) for fabric, sides in totals.items()]
+        sides = fabrics.setdefault(record.fabric, {})
+        if record.side not in sides:
+            sides[record.side] = (record, float(np.clip(record.fitted.hemispherical(normal)[0], 0.0, 1.0)))
+    for fabric, sides in fabrics.items():
+        files = "\n".join(f'    <string name="{role}" value="{Path(sides[side][0].path).resolve()}"/>'
+                          for side, role in (("T", "transmission"), ("R", "reflection")) if side in sides)
+        parts.append(f'<bsdf type="weave_bsstdf" id="{_xml_id(fabric)}">\n{files}\n</bsdf>')
+        parts.append(_stock_approximation(fabric, *(sides[side][1] if side in sides else 0.0 for side in ("T", "R"))))
     return "\n".join(parts) + "\n"
 
 

@@ -90,11 +90,22 @@ def test_mitsuba_fragment(params, tmp_path, capsys, mi):
     code, out, _ = run(["export", str(params[0]), str(params[2]), "--format", "mitsuba", "-o", str(out_path)], capsys)
     assert code == 0
     root = ET.fromstring(f"<root>{out_path.read_text()}</root>")
-    custom = root.findall("bsdf[@type='weave_bsstdf']")
-    assert [b.get("id") for b in custom] == ["plain_two-lobe_T", "plain_reflect-lobe_R"]
-    floats = {f.get("name"): float(f.get("value")) for f in custom[0].findall("float")}
-    assert floats == pytest.approx(dict(zip(("A_d", "g_d", "A_s", "g_s"), TWO_LOBE)))
-    fallback = root.find("bsdf[@id='plain_fallback']")
+    (custom,) = root.findall("bsdf[@type='weave_bsstdf']")
+    assert custom.get("id") == "plain"
+    files = {s.get("name"): s.get("value") for s in custom.findall("string")}
+    assert files == {"transmission": str(params[0].resolve()), "reflection": str(params[2].resolve())}
+    # the project's plugin loads the fragment as written, and evaluates the fitted model
+    import render
+
+    render.register()
+    plugin = mi.load_string(ET.tostring(custom, encoding="unicode").replace("<bsdf ", '<bsdf version="3.0.0" ', 1))
+    si = mi.SurfaceInteraction3f()
+    si.wi = mi.Vector3f(0.0, 0.3, -0.9539392)  # camera behind, light in front
+    light = np.array([0.2, 0.0, 0.9797959])
+    value = plugin.eval(mi.BSDFContext(), si, mi.Vector3f(*map(float, light)))
+    expected = get_model("two-lobe").evaluate(np.array(TWO_LOBE), light[None], np.array([[0.0, 0.3, -0.9539392]]))
+    assert np.array(value).ravel()[0] == pytest.approx(expected[0] * light[2], rel=1e-5)
+    fallback = root.find("bsdf[@id='plain_stock_approximation']")
     normal = np.array([[0.0, 0.0, 1.0]])
     t = get_model("two-lobe").hemispherical(np.array(TWO_LOBE), normal)[0]
     r = get_model("reflect-lobe").hemispherical(np.array([0.3, 0.05, 0.5]), normal)[0]

@@ -173,3 +173,30 @@ def test07_wrong_side_or_unknown_model_is_refused(mi, plugin, tmp_path):
     bad.write_text("{}")
     with pytest.raises(InputError, match="not a PARAMS.json"):
         load_side_model(bad, "T")
+
+
+@pytest.mark.parametrize("model", ["two-lobe-path", "two-lobe-streak", "reflect-lobe"])
+def test08_flat_swatch_rendered_reproduces_the_model_at_ogm3_configurations(mi, plugin, model):
+    """Mitsuba's path integrator on a flat swatch (orthographic camera, directional light, direct
+    light only): every pixel is f(ω_i, ω_o) E |cos ϑ_i| within 1 % at 8 OGM-3 configurations,
+    front-lit and (transmission) back-lit. The swatch's u (weft) runs along x, so the anisotropic
+    streak model also checks the plugin's frame."""
+    from render.scenes import swatch_scene
+    from sim.presets import load_preset
+
+    preset = load_preset("ogm3")
+    side = "R" if model == "reflect-lobe" else "T"
+    pairs = preset.rows(side)
+    rng = np.random.default_rng(RNG_SEED)
+    reference = get_model(model)
+    params = reference.pack(VALUES[model])
+    spec = {"type": "weave_bsstdf", ("reflection" if side == "R" else "transmission"): plugin.paths[model]}
+    for k in rng.choice(len(pairs["incident"]), 8, replace=False):
+        light, camera = pairs["incident"][k], pairs["outgoing"][k]
+        f = reference.evaluate(params, light[None], camera[None])[0]
+        configurations = [(light, camera)] + ([(camera, light)] if side == "T" else [])  # back-lit: reciprocity
+        for lit_from, seen_from in configurations:
+            expected = f * abs(lit_from[2])
+            image = np.array(mi.render(mi.load_dict(swatch_scene(mi, spec, lit_from, seen_from))))
+            assert image.mean() == pytest.approx(expected, rel=0.01), (k, lit_from, seen_from)
+            assert image.std() <= 0.01 * expected

@@ -136,6 +136,39 @@ def fabric_for_export(source: str, params_path=None, wif=None, variant: str | No
                              f"(normal incidence {ballistic[0]:.4f}), thickness {thickness:.4g} mm from the tile")
 
 
+#: Polar angles (degrees) of a render's ballistic table (:func:`ballistic_table`), and the
+#: azimuths averaged at each: T_b is linear in ϑ between them in the plugin. On plain.wif at 50°
+#: the azimuth mean over 8, 12, 24 and 72 azimuths is 0.1435, 0.1355, 0.1340, 0.1340 (the gaps
+#: line up at 0° and 90°): 24 have converged.
+TABLE_ANGLES_DEG = (0, 10, 20, 30, 40, 50, 60, 70, 80, 85, 89.5)
+TABLE_AZIMUTHS = 24
+
+
+def ballistic_table(params_path, variant: str | None = None, wif=None) -> str:
+    """The ``weave_bsstdf`` plugin's ballistic table ``"ϑ:T_b, ..."`` for a transmission fit, from the
+    tile of the sweep it was fitted to (azimuth-averaged T_b of :func:`sim.ballistic.ballistic_transmittance`
+    at :data:`TABLE_ANGLES_DEG`); "" for a fit to measured data (its direct part is in the fitted
+    data, not separable) or where the draft is not found (then say so with ``wif``).
+    """
+    import json
+
+    record = json.loads(Path(params_path).read_text())
+    source = (record.get("source") or {}).get("file", "")
+    found = _resolve(source, params_path)
+    if found is None or found.suffix.lower() == ".xml":
+        return ""
+    sidecar = read_sidecar(found)
+    wif = wif or (sidecar.get(SIDECAR_FABRIC) or {}).get("file")
+    if not wif or not Path(wif).is_file():
+        return ""
+    fabric = prepare_fabric(wif, optics=(sidecar.get("parameters") or {}).get("optics"), variant=variant)
+    theta = np.radians(np.repeat(TABLE_ANGLES_DEG, TABLE_AZIMUTHS))
+    phi = np.tile(np.arange(TABLE_AZIMUTHS) * (2 * np.pi / TABLE_AZIMUTHS), len(TABLE_ANGLES_DEG))
+    dirs = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    t_b = ballistic_transmittance(fabric.scene, dirs, PATCH_BALLISTIC_RAYS).reshape(-1, TABLE_AZIMUTHS).mean(axis=1)
+    return ", ".join(f"{a:g}:{min(max(t, 0.0), 1.0):.6g}" for a, t in zip(TABLE_ANGLES_DEG, t_b))
+
+
 def _number(text) -> float | None:
     try:
         value = float(text)

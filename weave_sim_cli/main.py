@@ -20,7 +20,8 @@ import traceback
 from weave.errors import InputError
 from weave_sim_cli.messages import warnings_on_stderr
 
-COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "calibrate", "run")
+COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "calibrate", "render",
+            "run")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

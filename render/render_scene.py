@@ -1,0 +1,140 @@
+"""One call from fitted PARAMS.json files to a curtain (or swatch) still or animation.
+
+:func:`render_fabric` is what ``weave-sim render`` runs: it builds the scene of
+:mod:`render.scenes` with the ``weave_bsstdf`` plugin, renders it with Mitsuba's path tracer
+and writes OUT.png and OUT.exr; with ``frames > 1`` the curtain sways and the sun moves across
+``sun_sweep_deg`` of azimuth, each frame changing the loaded scene in place (``mi.traverse``
+and ``update()``: the kernels compiled for the first frame are reused), written as OUT.mp4 and
+OUT.webp beside the first frame's OUT.png.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from render.images import sibling, to_srgb8, write_exr, write_mp4, write_png, write_webp
+from render.scenes import Sun, curtain_scene, curtain_vertices
+from weave.errors import InputError
+
+#: Exposure of the PNG, MP4 and WebP pixels (the EXR keeps radiance): one for every fabric.
+EXPOSURE = 2.0
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+
+@dataclass
+class RenderResult:
+    """What :func:`render_fabric` wrote and how long it took (seconds)."""
+
+    files: list = field(default_factory=list)
+    seconds: dict = field(default_factory=dict)
+    frames: int = 1
+
+
+def plugin_spec(transmission=None, reflection=None, ballistic: str = "") -> dict:
+    """The ``weave_bsstdf`` dictionary for ``mi.load_dict`` (paths as strings; empty parts left out)."""
+    if not transmission and not reflection:
+        raise InputError("give at least one PARAMS.json (a transmission or a reflection fit)", section="PARAMS.json")
+    spec = {"type": "weave_bsstdf"}
+    if transmission:
+        spec["transmission"] = str(transmission)
+    if reflection:
+        spec["reflection"] = str(reflection)
+    if ballistic:
+        spec["ballistic"] = ballistic
+    return spec
+
+
+def render_fabric(output, transmission=None, reflection=None, ballistic: str = "", *, resolution=(640, 480),
+                  spp: int = 64, sun: Sun = Sun(), frames: int = 1, fps: float = 12.0,
+                  sun_sweep_deg: float = 30.0, variant: str | None = None, seed: int = 0,
+                  progress: bool = False) -> RenderResult:
+    """Render the curtain room lit through the fabric.
+
+    Parameters
+    ----------
+    output : str or Path
+        ``*.png``: the still (or the first frame), with ``*.exr`` beside it (linear radiance);
+        ``*.mp4`` and ``*.webp`` beside it with ``frames > 1``.
+    transmission, reflection : path, optional
+        PARAMS.json of ``fit --side T`` and ``--side R`` (at least one).
+    ballistic : str
+        The unscattered part as the plugin's ``"ϑ:T_b, ..."`` table (:func:`render.bsdf.parse_ballistic`).
+    resolution : (width, height)
+    spp : int
+        Samples per pixel.
+    sun : Sun
+        Elevation and azimuth (degrees); with frames the azimuth sweeps ±``sun_sweep_deg``/2 about it.
+    frames, fps
+        An animation of ``frames`` frames at ``fps`` per second (1: a still).
+    variant : str, optional
+        Mitsuba variant (default ``llvm_ad_rgb``; ``cuda_ad_rgb`` on a GPU).
+    seed : int
+        Seed of the first frame (frame k uses seed + k).
+    """
+    from sim.variant import set_variant
+
+    output = Path(output)
+    if output.suffix.lower() != ".png":
+        raise InputError("the render is written as PNG (with EXR, MP4 and WebP beside it): name it *.png",
+                         file=str(output), section="-o")
+    width, height = (int(v) for v in resolution)
+    if width < 8 or height < 8 or spp < 1 or frames < 1 or not fps > 0:
+        raise InputError(f"resolution {width}x{height} (each >= 8), spp {spp} (>= 1), frames {frames} (>= 1) "
+                         f"and fps {fps} (> 0) are out of range", section="--resolution/--spp/--frames/--fps")
+    clock = time.perf_counter()
+    mi = set_variant(variant or DEFAULT_VARIANT)
+    import drjit as dr
+
+    from render.bsdf import register
+
+    register()
+    spec = plugin_spec(transmission, reflection, ballistic)
+    scene = mi.load_dict(curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun))
+    result = RenderResult(frames=frames)
+    result.seconds["load"] = time.perf_counter() - clock
+    params = mi.traverse(scene)
+    pixels, first = [], None
+    bar = _progress(frames, progress)
+    for k in range(frames):
+        t0 = time.perf_counter()
+        if frames > 1:
+            phase = k / frames
+            sway = math.sin(2.0 * math.pi * phase)
+            azimuth = sun.azimuth_deg + sun_sweep_deg * (phase - 0.5)
+            positions, _, _ = curtain_vertices(sway=sway)
+            params["curtain.vertex_positions"] = dr.ravel(mi.Point3f(positions.T.astype(np.float32)))
+            direction = Sun(sun.elevation_deg, azimuth, sun.irradiance).direction()
+            params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
+                                                                     up=[0, 0, 1])
+            params.update()
+        image = np.array(mi.render(scene, params, seed=seed + k, spp=spp))
+        if first is None:
+            first = image
+        pixels.append(to_srgb8(image, EXPOSURE))
+        result.seconds.setdefault("frames", []).append(time.perf_counter() - t0)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    write_exr(sibling(output, ".exr"), first)
+    write_png(output, pixels[0])
+    result.files += [str(output), str(sibling(output, ".exr"))]
+    if frames > 1:
+        write_mp4(sibling(output, ".mp4"), pixels, fps)
+        write_webp(sibling(output, ".webp"), pixels, fps)
+        result.files += [str(sibling(output, ".mp4")), str(sibling(output, ".webp"))]
+    result.seconds["total"] = time.perf_counter() - clock
+    return result
+
+
+def _progress(frames: int, enabled: bool):
+    if not enabled or frames < 2:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=frames, unit="frame", desc="render", leave=False)

@@ -1,0 +1,87 @@
+"""``weave-sim render``: the fitted BSSTDF in Mitsuba 3 (plugin ``weave_bsstdf``): a curtain still or animation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from weave.errors import InputError
+
+EPILOG = """examples:
+  weave-sim render out/plain/params.json -o out/plain/curtain.png
+  weave-sim render out/plain/params.json out/plain/params.R.json -o curtain.png --sun 25 -30 --spp 128
+  weave-sim render out/plain/params.json -o curtain.png --frames 48 --fps 12    # + curtain.mp4, curtain.webp
+"""
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("render", help="render a curtain lit through the fitted fabric (Mitsuba 3)",
+                              description="A room with a window, the sun and the sky; a pleated curtain of the "
+                                          "fitted fabric (its PARAMS.json: a transmission fit, and a reflection "
+                                          "fit if given) hangs in the window, with the unscattered part from the "
+                                          "sweep's tile. Writes OUT.png and OUT.exr; with --frames also OUT.mp4 "
+                                          "and OUT.webp (the curtain sways, the sun moves).",
+                              epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("params", nargs="+", metavar="PARAMS.json", help="fits of weave-sim fit (side T and/or R)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="the still (or first frame)")
+    p.add_argument("--scene", default="curtain", choices=("curtain",), help="the scene (default curtain)")
+    p.add_argument("--resolution", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    p.add_argument("--spp", type=int, default=64, help="samples per pixel (default 64)")
+    p.add_argument("--sun", nargs=2, type=float, default=(35.0, 20.0), metavar=("ELEV", "AZ"),
+                   help="sun elevation above the horizon and azimuth from the window's normal, degrees "
+                        "(default 35 20)")
+    p.add_argument("--frames", type=int, default=1, help="frames of an animation (default 1: a still)")
+    p.add_argument("--fps", type=float, default=12.0, help="frames per second of the animation (default 12)")
+    p.add_argument("--ballistic", metavar="TABLE",
+                   help="unscattered transmittance 'angle:T_b, ...' (degrees from the normal); default from the "
+                        "tile of the sweep the transmission was fitted to ('none' to leave it out)")
+    p.add_argument("--variant", help="Mitsuba variant (default llvm_ad_rgb; cuda_ad_rgb on a GPU)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first frame (default 0)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _sides(paths) -> dict:
+    """{"T": path, "R": path} from the files' own ``side`` entries (one of each at most)."""
+    sides = {}
+    for path in paths:
+        try:
+            side = json.loads(Path(path).read_text()).get("side", "T")
+        except FileNotFoundError:
+            raise InputError("no such PARAMS.json", file=str(path)) from None
+        except (OSError, ValueError, AttributeError) as exc:
+            raise InputError(f"not a PARAMS.json ({exc})", file=str(path)) from None
+        if side in sides:
+            raise InputError(f"two fits of side {side} ({sides[side]} and {path}); give one transmission (T) "
+                             "and at most one reflection (R) fit", file=str(path), section="side")
+        sides[side] = path
+    return sides
+
+
+def run(args) -> int:
+    from render.render_scene import render_fabric
+    from render.scenes import Sun
+
+    try:
+        width, height = (int(v) for v in args.resolution.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--resolution must read WIDTHxHEIGHT (e.g. 640x480), not {args.resolution!r}",
+                         section="--resolution") from None
+    sides = _sides(args.params)
+    ballistic = args.ballistic
+    if ballistic is None and "T" in sides:
+        from twin.klems_fabric import ballistic_table
+
+        ballistic = ballistic_table(sides["T"], variant=args.variant or "llvm_ad_rgb")
+        print(f"ballistic (unscattered) part from the sweep's tile: {ballistic or 'none (measured data)'}")
+    elif ballistic == "none":
+        ballistic = ""
+    result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "",
+                           resolution=(width, height), spp=args.spp, sun=Sun(*args.sun), frames=args.frames,
+                           fps=args.fps, variant=args.variant, seed=args.seed, progress=not args.no_progress)
+    frames = result.seconds["frames"]
+    per_frame = f", {sum(frames) / len(frames):.1f} s per frame" if len(frames) > 1 else ""
+    print(f"rendered {width}x{height} at {args.spp} spp in {result.seconds['total']:.1f} s{per_frame} -> "
+          f"{', '.join(result.files)}")
+    return 0
