@@ -14,7 +14,10 @@ variant is set). The sheet is thin and two-sided, with no refraction:
 * reflection, for directions on one side: the fitted reflect-lobe, the back side mirrored
   from the front (one fit describes both faces);
 * ``ballistic``: the unscattered straight-through part T_b(ϑ) as a Null (pass-through)
-  component, linear in the polar angle ϑ (degrees) between the listed points.
+  component, linear in the polar angle ϑ (degrees) between the listed points;
+* energy: f is scaled down where the models' directional albedo R + T would exceed 1 − T_b
+  (:mod:`render.energy`, with the cap at both directions of a pair: symmetric), so
+  R + T + T_b ≤ 1 even for a fit extrapolated past its data; a physical fit is unchanged.
 
 Mitsuba's ``eval`` returns f |cos ϑ_o| with ϑ_o the angle of ``wo``; ``sample`` picks a term
 with probability proportional to its weight at the known direction (the ballistic part by
@@ -81,7 +84,10 @@ def _plugin_class():
     import drjit as dr
     import mitsuba as mi
 
+    import numpy as np
+
     from render import lobes as L
+    from render.energy import CAP_NODES, albedo_tables, cap_table
 
     Flags = mi.BSDFFlags
     T_FLAGS = Flags.DiffuseTransmission | Flags.FrontSide | Flags.BackSide
@@ -110,6 +116,11 @@ def _plugin_class():
                 self._tb_angles = [a for a, _ in table]
                 self._tb_values = mi.Float([t for _, t in table])
             self.scales = {"T": dr.opaque(mi.Float, 1.0), "R": dr.opaque(mi.Float, 1.0)}
+            nodes = np.linspace(0.0, 1.0, CAP_NODES)
+            tables = albedo_tables((self.transmission, self.reflection), nodes)
+            self._albedo = {side: mi.Float(mean) for side, (mean, _) in tables.items()}
+            cap = cap_table(tables, self._t_ballistic_numpy(nodes))
+            self._cap = None if cap is None else mi.Float(cap)
             self.m_components = [T_FLAGS, R_FLAGS, N_FLAGS]
             self.m_flags = (T_FLAGS if self.transmission else 0) | (R_FLAGS if self.reflection else 0) | \
                            (N_FLAGS if table else 0)
@@ -120,6 +131,13 @@ def _plugin_class():
                 return None
             path = str(props.get(key, ""))
             return load_side_model(path, side) if path else None
+
+        def _t_ballistic_numpy(self, cos_abs):
+            """T_b at |cos ϑ| (numpy), as :meth:`t_ballistic` interpolates it."""
+            if not self.ballistic:
+                return np.zeros_like(cos_abs)
+            theta = np.degrees(np.arccos(np.clip(cos_abs, 0.0, 1.0)))
+            return np.interp(theta, [a for a, _ in self.ballistic], [t for _, t in self.ballistic])
 
         # -- pieces ---------------------------------------------------------------
         def t_ballistic(self, cos_abs):
@@ -148,8 +166,21 @@ def _plugin_class():
                 return L.streak(w, axis, term.axis, term.width, term.forward)
             return L.lobe(w, axis, term.g, term.eta)
 
+        @staticmethod
+        def _table(values, cos_abs):
+            """A :data:`render.energy.CAP_NODES`-node table in |cos ϑ| interpolated at ``cos_abs``."""
+            x = dr.clip(cos_abs, 0.0, 1.0) * (CAP_NODES - 1)
+            k = mi.UInt32(dr.minimum(dr.floor(x), CAP_NODES - 2))
+            t = x - mi.Float(k)
+            return dr.lerp(dr.gather(mi.Float, values, k), dr.gather(mi.Float, values, k + 1), t)
+
+        def energy_cap(self, cos_abs):
+            """min(1, (1 − T_b) / (R + T)) at |cos ϑ| (:mod:`render.energy`): 1 for physical fits."""
+            return mi.Float(1.0) if self._cap is None else self._table(self._cap, cos_abs)
+
         def f(self, u, v):
-            """The BSSTDF f (sr⁻¹) of the pair of local directions (u, v), both orders alike."""
+            """The BSSTDF f (sr⁻¹) of the pair of local directions (u, v), both orders alike
+            (times :meth:`energy_cap` at both directions: symmetric, and never creating energy)."""
             value = mi.Float(0.0)
             opposite = u.z * v.z < 0
             if self.transmission:
@@ -169,18 +200,27 @@ def _plugin_class():
                 for term in self.reflection.terms:
                     total += term.weight_at(1.0) * self._term_value(term, v, u)
                 value = dr.select(~opposite & (u.z * v.z > 0), total * self.scales["R"], value)
-            return value
+            cap = dr.minimum(self.energy_cap(dr.clip(dr.abs(u.z), 1e-6, 1.0)),
+                             self.energy_cap(dr.clip(dr.abs(v.z), 1e-6, 1.0)))
+            return value * cap
 
         def _choices(self, ctx, u):
-            """[(probability (Float), sampler, density, component)] per term and the null probability."""
+            """[(probability (Float), term, side)] and the null probability, given the known direction u.
+
+            The sides and the ballistic part are picked in proportion to what each carries at
+            |cos ϑ_u| (the side's directional albedo, :mod:`render.energy`, and T_b), the terms of a
+            side in proportion to their weights."""
             cos_u = dr.clip(dr.abs(u.z), 1e-6, 1.0)
             entries = []
-            if self.transmission and ctx.is_enabled(Flags.DiffuseTransmission, T_COMPONENT):
-                for term in self.transmission.terms:
-                    entries.append((term.weight_at(cos_u) * self.scales["T"], term, "T"))
-            if self.reflection and ctx.is_enabled(Flags.DiffuseReflection, R_COMPONENT):
-                for term in self.reflection.terms:
-                    entries.append((term.weight_at(1.0) * self.scales["R"], term, "R"))
+            for model, flag, component in ((self.transmission, Flags.DiffuseTransmission, T_COMPONENT),
+                                           (self.reflection, Flags.DiffuseReflection, R_COMPONENT)):
+                if not model or not ctx.is_enabled(flag, component):
+                    continue
+                weights = [term.weight_at(cos_u) * mi.Float(1.0) for term in model.terms]
+                total = sum(weights, mi.Float(0.0))
+                share = self._table(self._albedo[model.side], cos_u) * self.scales[model.side] / \
+                    dr.maximum(total, 1e-30)
+                entries += [(w * share, term, model.side) for w, term in zip(weights, model.terms)]
             null = self.t_ballistic(cos_u) if self.ballistic and ctx.is_enabled(Flags.Null, NULL_COMPONENT) \
                 else mi.Float(0.0)
             total = null + sum((w for w, _, _ in entries), mi.Float(0.0))

@@ -67,6 +67,7 @@ class SideModel:
     terms: tuple = field(default_factory=tuple)
     kappa: float = 0.0
     source: str = ""
+    values: dict = field(default_factory=dict)
 
 
 def model_terms(model: str, values: dict) -> tuple[tuple, float]:
@@ -119,4 +120,4 @@ def load_side_model(path, side: str) -> SideModel:
         terms, kappa = model_terms(name, values)
     except KeyError as exc:
         raise InputError(f"model {name!r} lacks parameter {exc}", file=str(path), section="parameters") from None
-    return SideModel(name=name, side=side, terms=terms, kappa=kappa, source=str(path))
+    return SideModel(name=name, side=side, terms=terms, kappa=kappa, source=str(path), values=values)

@@ -22,7 +22,7 @@ from render.scenes import Sun, curtain_scene, curtain_vertices
 from weave.errors import InputError
 
 #: Exposure of the PNG, MP4 and WebP pixels (the EXR keeps radiance): one for every fabric.
-EXPOSURE = 2.0
+EXPOSURE = 1.0
 DEFAULT_VARIANT = "llvm_ad_rgb"
 
 
@@ -52,7 +52,7 @@ def plugin_spec(transmission=None, reflection=None, ballistic: str = "") -> dict
 def render_fabric(output, transmission=None, reflection=None, ballistic: str = "", *, resolution=(640, 480),
                   spp: int = 64, sun: Sun = Sun(), frames: int = 1, fps: float = 12.0,
                   sun_sweep_deg: float = 30.0, variant: str | None = None, seed: int = 0,
-                  progress: bool = False) -> RenderResult:
+                  progress: bool = False, bsdf: dict | None = None) -> RenderResult:
     """Render the curtain room lit through the fabric.
 
     Parameters
@@ -75,6 +75,9 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
         Mitsuba variant (default ``llvm_ad_rgb``; ``cuda_ad_rgb`` on a GPU).
     seed : int
         Seed of the first frame (frame k uses seed + k).
+    bsdf : dict, optional
+        A ``mi.load_dict`` BSDF to hang instead of the plugin (a baseline: e.g. the stock
+        approximation of ``export --format mitsuba``); the PARAMS.json files are then not read.
     """
     from sim.variant import set_variant
 
@@ -93,7 +96,7 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     from render.bsdf import register
 
     register()
-    spec = plugin_spec(transmission, reflection, ballistic)
+    spec = bsdf or plugin_spec(transmission, reflection, ballistic)
     scene = mi.load_dict(curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun))
     result = RenderResult(frames=frames)
     result.seconds["load"] = time.perf_counter() - clock

@@ -120,7 +120,7 @@ def curtain_scene(mi, bsdf_spec: dict, *, width: int = 640, height: int = 480, s
     bsdf = mi.load_dict(bsdf_spec)
     scene = {
         "type": "scene",
-        "integrator": {"type": "path", "max_depth": max_depth},
+        "integrator": {"type": "volpath", "max_depth": max_depth},  # shadow rays pass the Null (ballistic) part
         "sensor": {"type": "perspective", "fov": 62.0,
                    "to_world": T().look_at(origin=[1.35, 4.1, 1.45], target=[-0.1, 0.6, 1.05], up=[0, 0, 1]),
                    "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "gaussian"}},

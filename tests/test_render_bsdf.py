@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fit.models import get_model
-from render_models import TRANSMISSION, VALUES, write_params
+from render_models import DEGENERATE_PATH, TRANSMISSION, VALUES, write_params
 from weave.errors import InputError
 
 RNG_SEED = 7
@@ -139,6 +139,27 @@ def test04_mean_sample_weight_is_the_directional_albedo(mi, plugin, model):
         error = w.std() / np.sqrt(n)
         assert abs(w.mean() - expected) < 4 * error + 1e-4, (theta, w.mean(), expected, error)
         assert w.mean() <= 1.0
+
+
+def test04b_a_fit_extrapolated_past_its_data_creates_no_energy(mi, plugin, tmp_path):
+    """The degenerate two-lobe-path fit (weights up to 4472 at grazing incidence) with a ballistic
+    part: the mean sample weight (the directional albedo) stays ≤ 1 at every incidence, up to 89.9°,
+    and the energy cap leaves a physical model alone (test01 compares it unchanged)."""
+    import drjit as dr
+
+    path = write_params(tmp_path, "two-lobe-path", DEGENERATE_PATH, name="degenerate")
+    bsdf = mi.load_dict({"type": "weave_bsstdf", "transmission": path, "reflection": plugin.paths["reflect-lobe"],
+                         "ballistic": "0:0.33, 60:0.07, 90:0"})
+    n = 200_000
+    for theta in (0.0, 45.0, 80.0, 89.0, 89.9):
+        t = np.radians(theta)
+        si = dr.zeros(mi.SurfaceInteraction3f, n)
+        si.wi = mi.Vector3f(float(np.sin(t)), 0.0, float(np.cos(t)))
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(1, n)
+        _, weight = bsdf.sample(mi.BSDFContext(), si, sampler.next_1d(), sampler.next_2d())
+        w = np.array(weight).reshape(n, -1)[:, 0].astype(float)
+        assert np.isfinite(w).all() and w.mean() <= 1.0 + 3 * w.std() / np.sqrt(n), (theta, w.mean())
 
 
 def test05_ballistic_is_a_null_component(mi, plugin):
