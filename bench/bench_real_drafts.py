@@ -5,7 +5,8 @@ in ``wif_samples/``, in a fresh process of its own (so that one draft's memory i
 next one's): :func:`sim.simulate_draft` at the run command's default error (0.03),
 :func:`fit.fit_sweep` with ``model="auto"`` and the Klems export with the tile's ballistic part
 (:func:`twin.klems_fabric.fabric_for_export`, :func:`fit.export.export_klems`), as ``weave-sim
-run`` does, through the library (run's pictures and tables, 1-4 s, are not counted).
+run`` does, through the library, inside :func:`weave.last_build.reusing` as ``run`` (so the Klems
+export reuses the sweep's tile and scene; run's pictures and tables, 1-4 s, are not counted).
 Per draft it records the repeat, the tile's triangles and tolerance, the total time and its
 parts (Mitsuba start + reading, geometry, scene build, JIT, tracing, ballistic, fit, Klems), the
 peak resident memory (the child's ``ru_maxrss``) beside the estimate of :mod:`sim.budget`,
@@ -54,11 +55,12 @@ def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
     from sim import simulate_draft
     from sim.budget import peak_bytes
     from weave.errors import InputError
+    from weave.last_build import reusing
 
     row = {"draft": path.name, "source": "sample" if path.parent.name == "wif_samples" else "real",
            "load_start": os.getloadavg()[0]}
     t0 = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, reusing():  # one tile and scene, as run builds them
         warnings.simplefilter("always")
         try:
             result = simulate_draft(path, rel_error=rel_error, max_seconds=max_seconds)

@@ -2,7 +2,10 @@
 
 For ``plain``, ``twill_2x2`` and ``satin_5`` (``wif_samples/``, each with its own optics):
 
-* ``nee``: the sweep estimator (:func:`sim.sweep.simulate_sweep`, next-event estimation);
+* ``nee``: the sweep estimator (:func:`sim.sweep.simulate_sweep`, next-event estimation, walks
+  shared by all lights: its default);
+* ``nee-separate``: the same with each light's own photons (``lights="separate"``, the estimator
+  before shared walks);
 * ``bins``: the same sweep with the bin-counting baseline (``estimator="bins"``, 1° cones);
 * ``volpath``: Mitsuba 3's ``volpath`` per configuration (:mod:`bench.volpath_baseline`).
 
@@ -98,13 +101,13 @@ def errors(f, stderr, ref) -> tuple[float, float]:
     return float(np.median(rel)), float(np.sqrt(np.mean(((f - ref)[keep] / ref[keep]) ** 2)))
 
 
-def sweep_run(scene, preset, photons: int, estimator: str, seed: int):
+def sweep_run(scene, preset, photons: int, estimator: str, seed: int, lights: str = "shared"):
     """One sweep of ``photons`` per light in 4 batches: (scattered (L, C), stderr (L, C), seconds)."""
     from sim.sweep import MIN_BATCHES, simulate_sweep
 
     start = time.perf_counter()
     sweep = simulate_sweep(scene, preset, photons=photons, batch_photons=max(photons // MIN_BATCHES, 2), seed=seed,
-                           estimator=estimator, progress=False, ballistic_rays=1024)
+                           estimator=estimator, progress=False, ballistic_rays=1024, lights=lights)
     seconds = time.perf_counter() - start
     return sweep.side_block("bsstdf_scattered", "T"), sweep.side_block("stderr", "T"), seconds
 
@@ -133,9 +136,13 @@ def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[d
     for k, photons in enumerate(settings.nee_photons):
         f, e, s = sweep_run(scene, preset, photons, "nee", seed=seed + k)
         row("nee", photons, "photons per light", n_configs, s, f, e, ref)
-    sweep_run(scene, preset, 8, "bins", seed=98)  # compile
+    sweep_run(scene, preset, 8, "nee", seed=97, lights="separate")  # compile
+    for k, photons in enumerate(settings.nee_photons):
+        f, e, s = sweep_run(scene, preset, photons, "nee", seed=seed + 50 + k, lights="separate")
+        row("nee-separate", photons, "photons per light", n_configs, s, f, e, ref)
+    sweep_run(scene, preset, 8, "bins", seed=98, lights="separate")  # compile (bins: separate beams only)
     for k, photons in enumerate(settings.bins_photons):
-        f, e, s = sweep_run(scene, preset, photons, "bins", seed=seed + 100 + k)
+        f, e, s = sweep_run(scene, preset, photons, "bins", seed=seed + 100 + k, lights="separate")
         row("bins", photons, "photons per light", n_configs, s, f, e, ref)
 
     vs = build_volpath_scene(tile, optics, resolution=settings.volpath_resolution)
@@ -164,7 +171,7 @@ def plot(rows: list[dict], path: Path, machine: str) -> None:
     from weave.atomic import write_bytes
 
     fabrics = list(dict.fromkeys(r["fabric"] for r in rows))
-    colours = {"nee": "C0", "bins": "C3", "volpath": "C2"}
+    colours = {"nee": "C0", "nee-separate": "C1", "bins": "C3", "volpath": "C2"}
     fig, axes = plt.subplots(1, len(fabrics), figsize=(4.6 * len(fabrics), 4.2), sharey=True, squeeze=False)
     for ax, fabric in zip(axes[0], fabrics):
         for method, colour in colours.items():

@@ -106,6 +106,7 @@ def load_side_model(path, side: str) -> SideModel:
         record = json.loads(path.read_text())
         name, fitted_side = record["model"], record.get("side", "T")
         values = {k: float(p["value"]) for k, p in record["parameters"].items()}
+        undetermined = sorted(k for k, p in record["parameters"].items() if p.get("determined") is False)
     except FileNotFoundError:
         raise InputError("no such PARAMS.json", file=str(path)) from None
     except (OSError, ValueError, KeyError, TypeError) as exc:
@@ -120,4 +121,10 @@ def load_side_model(path, side: str) -> SideModel:
         terms, kappa = model_terms(name, values)
     except KeyError as exc:
         raise InputError(f"model {name!r} lacks parameter {exc}", file=str(path), section="parameters") from None
+    if undetermined:
+        import warnings
+
+        warnings.warn(f"{path}: the fit left {', '.join(undetermined)} undetermined (their values are where the "
+                      "optimiser stopped, often a bound): the rendered fabric follows the data only where they were "
+                      "measured, and such a lobe can be sharp enough to leave fireflies", stacklevel=2)
     return SideModel(name=name, side=side, terms=terms, kappa=kappa, source=str(path), values=values)

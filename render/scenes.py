@@ -3,7 +3,7 @@
 Units: metres; z is up. The room is a closed box, 4 m wide (x ∈ [−2, 2]), 4.5 m deep
 (y ∈ [0, 4.5]), 2.7 m high, with a window 1.6 m × 1.5 m in the wall y = 0 (sill at 0.7 m);
 outside is the sky (a constant emitter) and the sun (directional), which reach the room only
-through the window and the curtain. The curtain hangs 0.12 m inside the window, pleated by
+through the window and the curtain. The curtain hangs 7 cm inside the window, pleated by
 ``folds`` sinusoidal folds across its width; its mesh's u runs across the width (the weft)
 and v down its height (the warp), so the plugin's weft-along-x frame follows the cloth, and
 its front (+normal) faces the window. ``sway`` bends the folds and swings the hem: frames
@@ -22,7 +22,7 @@ import numpy as np
 
 ROOM = {"width": 4.0, "depth": 4.5, "height": 2.7}
 WINDOW = {"x": (-0.8, 0.8), "z": (0.7, 2.2)}
-CURTAIN = {"x": (-0.95, 0.95), "z": (0.55, 2.45), "y": 0.12, "fold_depth": 0.05}
+CURTAIN = {"x": (-1.0, 1.0), "z": (0.5, 2.5), "y": 0.07, "fold_depth": 0.045}
 #: Grid of the curtain mesh (across, down): fine enough that folds are smooth at 640 × 480.
 CURTAIN_GRID = (160, 80)
 
@@ -52,7 +52,7 @@ def curtain_vertices(folds: int = 7, sway: float = 0.0, grid=CURTAIN_GRID) -> tu
     depth = CURTAIN["fold_depth"] * (1.0 + 0.35 * sway * vv)
     phase = 2.0 * math.pi * folds * uu + 0.6 * sway * vv ** 2
     x = x0 + (x1 - x0) * uu
-    y = CURTAIN["y"] + depth * np.sin(phase) + 0.08 * sway * vv ** 2
+    y = CURTAIN["y"] + depth * np.sin(phase) + 0.06 * np.abs(sway) * vv ** 2  # the hem swings into the room
     z = z1 - (z1 - z0) * vv
     positions = np.stack([x, y, z], axis=-1).reshape(-1, 3)
     uv = np.stack([uu, vv], axis=-1).reshape(-1, 2)
