@@ -10,12 +10,13 @@ For ``plain``, ``twill_2x2`` and ``satin_5`` (``wif_samples/``, each with its ow
 * ``volpath``: Mitsuba 3's ``volpath`` per configuration (:mod:`bench.volpath_baseline`).
 
 Each method runs at several budgets. The OGM-3 arc (40 camera elevations) is kept whole;
-``nee`` and ``bins`` run a subset of the 48 light configurations (all four elevations at
-the azimuths of :class:`Settings`: 12 lights, or 4 with ``--quick``) and ``volpath`` a few
-of the same configurations (12, or 4: each light of the subset in turn, camera elevations
-spread over the arc); every time is scaled to the full 1920-point sweep
-by the number of configurations (stated in the CSV: ``configurations`` measured,
-``seconds`` measured, ``seconds_full_sweep`` extrapolated). Compilation is excluded (each
+``nee`` and ``nee-separate`` run the whole sweep (48 lights: a shared walk weighs every light,
+so its time does not scale with a subset) and are judged on a subset of the light
+configurations (all four elevations at the azimuths of :class:`Settings`: 12 lights, or 4 with
+``--quick``); ``bins`` runs that subset and ``volpath`` a few of the same configurations (12, or
+4: each light of the subset in turn, camera elevations spread over the arc), their times scaled to
+the full 1920-point sweep by the number of configurations (stated in the CSV: ``configurations``
+measured, ``seconds`` measured, ``seconds_full_sweep`` extrapolated). Compilation is excluded (each
 kernel is warmed up first); times include everything else a run does.
 
 Two error measures, both over the points carrying at least 1 % of the reference's peak:
@@ -84,6 +85,15 @@ def sub_preset(azimuths):
     return replace(ogm3, name="ogm3-subset", light_azimuth_deg=np.asarray(azimuths, dtype=float))
 
 
+def subset_light_rows(full, subset) -> np.ndarray:
+    """Indices of ``subset``'s light configurations among ``full``'s (same elevations, fewer azimuths;
+    light configurations run elevation-major, SPEC.md's row order)."""
+    az = list(np.round(full.light_azimuth_deg, 6))
+    n_az = len(az)
+    return np.array([e * n_az + az.index(round(float(a), 6))
+                     for e in range(len(full.light_elevation_deg)) for a in subset.light_azimuth_deg])
+
+
 def full_sweep_rows() -> int:
     """Rows of the full OGM-3 sweep (one side), the configurations every time is scaled to."""
     from sim.presets import load_preset
@@ -117,6 +127,8 @@ def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[d
     from bench.volpath_baseline import build_volpath_scene, render_configurations
     from sim import prepare_fabric
 
+    from sim.presets import load_preset
+
     fabric = prepare_fabric(REPO / "wif_samples" / f"{name}.wif", variant=variant)
     tile, optics, scene = fabric.tile, fabric.optics, fabric.scene
     preset = sub_preset(settings.light_azimuths)
@@ -133,13 +145,16 @@ def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[d
                          seconds=seconds, seconds_full_sweep=seconds * n_full / configs,
                          median_rel_stderr=med, rms_rel_deviation=rms, reference_median_rel_error=ref_rel))
 
-    for k, photons in enumerate(settings.nee_photons):
-        f, e, s = sweep_run(scene, preset, photons, "nee", seed=seed + k)
-        row("nee", photons, "photons per light", n_configs, s, f, e, ref)
-    sweep_run(scene, preset, 8, "nee", seed=97, lights="separate")  # compile
-    for k, photons in enumerate(settings.nee_photons):
-        f, e, s = sweep_run(scene, preset, photons, "nee", seed=seed + 50 + k, lights="separate")
-        row("nee-separate", photons, "photons per light", n_configs, s, f, e, ref)
+    # the sweep estimators run the whole preset (48 lights): shared walks cost more per walk as lights are
+    # added (each walk weighs every light), so a subset's time does not scale; their error is measured
+    # on the subset's lights, against the same reference
+    full = load_preset("ogm3")
+    rows_of_subset = subset_light_rows(full, preset)
+    for lights, method, offset in (("shared", "nee", 0), ("separate", "nee-separate", 50)):
+        sweep_run(scene, full, 8, "nee", seed=97 + offset, lights=lights)  # compile
+        for k, photons in enumerate(settings.nee_photons):
+            f, e, s = sweep_run(scene, full, photons, "nee", seed=seed + offset + k, lights=lights)
+            row(method, photons, "photons per light", n_full, s, f[rows_of_subset], e[rows_of_subset], ref)
     sweep_run(scene, preset, 8, "bins", seed=98, lights="separate")  # compile (bins: separate beams only)
     for k, photons in enumerate(settings.bins_photons):
         f, e, s = sweep_run(scene, preset, photons, "bins", seed=seed + 100 + k, lights="separate")

@@ -30,6 +30,8 @@ def commands(out: Path, quick: bool) -> list:
         ("calibration to measured fabrics", ["bench_calibrate.py", "--out", str(out)]),
         ("speed against accuracy", ["bench_speed_accuracy.py", "--out", str(out), *q]),
         ("fitting", ["bench_fit.py", str(out), *q]),
+        ("curtain render", ["bench_render.py", "--out", str(out)]),
+        ("yarn-level against the fitted model by distance", ["bench_closeup.py", "--out", str(out)]),
     ]
 
 

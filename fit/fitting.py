@@ -28,7 +28,7 @@ __all__ = ["fit_sweep"]
 def fit_sweep(sweep_or_path, *, model: str = "auto", side: str = "T", incidence_max_deg: float | None = None,
               robust: bool | str = False, seed: int = 0, starts: int = 12, local: str = "LD_LBFGS",
               global_: str = "multistart", options: ObjectiveOptions | None = None,
-              candidates=None) -> FitResult:
+              candidates=None, workers: int = 1) -> FitResult:
     """Fit ``model`` (a name from :data:`fit.models.MODEL_NAMES`, or ``auto``) to a sweep.
 
     Parameters
@@ -53,6 +53,9 @@ def fit_sweep(sweep_or_path, *, model: str = "auto", side: str = "T", incidence_
         Objective settings; ``robust`` overrides its loss.
     candidates : sequence of str, optional
         For ``auto``: the models to compare.
+    workers : int
+        For ``auto``: processes fitting the candidates side by side (default 1; the result does
+        not depend on it: :func:`fit.selection.select_model`).
 
     Returns
     -------
@@ -84,7 +87,7 @@ def fit_sweep(sweep_or_path, *, model: str = "auto", side: str = "T", incidence_
     chosen = None if model == "auto" else get_model(model)
     data = sweep_source(sweep_or_path, side=side, incidence_max_deg=incidence_max_deg)
     if chosen is None:
-        return select_model(data, candidates=candidates, options=options, settings=settings)
+        return select_model(data, candidates=candidates, options=options, settings=settings, workers=workers)
     if chosen.name == "paper":
         return fit_paper(data, options, settings)
     return fit_model(data, chosen, options=options, settings=settings)

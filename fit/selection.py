@@ -105,8 +105,48 @@ def bic(result: FitResult) -> float:
     return float(m * np.log(max(rss, 1e-300) / m) + k * np.log(m))
 
 
+def _fit_and_cross_validate(name: str, data: SweepData, options: ObjectiveOptions, settings: FitSettings,
+                            folds: int) -> tuple[FitResult, np.ndarray, list]:
+    """One candidate's fit and its held-out errors, with the warnings they raised (for a worker process)."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = fit_model(data, get_model(name), options=options, settings=settings)
+        errors = cross_validate(result, data, options, settings, folds)
+    return result, errors, [(str(w.message), w.category) for w in caught]
+
+
+def _candidates_fitted(names, data, options, settings, folds, workers: int) -> dict:
+    """{name: (FitResult, held-out errors)} of every candidate, in ``workers`` processes (1: here).
+
+    The candidates are independent and each fit is deterministic, so the results are those of
+    one process; the largest model goes first (it takes longest). Workers are fresh interpreters
+    (``spawn``: the caller may hold Mitsuba's threads), each costing about a second to start.
+    The warnings of each fit are raised again here, in candidate order.
+    """
+    import warnings
+
+    if workers <= 1 or len(names) == 1:
+        done = {n: _fit_and_cross_validate(n, data, options, settings, folds) for n in names}
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        largest_first = sorted(names, key=lambda n: -len(get_model(n).parameters))
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(names)), mp_context=context) as pool:
+            futures = {n: pool.submit(_fit_and_cross_validate, n, data, options, settings, folds)
+                       for n in largest_first}
+            done = {n: futures[n].result() for n in names}
+    for n in names:
+        for message, category in done[n][2]:
+            warnings.warn(message, category, stacklevel=3)
+    return {n: done[n][:2] for n in names}
+
+
 def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | None = None,
-                 settings: FitSettings | None = None) -> FitResult:
+                 settings: FitSettings | None = None, workers: int = 1) -> FitResult:
     """Fit every candidate, cross-validate, and return the chosen fit with all candidates' figures.
 
     Parameters
@@ -116,6 +156,10 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
         Model names; defaults to the transmission or reflection candidates for ``data.side``.
     options, settings : optional
         Objective and optimiser settings shared by all candidates.
+    workers : int
+        Processes fitting the candidates side by side (default 1: in this process); the result
+        does not depend on it. On the 2-core machine 2 workers take a real draft's auto fit from
+        about 11 s to about 7 s (bench/bench_real_drafts.py).
 
     Returns
     -------
@@ -129,17 +173,18 @@ def select_model(data: SweepData, candidates=None, options: ObjectiveOptions | N
     if "auto" in names or "paper" in names:
         raise InputError("auto candidates must be models with identifiable parameters (not auto or paper)",
                          section="--model")
-    fits = {n: fit_model(data, get_model(n), options=options, settings=settings) for n in names}
+    patch_averaged = data.outgoing_quadrature is not None or data.incident_quadrature is not None
+    folds = MAX_FOLDS_PATCH_AVERAGED if patch_averaged else MAX_FOLDS
     if len(names) == 1:
-        only = fits[names[0]]
+        only = fit_model(data, get_model(names[0]), options=options, settings=settings)
         return replace(only, selection={"rule": "single candidate", "chosen": names[0],
                                         "reason": f"{names[0]} is the only candidate for side {data.side}"},
                        candidates=({"model": names[0], "parameters": len(only.free_names),
                                     "log10_rms": only.metrics["log10_rms"], "bic": bic(only),
                                     "values": only.values},))
-    patch_averaged = data.outgoing_quadrature is not None or data.incident_quadrature is not None
-    folds = MAX_FOLDS_PATCH_AVERAGED if patch_averaged else MAX_FOLDS
-    cv = {n: cross_validate(r, data, options, settings, folds) for n, r in fits.items()}
+    fitted = _candidates_fitted(names, data, options, settings, folds, workers)
+    fits = {n: r for n, (r, _) in fitted.items()}
+    cv = {n: errors for n, (_, errors) in fitted.items()}
     weak = {n: weak_directions(r) for n, r in fits.items()}
     pool = [n for n in names if weak[n] <= MAX_WEAK_DIRECTIONS] or list(names)
     best = min(pool, key=lambda n: cv[n].mean())

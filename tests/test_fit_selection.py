@@ -43,3 +43,16 @@ def test_patch_averaged_data_are_fitted_through_the_quadrature():
     data.outgoing_quadrature = data.quadrature_weights = None  # the same values read as point samples
     at_centres = fit_sweep(data, model="two-lobe")
     assert abs(at_centres.params[3] - truth[3]) > 5 * abs(averaged.params[3] - truth[3])
+
+
+def test_candidates_fitted_in_worker_processes_give_the_same_result():
+    """``workers=2`` (fresh processes, largest model first) chooses and reports exactly what one
+    process does: every candidate's parameters, held-out errors and the selection reason."""
+    data = synthetic_sweep("two-lobe-path", [0.3, 0.2, 0.4, 0.85, 0.5], 0.03, 5)
+    one = fit_sweep(data, model="auto").to_dict()
+    two = fit_sweep(data, model="auto", workers=2).to_dict()
+    assert two["model"] == one["model"] and two["selection"] == one["selection"]
+    for a, b in zip(one["candidates"], two["candidates"]):
+        assert a["model"] == b["model"] and a["values"] == b["values"]
+        assert a["cv_log10_rms"] == b["cv_log10_rms"] and a["bic"] == b["bic"]
+    assert two["parameters"] == one["parameters"]

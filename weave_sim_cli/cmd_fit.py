@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from weave.errors import InputError
+
 EPILOG = """examples:
   weave-sim fit plain.csv -o plain.params.json --model auto --plot plain.fit.png
   weave-sim fit mecho.xml -o mecho.params.json --model two-lobe-streak --side T --incidence-max 50"""
@@ -34,6 +36,9 @@ def register(subparsers) -> None:
     p.add_argument("--incidence-max", type=float, default=None, metavar="DEG",
                    help="fit only light directions within DEG of the normal (e.g. 50 for a Klems file)")
     p.add_argument("--plot", metavar="PNG", help="also write a data-vs-fit figure")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="with --model auto: processes fitting the candidates side by side (default 1; the "
+                        "result is the same; run uses one per CPU, at most 4)")
     p.set_defaults(func=run)
 
 
@@ -43,12 +48,14 @@ def run(args) -> int:
     from weave_sim_cli.checks import check_fit_options
 
     check_fit_options(args)
+    if args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}", section="--workers")
     check_writable(args.output, section="-o")
     if args.plot:
         check_writable(args.plot, section="--plot")
     result = fit.fit_sweep(args.sweep, model=args.model, side=args.side, incidence_max_deg=args.incidence_max,
                            robust=args.robust or False, seed=args.seed, starts=args.starts, local=args.local,
-                           global_=args.global_)
+                           global_=args.global_, workers=args.workers)
     result.write(args.output)
     if args.plot:
         from fit.plot_fit import plot_fit
