@@ -412,12 +412,25 @@ def save_ply(tile: Tile, path) -> None:
     cap = np.concatenate([np.isin(np.arange(len(y.mesh.faces)), y.cap_faces) for y in tile.yarns])
     system = np.repeat([0 if y.system == "warp" else 1 for y in tile.yarns], counts)
     colours = np.array([[70, 110, 170, 255], [200, 140, 60, 255]], dtype=np.uint8)[system]
-    mesh = trimesh.Trimesh(vertices=vertices, faces=faces, face_colors=colours, process=False, validate=False)
-    mesh.face_attributes = {
-        "yarn": np.repeat(np.arange(len(tile.yarns)), counts).astype(np.int32),
-        "system": system.astype(np.int32),
-        "thread": np.repeat([y.thread for y in tile.yarns], counts).astype(np.int32),
-        "cap": cap.astype(np.int32),
-    }
-    with atomic_path(path) as tmp:
-        mesh.export(tmp, file_type="ply", encoding="binary")
+    # the layout trimesh writes and reads (float32 vertices; per face a 3-index list, RGBA and the
+    # integer attributes), packed here in one structured array: 10 M triangles in a second
+    # instead of trimesh's 4-5 s
+    face_type = np.dtype([("n", "u1"), ("v", "<i4", 3), ("rgba", "u1", 4), ("yarn", "<i4"), ("system", "<i4"),
+                          ("thread", "<i4"), ("cap", "<i4")])
+    records = np.empty(len(faces), dtype=face_type)
+    records["n"] = 3
+    records["v"] = faces
+    records["rgba"] = colours
+    records["yarn"] = np.repeat(np.arange(len(tile.yarns)), counts)
+    records["system"] = system
+    records["thread"] = np.repeat([y.thread for y in tile.yarns], counts)
+    records["cap"] = cap
+    header = ("ply\nformat binary_little_endian 1.0\ncomment weave-sim tile (mm; front +z, weft along x)\n"
+              f"element vertex {len(vertices)}\nproperty float x\nproperty float y\nproperty float z\n"
+              f"element face {len(faces)}\nproperty list uchar int vertex_indices\nproperty uchar red\n"
+              "property uchar green\nproperty uchar blue\nproperty uchar alpha\nproperty int yarn\n"
+              "property int system\nproperty int thread\nproperty int cap\nend_header\n")
+    with atomic_path(path) as tmp, open(tmp, "wb") as out:
+        out.write(header.encode("ascii"))
+        out.write(np.ascontiguousarray(vertices, dtype="<f4").tobytes())
+        out.write(records.tobytes())

@@ -86,12 +86,22 @@ def _polygons(tile: Tile, max_threads: int, warp_colors, weft_colors):
 def _draw(ax, polygons, normals, colours, basis, title):
     """One orthographic, shaded, depth-sorted view on ``ax``."""
     facing = np.flatnonzero(normals @ basis[2] > 0.0)  # back faces are hidden by the closed meshes
-    screen = [polygons[k] @ basis.T for k in facing]  # right, up, towards the viewer
-    depth = np.array([p[:, 2].mean() for p in screen])
+    triangle = np.array([len(polygons[k]) == 3 for k in facing], dtype=bool)
+    screen = [None] * len(facing)  # right, up, towards the viewer
+    depth = np.empty(len(facing))
+    if triangle.any():  # nearly every face: one batched product instead of one per face
+        where = np.flatnonzero(triangle)
+        stacked = np.stack([polygons[facing[j]] for j in where]) @ basis.T
+        depth[where] = stacked[:, :, 2].mean(axis=1)
+        for j, p in zip(where, stacked[:, :, :2]):
+            screen[j] = p
+    for j in np.flatnonzero(~triangle):  # faces clipped at the window's edges
+        p = polygons[facing[j]] @ basis.T
+        depth[j], screen[j] = p[:, 2].mean(), p[:, :2]
     order = np.argsort(depth)  # far to near
     shade = 0.3 + 0.7 * np.clip(normals[facing] @ LIGHT, 0.0, 1.0)
     rgb = np.clip(colours[facing] * shade[:, None], 0.0, 1.0)[order]
-    polys = [screen[k][:, :2] for k in order]
+    polys = [screen[k] for k in order]
     ax.add_collection(PolyCollection(polys, facecolors=rgb, edgecolors=rgb, linewidths=0.2))
     corners = np.concatenate(polys)
     lo, hi = corners.min(axis=0), corners.max(axis=0)
