@@ -27,15 +27,17 @@ INV_GOLDEN = (5 ** 0.5 - 1) / 2
 #: the Monte Carlo error of a default sweep; the cost is linear in N (bench/bench_sweep.py
 #: reports it as ``ballistic``).
 DEFAULT_BALLISTIC_RAYS = 16384
-#: A lattice ray stops once its transmittance falls below this (optical depth 16): each ray's
-#: value is then low by less than 1.2e-7, T_b by less than that, far below the lattice's error at
-#: any N used here (about 1/N). Against the shadow rays' depth 40 (:data:`sim.shadow.TR_CUTOFF`)
-#: it makes the Klems export's 1305 patch directions 1.46x faster (grazing rays cross many
-#: yarns) and moved T_b by at most 1.3e-8 on a dense 4 x 6 draft (2026-12-17).
+#: A cutoff for averages where an absolute error is what counts (a Klems patch, a render's
+#: table): a lattice ray stops once its transmittance falls below this (optical depth 16), so
+#: T_b is low by less than 1.2e-7, far below the lattice's error at the N used there (about
+#: 1/N). Against the default depth 40 (:data:`sim.shadow.TR_CUTOFF`, which keeps a deep slab's
+#: e^{-τ/cos θ} exact down to 4e-18) it makes the Klems export's 1305 patch directions 1.46x
+#: faster (grazing rays cross many yarns) and moved T_b by at most 1.3e-8 on a dense 4 x 6 draft.
 BALLISTIC_CUTOFF = 1.2e-7
 
 
-def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BALLISTIC_RAYS) -> np.ndarray:
+def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BALLISTIC_RAYS,
+                            cutoff: float | None = None) -> np.ndarray:
     """Unscattered transmittance T_b per light direction.
 
     Parameters
@@ -46,6 +48,10 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BAL
     rays_per_light : int
         Lattice points N per light (default :data:`DEFAULT_BALLISTIC_RAYS`); the error
         falls as about 1/N, the cost grows linearly.
+    cutoff : float, optional
+        A ray stops once its transmittance falls below this (default
+        :data:`sim.shadow.TR_CUTOFF`, optical depth 40; :data:`BALLISTIC_CUTOFF` where only
+        absolute errors matter).
 
     Returns
     -------
@@ -57,7 +63,7 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BAL
 
     # here, not at the top: sim.sweep imports this module for its default, and must not load Dr.Jit
     from sim.periodic_geometry import PeriodicGeometry
-    from sim.shadow import transmittance
+    from sim.shadow import TR_CUTOFF, transmittance
     from sim.tracer import check_unit_dirs, dirs_to_vector3f
 
     light_dirs = check_unit_dirs(light_dirs, "light_dirs", front=True)
@@ -77,6 +83,6 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BAL
     y = mi.Float((t - dr.floor(t)) * ly)
     d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
     tr, _ = transmittance(geo, mi.Point3f(x, y, geo.z_top), d, mi.UInt32(geo.empty), mi.Bool(True),
-                          cutoff=BALLISTIC_CUTOFF)
+                          cutoff=TR_CUTOFF if cutoff is None else float(cutoff))
     dr.eval(tr)
     return tr.numpy().astype(np.float64).reshape(n_lights, per).mean(axis=1)

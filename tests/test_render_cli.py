@@ -72,7 +72,7 @@ def test04_ballistic_table_agrees_with_the_sweeps_own_unscattered_part(mi, tmp_p
     from sim.sweepfile import SIDECAR_BALLISTIC, T_B, read_sidecar
     from twin.klems_fabric import ballistic_table
 
-    sweep = sim.simulate_draft(SAMPLES / "plain.wif", photons=64, batch_photons=64, seed=1)
+    sweep = sim.simulate_draft(SAMPLES / "plain.wif", photons=128, batch_photons=64, seed=1)
     csv = tmp_path / "sweep.csv"
     sweep.write(csv, exr=False)
     params = tmp_path / "params.json"

@@ -21,7 +21,7 @@ import numpy as np
 from fit.klems import patch_average, read_klems
 from fit.klems_basis import FULL, KlemsBasis
 from fit.klems_fabric import ExportFabric
-from sim.ballistic import ballistic_transmittance
+from sim.ballistic import BALLISTIC_CUTOFF, ballistic_transmittance
 from sim.pipeline import prepare_fabric
 from sim.sweepfile import SIDECAR_BALLISTIC, SIDECAR_FABRIC, T_B, read_sidecar
 from weave.errors import InputError
@@ -47,7 +47,8 @@ def _resolve(source: str, params_path) -> Path | None:
 def patch_ballistic(scene, basis: KlemsBasis = FULL, quadrature: tuple[int, int] = PATCH_BALLISTIC_QUADRATURE,
                     rays_per_light: int = PATCH_BALLISTIC_RAYS) -> np.ndarray:
     """T_b averaged over each front-incident Klems patch of a tracer scene, (n,)."""
-    return patch_average(lambda dirs: ballistic_transmittance(scene, dirs, rays_per_light), basis, quadrature)
+    return patch_average(lambda dirs: ballistic_transmittance(scene, dirs, rays_per_light, BALLISTIC_CUTOFF),
+                         basis, quadrature)
 
 
 def fabric_ballistic(wif, optics: dict | None = None, variant: str | None = None,
@@ -165,7 +166,8 @@ def ballistic_table(params_path, variant: str | None = None, wif=None) -> str:
     theta = np.radians(np.repeat(TABLE_ANGLES_DEG, TABLE_AZIMUTHS))
     phi = np.tile(np.arange(TABLE_AZIMUTHS) * (2 * np.pi / TABLE_AZIMUTHS), len(TABLE_ANGLES_DEG))
     dirs = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
-    t_b = ballistic_transmittance(fabric.scene, dirs, PATCH_BALLISTIC_RAYS).reshape(-1, TABLE_AZIMUTHS).mean(axis=1)
+    t_b = ballistic_transmittance(fabric.scene, dirs, PATCH_BALLISTIC_RAYS, BALLISTIC_CUTOFF)
+    t_b = t_b.reshape(-1, TABLE_AZIMUTHS).mean(axis=1)
     return ", ".join(f"{a:g}:{min(max(t, 0.0), 1.0):.6g}" for a, t in zip(TABLE_ANGLES_DEG, t_b))
 
 
