@@ -221,3 +221,20 @@ def test08_flat_swatch_rendered_reproduces_the_model_at_ogm3_configurations(mi, 
             image = np.array(mi.render(mi.load_dict(swatch_scene(mi, spec, lit_from, seen_from))))
             assert image.mean() == pytest.approx(expected, rel=0.01), (k, lit_from, seen_from)
             assert image.std() <= 0.01 * expected
+
+
+def test09_traverse_exposes_the_sides_scales_and_update_takes_effect(mi, plugin):
+    """``mi.traverse`` lists the plugin's two scale factors; changing one scales f at once (no reload)."""
+    import drjit as dr
+
+    bsdf = plugin(transmission="two-lobe", reflection="reflect-lobe")
+    params = mi.traverse(bsdf)
+    assert {"transmission_scale", "reflection_scale"} <= set(params.keys())
+    si = dr.zeros(mi.SurfaceInteraction3f, 1)
+    si.wi = mi.Vector3f(0.0, 0.1, -0.99498744)
+    light = mi.Vector3f(0.0, 0.0, 1.0)
+    before = np.array(bsdf.eval(mi.BSDFContext(), si, light)).ravel()[0]
+    params["transmission_scale"] = 0.5
+    params.update()
+    after = np.array(bsdf.eval(mi.BSDFContext(), si, light)).ravel()[0]
+    assert after == pytest.approx(0.5 * before, rel=1e-6)
