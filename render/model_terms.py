@@ -1,7 +1,8 @@
 """A fitted PARAMS.json (``weave-sim fit``) as the terms the BSDF plugin evaluates and samples.
 
-Read like any user reads the file: its ``model``, ``side`` and ``parameters[name].value``
-(SPEC.md; the models' formulas in :mod:`fit.models`). Every model is a sum of terms, each a
+Read as any user reads the file, through ``fit``'s own reader (:mod:`fit.params_file`): its
+``model`` (or ``evaluation_model``), ``side`` and ``parameters[name].value`` (SPEC.md; the
+models' formulas in :mod:`fit.models`). Every model is a sum of terms, each a
 density on the sphere times a weight:
 
 * ``lobe``: an HG lobe about the straight-through direction s = −ω_i (transmission) or about
@@ -15,7 +16,6 @@ A_s (1 − e^{−τ₀/cos ϑ_i}); two-lobe-streak also multiplies everything by
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,34 +93,46 @@ def model_terms(model: str, values: dict) -> tuple[tuple, float]:
     raise KeyError(model)
 
 
+def read_params_document(path) -> dict:
+    """A PARAMS.json as :func:`fit.params_file.read_params_doc` checks it, a missing file said in one line.
+
+    Raises
+    ------
+    InputError
+        A missing file, unreadable JSON, or a document without ``model`` and ``parameters``.
+    """
+    from fit.params_file import read_params_doc
+
+    if not Path(path).is_file():
+        raise InputError("no such PARAMS.json", file=str(path))
+    return read_params_doc(path)
+
+
 def load_side_model(path, side: str) -> SideModel:
-    """The model of a PARAMS.json for ``side`` ("T" or "R").
+    """The model of a PARAMS.json for ``side`` ("T" or "R"), read as ``fit`` reads it back
+    (:func:`fit.params_file.fitted_from_doc`: a ``paper`` fit whose ρ and τ one sweep leaves
+    undetermined is evaluated through its ``evaluation_model``, two-lobe).
 
     Raises
     ------
     InputError
         A missing or unreadable file, a model of the other side, or one the plugin does not know.
     """
+    from fit.params_file import fitted_from_doc
+
     path = Path(path)
-    try:
-        record = json.loads(path.read_text())
-        name, fitted_side = record["model"], record.get("side", "T")
-        values = {k: float(p["value"]) for k, p in record["parameters"].items()}
-        undetermined = sorted(k for k, p in record["parameters"].items() if p.get("determined") is False)
-    except FileNotFoundError:
-        raise InputError("no such PARAMS.json", file=str(path)) from None
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise InputError(f"not a PARAMS.json of weave-sim fit ({type(exc).__name__}: {exc}); expected model, "
-                         "side and parameters.NAME.value", file=str(path)) from None
+    doc = read_params_document(path)
+    fitted = fitted_from_doc(doc, path)
+    name = fitted.model.name
+    fitted_side = str(doc.get("side", fitted.model.side))
     known = TRANSMISSION_MODELS if side == "T" else REFLECTION_MODELS
     if fitted_side != side or name not in known:
         role = "transmission" if side == "T" else "reflection"
-        raise InputError(f"model {name!r} (side {fitted_side}) given as the {role}; the {role} takes one of "
+        raise InputError(f"model {doc['model']!r} (side {fitted_side}) given as the {role}; the {role} takes one of "
                          f"{', '.join(known)} fitted with --side {side}", file=str(path), section="model")
-    try:
-        terms, kappa = model_terms(name, values)
-    except KeyError as exc:
-        raise InputError(f"model {name!r} lacks parameter {exc}", file=str(path), section="parameters") from None
+    values = fitted.model.unpack(fitted.params)
+    terms, kappa = model_terms(name, values)
+    undetermined = sorted(n for n in values if (doc["parameters"].get(n) or {}).get("determined") is False)
     if undetermined:
         import warnings
 

@@ -238,3 +238,21 @@ def test09_traverse_exposes_the_sides_scales_and_update_takes_effect(mi, plugin)
     params.update()
     after = np.array(bsdf.eval(mi.BSDFContext(), si, light)).ravel()[0]
     assert after == pytest.approx(0.5 * before, rel=1e-6)
+
+
+def test10_a_paper_fit_as_fit_writes_it_renders_through_its_evaluation_model(mi, plugin, tmp_path):
+    """One sweep leaves the paper model's ρ, k_d, k_s, τ undetermined: fit writes them as null and
+    evaluates through two-lobe (``evaluation_model``). The plugin reads the file as fit reads it back
+    and gives the two-lobe model's f."""
+    from fit.result import FitResult
+
+    theta = [VALUES["two-lobe"][n] for n in ("A_d", "g_d", "A_s", "g_s")]
+    path = tmp_path / "paper.T.json"
+    FitResult(name="paper", model=get_model("two-lobe"), params=np.array(theta), stderr=np.full(4, 0.01),
+              metrics={"log10_rms": 0.01, "points": 1920}, side="T", source="sweep.csv",
+              undetermined=("rho", "k_d", "k_s", "tau")).write(path)
+    bsdf = mi.load_dict({"type": "weave_bsstdf", "transmission": str(path)})
+    rng = np.random.default_rng(RNG_SEED)
+    front, back = _directions(rng, 200, 1.0), _directions(rng, 200, -1.0)
+    expected = get_model("two-lobe").evaluate(np.array(theta), front.astype(float), back.astype(float))
+    np.testing.assert_allclose(_eval(mi, bsdf, back, front), expected * front[:, 2].astype(float), rtol=1e-5)

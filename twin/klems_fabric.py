@@ -151,10 +151,9 @@ def ballistic_table(params_path, variant: str | None = None, wif=None) -> str:
     at :data:`TABLE_ANGLES_DEG`); "" for a fit to measured data (its direct part is in the fitted
     data, not separable) or where the draft is not found (then say so with ``wif``).
     """
-    import json
+    from fit.params_file import read_params_doc
 
-    record = json.loads(Path(params_path).read_text())
-    source = (record.get("source") or {}).get("file", "")
+    source = (read_params_doc(params_path).get("source") or {}).get("file", "")
     found = _resolve(source, params_path)
     if found is None or found.suffix.lower() == ".xml":
         return ""

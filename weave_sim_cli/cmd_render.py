@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 from weave.errors import InputError
 
@@ -44,14 +42,11 @@ def register(subparsers) -> None:
 
 def _sides(paths) -> dict:
     """{"T": path, "R": path} from the files' own ``side`` entries (one of each at most)."""
+    from render.model_terms import read_params_document
+
     sides = {}
     for path in paths:
-        try:
-            side = json.loads(Path(path).read_text()).get("side", "T")
-        except FileNotFoundError:
-            raise InputError("no such PARAMS.json", file=str(path)) from None
-        except (OSError, ValueError, AttributeError) as exc:
-            raise InputError(f"not a PARAMS.json ({exc})", file=str(path)) from None
+        side = read_params_document(path).get("side", "T")
         if side in sides:
             raise InputError(f"two fits of side {side} ({sides[side]} and {path}); give one transmission (T) "
                              "and at most one reflection (R) fit", file=str(path), section="side")
