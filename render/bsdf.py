@@ -146,9 +146,7 @@ def _plugin_class():
                 return mi.Float(0.0)
             theta = dr.acos(dr.clip(cos_abs, 0.0, 1.0)) * (180.0 / math.pi)
             angles = self._tb_angles
-            if len(angles) == 1:
-                return dr.gather(mi.Float, self._tb_values, mi.UInt32(0))
-            value = dr.gather(mi.Float, self._tb_values, mi.UInt32(0))
+            value = dr.gather(mi.Float, self._tb_values, mi.UInt32(0))  # one point: a constant
             for k in range(len(angles) - 1):  # a handful of points: piecewise-linear by selects
                 a0, a1 = angles[k], angles[k + 1]
                 v0 = dr.gather(mi.Float, self._tb_values, mi.UInt32(k))
@@ -157,14 +155,19 @@ def _plugin_class():
                 value = dr.select(theta >= a0, dr.lerp(v0, v1, t), value)
             return value
 
+        @staticmethod
+        def _shape(term, w, axis):
+            """A lobe's or streak's density (sr⁻¹) at ``w`` about ``axis`` (the straight-through or
+            light direction)."""
+            if term.kind == "streak":
+                return L.streak(w, axis, term.axis, term.width, term.forward)
+            return L.lobe(w, axis, term.g, term.eta)
+
         def _term_value(self, term, w, light):
             """A term's density at ``w`` for the light direction ``light`` (the model's convention)."""
             if term.kind == "lambert":
                 return mi.Float(1.0 / math.pi)
-            axis = light if term.about == "incident" else -light
-            if term.kind == "streak":
-                return L.streak(w, axis, term.axis, term.width, term.forward)
-            return L.lobe(w, axis, term.g, term.eta)
+            return self._shape(term, w, light if term.about == "incident" else -light)
 
         @staticmethod
         def _table(values, cos_abs):
@@ -233,21 +236,15 @@ def _plugin_class():
             beside u for reflection), so that no sample is wasted on the other half."""
             if term.kind == "lambert":
                 return dr.select(u.z * wo.z > 0, dr.abs(wo.z) / math.pi, 0.0)
-            if side == "T":  # v about u as if u were the straight-through direction; wo = -v
-                v = -wo
-                if term.kind == "streak":
-                    unfolded = L.streak(v, u, term.axis, term.width, term.forward) + \
-                        L.streak(_mirror(v), u, term.axis, term.width, term.forward)
-                else:
-                    unfolded = L.lobe(v, u, term.g, term.eta) + L.lobe(_mirror(v), u, term.g, term.eta)
-                return dr.select(u.z * wo.z < 0, unfolded, 0.0)
-            unfolded = L.lobe(wo, u, term.g, term.eta) + L.lobe(_mirror(wo), u, term.g, term.eta)
-            return dr.select(u.z * wo.z > 0, unfolded, 0.0)
+            transmission = side == "T"  # then v about u as if u were the straight-through direction; wo = -v
+            v = -wo if transmission else wo
+            unfolded = self._shape(term, v, u) + self._shape(term, _mirror(v), u)
+            return dr.select((u.z * wo.z < 0) if transmission else (u.z * wo.z > 0), unfolded, 0.0)
 
         def _propose(self, term, side, u, sample):
             """A direction from a term's sampler given u (folded as in :meth:`_density`)."""
             if term.kind == "lambert":
-                return L.cosine_hemisphere(sample, u.z > 0)[0]
+                return L.cosine_hemisphere(sample, u.z > 0)
             if term.kind == "streak":
                 v = L.sample_streak(sample, u, term.axis, term.width, term.forward)
             else:

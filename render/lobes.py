@@ -135,7 +135,7 @@ def sample_streak(sample, straight, k: int, width: float, forward: float):
 
 
 def cosine_hemisphere(sample, front):
-    """A cosine-distributed direction on the front (z > 0) or back side, and its density (sr⁻¹)."""
+    """A cosine-distributed direction (density |cos ϑ|/π) on the front (z > 0) or back side."""
     w = mi.warp.square_to_cosine_hemisphere(sample)
     w.z = dr.select(front, w.z, -w.z)
-    return w, dr.abs(w.z) / math.pi
+    return w
