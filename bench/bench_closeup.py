@@ -42,11 +42,6 @@ CAMERA = (50.0, 0.0)  # on the back; azimuth 0 keeps the film on whole tiles
 PIXEL_ANGLE = math.radians(62.0) / 640  # the curtain scene's camera
 
 
-def direction(elevation, azimuth, back=False):
-    e, a = math.radians(elevation), math.radians(azimuth)
-    return np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), (-1 if back else 1) * math.sin(e)])
-
-
 def ssim_one_window(x, y, dynamic_range):
     """SSIM of two images over one window (the whole image)."""
     c1, c2 = (0.01 * dynamic_range) ** 2, (0.03 * dynamic_range) ** 2
@@ -95,6 +90,7 @@ def main(argv=None) -> int:
     from render import register
     from render.scenes import swatch_scene
     from sim.pipeline import prepare_fabric
+    from weave.frame import direction
 
     register()
     load = os.getloadavg()[0]

@@ -28,11 +28,11 @@ def albedo_tables(models, cos_nodes: np.ndarray) -> dict:
 
     from fit.models import get_model
 
+    from weave.frame import direction
+
     cos = np.clip(np.asarray(cos_nodes, dtype=float), 1e-4, 1.0)
-    phi = np.arange(AZIMUTHS) * (2.0 * np.pi / AZIMUTHS)
-    sin = np.sqrt(1.0 - cos * cos)
-    incident = np.stack([np.outer(sin, np.cos(phi)).ravel(), np.outer(sin, np.sin(phi)).ravel(),
-                         np.repeat(cos, AZIMUTHS)], axis=1)
+    elevation = np.degrees(np.arcsin(cos))  # SPEC's elevation from the sample plane
+    incident = direction(elevation[:, None], np.arange(AZIMUTHS) * (360.0 / AZIMUTHS)).reshape(-1, 3)
     tables = {}
     for side in models:
         if side is None:

@@ -25,6 +25,7 @@ from sim.ballistic import BALLISTIC_CUTOFF, ballistic_transmittance
 from sim.pipeline import prepare_fabric
 from sim.sweepfile import SIDECAR_BALLISTIC, SIDECAR_FABRIC, T_B, read_sidecar
 from weave.errors import InputError
+from weave.frame import direction
 
 #: Lattice rays per quadrature direction and directions per patch. Against 16384 rays on
 #: 6 × 6 points (plain.wif): 2048 on 3 × 3 stay within 1.1e-3 of T_b in every patch and
@@ -162,9 +163,8 @@ def ballistic_table(params_path, variant: str | None = None, wif=None) -> str:
     if not wif or not Path(wif).is_file():
         return ""
     fabric = prepare_fabric(wif, optics=(sidecar.get("parameters") or {}).get("optics"), variant=variant)
-    theta = np.radians(np.repeat(TABLE_ANGLES_DEG, TABLE_AZIMUTHS))
-    phi = np.tile(np.arange(TABLE_AZIMUTHS) * (2 * np.pi / TABLE_AZIMUTHS), len(TABLE_ANGLES_DEG))
-    dirs = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    elevation = 90.0 - np.asarray(TABLE_ANGLES_DEG, dtype=float)  # SPEC's elevation from the sample plane
+    dirs = direction(elevation[:, None], np.arange(TABLE_AZIMUTHS) * (360.0 / TABLE_AZIMUTHS)).reshape(-1, 3)
     t_b = ballistic_transmittance(fabric.scene, dirs, PATCH_BALLISTIC_RAYS, BALLISTIC_CUTOFF)
     t_b = t_b.reshape(-1, TABLE_AZIMUTHS).mean(axis=1)
     return ", ".join(f"{a:g}:{min(max(t, 0.0), 1.0):.6g}" for a, t in zip(TABLE_ANGLES_DEG, t_b))
