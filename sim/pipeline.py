@@ -298,9 +298,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
                       limit_note=memory.note)
     tile_arguments = draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **limits)
     yarn_optics = optics_from_settings(config)
-    key = digest(*(v for _, v in sorted(tile_arguments.items()) if isinstance(v, np.ndarray)),
-                 {k: v for k, v in tile_arguments.items() if not isinstance(v, np.ndarray)},
-                 {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant)
+    key = digest(tile_arguments, {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant)
     cached = _LAST_SCENE.get(key)  # drops a different fabric's scene before this one is built
     if cached is not None:
         tile, scene = cached

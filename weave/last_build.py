@@ -48,16 +48,25 @@ def reusing():
 
 
 def digest(*parts) -> str:
-    """A hex digest of arrays (dtype, shape and bytes) and JSON-able values, in order."""
+    """A hex digest of arrays (dtype, shape and bytes), mappings of them (by sorted key) and
+    JSON-able values, in order."""
     h = hashlib.blake2b(digest_size=20)
-    for part in parts:
+
+    def update(part):
         if isinstance(part, np.ndarray):
             a = np.ascontiguousarray(part)
             h.update(f"{a.dtype.str}{a.shape}".encode())
             h.update(memoryview(a).cast("B"))
+        elif isinstance(part, dict):
+            for key in sorted(part):
+                h.update(f"{key}=".encode())
+                update(part[key])
         else:
             h.update(json.dumps(part, sort_keys=True, default=repr).encode())
         h.update(b"|")
+
+    for part in parts:
+        update(part)
     return h.hexdigest()
 
 
