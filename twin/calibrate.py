@@ -43,7 +43,7 @@ import numpy as np
 
 from fit.identifiability import analyse, covariance
 from fit.metrics import metrics
-from fit.objective import ObjectiveOptions, usable_points
+from fit.objective import ObjectiveOptions, log10_residual, usable_points
 from twin.measurement import Measurement, SideData, load_measurement
 from weave.draft import Draft
 from weave.errors import InputError
@@ -284,7 +284,7 @@ def residuals(prediction: Prediction, side: SideData, points: np.ndarray, option
     v = data.value[use]
     m, e = prediction.value[use], np.nan_to_num(prediction.stderr[use])
     floor = max(float(np.nanmax(prediction.value[points])) * 1e-9, 1e-300) if points.any() else 1e-300
-    r = np.log10(np.maximum(np.maximum(m, e), floor)) - np.log10(v)
+    r = log10_residual(np.maximum(np.maximum(m, e), floor), v)
     r = np.where(data.clipped[use], np.minimum(r, 0.0), r)
     if data.below_floor is not None:
         r = np.where(data.below_floor[use], np.maximum(r, 0.0), r)
@@ -320,7 +320,7 @@ def objective_residuals(prediction: Prediction, measurement: Measurement, lights
         simulated = measurement.hemispherical(np.nan_to_num(prediction.value))
         m, s_ = measured[lights], simulated[lights]
         ok = m > 0
-        parts.append(np.log10(np.maximum(s_[ok], 1e-300) / m[ok]) / math.sqrt(max(int(ok.sum()), 1)))
+        parts.append(log10_residual(s_[ok], m[ok]) / math.sqrt(max(int(ok.sum()), 1)))
     return np.concatenate(parts)
 
 
