@@ -53,7 +53,7 @@ def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
     sys.path.insert(0, str(REPO))
     import fit
     from sim import simulate_draft
-    from weave_sim_cli.cmd_run import FIT_WORKERS
+    from fit.selection import MACHINE_WORKERS
     from sim.budget import peak_bytes
     from weave.errors import InputError
     from weave.last_build import reusing
@@ -74,7 +74,7 @@ def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
         sweep_csv = Path(folder) / "sweep.csv"
         result.write(sweep_csv)  # the fit reads the file, as run's does: its PARAMS.json names it for Klems
         t1 = time.perf_counter()
-        fitted = fit.fit_sweep(sweep_csv, model="auto", workers=FIT_WORKERS)  # as run fits
+        fitted = fit.fit_sweep(sweep_csv, model="auto", workers=MACHINE_WORKERS)  # as run fits
         fit_s = time.perf_counter() - t1
         klems_s = klems_stage(fitted, Path(folder))
     t = result.timings

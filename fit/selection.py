@@ -18,6 +18,7 @@ BIC = m ln(RSS/m) + k ln m on the weighted residuals is recorded beside it.
 
 from __future__ import annotations
 
+import os
 from dataclasses import replace
 
 import numpy as np
@@ -32,6 +33,9 @@ from fit.sweep_data import SweepData
 from weave.errors import InputError
 
 TRANSMISSION_CANDIDATES = ("two-lobe", "two-lobe-path", "two-lobe-aniso", "two-lobe-streak")
+#: Worker processes that use this machine for ``auto`` (``weave-sim run``'s choice): one per CPU,
+#: at most one per transmission candidate; the result does not depend on it.
+MACHINE_WORKERS = max(1, min(len(TRANSMISSION_CANDIDATES), os.cpu_count() or 1))
 REFLECTION_CANDIDATES = ("reflect-lobe",)
 SE_RULE = 2.0
 MAX_FOLDS = 48

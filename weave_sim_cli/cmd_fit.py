@@ -38,7 +38,7 @@ def register(subparsers) -> None:
     p.add_argument("--plot", metavar="PNG", help="also write a data-vs-fit figure")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="with --model auto: processes fitting the candidates side by side (default 1; the "
-                        "result is the same; run uses one per CPU, at most 4)")
+                        "result is the same; run uses one per CPU, at most 4: fit.selection.MACHINE_WORKERS)")
     p.set_defaults(func=run)
 
 

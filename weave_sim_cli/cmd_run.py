@@ -25,17 +25,12 @@ import argparse
 import contextlib
 import io
 import json
-import os
 import time
 from pathlib import Path
 
 from weave.atomic import check_writable, write_text
 from weave.errors import InputError
 from weave.last_build import reusing
-
-#: Processes of the auto fit (:func:`fit.selection.select_model`): one per CPU, at most 4 (the
-#: transmission candidates); the result does not depend on it.
-FIT_WORKERS = max(1, min(4, os.cpu_count() or 1))
 
 EPILOG = """examples:
   weave-sim run wif_samples/plain.wif -o out/plain
@@ -72,7 +67,9 @@ def stage_arguments(fabric: Path, out: Path, args) -> list:
     if args.no_progress:
         simulate.append("--no-progress")
     fits, params = [], []
-    workers = ["--workers", str(FIT_WORKERS)]
+    from fit.selection import MACHINE_WORKERS
+
+    workers = ["--workers", str(MACHINE_WORKERS)]
     if side in ("T", "both"):
         fits.append(("fit", ["fit", str(out / "sweep.csv"), "-o", str(out / "params.json"), "--model", args.model,
                              "--plot", str(out / "fit.png"), *workers]))
