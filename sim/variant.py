@@ -38,6 +38,11 @@ def prepare_llvm() -> None:
             os.environ["DRJIT_LIBLLVM_PATH"] = path
 
 
+def default_variant() -> str:
+    """The variant used when none is given: ``$WEAVE_SIM_VARIANT`` or :data:`DEFAULT_VARIANT`."""
+    return os.environ.get("WEAVE_SIM_VARIANT") or DEFAULT_VARIANT
+
+
 def set_variant(variant: str | None = None):
     """Select the Mitsuba variant and return the ``mitsuba`` module.
 
@@ -48,7 +53,7 @@ def set_variant(variant: str | None = None):
     """
     from weave.errors import InputError
 
-    variant = variant or os.environ.get("WEAVE_SIM_VARIANT") or DEFAULT_VARIANT
+    variant = variant or default_variant()
     if variant not in KNOWN_VARIANTS:
         raise InputError(f"unknown Mitsuba variant {variant!r}; use one of {', '.join(KNOWN_VARIANTS)}",
                          section="--variant")

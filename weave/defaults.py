@@ -54,8 +54,9 @@ import warnings
 
 import numpy as np
 
-from weave.analysis import cover_factor, minimal_repeat
+from weave.analysis import cover_factor, describe, minimal_repeat
 from weave.draft import Draft
+from weave.errors import InputError
 from weave.private_settings import WeaveSimSettings, YarnSettings, settings
 from weave.section import FILL
 from weave.wif_format import DEFAULT_SPACING_MM
@@ -199,3 +200,21 @@ def warn_defaults(draft: Draft, config: WeaveSimSettings | None = None, overridd
 #: The defaults themselves, for documentation and tests: ``YarnSettings()`` and the reader's spacing.
 DEFAULTS = {"spacing_mm": DEFAULT_SPACING_MM, "thickness": "= spacing",
             **{f: v for f, v in dataclasses.asdict(YarnSettings()).items()}}
+
+
+def info_document(draft: Draft) -> dict:
+    """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
+    used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``) and ``defaults``
+    (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
+    ``[PRIVATE WEAVE-SIM]`` section is bad: ``simulate`` would refuse it)."""
+    doc = describe(draft)
+    try:
+        config, problem = settings(draft), None
+    except InputError as exc:  # info still describes the draft; the section's fault is reported
+        config, problem = WeaveSimSettings(), str(exc)
+    doc["optics"] = {s: {f: getattr(getattr(config, s), f) for f in ("sigma_t_per_mm", "albedo", "g")}
+                     for s in ("warp", "weft")}
+    doc["defaults"] = describe_defaults(draft, config)
+    if problem:
+        doc["defaults"]["settings_error"] = problem
+    return doc

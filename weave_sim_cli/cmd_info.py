@@ -11,10 +11,8 @@ import json
 
 import numpy as np
 
-from weave.analysis import describe
-from weave.defaults import LABELS, describe_defaults
+from weave.defaults import LABELS, info_document
 from weave.errors import InputError
-from weave.private_settings import WeaveSimSettings, settings
 from weave.wif import read_wif
 
 #: Largest repeat side printed as a text drawdown.
@@ -36,28 +34,10 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    doc = document(read_wif(args.wif))
+    doc = info_document(read_wif(args.wif))
     text = json.dumps(doc, indent=1) if args.json else format_text(doc)
     print(text)
     return 0
-
-
-def document(draft) -> dict:
-    """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
-    used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``) and ``defaults``
-    (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
-    ``[PRIVATE WEAVE-SIM]`` section is bad: ``simulate`` would refuse it)."""
-    doc = describe(draft)
-    try:
-        config, problem = settings(draft), None
-    except InputError as exc:  # info still describes the draft; the section's fault is reported
-        config, problem = WeaveSimSettings(), str(exc)
-    doc["optics"] = {s: {f: getattr(getattr(config, s), f) for f in ("sigma_t_per_mm", "albedo", "g")}
-                     for s in ("warp", "weft")}
-    doc["defaults"] = describe_defaults(draft, config)
-    if problem:
-        doc["defaults"]["settings_error"] = problem
-    return doc
 
 
 def optics_lines(doc: dict) -> list:
