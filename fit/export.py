@@ -1,6 +1,6 @@
 """Fitted parameters as tables (CSV, JSON, Markdown, LaTeX) and as renderer inputs (Mitsuba, Klems).
 
-Every table has one row per PARAMS.json: the fabric (the stem of the file the fit read,
+Every table (CSV, JSON, Markdown, LaTeX, HTML) has one row per PARAMS.json: the fabric (the stem of the file the fit read,
 or of the PARAMS file when that is unknown), the model, the side (T/R), one column
 per parameter that any row has, and the fit's log₁₀ RMS and point count. Values carry
 their standard errors: ``value ± stderr`` in Markdown and LaTeX (the error rounded to
@@ -37,6 +37,7 @@ import csv
 import io
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +47,7 @@ from fit.klems import write_klems
 from fit.params_file import fitted_from_doc, read_params_doc
 from weave.errors import InputError
 
-TABLE_FORMATS = ("csv", "json", "md", "latex")
+TABLE_FORMATS = ("csv", "json", "md", "latex", "html")
 FORMATS = (*TABLE_FORMATS, "mitsuba", "klems")
 METRIC_COLUMNS = ("log10_rms", "points")
 _LATEX_NAMES = {"rho": r"\rho", "tau": r"\tau", "tau0": r"\tau_0", "eta": r"\eta"}
@@ -195,6 +196,27 @@ def table_markdown(records) -> str:
     return "\n".join(lines) + "\n"
 
 
+def table_html(records) -> str:
+    """An HTML ``<table class="params">`` (a fragment: no page around it), notes as in Markdown."""
+    from html import escape
+
+    columns = parameter_columns(records)
+    header = ["fabric", "model", "side", *columns, "log₁₀ RMS", "points"]
+    lines = ['<table class="params">', "<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header)
+             + "</tr></thead>", "<tbody>"]
+    cells_all = []
+    for row in rows(records):
+        cells = [row["fabric"], row["model"], row["side"], *(_cell(row, n) for n in columns),
+                 _metric(row["log10_rms"]), _metric(row["points"])]
+        cells_all += cells
+        lines.append("<tr>" + "".join(f"<td>{escape(str(c))}</td>" for c in cells) + "</tr>")
+    lines.append("</tbody></table>")
+    if any(str(c).endswith("*") for c in cells_all):
+        lines.append('<p class="note">*: determined only together with another parameter (see the fit\'s '
+                     "identifiability); —: not determined by the data.</p>")
+    return "\n".join(lines) + "\n"
+
+
 def _latex_escape(text: str) -> str:
     for a, b in (("\\", r"\textbackslash{}"), ("_", r"\_"), ("&", r"\&"), ("%", r"\%"), ("#", r"\#"), ("$", r"\$")):
         text = text.replace(a, b)
@@ -245,8 +267,12 @@ def _stock_approximation(fabric: str, transmit: float, reflect: float) -> str:
             "</bsdf>")
 
 
-def mitsuba_snippet(records) -> str:
-    """Mitsuba 3 XML fragment (see the module docstring for what it holds)."""
+def mitsuba_snippet(records, base=None) -> str:
+    """Mitsuba 3 XML fragment (see the module docstring for what it holds).
+
+    The PARAMS.json paths are written absolute, or relative to the folder ``base`` (for a
+    fragment that travels with its PARAMS.json, as in a catalogue's downloads).
+    """
     normal = np.array([[0.0, 0.0, 1.0]])
     parts = ["<!-- weave-sim export: the fitted BSSTDFs for the weave_bsstdf plugin (import render to register it); "
              "each *_stock_approximation (mask over a two-sided diffuse) loads in stock Mitsuba 3. -->"]
@@ -256,11 +282,16 @@ def mitsuba_snippet(records) -> str:
         if record.side not in sides:
             sides[record.side] = (record, float(np.clip(record.fitted.hemispherical(normal)[0], 0.0, 1.0)))
     for fabric, sides in fabrics.items():
-        files = "\n".join(f'    <string name="{role}" value="{Path(sides[side][0].path).resolve()}"/>'
+        files = "\n".join(f'    <string name="{role}" value="{_written_path(sides[side][0].path, base)}"/>'
                           for side, role in (("T", "transmission"), ("R", "reflection")) if side in sides)
         parts.append(f'<bsdf type="weave_bsstdf" id="{_xml_id(fabric)}">\n{files}\n</bsdf>')
         parts.append(_stock_approximation(fabric, *(sides[side][1] if side in sides else 0.0 for side in ("T", "R"))))
     return "\n".join(parts) + "\n"
+
+
+def _written_path(path, base) -> str:
+    path = Path(path).resolve()
+    return str(path) if base is None else os.path.relpath(path, Path(base).resolve())
 
 
 def export_klems(records, path, reflection_back=None, solar=None, facts=None, name: str | None = None,
@@ -350,7 +381,7 @@ def _klems_pair(records, section: str):
 def export_text(records, fmt: str) -> str:
     """The text of a table or Mitsuba export."""
     writers = {"csv": table_csv, "json": table_json, "md": table_markdown, "latex": table_latex,
-               "mitsuba": mitsuba_snippet}
+               "html": table_html, "mitsuba": mitsuba_snippet}
     if fmt not in writers:
         raise InputError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}", section="--format")
     return writers[fmt](records)
