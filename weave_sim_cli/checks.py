@@ -12,3 +12,13 @@ def check_fit_options(args) -> None:
     if args.incidence_max is not None and not 0 <= args.incidence_max <= 90:
         raise InputError(f"--incidence-max must lie in [0, 90] degrees, got {args.incidence_max}",
                          section="--incidence-max")
+
+
+def parse_resolution(text: str) -> tuple[int, int]:
+    """``--resolution WxH`` of ``render`` and ``catalogue`` as (width, height) pixels."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--resolution must read WIDTHxHEIGHT (e.g. 640x480), not {text!r}",
+                         section="--resolution") from None
+    return width, height

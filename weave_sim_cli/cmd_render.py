@@ -58,11 +58,9 @@ def run(args) -> int:
     from render.render_scene import render_fabric
     from render.scenes import Sun
 
-    try:
-        width, height = (int(v) for v in args.resolution.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--resolution must read WIDTHxHEIGHT (e.g. 640x480), not {args.resolution!r}",
-                         section="--resolution") from None
+    from weave_sim_cli.checks import parse_resolution
+
+    width, height = parse_resolution(args.resolution)
     sides = _sides(args.params)
     ballistic = args.ballistic
     if ballistic is None and "T" in sides:
