@@ -123,7 +123,9 @@ def curtain_scene(mi, bsdf_spec: dict, *, width: int = 640, height: int = 480, s
         "integrator": {"type": "volpath", "max_depth": max_depth},  # shadow rays pass the Null (ballistic) part
         "sensor": {"type": "perspective", "fov": 62.0,
                    "to_world": T().look_at(origin=[1.35, 4.1, 1.45], target=[-0.1, 0.6, 1.05], up=[0, 0, 1]),
-                   "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "gaussian"}},
+                   # box: a sample lands in its own pixel only, so a pass of 1 spp has no racing
+                   # accumulations and the image is the same bytes on every run (render_scene.render_passes)
+                   "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"}},
                    "sampler": {"type": "independent", "sample_count": spp}},
         "sun": {"type": "directional", "direction": sun.direction().tolist(),
                 "irradiance": {"type": "rgb", "value": [sun.irradiance] * 3}},
