@@ -6,7 +6,8 @@ next one's): :func:`sim.simulate_draft` at the run command's default error (0.03
 :func:`fit.fit_sweep` with ``model="auto"`` and the Klems export with the tile's ballistic part
 (:func:`twin.klems_fabric.fabric_for_export`, :func:`fit.export.export_klems`), as ``weave-sim
 run`` does, through the library, inside :func:`weave.last_build.reusing` as ``run`` (so the Klems
-export reuses the sweep's tile and scene; run's pictures and tables, 1-4 s, are not counted).
+export reuses the sweep's tile and scene; run's pictures and tables are not counted: with ``--cli``
+each draft is also timed through ``weave-sim run`` itself, in a process of its own, pictures and all).
 Per draft it records the repeat, the tile's triangles and tolerance, the total time and its
 parts (Mitsuba start + reading, geometry, scene build, JIT, tracing, ballistic, fit, Klems), the
 peak resident memory (the child's ``ru_maxrss``) beside the estimate of :mod:`sim.budget`,
@@ -19,7 +20,7 @@ Writes ``bench/results/bench_real_drafts.csv`` and a chart ``bench_real_drafts.p
 
 Usage::
 
-    .venv/bin/python bench/bench_real_drafts.py [--rel-error 0.03] [--only NAME ...] [--out bench/results]
+    .venv/bin/python bench/bench_real_drafts.py [--rel-error 0.03] [--only NAME ...] [--cli] [--out bench/results]
 """
 
 from __future__ import annotations
@@ -166,6 +167,25 @@ def run_child(path: Path, rel_error: float, max_seconds, kill_gb: float, timeout
     return row
 
 
+def time_cli(path: Path, rel_error: float, timeout_s: float) -> float | None:
+    """Wall seconds of ``weave-sim run`` on ``path`` (its whole output, pictures included); None if it failed."""
+    import shutil
+
+    folder = Path(tempfile.mkdtemp())
+    exe = Path(sys.executable).with_name("weave-sim")
+    t0 = time.perf_counter()
+    try:
+        done = subprocess.run([str(exe), "run", str(path), "-o", str(folder / "run"), "--rel-error", str(rel_error),
+                               "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        return None
+    finally:
+        seconds = time.perf_counter() - t0
+        shutil.rmtree(folder, ignore_errors=True)
+    return seconds if done.returncode == 0 else None
+
+
 def chart(rows: list[dict], path: Path) -> None:
     import matplotlib
 
@@ -183,6 +203,10 @@ def chart(rows: list[dict], path: Path) -> None:
         ax.barh(y, w, left=left, color=colours[k], label=stage)
         left = [a + b for a, b in zip(left, w)]
     for i, r in enumerate(rows):
+        if r.get("run_cli_s"):
+            ax.scatter([float(r["run_cli_s"])], [i], marker="D", s=14, color="k", zorder=3,
+                       label="weave-sim run (all outputs)" if i == min(
+                           j for j, q in enumerate(rows) if q.get("run_cli_s")) else None)
         if r["status"] != "ok":
             ax.text(max(left[i], 0.5), i, f"  {r['status']}: {r.get('message', '')[:70]}", va="center", fontsize=7)
         else:
@@ -214,6 +238,8 @@ def main(argv=None) -> int:
     p.add_argument("--only", nargs="*", default=(), help="substrings of draft names to run")
     p.add_argument("--kill-gb", type=float, default=12.0)
     p.add_argument("--timeout", type=float, default=1800.0, help="seconds before a child is killed")
+    p.add_argument("--cli", action="store_true",
+                   help="also time `weave-sim run` itself per draft (its pictures and tables included)")
     p.add_argument("--out", type=Path, default=REPO / "bench" / "results")
     p.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     p.add_argument("--json", type=Path, help=argparse.SUPPRESS)
@@ -231,8 +257,12 @@ def main(argv=None) -> int:
     for path in drafts(args.only):
         row = run_child(path, args.rel_error, args.max_seconds, args.kill_gb, args.timeout)
         rows.append(row)
+        if args.cli and row["status"] in ("ok", "incomplete"):
+            row["run_cli_s"] = time_cli(path, args.rel_error, args.timeout)
         if row["status"] in ("ok", "incomplete"):
             parts = ", ".join(f"{k} {row[f'{k}_s']:.1f}" for k in STAGES)
+            if row.get("run_cli_s"):
+                parts += f"; weave-sim run {row['run_cli_s']:.1f} s"
             print(f"{row['draft']}: {row['repeat']}, {row['triangles']} triangles, {row['total_s']:.1f} s ({parts}); "
                   f"peak {row['peak_gb']:.2f} GB (estimated {row['estimated_peak_gb']:.2f}); error "
                   f"{row['median_rel_error']:.4f}; load {row['load_start']:.1f}", flush=True)
@@ -240,7 +270,7 @@ def main(argv=None) -> int:
             print(f"{row['draft']}: {row['status']}: {row.get('message', '')} (peak {row['peak_gb']:.2f} GB)",
                   flush=True)
     header = ["draft", "source", "status", "repeat", "triangles", "tolerance_mm", "thinnest_mm", "cover",
-              "optical_depth", "total_s", *(f"{k}_s" for k in STAGES), "peak_gb", "estimated_peak_gb",
+              "optical_depth", "total_s", *(f"{k}_s" for k in STAGES), "run_cli_s", "peak_gb", "estimated_peak_gb",
               "median_rel_error", "batches", "photons", "segments", "model", "fit_success", "load_start",
               "load_end", "message", "warnings"]
     args.out.mkdir(parents=True, exist_ok=True)
@@ -250,7 +280,9 @@ def main(argv=None) -> int:
     ok = [r for r in rows if r["status"] == "ok"]
     print(f"wrote {args.out / 'bench_real_drafts.csv'} and .png: {len(ok)}/{len(rows)} finished; "
           f"{sum(r['total_s'] <= GOAL_S for r in ok)} within {GOAL_S:g} s, "
-          f"{sum(r['peak_gb'] <= GOAL_GB for r in rows)} within {GOAL_GB:g} GB")
+          f"{sum(r['peak_gb'] <= GOAL_GB for r in rows)} within {GOAL_GB:g} GB"
+          + (f"; weave-sim run within {GOAL_S:g} s on {sum((r.get('run_cli_s') or 1e9) <= GOAL_S for r in ok)}"
+             if args.cli else ""))
     return 0
 
 
