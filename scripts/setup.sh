@@ -2,6 +2,8 @@
 # Install everything weave-sim needs on a fresh Debian machine:
 #  * a recent LLVM shared library for Dr.Jit's CPU backend (LLVM 14/15 crash in its
 #    code generation), through apt when none of version >= 16 is present;
+#  * Debian's chromium, the browser the catalogue's pages are tested in (Playwright drives
+#    the system browser: no browser download);
 #  * the virtual environment .venv/ with the package and its test extras.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,11 +12,14 @@ have_llvm() {
     ls /usr/lib/*-linux-gnu/libLLVM-1[6-9]*.so* /usr/lib/*-linux-gnu/libLLVM-[2-9][0-9]*.so* \
        /usr/lib/*-linux-gnu/libLLVM.so.1[6-9]* /usr/lib/*-linux-gnu/libLLVM.so.[2-9][0-9]* >/dev/null 2>&1
 }
-if ! have_llvm; then
-    echo "setup: no LLVM >= 16 shared library; installing libllvm19 with apt" >&2
+APT=()
+have_llvm || APT+=(libllvm19)
+[ -x /usr/bin/chromium ] || APT+=(chromium)
+if [ ${#APT[@]} -gt 0 ]; then
+    echo "setup: installing ${APT[*]} with apt (LLVM >= 16 for Dr.Jit; chromium for the page tests)" >&2
     SUDO=""; [ "$(id -u)" = 0 ] || SUDO="sudo"
     $SUDO apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq libllvm19
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${APT[@]}"
 fi
 
 PYTHON=${PYTHON:-python3}

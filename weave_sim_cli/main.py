@@ -21,7 +21,7 @@ from weave.errors import InputError
 from weave_sim_cli.messages import warnings_on_stderr
 
 COMMANDS = ("info", "drawdown", "geometry", "simulate", "slab", "fit", "compare", "export", "calibrate", "render",
-            "run")
+            "run", "catalogue")
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:

@@ -1,0 +1,188 @@
+"""The curtain catalogue (issue 11): Dask LocalCluster, content-addressed stages, the static site.
+
+One LocalCluster of 2 worker processes serves the module. A 3-fabric catalogue with a malformed
+draft among them is built undisturbed (site A) and again with a worker killed while it runs a
+sweep (site B): B completes, byte for byte A; a rerun of A computes nothing; the malformed draft
+is reported and the others complete. The site is then opened in headless Chromium. Small
+settings (sweep error 0.25, the two-lobe model instead of the auto choice, 48 × 36 renders at 2 spp,
+2 frames) keep it to a few minutes:
+what is tested is the engine and the pages, not the numbers (tested elsewhere).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from catalogue import Settings, build_catalogue
+from catalogue.engine import slugs
+from catalogue.site import card_data
+from weave_sim_cli.main import main
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = [REPO / "wif_samples" / n for n in ("plain.wif", "twill_2x2.wif", "basket_2x2.wif")]
+MALFORMED = REPO.parent / "shared" / "data" / "wif" / "malformed_missing_treadling.wif"
+SETTINGS = Settings(rel_error=0.25, model="two-lobe", resolution=(48, 36), spp=2, frames=2, fps=4.0)
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.CRITICAL) as local, Client(local) as client:
+        yield local, client
+
+
+@pytest.fixture(scope="module")
+def fabrics(tmp_path_factory):
+    """The three samples and a malformed draft (copied, so that their paths are the test's own)."""
+    folder = tmp_path_factory.mktemp("drafts")
+    paths = []
+    for source in [*SAMPLES, MALFORMED] if MALFORMED.exists() else SAMPLES:
+        target = folder / source.name
+        target.write_bytes(source.read_bytes())
+        paths.append(target)
+    return paths
+
+
+@pytest.fixture(scope="module")
+def site_a(cluster, fabrics, tmp_path_factory):
+    site = tmp_path_factory.mktemp("site_a")
+    result = build_catalogue(fabrics, site, settings=SETTINGS, scheduler=cluster[0].scheduler_address,
+                             progress=False)
+    return site, result
+
+
+def site_digest(site: Path) -> dict:
+    """sha256 of every file of the site but the build log and the store."""
+    return {str(p.relative_to(site)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(site.rglob("*")) if p.is_file() and ".store" not in p.parts and p.name != "build.json"}
+
+
+def test_three_fabrics_complete_and_the_malformed_one_is_reported(site_a, fabrics):
+    site, result = site_a
+    complete = [f for f in result.fabrics if f.failure is None]
+    assert [f.path.name for f in complete] == [p.name for p in SAMPLES]
+    for entry in complete:
+        folder = site / "fabrics" / entry.slug
+        for name in ("info.json", "drawdown.png", "tile.png", "sweep.csv", "sweep.png", "params.json", "fit.png",
+                     "params.md", "klems.xml", "bsdf.xml", "curtain.png", "curtain.mp4", "curtain.webp"):
+            assert (folder / name).stat().st_size > 0, (entry.slug, name)
+        card = card_data(entry)
+        assert 0 < card["t_normal"] < 1 and 0 < card["cover"] <= 1 and card["model"], card
+        assert '<string name="transmission" value="params.json"/>' in (folder / "bsdf.xml").read_text()
+    if MALFORMED.exists():
+        (bad,) = result.failed
+        assert bad.path.name == MALFORMED.name and bad.failure["stage"] == "draft" and bad.failure["input_error"]
+        assert result.exit_status() == 2
+        index = (site / "index.html").read_text()
+        assert 'class="card failed"' in index and "[TREADLING] or [LIFTPLAN]" in index
+    assert not list((site / ".store").glob(".tmp/*")), "scratch folders left behind"
+
+
+def test_rerun_computes_nothing_and_changes_nothing(site_a, fabrics):
+    site, first = site_a
+    before = site_digest(site)
+    again = build_catalogue(fabrics, site, settings=SETTINGS, progress=False)  # no cluster given: none needed
+    assert again.computed == [] and len(again.cached) == len(first.computed) + len(first.cached)
+    assert site_digest(site) == before
+    log = json.loads((site / "build.json").read_text())
+    assert log["computed"] == [] and len(log["cached"]) == len(again.cached)
+
+
+def test_a_killed_worker_changes_nothing(cluster, fabrics, site_a, tmp_path):
+    """Kill the worker running the first sweep; the scheduler reruns it elsewhere, the site equals A's."""
+    local, client = cluster
+    site_b = tmp_path / "site_b"
+    killed, outcome = {}, {}
+
+    def build():
+        outcome["result"] = build_catalogue(fabrics, site_b, settings=SETTINGS,
+                                            scheduler=local.scheduler_address, progress=False)
+
+    thread = threading.Thread(target=build)
+    thread.start()
+    deadline = time.monotonic() + 300
+    while not killed and thread.is_alive() and time.monotonic() < deadline:
+        for worker, keys in client.processing().items():
+            if any(str(k).startswith("sweep-") for k in keys):
+                pids = client.run(os.getpid, workers=[worker])
+                os.kill(pids[worker], signal.SIGKILL)
+                killed[worker] = keys
+                break
+        time.sleep(0.1)
+    thread.join(timeout=600)
+    assert killed, "no sweep was seen running: nothing was killed"
+    result = outcome["result"]
+    assert [f.path.name for f in result.failed] == ([MALFORMED.name] if MALFORMED.exists() else [])
+    assert site_digest(site_b) == site_digest(site_a[0])
+    stages = [p.name for p in (site_b / ".store").iterdir() if p.name != ".tmp"]
+    assert len(stages) == len(set(stages)) == len(result.computed) + len(result.cached)
+    assert not list((site_b / ".store").glob(".tmp/*"))
+
+
+def test_site_opens_in_chromium_sorts_and_filters(site_a):
+    from catalogue.browser import broken_media, browser_page
+
+    site, result = site_a
+    complete = [e for e in result.fabrics if e.failure is None]
+    with browser_page() as page:
+        page.goto((site / "index.html").as_uri())
+        page.wait_for_load_state("load")
+        assert broken_media(page) == []
+        cards = page.locator("#cards .card")
+        assert cards.count() == len(result.fabrics)
+
+        def order():
+            return [cards.nth(i).get_attribute("data-name") for i in range(cards.count()) if cards.nth(i).is_visible()]
+
+        page.select_option("#sort", "-t")
+        t = {card_data(e)["name"]: card_data(e)["t_normal"] for e in complete}
+        assert order()[:len(t)] == sorted(t, key=t.get, reverse=True)  # the failed card last
+        page.select_option("#sort", "cover")
+        cover = {card_data(e)["name"]: card_data(e)["cover"] for e in complete}
+        assert order()[:len(cover)] == sorted(cover, key=cover.get)
+        weave = card_data(complete[0])["weave"]
+        page.select_option("#weave", weave)
+        assert set(order()) == {card_data(e)["name"] for e in complete if card_data(e)["weave"] == weave}
+        page.select_option("#weave", "")
+        page.fill("#find", "twill")
+        assert order() == [card_data(e)["name"] for e in complete if "twill" in card_data(e)["name"].lower()]
+        thumb = page.locator("img.thumb").first
+        thumb.hover()
+        assert thumb.get_attribute("src").endswith("curtain.webp")  # the animation plays on hover
+        assert page.problems == []
+        for entry in complete:
+            page.goto((site / "fabrics" / entry.slug / "index.html").as_uri())
+            page.wait_for_load_state("load")
+            assert broken_media(page) == [], entry.slug
+            assert page.locator("table.params").count() == 1
+            for link in page.locator("a[download]").all():
+                assert (site / "fabrics" / entry.slug / link.get_attribute("href")).is_file()
+        assert page.problems == []
+
+
+def test_slugs_are_unique_file_names():
+    assert slugs(["a/Plain Weave.wif", "b/plain weave.wif", "c/twill.wif"]) == ["plain-weave", "plain-weave-2",
+                                                                                 "twill"]
+
+
+def test_cli_bad_options_one_line(tmp_path, capsys):
+    assert main(["catalogue", "-o", str(tmp_path / "s")]) == 2
+    assert "no drafts given" in capsys.readouterr().err
+    assert main(["catalogue", str(SAMPLES[0]), "-o", str(tmp_path / "s"), "--frames", "0"]) == 2
+    assert main(["catalogue", "--from", str(tmp_path / "missing.txt"), "-o", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "--frames 0" in err[0] and "missing.txt" in err[1]
+    assert not (tmp_path / "s").exists()
