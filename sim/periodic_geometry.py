@@ -92,6 +92,8 @@ class PeriodicGeometry:
         self._z_eps = 32 * eps32
         self.empty = scene.empty
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
+        # per colour channel albedo tables (one channel: the albedo itself; sim.tracer's weights)
+        self.albedo_channels = tuple(getattr(scene, "albedo_channels", None) or (scene.albedo,))
 
     def max_sigma_t(self) -> float:
         """Largest σ_t (1/mm) the walk resolves here: :data:`MAX_SKIPPED_DEPTH` / the surface offset.

@@ -54,7 +54,8 @@ class TracerScene:
     face_normal : mitsuba.Vector3f, (F,)
         Outward unit normal of each triangle.
     sigma_t, albedo, g : mitsuba.Float, (M + 1,)
-        Medium tables (1/mm, -, -); entry ``M`` (= :attr:`empty`) is the empty gap.
+        Medium tables (1/mm, -, -); entry ``M`` (= :attr:`empty`) is the empty gap. With
+        colour channels, ``albedo`` is the largest channel's (the walk's reference weight).
     media : list of (str, int)
         ``(system, thread)`` of medium ``k``.
     period : (2,) float, mm
@@ -63,6 +64,9 @@ class TracerScene:
         Back and front faces of the cloth.
     replicas : int
         Odd number of tile copies per lateral axis in :attr:`mi_scene` (1: the tile alone).
+    albedo_channels : tuple of mitsuba.Float, (M + 1,) each, or None
+        Per colour channel (:data:`sim.colour.CHANNELS`) albedo tables: the tracer then carries
+        one weight per channel on each walk (:func:`sim.tracer.trace`); None: one albedo.
     """
 
     mi_scene: object
@@ -75,16 +79,25 @@ class TracerScene:
     period: np.ndarray
     z_range: np.ndarray
     replicas: int
+    albedo_channels: tuple | None = None
 
     @property
     def empty(self) -> int:
         """Medium index of the empty space between yarns."""
         return len(self.media)
 
-    def with_optics(self, optics: dict, per_thread: dict | None = None) -> "TracerScene":
-        """The same geometry (and Mitsuba scene, so no new kernel) with other media."""
+    @property
+    def channels(self) -> int:
+        """Colour channels the tracer tallies (1 without :attr:`albedo_channels`)."""
+        return 1 if self.albedo_channels is None else len(self.albedo_channels)
+
+    def with_optics(self, optics: dict, per_thread: dict | None = None,
+                    channel_albedo: dict | None = None) -> "TracerScene":
+        """The same geometry (and Mitsuba scene, so no new kernel) with other media
+        (``channel_albedo``: as in :func:`build_scene`)."""
         sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread)
-        return replace(self, sigma_t=sigma_t, albedo=albedo, g=g)
+        albedo, channels = _channel_tables(self.media, albedo, channel_albedo)
+        return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels)
 
 
 def _medium_tables(media, optics, per_thread):
@@ -105,6 +118,26 @@ def _medium_tables(media, optics, per_thread):
     table = np.asarray(rows, dtype=np.float32)
     # Evaluated arrays (data, not literals baked into the kernel): new optics reuse compiled kernels.
     return tuple(mi.Float(np.ascontiguousarray(table[:, k])) for k in range(3))
+
+
+def _channel_tables(media, albedo, channel_albedo):
+    """``(reference albedo table, per-channel tables or None)`` from ``channel_albedo``, a dict
+    (system, thread) -> (K,) albedos (every medium needs one): the reference is their maximum."""
+    import mitsuba as mi
+
+    if not channel_albedo:
+        return albedo, None
+    rows = []
+    for key in media:
+        a = channel_albedo.get(key)
+        if a is None:
+            raise InputError(f"no channel albedos for the {key[0]} thread {key[1]}", section="colour")
+        rows.append(np.asarray(a, dtype=float))
+    table = np.asarray(rows + [np.zeros_like(rows[0])], dtype=np.float32)  # the empty gap
+    if table.ndim != 2 or not np.all((table >= 0) & (table <= 1)):
+        raise InputError("channel albedos must be equal-length lists of numbers in [0, 1]", section="colour")
+    reference = mi.Float(np.ascontiguousarray(table.max(axis=1)))
+    return reference, tuple(mi.Float(np.ascontiguousarray(table[:, k])) for k in range(table.shape[1]))
 
 
 def _open_replicated_mesh(tile: Tile, replicas: int):
@@ -145,7 +178,7 @@ def _reaches_past_edges(tile: Tile) -> bool:
 
 
 def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 1,
-                instanced: bool = True) -> TracerScene:
+                instanced: bool = True, channel_albedo: dict | None = None) -> TracerScene:
     """Build the tracer scene of a periodic tile.
 
     Parameters
@@ -162,6 +195,9 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     instanced : bool
         With ``replicas >= 3``: the copies as Mitsuba instances of one shape group (default) or
         one merged mesh.
+    channel_albedo : dict of (str, int) -> (K,) float, optional
+        Per-channel albedos of every thread (colour: :func:`sim.colour.channel_albedos`); they
+        replace the optics' albedo, and the tracer tallies K channels.
 
     Returns
     -------
@@ -188,6 +224,7 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
         raise InputError(f"tile z_range must be increasing, got {z_range}", section="scene")
     media = [(y.system, int(y.thread)) for y in tile.yarns]
     sigma_t, albedo, g = _medium_tables(media, optics, per_thread)
+    albedo, albedo_channels = _channel_tables(media, albedo, channel_albedo)
 
     if replicas == 1 and _reaches_past_edges(tile):
         replicas = 3
@@ -218,4 +255,4 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     face_normal = dirs_to_vector3f(normals)
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period, z_range=z_range,
-                       replicas=replicas)
+                       replicas=replicas, albedo_channels=albedo_channels)

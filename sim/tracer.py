@@ -126,6 +126,12 @@ class Tally:
         Wall time of the kernel (compilation included on a first call).
     t_ballistic_stderr : (L,) float or None
         Standard error of ``t_ballistic_sampled``.
+    f_channels, f_channels_stderr : (L, C, K) float or None, sr⁻¹
+        With K > 1 colour channels (:attr:`sim.scene.TracerScene.albedo_channels`): f and its
+        standard error per channel (:data:`sim.colour.CHANNELS` order); ``f_scattered``,
+        ``R``, ``T``, ``A`` (and their errors) are then the channel mean. None for one channel.
+    R_channels, T_channels, A_channels : (L, K) float or None
+        R, T (scattered) and A per channel.
     """
 
     f_scattered: np.ndarray
@@ -142,6 +148,11 @@ class Tally:
     segments: int
     seconds: float
     t_ballistic_stderr: np.ndarray | None = None
+    f_channels: np.ndarray | None = None
+    f_channels_stderr: np.ndarray | None = None
+    R_channels: np.ndarray | None = None
+    T_channels: np.ndarray | None = None
+    A_channels: np.ndarray | None = None
 
 
 def check_unit_dirs(v, name: str, front: bool | None) -> np.ndarray:
@@ -210,13 +221,15 @@ def _flight(geo, p, d, medium, rng, active):
 
 
 @dr.syntax
-def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimator, absorption, cos_aperture,
+def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, estimator, absorption, cos_aperture,
           max_collisions, shadow_roulette, nee_sampling, nee_cameras, nee_full_collisions):
     """Trace the photons from their present state to their ends.
 
-    A photon at ``p`` (mm) in ``medium``, travelling along ``d`` with weight ``w`` after
-    ``depth`` collisions (a fresh photon: above the cloth, ``geo.empty``, 1, 0). Tallies into
-    row ``lane`` of ``tally``; returns per-lane (R, T, T_b, A, truncated, segments).
+    A photon at ``p`` (mm) in ``medium``, travelling along ``d`` with weight ``w`` and channel
+    weight ratios ``ratio`` (K of them, :func:`_absorb`) after ``depth`` collisions (a fresh
+    photon: above the cloth, ``geo.empty``, 1, (1,) * K, 0). Tallies channel k of camera c into
+    ``tally[(lane C + c) K + k]``; returns per-lane (R, T, T_b, A, truncated, segments), R, T, A
+    and truncated as tuples of K channels.
 
     ``estimator``, ``absorption``, ``cos_aperture``, ``max_collisions``,
     ``shadow_roulette``, ``nee_cameras`` (None: every camera at every collision) and
@@ -226,15 +239,18 @@ def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimat
     n_cams_f = mi.Float(n_cams)
     lane = dr.arange(mi.UInt32, dr.width(p))
     inv_cone = 1.0 / (2.0 * np.pi * (1.0 - cos_aperture))
+    K = len(geo.albedo_channels)       # colour channels (fixed while the kernel is traced)
+    zero = tuple(mi.Float(0.0) for _ in range(K))
     medium = mi.UInt32(medium)         # medium the photon is in
-    w = mi.Float(w)                    # photon weight
+    w = mi.Float(w)                    # photon weight (the reference channel's: it plays the roulette)
+    ratio = tuple(mi.Float(r) for r in ratio)  # per channel: its weight / w
     depth = mi.UInt32(depth)           # collisions so far
     active = mi.Bool(active)           # still travelling
-    R = mi.Float(0.0)                  # weight left through the front
-    T = mi.Float(0.0)                  # weight left through the back after scattering
-    t_ballistic = mi.Float(0.0)                 # weight left through the back unscattered
-    A = mi.Float(0.0)                  # weight absorbed
-    trunc = mi.Float(0.0)              # weight cut at max_collisions (part of A)
+    R = zero                           # per channel: weight left through the front
+    T = zero                           # per channel: weight left through the back after scattering
+    t_ballistic = mi.Float(0.0)        # weight left through the back unscattered (every channel's)
+    A = zero                           # per channel: weight absorbed
+    trunc = zero                       # per channel: weight cut at max_collisions (part of A)
     segs = mi.UInt32(0)                # ray segments traced by this lane
 
     while dr.hint(active, label="photon walk"):
@@ -242,8 +258,8 @@ def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimat
         # transmission through the back (ballistic if never scattered)
         p, medium, collide, esc, s = _flight(geo, p, d, medium, rng, active)
         segs += s
-        R = dr.select(esc & (d.z > 0), R + w, R)
-        T = dr.select(esc & (d.z < 0) & (depth > 0), T + w, T)
+        R = tuple(dr.select(esc & (d.z > 0), R[k] + w * ratio[k], R[k]) for k in range(K))
+        T = tuple(dr.select(esc & (d.z < 0) & (depth > 0), T[k] + w * ratio[k], T[k]) for k in range(K))
         t_ballistic = dr.select(esc & (d.z < 0) & (depth == 0), t_ballistic + w, t_ballistic)
         if dr.hint(estimator == "bins", mode="scalar"):
             # Baseline: scattered photons leaving inside an aperture cone, per cone solid angle
@@ -252,11 +268,14 @@ def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimat
             while dr.hint(c < n_cams, label="bins"):
                 o = dr.gather(mi.Vector3f, cams, c)
                 inside = dr.dot(d, o) >= cos_aperture
-                dr.scatter_add(tally, w * inv_cone / dr.abs(o.z), lane * n_cams + c, inside)
+                for k in range(K):
+                    dr.scatter_add(tally, (w * ratio[k]) * inv_cone / dr.abs(o.z), (lane * n_cams + c) * K + k,
+                                   inside)
                 c += 1
         active &= collide
 
         albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
+        channel_albedo = tuple(dr.gather(mi.Float, table, medium, collide) for table in geo.albedo_channels)
         g = dr.gather(mi.Float, geo.g, medium, collide)
 
         if dr.hint(estimator == "nee", mode="scalar"):
@@ -269,8 +288,9 @@ def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimat
                     o = dr.gather(mi.Vector3f, cams, c)
                     tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
                     segs += s
-                    value = w * albedo * hg_eval(dr.dot(d, o), g) * tr / dr.abs(o.z)
-                    dr.scatter_add(tally, value, lane * n_cams + c, value > 0)
+                    for k in range(K):
+                        value = (w * ratio[k]) * channel_albedo[k] * hg_eval(dr.dot(d, o), g) * tr / dr.abs(o.z)
+                        dr.scatter_add(tally, value, (lane * n_cams + c) * K + k, value > 0)
                     c += 1
             else:
                 full = depth < nee_full_collisions
@@ -313,12 +333,14 @@ def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimat
                         weighted = dr.select(full, unoccluded, total * (1.0 / nee_cameras))
                     else:
                         weighted = dr.select(full, unoccluded, unoccluded * (n_cams_f * (1.0 / nee_cameras)))
-                    value = w * albedo * weighted * tr
-                    dr.scatter_add(tally, value, lane * n_cams + cam, value > 0)
+                    for k in range(K):
+                        value = (w * ratio[k]) * channel_albedo[k] * weighted * tr
+                        dr.scatter_add(tally, value, (lane * n_cams + cam) * K + k, value > 0)
                     j += 1
 
         # Absorption and scattering (Russian roulette on low weights)
-        w, depth, A, trunc, scatter = _absorb(w, depth, A, trunc, collide, albedo, rng, absorption, max_collisions)
+        w, ratio, depth, A, trunc, scatter = _absorb(w, ratio, depth, A, trunc, collide, albedo, channel_albedo, rng,
+                                                     absorption, max_collisions)
         active &= scatter
 
         # Scattering: a new direction from the HG phase function
@@ -329,30 +351,42 @@ def _walk(geo, p, d, medium, w, depth, active, rng, cams, n_cams, tally, estimat
     return R, T, t_ballistic, A, trunc, segs
 
 
-def _absorb(w, depth, A, trunc, collide, albedo, rng, absorption, max_collisions):
-    """Absorption at a collision: returns ``(w, depth, A, trunc, scatter)``.
+def _absorb(w, ratio, depth, A, trunc, collide, albedo, channel_albedo, rng, absorption, max_collisions):
+    """Absorption at a collision: returns ``(w, ratio, depth, A, trunc, scatter)``.
 
     ``absorption="weight"`` books ``w (1 − albedo)`` as absorbed and goes on with
     ``w · albedo``, Russian roulette below :data:`RR_WEIGHT` (unbiased: survivors carry
     RR_WEIGHT); ``"survival"`` absorbs the whole photon with probability 1 − albedo. A walk
     past ``max_collisions`` is cut (booked in A and in ``trunc``). ``scatter``: the lanes
     that go on to scatter.
+
+    Colour channels (``channel_albedo``, ``ratio``, ``A`` and ``trunc`` tuples of K): ``w`` is
+    the reference weight, multiplied by the reference albedo (the largest channel's), and
+    channel k's weight is ``w · ratio[k]``: its ratio takes the factor albedo_k / albedo, so
+    each channel's weight is multiplied by its own albedo, and the roulette on ``w`` leaves
+    every channel's expectation unchanged. A channel whose albedo equals the reference keeps
+    its ratio exactly (1: the numbers of a one-channel walk). Survival absorption has one
+    albedo only (:func:`trace` refuses channels with it).
     """
+    K = len(channel_albedo)
     depth = dr.select(collide, depth + 1, depth)
     if absorption == "weight":
-        A = dr.select(collide, A + w * (1.0 - albedo), A)
+        A = tuple(dr.select(collide, A[k] + (w * ratio[k]) * (1.0 - channel_albedo[k]), A[k]) for k in range(K))
         w = dr.select(collide, w * albedo, w)
+        ratio = tuple(dr.select(collide & (channel_albedo[k] != albedo),
+                                ratio[k] * channel_albedo[k] / dr.maximum(albedo, 1e-30), ratio[k])
+                      for k in range(K))
         roulette = collide & (w < RR_WEIGHT)
         survive = rng.next_float32(roulette) * RR_WEIGHT < w
         w = dr.select(roulette, dr.select(survive, RR_WEIGHT, 0.0), w)
         alive = ~roulette | survive
     else:
         alive = ~collide | (rng.next_float32(collide) < albedo)
-        A = dr.select(alive, A, A + w)
+        A = tuple(dr.select(alive, A[k], A[k] + w * ratio[k]) for k in range(K))
     cut = collide & alive & (depth >= max_collisions)
-    A = dr.select(cut, A + w, A)
-    trunc = dr.select(cut, trunc + w, trunc)
-    return w, depth, A, trunc, collide & alive & ~cut
+    A = tuple(dr.select(cut, A[k] + w * ratio[k], A[k]) for k in range(K))
+    trunc = tuple(dr.select(cut, trunc[k] + w * ratio[k], trunc[k]) for k in range(K))
+    return w, ratio, depth, A, trunc, collide & alive & ~cut
 
 
 @dr.syntax
@@ -478,12 +512,16 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         raise InputError(f"lights must be one of {LIGHT_MODES}, got {lights!r}", section="lights")
     if lights == "shared" and estimator != "nee":
         raise InputError("shared-light walks need the next-event estimator (estimator='nee')", section="lights")
+    channels = getattr(scene, "channels", 1)
+    if channels > 1 and absorption != "weight":
+        raise InputError(f"colour channels ({channels}) ride on one walk as weights: they need absorption='weight', "
+                         f"not {absorption!r}", section="absorption")
     n_lights, n_cams_py, per = len(light_dirs), len(camera_dirs), int(photons_per_light)
     subset = None if nee_cameras is None or int(nee_cameras) >= n_cams_py else int(nee_cameras)
     n = per if lights == "shared" else n_lights * per
-    if n * max(n_cams_py, n_lights) > MAX_TALLY:
-        raise InputError(f"{n} photons × {n_cams_py} cameras exceed one launch ({MAX_TALLY} tallies); use batches",
-                         section="photons")
+    if n * max(n_cams_py * channels, n_lights) > MAX_TALLY:
+        raise InputError(f"{n} photons × {n_cams_py} cameras × {channels} channels exceed one launch "
+                         f"({MAX_TALLY} tallies); use batches", section="photons")
 
     start = time.perf_counter()
     geo = PeriodicGeometry(scene)
@@ -496,10 +534,19 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         stats, segments = _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, int(seed), walk_settings)
     else:
         stats, segments = _trace_separate(geo, light_dirs, cams, n_cams, n_cams_py, per, int(seed), walk_settings)
-    (f_mean, f_err), (R_m, R_e), (T_m, T_e), (A_m, A_e), (t_b, t_b_e), (trunc, _) = stats
+    mean, per_channel = stats
+    (f_mean, f_err), (R_m, R_e), (T_m, T_e), (A_m, A_e), (t_b, t_b_e), (trunc, _) = mean
+    extra = {}
+    if channels > 1:  # channel k's moments last: (L, C, K) and (L, K)
+        f_k, R_k, T_k, A_k = ([m[i] for m in per_channel] for i in range(4))
+        extra = dict(f_channels=np.stack([m for m, _ in f_k], axis=-1),
+                     f_channels_stderr=np.stack([e for _, e in f_k], axis=-1),
+                     R_channels=np.stack([m for m, _ in R_k], axis=-1),
+                     T_channels=np.stack([m for m, _ in T_k], axis=-1),
+                     A_channels=np.stack([m for m, _ in A_k], axis=-1))
     return Tally(f_scattered=f_mean, f_stderr=f_err, R=R_m, T=T_m, A=A_m, t_ballistic_sampled=t_b,
                  R_stderr=R_e, T_stderr=T_e, A_stderr=A_e, truncated=trunc, photons=per,
-                 segments=segments, seconds=time.perf_counter() - start, t_ballistic_stderr=t_b_e)
+                 segments=segments, seconds=time.perf_counter() - start, t_ballistic_stderr=t_b_e, **extra)
 
 
 def _mean_err(x, axis: int = 1):
@@ -508,23 +555,43 @@ def _mean_err(x, axis: int = 1):
     return np.nanmean(x, axis=axis), np.nanstd(x, axis=axis, ddof=1) / np.sqrt(n)
 
 
+def _channel_moments(moments, f, R, T, A, t_ballistic, trunc):
+    """``(moments of the channel mean, [moments of channel k])`` of per-photon values.
+
+    ``f`` (..., K) and R, T, A, truncated as lists of K per-photon arrays; ``moments(x)`` gives
+    (mean, stderr) of one. The channel mean's moments come from its per-photon values (so its
+    error is that of the mean, not a combination of the channels' errors); with K = 1 it is the
+    channel itself. Returns per channel (f, R, T, A) moments.
+    """
+    mean = lambda xs: xs[0] if len(xs) == 1 else sum(xs) / len(xs)  # noqa: E731 - 1 channel: itself, exactly
+    K = f.shape[-1]
+    overall = (moments(mean([f[..., k] for k in range(K)])), moments(mean(R)), moments(mean(T)), moments(mean(A)),
+               moments(t_ballistic), moments(mean(trunc)))
+    channels = [(moments(f[..., k]), moments(R[k]), moments(T[k]), moments(A[k])) for k in range(K)] if K > 1 else []
+    return overall, channels
+
+
 def _trace_separate(geo, light_dirs, cams, n_cams, n_cams_py, per, seed, walk_settings):
     """``lights="separate"``: ``per`` photons of each light's own beam; returns the moments
-    of (f, R, T, A, T_b, truncated) per light (and camera) and the segments traced."""
+    of (f, R, T, A, T_b, truncated) per light (and camera), of the channel mean and per channel
+    (:func:`_channel_moments`), and the segments traced."""
     n_lights = len(light_dirs)
+    K = len(geo.albedo_channels)
     n = n_lights * per
     rng = _rng(n, seed)
     light = dr.arange(mi.UInt32, n) // per
     d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
     lx, ly = geo.period
     p = mi.Point3f(rng.next_float32() * lx, rng.next_float32() * ly, geo.z_top)
-    tally = dr.zeros(mi.Float, n * n_cams_py)
-    outs = _walk(geo, p, d, geo.empty, 1.0, 0, True, rng, cams, n_cams, tally, *walk_settings)
-    dr.eval(tally, *outs)
-    R, T, t_ballistic, A, trunc = (o.numpy().reshape(n_lights, per).astype(np.float64) for o in outs[:5])
-    f = tally.numpy().reshape(n_lights, per, n_cams_py).astype(np.float64)
-    stats = tuple(_mean_err(x) for x in (f, R, T, A, t_ballistic, trunc))
-    return stats, int(outs[5].numpy().astype(np.int64).sum())
+    tally = dr.zeros(mi.Float, n * n_cams_py * K)
+    R, T, t_ballistic, A, trunc, segs = _walk(geo, p, d, geo.empty, 1.0, (1.0,) * K, 0, True, rng, cams, n_cams,
+                                              tally, *walk_settings)
+    dr.eval(tally, R, T, t_ballistic, A, trunc, segs)
+    per_photon = lambda o: o.numpy().reshape(n_lights, per).astype(np.float64)  # noqa: E731
+    f = tally.numpy().reshape(n_lights, per, n_cams_py, K).astype(np.float64)
+    stats = _channel_moments(_mean_err, f, *([per_photon(o) for o in x] for x in (R, T)),
+                             [per_photon(o) for o in A], per_photon(t_ballistic), [per_photon(o) for o in trunc])
+    return stats, int(segs.numpy().astype(np.int64).sum())
 
 
 def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_settings):
@@ -539,10 +606,13 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     - everything after x₁ by ``W_j = q_j h_j / mean_k q_k h_k``
     (the balance heuristic of multiple importance sampling: unbiased for every light, with
     weights at most L). The sampled T_b of light j (a check on the exact one) counts the walks
-    that entered along j and left unscattered. Returns the moments of (f, R, T, A, T_b,
-    truncated) per light and the segments.
+    that entered along j and left unscattered. Colour channels share U and W (the walk's
+    geometry is every channel's); each has its own albedo at x₁ and its own later tally.
+    Returns the moments of (f, R, T, A, T_b, truncated) per light, of the channel mean and per
+    channel (:func:`_channel_moments`), and the segments.
     """
     n_lights, n_cams_py = len(light_dirs), len(camera_dirs)
+    K = len(geo.albedo_channels)
     rng = _rng(per, seed)
     lx, ly = geo.period
     p = mi.Point3f(rng.next_float32() * lx, rng.next_float32() * ly, geo.z_top)
@@ -553,35 +623,54 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
                                                 dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
                                                 walk_settings[4], density, tr_first)
     albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
+    channel_albedo = tuple(dr.gather(mi.Float, table, medium, collide) for table in geo.albedo_channels)
     g = dr.gather(mi.Float, geo.g, medium, collide)
-    w, depth, absorbed, cut, scatter = _absorb(mi.Float(1.0), mi.UInt32(0), mi.Float(0.0), mi.Float(0.0), collide,
-                                               albedo, rng, walk_settings[1], walk_settings[3])
+    zero = tuple(mi.Float(0.0) for _ in range(K))
+    w, ratio, depth, absorbed, cut, scatter = _absorb(mi.Float(1.0), tuple(mi.Float(1.0) for _ in range(K)),
+                                                      mi.UInt32(0), zero, zero, collide, albedo, channel_albedo,
+                                                      rng, walk_settings[1], walk_settings[3])
     u1 = rng.next_float32(scatter)
     u2 = rng.next_float32(scatter)
     d = dr.select(scatter, hg_sample(d, g, u1, u2), d)
-    later = dr.zeros(mi.Float, per * n_cams_py)
-    outs = _walk(geo, p, d, medium, w, depth, scatter, rng, cams, n_cams, later, *walk_settings)
-    dr.eval(density, tr_first, later, d, albedo, g, collide, scatter, absorbed, cut, segs, *outs)
+    later = dr.zeros(mi.Float, per * n_cams_py * K)
+    outs = _walk(geo, p, d, medium, w, ratio, depth, scatter, rng, cams, n_cams, later, *walk_settings)
+    dr.eval(density, tr_first, later, d, channel_albedo, g, collide, scatter, absorbed, cut, segs, *outs)
 
     f64 = lambda a: np.asarray(a.numpy(), dtype=np.float64)  # noqa: E731
     q = f64(density).reshape(per, n_lights)
     collided, scattered = collide.numpy().astype(bool), scatter.numpy().astype(bool)
-    albedo, g = f64(albedo), f64(g)
+    g = f64(g)
     d1 = np.stack([f64(d.x), f64(d.y), f64(d.z)], axis=1)
     U = _balance(q, collided)
     W = _balance(q * hg_eval(-d1 @ light_dirs.T, g[:, None]), scattered)
-    R, T, _, A, trunc = (f64(o) for o in outs[:5])
+    R, T, _, A, trunc = ([f64(o) for o in x] if isinstance(x, tuple) else f64(x) for x in outs[:5])
     # T_b from the walks' own beams: walks along light j that left unscattered (L-fold fewer samples)
     beam = np.arange(per) % n_lights
     unscattered = np.where(beam[:, None] == np.arange(n_lights), ~collided[:, None], np.nan)
-    per_light = (W * R[:, None], W * T[:, None], U * f64(absorbed)[:, None] + W * A[:, None],
-                 unscattered, U * f64(cut)[:, None] + W * trunc[:, None])
 
-    # f per walk, light and camera: U_j a p_j(c) Tr_c / |cos_c| from x₁ plus W_j × the walk's later
-    # tally; its sums and sums of squares over the walks as matrix products, per phase parameter g
+    # f per walk, light, camera and channel: U_j a_k p_j(c) Tr_c / |cos_c| from x₁ plus W_j × the walk's
+    # later tally of channel k; moments over the walks as matrix products (:func:`_shared_f_moments`)
     mu = -light_dirs @ camera_dirs.T                                  # (L, C): scattering cosine at x₁
-    first = f64(tr_first).reshape(per, n_cams_py) * albedo[:, None] / np.abs(camera_dirs[:, 2])
-    rest = f64(later).reshape(per, n_cams_py)
+    tr = f64(tr_first).reshape(per, n_cams_py) / np.abs(camera_dirs[:, 2])
+    first = np.stack([tr * f64(a)[:, None] for a in channel_albedo], axis=-1)  # (per, C, K)
+    rest = f64(later).reshape(per, n_cams_py, K)
+    channel = lambda i: (first[..., i], rest[..., i])  # noqa: E731
+    as_f = lambda fr: _shared_f_moments(U, W, fr[0], fr[1], g, collided, mu, per)  # noqa: E731
+    mean_fr = channel(0) if K == 1 else (first.mean(axis=-1), rest.mean(axis=-1))
+    per_light = lambda x, x1=None: _mean_err(W * x[:, None] + (0.0 if x1 is None else U * x1[:, None]), axis=0)  # noqa: E731
+    mean = lambda xs: xs[0] if K == 1 else sum(xs) / K  # noqa: E731
+    overall = (as_f(mean_fr), per_light(mean(R)), per_light(mean(T)), per_light(mean(A), mean([f64(a) for a in absorbed])),
+               _mean_err(unscattered, axis=0), per_light(mean(trunc), mean([f64(c) for c in cut])))
+    channels = [(as_f(channel(i)), per_light(R[i]), per_light(T[i]), per_light(A[i], f64(absorbed[i])))
+                for i in range(K)] if K > 1 else []
+    segments = int(f64(segs).sum() + outs[5].numpy().astype(np.int64).sum())
+    return (overall, channels), segments
+
+
+def _shared_f_moments(U, W, first, rest, g, collided, mu, per):
+    """(mean, stderr) (L, C) of f over ``per`` shared walks: walk i gives light j and camera c
+    ``U_ij p(mu_jc; g_i) first_ic + W_ij rest_ic``; its sums and sums of squares as matrix
+    products, per phase parameter g (the walks' first-collision media)."""
     total, square = W.T @ rest, np.square(W).T @ np.square(rest)
     for g_value in np.unique(g[collided]):
         at = collided & (g == g_value)
@@ -591,9 +680,7 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
         square += np.square(phase) * (np.square(Ua).T @ np.square(Fa)) + 2.0 * phase * ((Ua * W[at]).T @ (Fa * rest[at]))
     f_mean = total / per
     f_err = np.sqrt(np.maximum(square - per * np.square(f_mean), 0.0) / (per - 1) / per)
-    stats = ((f_mean, f_err),) + tuple(_mean_err(x, axis=0) for x in per_light)
-    segments = int(f64(segs).sum() + outs[5].numpy().astype(np.int64).sum())
-    return stats, segments
+    return f_mean, f_err
 
 
 def _balance(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
