@@ -12,6 +12,10 @@ file), checks the settings and dispatches:
 
 from __future__ import annotations
 
+from dataclasses import replace
+from pathlib import Path
+
+from fit.channels import channel_record
 from fit.model_fit import fit_model
 from fit.models import get_model
 from fit.objective import ROBUST_LOSSES, ObjectiveOptions
@@ -19,7 +23,8 @@ from fit.optimizer import FitSettings, nlopt_algorithm
 from fit.paper import fit_paper
 from fit.result import FitResult
 from fit.selection import select_model
-from fit.sources import sweep_source
+from fit.sources import sweep_source, within_incidence
+from fit.sweep_data import SweepData
 from weave.errors import InputError
 
 __all__ = ["fit_sweep"]
@@ -61,7 +66,8 @@ def fit_sweep(sweep_or_path, *, model: str = "auto", side: str = "T", incidence_
     -------
     FitResult
         ``success``, ``status`` and ``message`` say how the optimiser stopped;
-        :meth:`FitResult.write` writes PARAMS.json.
+        :meth:`FitResult.write` writes PARAMS.json. A colour sweep is fitted on its channel
+        mean and gets per-channel amplitudes (``channels``, :mod:`fit.channels`).
 
     Raises
     ------
@@ -86,8 +92,29 @@ def fit_sweep(sweep_or_path, *, model: str = "auto", side: str = "T", incidence_
     settings = FitSettings(starts=starts, local=local, global_=global_, seed=seed)
     chosen = None if model == "auto" else get_model(model)
     data = sweep_source(sweep_or_path, side=side, incidence_max_deg=incidence_max_deg)
+    channels = colour_channels(sweep_or_path, side, incidence_max_deg)  # {} unless a colour sweep
     if chosen is None:
-        return select_model(data, candidates=candidates, options=options, settings=settings, workers=workers)
-    if chosen.name == "paper":
-        return fit_paper(data, options, settings)
-    return fit_model(data, chosen, options=options, settings=settings)
+        result = select_model(data, candidates=candidates, options=options, settings=settings, workers=workers)
+    elif chosen.name == "paper":
+        result = fit_paper(data, options, settings)
+    else:
+        result = fit_model(data, chosen, options=options, settings=settings)
+    if not channels:
+        return result
+    return replace(result, channels=channel_record(result, channels, options))
+
+
+def colour_channels(sweep_or_path, side: str = "T", incidence_max_deg: float | None = None) -> dict:
+    """``{channel: SweepData}`` of a colour sweep (:mod:`fit.channels`); ``{}`` for any other source
+    (a monochrome sweep, a Klems file, data already as a SweepData)."""
+    from fit.sweep_csv import sweep_data
+    from sim.sweepfile import SweepFile, read_sweep
+
+    sweep = sweep_or_path
+    if hasattr(sweep, "as_sweep_file"):
+        sweep = sweep.as_sweep_file()
+    if not isinstance(sweep, SweepFile):
+        if isinstance(sweep, SweepData) or Path(sweep).suffix.lower() != ".csv":
+            return {}
+        sweep = read_sweep(sweep)
+    return {c: within_incidence(sweep_data(sweep, side, channel=c), incidence_max_deg) for c in sweep.channels}

@@ -99,6 +99,8 @@ class FitResult(FittedModel):
     selection : dict
         ``auto`` only: the rule and why the winner won.
     notes : tuple of str
+    channels : dict
+        A colour sweep's per-channel amplitudes (:func:`fit.channels.channel_record`), else empty.
     """
 
     success: bool = False
@@ -118,6 +120,7 @@ class FitResult(FittedModel):
     candidates: tuple = ()
     selection: dict = field(default_factory=dict)
     notes: tuple = ()
+    channels: dict = field(default_factory=dict)
 
     def parameter_table(self) -> dict:
         """name -> {value, stderr, ...} as in PARAMS.json."""
@@ -154,6 +157,8 @@ class FitResult(FittedModel):
             doc["selection"] = self.selection
         if self.notes:
             doc["notes"] = list(self.notes)
+        if self.channels:
+            doc["channels"] = self.channels
         return doc
 
     def write(self, path) -> None:

@@ -12,12 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 from fit.sweep_data import SweepData
-from sim.sweepfile import SIDES, SweepFile, read_sweep
+from sim.sweepfile import SIDES, SweepFile, channel_column, read_sweep
 from weave.errors import InputError
 from weave.frame import direction
 
 
-def sweep_data(sweep: SweepFile, side: str = "T") -> SweepData:
+def sweep_data(sweep: SweepFile, side: str = "T", channel: str | None = None) -> SweepData:
     """Side ``side`` of a sweep table as :class:`SweepData`.
 
     Parameters
@@ -25,6 +25,10 @@ def sweep_data(sweep: SweepFile, side: str = "T") -> SweepData:
     sweep : sim.sweepfile.SweepFile
         From :func:`sim.sweepfile.read_sweep` or :meth:`sim.sweep.SweepResult.as_sweep_file`.
     side : {"T", "R"}
+    channel : str, optional
+        One colour channel of a colour sweep (``"r"``, ``"g"``, ``"b"``: its ``bsstdf_c`` and
+        ``stderr_c`` columns, :mod:`sim.sweepfile`); None: the SPEC columns (for a colour
+        sweep, the channel mean).
 
     Returns
     -------
@@ -37,8 +41,11 @@ def sweep_data(sweep: SweepFile, side: str = "T") -> SweepData:
     Raises
     ------
     InputError
-        An unknown side, or no rows of ``side``.
+        An unknown side, or no rows of ``side``; a channel the sweep does not carry.
     """
+    if channel is not None and channel not in sweep.channels:
+        raise InputError(f"the sweep has no colour channel {channel!r} (it has {', '.join(sweep.channels) or 'none'})",
+                         file=sweep.source or None, section=channel_column("bsstdf", channel))
     if side not in SIDES:
         raise InputError(f"side must be T or R, got {side!r}", section="--side")
     where = sweep.source or None
@@ -46,12 +53,14 @@ def sweep_data(sweep: SweepFile, side: str = "T") -> SweepData:
     if not keep.any():
         raise InputError(f"no rows with side {side}", file=where)
     cols = {name: np.asarray(values)[keep] for name, values in sweep.columns.items()}
-    stderr = cols["stderr"]
+    value_column, stderr_column = ("bsstdf", "stderr") if channel is None else (
+        channel_column("bsstdf", channel), channel_column("stderr", channel))
+    stderr = cols[stderr_column]
     stderr = np.nan_to_num(stderr) if np.any(np.nan_to_num(stderr) > 0) else None
     return SweepData(
         incident=direction(cols["light_elevation_deg"], cols["light_azimuth_deg"]),
         outgoing=direction(cols["camera_elevation_deg"], cols["camera_azimuth_deg"], back=(side == "T")),
-        value=cols["bsstdf"],
+        value=cols[value_column],
         stderr=stderr,
         clipped=cols["clipped"] if "clipped" in cols else np.zeros(int(keep.sum()), dtype=bool),
         below_floor=cols.get("below_floor"),

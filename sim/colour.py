@@ -37,6 +37,9 @@ from weave.errors import InputError
 
 #: The colour channels of an RGB trace, in order (sweep-file columns end in ``_r``, ``_g``, ``_b``).
 CHANNELS = ("r", "g", "b")
+#: How the albedos were derived, as the sweep sidecar's ``colour.method`` records it.
+COLOUR_METHOD = ("sRGB colour linearised; per channel the albedo whose semi-infinite layer's spherical albedo "
+                 "(van de Hulst's closed form) is colour x that of the undyed yarn (the settings' albedo)")
 #: van de Hulst's coefficients of the spherical albedo (module docstring).
 _C1, _C2 = 0.139, 1.17
 
@@ -88,17 +91,19 @@ def albedo_for_reflectance(reflectance, g) -> np.ndarray:
     return np.clip((1.0 - s2) / (1.0 - g * s2), 0.0, 1.0)
 
 
-def channel_albedos(colours, white_albedo, g) -> np.ndarray:
-    """Per-channel albedos (n, 3) of threads of the given display colours (module docstring).
+def channel_albedos(colours, white_albedo, g, *, linear: bool = False) -> np.ndarray:
+    """Per-channel albedos (n, 3) of threads of the given colours (module docstring).
 
     Parameters
     ----------
     colours : (n, 3) float in [0, 1]
-        sRGB colours (a draft's ``warp_colors`` or ``weft_colors``).
+        sRGB colours (a draft's ``warp_colors`` or ``weft_colors``), or linear ones with ``linear``.
     white_albedo : float in [0, 1]
         Albedo of the undyed yarn (what a white thread gets).
     g : float in (-1, 1)
         The yarn's HG asymmetry.
+    linear : bool
+        The colours are linear already (not sRGB display values).
 
     Examples
     --------
@@ -110,7 +115,36 @@ def channel_albedos(colours, white_albedo, g) -> np.ndarray:
         raise InputError(f"colours must be an (n, 3) array, got shape {colours.shape}", section="colour")
     if not 0.0 <= float(white_albedo) <= 1.0:
         raise InputError(f"the undyed yarn's albedo must lie in [0, 1], got {white_albedo}", section="colour")
+    lin = np.clip(colours, 0.0, 1.0) if linear else srgb_to_linear(colours)
     white = thick_layer_reflectance(white_albedo, g)
-    albedo = albedo_for_reflectance(srgb_to_linear(colours) * white, g)
+    albedo = albedo_for_reflectance(lin * white, g)
     # white maps back to its own albedo up to rounding: keep it exact (a white draft = a mono run)
-    return np.where(np.isclose(colours, 1.0, rtol=0.0, atol=1e-12), float(white_albedo), albedo)
+    return np.where(np.isclose(lin, 1.0, rtol=0.0, atol=1e-12), float(white_albedo), albedo)
+
+
+def tile_channel_albedos(draft, tile, optics) -> dict:
+    """Per-channel albedos of every thread of a draft's tile: ``{(system, thread): (3,) albedos}``.
+
+    The tile is the draft's minimal *weave* repeat (:func:`weave.geometry.draft_tile_arguments`),
+    which may be shorter than its colour repeat: tile thread t stands for every thread
+    t, t + n, t + 2n, ... of the draft (n the tile's threads of that system), so it gets the
+    mean of their linear colours, and the sweep is the whole fabric's mean appearance (the
+    render's drawdown texture, :mod:`render.texture`, puts the pattern back around that mean).
+
+    Parameters
+    ----------
+    draft : weave.draft.Draft
+    tile : weave.tile.Tile
+    optics : dict ``{"warp": YarnOptics, "weft": YarnOptics}``
+        The undyed yarns (their albedo is white's, their g the inversion's).
+    """
+    picks_rep, ends_rep = np.asarray(tile.interlacement).shape
+    linear = {"warp": srgb_to_linear(draft.warp_colors), "weft": srgb_to_linear(draft.weft_colors)}
+    period = {"warp": ends_rep, "weft": picks_rep}
+    out = {}
+    for yarn in tile.yarns:
+        system, t = yarn.system, int(yarn.thread)
+        mean = linear[system][t::period[system]].mean(axis=0)
+        o = optics[system]
+        out[(system, t)] = channel_albedos(mean[None, :], o.albedo, o.g, linear=True)[0]
+    return out

@@ -19,12 +19,13 @@ import numpy as np
 
 from sim.budget import DEFAULT_MEMORY_BUDGET_GB
 from sim.budget import plan as memory_plan
+from sim.colour import CHANNELS, COLOUR_METHOD, tile_channel_albedos
 from sim.instrument import Instrument
 from sim.optics import YarnOptics, optics_from_settings
 from sim.presets import Preset, load_preset
 from sim.sweep import (DEFAULT_LIGHTS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
                        resumable_state, simulate_sweep, sweep_settings)
-from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC
+from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_COLOUR, SIDECAR_FABRIC
 from weave.analysis import cover_factor
 from weave.defaults import DefaultWarning, describe_defaults
 from weave.draft import Draft
@@ -143,7 +144,10 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     fabric_id = fabric.fingerprint()  # simulate_sweep checks it against the state's
 
     def described(result):
-        return dataclasses.replace(result, meta={**result.meta, **fabric.sidecar_record()},
+        record = fabric.sidecar_record()
+        if SIDECAR_COLOUR in record:  # the sweep's colour record (per-channel R, T, A) and the fabric's, merged
+            record[SIDECAR_COLOUR] = {**result.meta.get(SIDECAR_COLOUR, {}), **record[SIDECAR_COLOUR]}
+        return dataclasses.replace(result, meta={**result.meta, **record},
                                    timings={**result.timings, **fabric.timings})
 
     try:
@@ -178,6 +182,9 @@ class PreparedFabric:
     reused : bool
         The tile and scene are those of the previous call with the same inputs (:data:`_LAST_SCENE`;
         ``timings`` then gives 0 s for ``geometry`` and ``scene``).
+    channel_albedo : dict of (str, int) -> (3,) float, or None
+        In an RGB variant: every tile thread's albedo per colour channel, from the draft's
+        colours (:func:`sim.colour.tile_channel_albedos`); the scene traces three channels.
     """
 
     draft: Draft
@@ -189,6 +196,7 @@ class PreparedFabric:
     timings: dict = field(default_factory=dict)
     defaults: dict = field(default_factory=dict)
     reused: bool = False
+    channel_albedo: dict | None = None
 
     def fingerprint(self) -> str:
         """A digest of what fixes the traced numbers: the tile (every yarn's mesh, period, z range,
@@ -200,6 +208,8 @@ class PreparedFabric:
                              "settings": dataclasses.asdict(self.settings), "variant": self.variant,
                              "period": [float(v) for v in tile.period], "z_range": [float(v) for v in tile.z_range],
                              "tolerance_mm": float(tile.tolerance_mm)}, sort_keys=True, default=str).encode())
+        if self.channel_albedo is not None:  # only then: monochrome fingerprints stay what they were
+            h.update(json.dumps(_channel_record(self.channel_albedo), sort_keys=True).encode())
         h.update(memoryview(np.ascontiguousarray(tile.interlacement, dtype=np.uint8)))
         for yarn in tile.yarns:
             h.update(f"{yarn.system}:{yarn.thread}:{len(yarn.mesh.faces)}:{len(yarn.cap_faces)}".encode())
@@ -220,7 +230,17 @@ class PreparedFabric:
                                     "z_range_mm": [float(v) for v in tile.z_range],
                                     "triangles": tile.triangle_count, "tolerance_mm": float(tile.tolerance_mm)}},
             "variant": self.variant,
+            **({} if self.channel_albedo is None else {SIDECAR_COLOUR: {
+                "channels": list(CHANNELS), "method": COLOUR_METHOD, "albedo": _channel_record(self.channel_albedo)}}),
         }
+
+
+def _channel_record(channel_albedo: dict) -> dict:
+    """``{system: {thread: [r, g, b]}}`` (JSON-ready) of a tile's channel albedos."""
+    out = {}
+    for (system, thread), a in sorted(channel_albedo.items()):
+        out.setdefault(system, {})[str(thread)] = [round(float(v), 9) for v in a]
+    return out
 
 
 def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str | None = None,
@@ -298,21 +318,25 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
                       limit_note=memory.note)
     tile_arguments = draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **limits)
     yarn_optics = optics_from_settings(config)
-    key = digest(tile_arguments, {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant)
+    colour = variant.endswith("_rgb")  # the variant is the setting: RGB variants trace the draft's colours
+    key = digest(tile_arguments, {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant,
+                 *((draft.warp_colors, draft.weft_colors) if colour else ()))
     cached = _LAST_SCENE.get(key)  # drops a different fabric's scene before this one is built
     if cached is not None:
-        tile, scene = cached
+        tile, scene, channel_albedo = cached
         timings.update(geometry=0.0, scene=0.0)
     else:
         t0 = time.perf_counter()
         tile = build_tile(**tile_arguments)
         timings["geometry"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        scene = build_scene(tile, yarn_optics)
+        channel_albedo = tile_channel_albedos(draft, tile, yarn_optics) if colour else None
+        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo)
         timings["scene"] = time.perf_counter() - t0
-        _LAST_SCENE.put(key, (tile, scene))
+        _LAST_SCENE.put(key, (tile, scene, channel_albedo))
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,
-                          variant=variant, timings=timings, defaults=defaults, reused=cached is not None)
+                          variant=variant, timings=timings, defaults=defaults, reused=cached is not None,
+                          channel_albedo=channel_albedo)
 
 
 def mean_optical_depth(draft: Draft, optics: Mapping) -> float:

@@ -69,7 +69,8 @@ from sim.ballistic import DEFAULT_BALLISTIC_RAYS, ballistic_transmittance  # the
 from sim.instrument import Instrument
 from sim.presets import Preset
 from sim.truncation import check_truncated
-from sim.sweepfile import COLUMNS, SweepFile, read_sidecar, sidecar, state_path, write_sweep
+from sim.sweepfile import (CHANNEL_VALUES, CHANNELS, COLUMNS, SIDECAR_COLOUR, SweepFile, channel_column, read_sidecar,
+                           sidecar, state_path, write_sweep)
 from weave.errors import InputError
 
 MIN_BATCHES = 2  # fewest batches before the error control may stop (the 2nd gives a batch time free of JIT)
@@ -88,6 +89,10 @@ SIDES = {"T": ("T",), "R": ("R",), "both": ("T", "R")}
 TALLIED = ("f_scattered", "R", "T", "A", "t_ballistic_sampled", "truncated")  # Tally fields averaged over batches
 STDERR_FIELDS = {"f_scattered": "f_stderr", "R": "R_stderr", "T": "T_stderr", "A": "A_stderr"}
 """Tally fields whose per-photon standard error (the Tally field named by the value) is pooled over batches."""
+CHANNEL_TALLIED = ("f_channels", "R_channels", "T_channels", "A_channels")
+"""Tally fields of a colour trace (:attr:`sim.tracer.Tally.f_channels`, ...), averaged over batches when present."""
+CHANNEL_STDERR_FIELDS = {"f_channels": "f_channels_stderr"}
+"""Their fields with a per-photon standard error, pooled like :data:`STDERR_FIELDS`."""
 STATE_FORMAT = "weave-sim sweep state 1"
 
 
@@ -285,7 +290,8 @@ class SweepState:
         """The state with one more batch (``tally``, traced in ``seconds``)."""
         n = self.batches + 1
         mean, m2, var_sum = dict(self.mean), dict(self.m2), dict(self.var_sum)
-        for name in TALLIED:
+        colour = tuple(name for name in CHANNEL_TALLIED if getattr(tally, name, None) is not None)
+        for name in TALLIED + colour:
             x = np.asarray(getattr(tally, name), dtype=float)
             if n == 1:
                 mean[name], m2[name] = x.copy(), np.zeros_like(x)
@@ -293,7 +299,8 @@ class SweepState:
                 delta = x - self.mean[name]
                 mean[name] = self.mean[name] + delta / n
                 m2[name] = self.m2[name] + delta * (x - mean[name])
-        for name, err in STDERR_FIELDS.items():
+        errors = {**STDERR_FIELDS, **{k: v for k, v in CHANNEL_STDERR_FIELDS.items() if k in colour}}
+        for name, err in errors.items():
             v = np.asarray(getattr(tally, err), dtype=float) ** 2
             var_sum[name] = v if n == 1 else self.var_sum[name] + v
         return replace(self, batches=n, mean=mean, m2=m2, var_sum=var_sum,
@@ -649,6 +656,9 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
     n_planned, per_batch, settings = sweep_settings(preset, side, seed, photons, batch_photons, instrument,
                                                     estimator, lights, ballistic_rays)
 
+    if getattr(scene, "channels", 1) > 1 and instrument.exposure is not None:
+        raise InputError("the exposure emulation (--dynamic-range-db) meters one monochrome exposure; a colour "
+                         "sweep (an RGB variant) cannot take it: drop one of them", section="--dynamic-range-db")
     light_dirs = preset.light_dirs
     camera_dirs = np.concatenate([preset.camera_dirs(s) for s in sides])
     n_lights, n_cams = len(light_dirs), len(camera_dirs)
@@ -746,8 +756,20 @@ def _result(state: SweepState, preset, sides, side, instrument, light_dirs, came
     the state's settings)."""
     f_mean, f_err = state.mean["f_scattered"], state.stderr("f_scattered")
     t_ballistic = state.t_ballistic
-    columns, saturation = _table(preset, sides, f_mean, f_err,
-                                 instrument.ballistic_peak(t_ballistic, light_dirs, camera_dirs), instrument)
+    peak = instrument.ballistic_peak(t_ballistic, light_dirs, camera_dirs)
+    columns, saturation = _table(preset, sides, f_mean, f_err, peak, instrument)
+    colour = {}
+    if "f_channels" in state.mean:  # a colour sweep: the SPEC columns hold the channel mean (sim.sweepfile)
+        f_k, e_k = state.mean["f_channels"], state.stderr("f_channels")
+        for k, channel in enumerate(CHANNELS):
+            block, _ = _table(preset, sides, f_k[..., k], e_k[..., k], peak, instrument)
+            columns.update({channel_column(name, channel): block[name] for name in CHANNEL_VALUES})
+        per_channel = {"R": state.mean["R_channels"], "T": state.mean["T_channels"] + t_ballistic[:, None],
+                       "A": state.mean["A_channels"]}  # (L, K) each; T total (T_b is every channel's)
+        records = [{"light_elevation_deg": float(el), "light_azimuth_deg": float(az),
+                    **{name: [float(v) for v in values[i]] for name, values in per_channel.items()}}
+                   for i, (el, az) in enumerate(preset.light_angles)]
+        colour = {SIDECAR_COLOUR: {"channels": list(CHANNELS), "hemispherical": records}}
     session = state.batch_seconds[first_batch:]
     first = session[0] if session else 0.0
     typical = float(np.median(session[1:])) if len(session) > 1 else (state.typical_batch_seconds() or first)
@@ -764,7 +786,8 @@ def _result(state: SweepState, preset, sides, side, instrument, light_dirs, came
             "complete": converged, "stopped": stopped,
             "stderr": {"method": "per-photon spread within each batch, pooled over batches",
                        "batch_spread_ratio": state.batch_spread_ratio()},
-            "instrument": instrument.to_dict(), "exposure_saturation": saturation, "segments": state.segments}
+            "instrument": instrument.to_dict(), "exposure_saturation": saturation, "segments": state.segments,
+            **colour}
     if first_batch > 0:
         meta["resumed"] = {"from_batches": first_batch, "seconds_before": state.seconds - seconds,
                            "seconds_all_runs": state.seconds}

@@ -6,6 +6,12 @@
     shortest round-trip form, so reading gives back the same numbers. Reading accepts
     measured files in the same layout: ``bsstdf_scattered`` and ``stderr`` may be empty
     (read as NaN), the flag columns may say 0/1, true/false or yes/no (empty reads as 0).
+    *Colour* (a sweep traced in an RGB variant, :mod:`sim.colour`): after the SPEC columns, per
+    channel ``c`` of :data:`CHANNELS` (``r``, ``g``, ``b``) the extra columns
+    ``bsstdf_c, bsstdf_scattered_c, stderr_c`` (:func:`channel_column`; all nine or none),
+    while ``bsstdf``, ``bsstdf_scattered`` and ``stderr`` hold the channel mean and its error,
+    so a reader that knows nothing of colour reads the sweep as the monochrome one it
+    averages. The ballistic peak is in every channel alike (unscattered light keeps its colour).
 ``SWEEP.json`` (same stem, the *sidecar*)
     Metadata, its keys named by the ``SIDECAR_*`` constants below: ``fabric`` (file, title,
     ends, picks, ``cover`` and ``optical_depth``: what the ``paper`` model's ρ and τ are
@@ -22,7 +28,10 @@
     is ``median_rel_error``), ``stopped`` (``target``, ``budget``, ``time limit``, ``interrupted``),
     ``stderr`` (how the standard errors were made, and ``batch_spread_ratio``: the batch means'
     own variance over the per-photon one, root of the mean over the signal points, ≈ 1),
-    ``resumed`` (``from_batches``, seconds before and in all) for a continued run.
+    ``resumed`` (``from_batches``, seconds before and in all) for a continued run;
+    ``colour`` for a colour sweep: ``channels`` (``["r", "g", "b"]``), ``method`` (how the
+    colours became albedos), ``albedo`` (``{system: {thread: [r, g, b]}}`` of the tile) and
+    ``hemispherical`` (per light direction ``R``, ``T`` (total) and ``A`` as ``[r, g, b]`` lists).
     A measured sweep may come without a sidecar, or with one that gives only ``ballistic``
     (``T_b`` per light direction) and ``instrument``.
 ``SWEEP.resume.npz`` (same stem; only beside an incomplete sweep, ``complete: false``)
@@ -34,7 +43,7 @@
     One row per (side, light configuration) in file order, one column per camera
     configuration, so pixel (row, col) is CSV data row ``row * C + col``; float32
     channels ``total`` (= ``bsstdf``), ``scattered`` and ``stderr`` (and ``clipped``
-    as 0/1 when present). String attributes ``weave_sim_rows`` / ``weave_sim_columns``
+    as 0/1 when present; of a colour sweep the channel mean only). String attributes ``weave_sim_rows`` / ``weave_sim_columns``
     hold the rows' (side, light elevation, light azimuth) and the columns' (camera
     elevation, camera azimuth) as JSON.
 
@@ -74,6 +83,10 @@ SIDES = ("T", "R")
 ANGLE_RANGES = {"light_elevation_deg": (0.0, 90.0), "camera_elevation_deg": (0.0, 90.0),
                 "light_azimuth_deg": (-360.0, 360.0), "camera_azimuth_deg": (-360.0, 360.0)}
 """Inclusive ranges of the angle columns, degrees."""
+CHANNELS = ("r", "g", "b")
+"""Colour channels of a colour sweep, in order (:data:`sim.colour.CHANNELS`)."""
+CHANNEL_VALUES = ("bsstdf", "bsstdf_scattered", "stderr")
+"""The columns a colour sweep has once per channel (:func:`channel_column`)."""
 EXR_CHANNELS = {"total": "bsstdf", "scattered": "bsstdf_scattered", "stderr": "stderr", "clipped": "clipped"}
 
 # Sidecar keys that readers rely on, named once.
@@ -87,10 +100,35 @@ SIDECAR_HEMISPHERICAL = "hemispherical"
 SIDECAR_INSTRUMENT = "instrument"
 SIDECAR_TIMINGS = "timings"
 SIDECAR_TRUNCATED = "truncated"
+SIDECAR_COLOUR = "colour"
 LIGHT_ELEVATION = "light_elevation_deg"
 LIGHT_AZIMUTH = "light_azimuth_deg"
 T_B = "T_b"
 T_B_SAMPLED = "T_b_sampled"
+
+
+def channel_column(name: str, channel: str) -> str:
+    """The column of ``name`` (one of :data:`CHANNEL_VALUES`) for one colour channel: ``bsstdf_r``, ..."""
+    return f"{name}_{channel}"
+
+
+def sweep_channels(columns: dict, where: str = "") -> tuple:
+    """The colour channels a sweep table carries: :data:`CHANNELS`, or ``()`` for a monochrome one.
+
+    Raises
+    ------
+    InputError
+        Some channel columns present and others missing (one line naming the first missing one).
+    """
+    wanted = [channel_column(n, c) for c in CHANNELS for n in CHANNEL_VALUES]
+    present = [c for c in wanted if c in columns]
+    if not present:
+        return ()
+    missing = [c for c in wanted if c not in columns]
+    if missing:
+        raise InputError(f"a colour sweep needs all of {', '.join(wanted)}: {missing[0]} is missing",
+                         file=where or None, section=missing[0])
+    return CHANNELS
 
 
 def sidecar_path(csv_path) -> Path:
@@ -216,6 +254,11 @@ class SweepFile:
 
     def __len__(self) -> int:
         return len(self.columns["bsstdf"])
+
+    @property
+    def channels(self) -> tuple:
+        """The colour channels (:data:`CHANNELS`) of a colour sweep, ``()`` for a monochrome one."""
+        return sweep_channels(self.columns, self.source)
 
     @property
     def ballistic(self) -> BallisticTable | None:
@@ -432,7 +475,24 @@ def read_sweep(path) -> SweepFile:
     if not raw["bsstdf"]:
         raise InputError("no data rows after the header", file=str(path))
     columns = {name: _column(name, cells, path) for name, cells in raw.items()}
+    for channel in sweep_channels(columns, str(path)):  # a colour sweep's columns are values like the SPEC ones
+        for name in CHANNEL_VALUES:
+            _check_channel_column(channel_column(name, channel), name, columns, raw, path)
     return SweepFile(columns=columns, sidecar=read_sidecar(path), source=str(path))
+
+
+def _check_channel_column(column: str, name: str, columns: dict, raw: dict, path: Path) -> None:
+    """A colour column must read as its SPEC twin ``name`` would (numbers; empty only where that may be)."""
+    values = columns[column]
+    bad = ~np.isfinite(values) if values.dtype.kind == "f" else np.ones(len(values), dtype=bool)
+    if name in OPTIONAL_COLUMNS and values.dtype.kind == "f":
+        bad &= np.array([cell != "" for cell, _ in raw[column]])
+    if name == "stderr" and values.dtype.kind == "f":
+        bad |= values < 0
+    if np.any(bad):
+        cell, lineno = raw[column][int(np.argmax(bad))]
+        raise InputError(f"{column} must be a finite number{' >= 0' if name == 'stderr' else ''}, not {cell!r}",
+                         file=str(path), line=lineno, section=column)
 
 
 def _column(name: str, cells: list, path: Path) -> np.ndarray:
