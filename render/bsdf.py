@@ -17,7 +17,13 @@ variant is set). The sheet is thin and two-sided, with no refraction:
   component, linear in the polar angle ϑ (degrees) between the listed points;
 * energy: f is scaled down where the models' directional albedo R + T would exceed 1 − T_b
   (:mod:`render.energy`, with the cap at both directions of a pair: symmetric), so
-  R + T + T_b ≤ 1 even for a fit extrapolated past its data; a physical fit is unchanged.
+  R + T + T_b ≤ 1 even for a fit extrapolated past its data; a physical fit is unchanged;
+* colour: in an RGB variant f is multiplied per channel by the fit's ``channels.scale``
+  (:attr:`render.model_terms.SideModel.channel_scale`; a monochrome variant renders the
+  channel-mean fit) and by the optional textures ``texture`` (seen from the front) and
+  ``texture_back`` (seen from the back), the drawdown of :mod:`render.texture` with mean 1
+  per channel. The ballistic part stays colourless (light through the gaps). The energy cap
+  is that of the channel-mean fit.
 
 Mitsuba's ``eval`` returns f |cos ϑ_o| with ϑ_o the angle of ``wo``; ``sample`` picks a term
 with probability proportional to its weight at the known direction (the ballistic part by
@@ -121,6 +127,13 @@ def _plugin_class():
             self._albedo = {side: mi.Float(mean) for side, (mean, _) in tables.items()}
             cap = cap_table(tables, self._t_ballistic_numpy(nodes))
             self._cap = None if cap is None else mi.Float(cap)
+            rgb = mi.is_rgb
+            self.tint = {model.side: mi.Color3f(*model.channel_scale)
+                         for model in (self.transmission, self.reflection)
+                         if rgb and model is not None and model.channel_scale is not None}
+            self.textures = [props.get(key) for key in ("texture", "texture_back") if key in props]
+            if len(self.textures) == 1:  # one texture: both faces
+                self.textures *= 2
             self.m_components = [T_FLAGS, R_FLAGS, N_FLAGS]
             self.m_flags = (T_FLAGS if self.transmission else 0) | (R_FLAGS if self.reflection else 0) | \
                            (N_FLAGS if table else 0)
@@ -207,6 +220,20 @@ def _plugin_class():
                              self.energy_cap(dr.clip(dr.abs(v.z), 1e-6, 1.0)))
             return value * cap
 
+        def colour(self, si, wo, active=True):
+            """The per-channel factor (Spectrum) of f at ``si`` towards ``wo``: the side's channel
+            scale (RGB variants) times the texture of the face ``si.wi`` looks at (1 without)."""
+            c = mi.Spectrum(1.0)
+            if self.tint:
+                one = mi.Color3f(1.0)
+                t = self.tint.get("T", one)
+                r = self.tint.get("R", one)
+                c = dr.select(si.wi.z * wo.z < 0, t, r)
+            if self.textures:
+                front, back = self.textures
+                c = c * dr.select(si.wi.z > 0, front.eval(si, active), back.eval(si, active))
+            return c
+
         def _choices(self, ctx, u):
             """[(probability (Float), term, side)] and the null probability, given the known direction u.
 
@@ -288,12 +315,17 @@ def _plugin_class():
             weight = dr.select(null, self.t_ballistic(dr.abs(u.z)) / dr.maximum(p_null, 1e-30), continuous)
             valid &= dr.select(null, p_null > 0, pdf > 0)
             bs.pdf = dr.select(valid, bs.pdf, 0.0)
-            return bs, mi.Spectrum(dr.select(valid, weight, 0.0))
+            value = mi.Spectrum(dr.select(valid, weight, 0.0))
+            if self.tint or self.textures:  # the ballistic (null) part keeps its colour
+                value = dr.select(null, value, value * self.colour(si, wo, active))
+            return bs, value
 
         def eval(self, ctx, si, wo, active=True):
             enabled = self._enabled(ctx, si.wi, wo)
-            value = self.f(si.wi, wo) * dr.abs(wo.z)
-            return mi.Spectrum(dr.select(mi.Bool(active) & enabled, value, 0.0))
+            value = mi.Spectrum(self.f(si.wi, wo) * dr.abs(wo.z))
+            if self.tint or self.textures:
+                value = value * self.colour(si, wo, active)
+            return dr.select(mi.Bool(active) & enabled, value, 0.0)
 
         def pdf(self, ctx, si, wo, active=True):
             choices, _ = self._choices(ctx, si.wi)

@@ -12,6 +12,10 @@ density on the sphere times a weight:
 
 with weights that are constants or, for ``two-lobe-path``, A_d e^{−τ₀/cos ϑ_i} and
 A_s (1 − e^{−τ₀/cos ϑ_i}); two-lobe-streak also multiplies everything by |cos ϑ_o|^κ.
+
+A fit of a colour sweep also carries ``channels.scale`` (:mod:`fit.channels`): one factor per
+channel (r, g, b) on all its amplitudes, read as :attr:`SideModel.channel_scale`; the plugin
+multiplies f by it in an RGB variant (a monochrome variant renders the channel-mean fit).
 """
 
 from __future__ import annotations
@@ -68,6 +72,7 @@ class SideModel:
     kappa: float = 0.0
     source: str = ""
     values: dict = field(default_factory=dict)
+    channel_scale: tuple | None = None
 
 
 def model_terms(model: str, values: dict) -> tuple[tuple, float]:
@@ -139,4 +144,24 @@ def load_side_model(path, side: str) -> SideModel:
         warnings.warn(f"{path}: the fit left {', '.join(undetermined)} undetermined (their values are where the "
                       "optimiser stopped, often a bound): the rendered fabric follows the data only where they were "
                       "measured, and such a lobe can be sharp enough to leave fireflies", stacklevel=2)
-    return SideModel(name=name, side=side, terms=terms, kappa=kappa, source=str(path), values=values)
+    return SideModel(name=name, side=side, terms=terms, kappa=kappa, source=str(path), values=values,
+                     channel_scale=channel_scale(doc, path))
+
+
+def channel_scale(doc: dict, path) -> tuple | None:
+    """``channels.scale`` of a PARAMS.json document (three positive numbers, r g b), None without it.
+
+    Raises
+    ------
+    InputError
+        A ``channels`` entry whose ``scale`` is not three positive finite numbers.
+    """
+    entry = doc.get("channels")
+    if entry is None:
+        return None
+    scale = entry.get("scale") if isinstance(entry, dict) else None
+    if (not isinstance(scale, list) or len(scale) != 3
+            or not all(isinstance(v, (int, float)) and math.isfinite(v) and v > 0 for v in scale)):
+        raise InputError(f"channels.scale must be three positive numbers (r, g, b), not {scale!r}", file=str(path),
+                         section="channels")
+    return tuple(float(v) for v in scale)

@@ -52,7 +52,7 @@ def plugin_spec(transmission=None, reflection=None, ballistic: str = "") -> dict
 def render_fabric(output, transmission=None, reflection=None, ballistic: str = "", *, resolution=(640, 480),
                   spp: int = 64, sun: Sun = Sun(), frames: int = 1, fps: float = 12.0,
                   sun_sweep_deg: float = 30.0, variant: str | None = None, seed: int = 0,
-                  progress: bool = False, bsdf: dict | None = None) -> RenderResult:
+                  progress: bool = False, bsdf: dict | None = None, fabric=None) -> RenderResult:
     """Render the curtain room lit through the fabric.
 
     Parameters
@@ -78,6 +78,9 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     bsdf : dict, optional
         A ``mi.load_dict`` BSDF to hang instead of the plugin (a baseline: e.g. the stock
         approximation of ``export --format mitsuba``); the PARAMS.json files are then not read.
+    fabric : weave.draft.Draft, str or Path, optional
+        A draft (or its WIF file) whose drawdown colours the curtain at the fabric's real scale
+        (:func:`render.texture.drawdown_textures`; nothing for a draft of one colour).
     """
     from sim.variant import set_variant
 
@@ -97,6 +100,14 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
 
     register()
     spec = bsdf or plugin_spec(transmission, reflection, ballistic)
+    if fabric is not None and bsdf is None:
+        from render.scenes import curtain_extent_mm
+        from render.texture import drawdown_textures
+        from weave.draft import Draft
+        from weave.wif import read_wif
+
+        draft = fabric if isinstance(fabric, Draft) else read_wif(fabric)
+        spec.update(drawdown_textures(draft, curtain_extent_mm()) or {})
     scene = mi.load_dict(curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun))
     result = RenderResult(frames=frames)
     result.seconds["load"] = time.perf_counter() - clock

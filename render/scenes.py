@@ -63,6 +63,17 @@ def curtain_vertices(folds: int = 7, sway: float = 0.0, grid=CURTAIN_GRID) -> tu
     return positions, uv, faces
 
 
+def curtain_extent_mm(folds: int = 7, grid=CURTAIN_GRID) -> tuple[float, float]:
+    """The hanging curtain's cloth size, mm: (along u, across the width and round the folds; along v,
+    its height). A texture of the fabric at its real scale repeats this many millimetres over
+    u, v in [0, 1] (:mod:`render.texture`)."""
+    positions, _, _ = curtain_vertices(folds, 0.0, grid)
+    rows = positions.reshape(grid[1], grid[0], 3)
+    across = float(np.linalg.norm(np.diff(rows[0], axis=0), axis=1).sum())
+    down = float(np.linalg.norm(np.diff(rows[:, 0], axis=0), axis=1).sum())
+    return 1000.0 * across, 1000.0 * down
+
+
 def _curtain_mesh(mi, bsdf, folds: int, sway: float):
     import drjit as dr
 

@@ -120,6 +120,15 @@ class Draft:
         return out
 
 
+    def face_colors(self, back: bool = False) -> np.ndarray:
+        """(picks, ends, 3) float in [0, 1]: the colour of the thread on the face (``back``: on the
+        back) at each crossing, the drawdown's colours (end 1 in column 0, pick 1 in row 0)."""
+        on_face = self.interlacement()
+        if back:
+            on_face = ~on_face
+        return np.where(on_face[..., None], self.warp_colors[None, :, :], self.weft_colors[:, None, :])
+
+
 def _pairs(lists) -> tuple[np.ndarray, np.ndarray]:
     """(position, value) index arrays of every value in a list of tuples (None counts as empty)."""
     lengths = np.fromiter((len(x or ()) for x in lists), dtype=np.int64, count=len(lists))

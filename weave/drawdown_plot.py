@@ -54,8 +54,7 @@ def draft_panels(draft: Draft) -> dict:
         ``threading`` (shafts, ends), ``tieup`` (shafts, treadles) or None,
         ``right`` (picks, treadles or shafts), ``right_name`` and ``drawdown`` (picks, ends, 3).
     """
-    weave = draft.interlacement()
-    colors = np.where(weave[..., None], draft.warp_colors[None, :, :], draft.weft_colors[:, None, :])
+    colors = draft.face_colors()
     shafts = draft.shafts
     threading = _membership(draft.threading, draft.ends, shafts)[:, 1:].T       # (shafts, ends)
     flip = slice(None, None, -1)

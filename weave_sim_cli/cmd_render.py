@@ -10,6 +10,7 @@ EPILOG = """examples:
   weave-sim render out/plain/params.json -o out/plain/curtain.png
   weave-sim render out/plain/params.json out/plain/params.R.json -o curtain.png --sun 25 -30 --spp 128
   weave-sim render out/plain/params.json -o curtain.png --frames 48 --fps 12    # + curtain.mp4, curtain.webp
+  weave-sim render colour.params.json -o curtain.png --fabric stripes.wif   # colour fit + drawdown texture
 """
 
 
@@ -34,6 +35,9 @@ def register(subparsers) -> None:
     p.add_argument("--ballistic", metavar="TABLE",
                    help="unscattered transmittance 'angle:T_b, ...' (degrees from the normal); default from the "
                         "tile of the sweep the transmission was fitted to ('none' to leave it out)")
+    p.add_argument("--fabric", metavar="FABRIC.wif",
+                   help="colour the curtain with this draft's drawdown at its real scale; default: the draft the "
+                        "transmission fit's sweep records, when that fit has colour channels ('none': no pattern)")
     p.add_argument("--variant", help="Mitsuba variant (default llvm_ad_rgb; cuda_ad_rgb on a GPU)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first frame (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -54,6 +58,31 @@ def _sides(paths) -> dict:
     return sides
 
 
+def _fabric(option, transmission):
+    """The draft whose drawdown colours the curtain: ``--fabric`` (checked), else the draft recorded
+    by the sweep a colour transmission fit came from (said when it is not found), else None."""
+    from pathlib import Path
+
+    from render.model_terms import read_params_document
+    from sim.sweepfile import SIDECAR_FABRIC, read_sidecar
+    from twin.klems_fabric import _resolve
+
+    if option == "none":
+        return None
+    if option is not None:
+        if not Path(option).is_file():
+            raise InputError("no such WIF file", file=option, section="--fabric")
+        return option
+    if transmission is None or "channels" not in read_params_document(transmission):
+        return None
+    sweep = _resolve((read_params_document(transmission).get("source") or {}).get("file", ""), transmission)
+    recorded = (read_sidecar(sweep).get(SIDECAR_FABRIC) or {}).get("file", "") if sweep else ""
+    found = _resolve(recorded, sweep) if recorded else None
+    print(f"drawdown pattern from {found}" if found else
+          "no drawdown pattern: the colour fit's draft was not found (give --fabric FABRIC.wif)")
+    return found
+
+
 def run(args) -> int:
     from render.render_scene import render_fabric
     from render.scenes import Sun
@@ -72,9 +101,11 @@ def run(args) -> int:
         print(f"ballistic (unscattered) part from the sweep's tile: {ballistic or 'none (measured data)'}")
     elif ballistic == "none":
         ballistic = ""
+    fabric = _fabric(args.fabric, sides.get("T"))
     result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "",
                            resolution=(width, height), spp=args.spp, sun=Sun(*args.sun), frames=args.frames,
-                           fps=args.fps, variant=args.variant, seed=args.seed, progress=not args.no_progress)
+                           fps=args.fps, variant=args.variant, seed=args.seed, progress=not args.no_progress,
+                           fabric=fabric)
     frames = result.seconds["frames"]
     per_frame = f", {sum(frames) / len(frames):.1f} s per frame" if len(frames) > 1 else ""
     print(f"rendered {width}x{height} at {args.spp} spp in {result.seconds['total']:.1f} s{per_frame} -> "
