@@ -11,7 +11,7 @@ Scale: one cell is one thread spacing (the draft's mean warp spacing across u, m
 spacing along v), so the whole drawdown spans ``ends × spacing`` by ``picks × spacing`` mm
 and repeats ``extent / that`` times over a mesh's u, v in [0, 1] (``to_uv``; the curtain's
 extent from :func:`render.scenes.curtain_extent_mm`). Cells are looked up without filtering
-(``nearest``); the renderer's pixel samples average cells finer than a pixel.
+(``nearest``; pick 1 at v = 0, end 1 at u = 0); the renderer's pixel samples average cells finer than a pixel.
 """
 
 from __future__ import annotations

@@ -652,11 +652,13 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     # later tally of channel k; moments over the walks as matrix products (:func:`_shared_f_moments`)
     mu = -light_dirs @ camera_dirs.T                                  # (L, C): scattering cosine at x₁
     tr = f64(tr_first).reshape(per, n_cams_py) / np.abs(camera_dirs[:, 2])
-    first = np.stack([tr * f64(a)[:, None] for a in channel_albedo], axis=-1)  # (per, C, K)
-    rest = f64(later).reshape(per, n_cams_py, K)
-    channel = lambda i: (first[..., i], rest[..., i])  # noqa: E731
+    # per channel (per, C) arrays, each contiguous: the matrix products then round as a one-channel trace's
+    first = [tr * f64(a)[:, None] for a in channel_albedo]
+    later = f64(later).reshape(per, n_cams_py, K)
+    rest = [np.ascontiguousarray(later[..., i]) for i in range(K)]
+    channel = lambda i: (first[i], rest[i])  # noqa: E731
     as_f = lambda fr: _shared_f_moments(U, W, fr[0], fr[1], g, collided, mu, per)  # noqa: E731
-    mean_fr = channel(0) if K == 1 else (first.mean(axis=-1), rest.mean(axis=-1))
+    mean_fr = channel(0) if K == 1 else (sum(first) / K, sum(rest) / K)
     per_light = lambda x, x1=None: _mean_err(W * x[:, None] + (0.0 if x1 is None else U * x1[:, None]), axis=0)  # noqa: E731
     mean = lambda xs: xs[0] if K == 1 else sum(xs) / K  # noqa: E731
     overall = (as_f(mean_fr), per_light(mean(R)), per_light(mean(T)), per_light(mean(A), mean([f64(a) for a in absorbed])),

@@ -16,3 +16,19 @@ SHARED_DATA = REPO.parent / "shared" / "data"
 """The public test data beside the checkout (tests reach it through the ``shared_data`` fixture)."""
 MECHO = "bsdf/mecho_6216_measured_klems_aniso_high.xml"
 """The measured Mecho shade fabric (Klems XML), relative to :data:`SHARED_DATA`."""
+
+
+def coloured_plain(path, warp=((0.8, 0.15, 0.1),) * 4 + ((1.0, 1.0, 1.0),) * 4, weft=((0.2, 0.3, 0.8),) * 8):
+    """``wif_samples/plain.wif`` with other thread colours (default: red/white warp stripes, blue weft),
+    saved as ``path``; returns ``path``."""
+    import dataclasses
+
+    import numpy as np
+
+    from weave.wif import read_wif
+    from weave.wif_writer import save_wif
+
+    draft = read_wif(SAMPLES / "plain.wif")
+    save_wif(dataclasses.replace(draft, warp_colors=np.asarray(warp, dtype=float),
+                                 weft_colors=np.asarray(weft, dtype=float)), path)
+    return path

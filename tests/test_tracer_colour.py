@@ -35,8 +35,8 @@ def _scene(optics_albedo, channel_albedo=None):
 
 @pytest.mark.parametrize("lights", ["separate", "shared"])
 def test01_equal_channels_give_the_one_channel_numbers_exactly(mi, lights):
-    """Three channels of albedo 0.8 on one walk: each channel, and their mean, is the mono trace
-    of albedo 0.8 with the same seed bit for bit (R, T, A, f and their errors)."""
+    """Three channels of albedo 0.8 on one walk: each channel is the mono trace of albedo 0.8 with
+    the same seed bit for bit (R, T, A, f and its error), their mean to the last bit."""
     from sim.tracer import trace
 
     mono = trace(_scene(0.8), LIGHTS, CAMERAS, 3000, seed=5, lights=lights)
@@ -50,7 +50,8 @@ def test01_equal_channels_give_the_one_channel_numbers_exactly(mi, lights):
         for name in ("R", "T", "A"):
             np.testing.assert_array_equal(getattr(rgb, f"{name}_channels")[:, k], getattr(mono, name))
     for name in ("f_scattered", "f_stderr", "R", "T", "A", "R_stderr", "t_ballistic_sampled", "truncated"):
-        np.testing.assert_array_equal(getattr(rgb, name), getattr(mono, name), err_msg=name)
+        # the channel mean (3x)/3 may differ from x in the last bit of float64
+        np.testing.assert_allclose(getattr(rgb, name), getattr(mono, name), rtol=1e-14, atol=0, err_msg=name)
     assert rgb.segments == mono.segments
 
 
