@@ -11,7 +11,8 @@ Scale: one cell is one thread spacing (the draft's mean warp spacing across u, m
 spacing along v), so the whole drawdown spans ``ends × spacing`` by ``picks × spacing`` mm
 and repeats ``extent / that`` times over a mesh's u, v in [0, 1] (``to_uv``; the curtain's
 extent from :func:`render.scenes.curtain_extent_mm`). Cells are looked up without filtering
-(``nearest``; pick 1 at v = 0, end 1 at u = 0); the renderer's pixel samples average cells finer than a pixel.
+(``nearest``; pick 1 at v = 0, end 1 at u = 0); the renderer's pixel samples average cells
+finer than a pixel.
 """
 
 from __future__ import annotations
@@ -51,12 +52,14 @@ def drawdown_textures(draft, extent_mm) -> dict | None:
     if np.ptp(face.reshape(-1, 3), axis=0).max() == 0 and np.ptp(back.reshape(-1, 3), axis=0).max() == 0:
         return None
     # ends run across u (warp yarns lie along y = v and sit side by side along x = u), picks down v
-    period_mm = (draft.ends * float(np.mean(draft.warp_spacing_mm)), draft.picks * float(np.mean(draft.weft_spacing_mm)))
+    period_mm = (draft.ends * float(np.mean(draft.warp_spacing_mm)),
+                 draft.picks * float(np.mean(draft.weft_spacing_mm)))
     repeats = [float(e) / p for e, p in zip(extent_mm, period_mm)]
     to_uv = mi.ScalarTransform4f().scale([repeats[0], repeats[1], 1.0])
 
     def spec(colours):
-        return {"type": "bitmap", "data": mi.TensorXf(np.ascontiguousarray(normalised_pattern(colours), dtype=np.float32)),
+        cells = np.ascontiguousarray(normalised_pattern(colours), dtype=np.float32)
+        return {"type": "bitmap", "data": mi.TensorXf(cells),
                 "raw": True, "filter_type": "nearest", "wrap_mode": "repeat", "to_uv": to_uv}
 
     return {"texture": spec(face), "texture_back": spec(back)}

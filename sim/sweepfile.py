@@ -43,7 +43,8 @@
     One row per (side, light configuration) in file order, one column per camera
     configuration, so pixel (row, col) is CSV data row ``row * C + col``; float32
     channels ``total`` (= ``bsstdf``), ``scattered`` and ``stderr`` (and ``clipped``
-    as 0/1 when present; of a colour sweep the channel mean only). String attributes ``weave_sim_rows`` / ``weave_sim_columns``
+    as 0/1 when present; of a colour sweep the channel mean only). String attributes
+    ``weave_sim_rows`` / ``weave_sim_columns``
     hold the rows' (side, light elevation, light azimuth) and the columns' (camera
     elevation, camera azimuth) as JSON.
 

@@ -656,14 +656,22 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     first = [tr * f64(a)[:, None] for a in channel_albedo]
     later = f64(later).reshape(per, n_cams_py, K)
     rest = [np.ascontiguousarray(later[..., i]) for i in range(K)]
-    channel = lambda i: (first[i], rest[i])  # noqa: E731
-    as_f = lambda fr: _shared_f_moments(U, W, fr[0], fr[1], g, collided, mu, per)  # noqa: E731
-    mean_fr = channel(0) if K == 1 else (sum(first) / K, sum(rest) / K)
-    per_light = lambda x, x1=None: _mean_err(W * x[:, None] + (0.0 if x1 is None else U * x1[:, None]), axis=0)  # noqa: E731
-    mean = lambda xs: xs[0] if K == 1 else sum(xs) / K  # noqa: E731
-    overall = (as_f(mean_fr), per_light(mean(R)), per_light(mean(T)), per_light(mean(A), mean([f64(a) for a in absorbed])),
-               _mean_err(unscattered, axis=0), per_light(mean(trunc), mean([f64(c) for c in cut])))
-    channels = [(as_f(channel(i)), per_light(R[i]), per_light(T[i]), per_light(A[i], f64(absorbed[i])))
+    absorbed, cut = [f64(a) for a in absorbed], [f64(c) for c in cut]
+
+    def f_moments(first_k, rest_k):
+        return _shared_f_moments(U, W, first_k, rest_k, g, collided, mu, per)
+
+    def per_light(later_k, at_first_k=None):
+        """Moments per light of a walk's tally after x₁ (weighted by W) plus at x₁ (by U)."""
+        x = W * later_k[:, None]
+        return _mean_err(x if at_first_k is None else U * at_first_k[:, None] + x, axis=0)
+
+    def mean(xs):  # over the channels; one channel: itself, exactly
+        return xs[0] if K == 1 else sum(xs) / K
+
+    overall = (f_moments(mean(first), mean(rest)), per_light(mean(R)), per_light(mean(T)),
+               per_light(mean(A), mean(absorbed)), _mean_err(unscattered, axis=0), per_light(mean(trunc), mean(cut)))
+    channels = [(f_moments(first[i], rest[i]), per_light(R[i]), per_light(T[i]), per_light(A[i], absorbed[i]))
                 for i in range(K)] if K > 1 else []
     segments = int(f64(segs).sum() + outs[5].numpy().astype(np.int64).sum())
     return (overall, channels), segments
@@ -679,7 +687,8 @@ def _shared_f_moments(U, W, first, rest, g, collided, mu, per):
         phase = hg_eval(mu, g_value)
         Ua, Fa = U[at], first[at]
         total += phase * (Ua.T @ Fa)
-        square += np.square(phase) * (np.square(Ua).T @ np.square(Fa)) + 2.0 * phase * ((Ua * W[at]).T @ (Fa * rest[at]))
+        square += (np.square(phase) * (np.square(Ua).T @ np.square(Fa))
+                   + 2.0 * phase * ((Ua * W[at]).T @ (Fa * rest[at])))
     f_mean = total / per
     f_err = np.sqrt(np.maximum(square - per * np.square(f_mean), 0.0) / (per - 1) / per)
     return f_mean, f_err

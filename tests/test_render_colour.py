@@ -139,7 +139,8 @@ def test04_mono_renders_the_channel_mean_fit(mi, tmp_path):
     light, camera = _pairs(100)
     plain = mi.load_dict({"type": "weave_bsstdf", "transmission": write_params(tmp_path, "two-lobe")})
     colour = mi.load_dict({"type": "weave_bsstdf", "transmission": _colour_params(tmp_path)})
-    values = [np.array(b.eval(mi.BSDFContext(), _interaction(mi, camera), mi.Vector3f(light.T))) for b in (plain, colour)]
+    values = [np.array(b.eval(mi.BSDFContext(), _interaction(mi, camera), mi.Vector3f(light.T)))
+              for b in (plain, colour)]
     np.testing.assert_array_equal(values[0], values[1])
 
 

@@ -34,6 +34,7 @@ EPILOG = """examples:
   weave-sim simulate plain.wif -o clipped.csv --dynamic-range-db 30   # emulate one exposure
   weave-sim simulate plain.wif -o s.csv --rel-error 0.005 --max-seconds 3600
   weave-sim simulate plain.wif -o s.csv --rel-error 0.005 --max-seconds 3600 --resume  # after Ctrl-C
+  weave-sim simulate gingham.wif -o g.csv --variant llvm_ad_rgb   # the draft's colours: per-channel columns
 
 Optical settings default to the WIF's [PRIVATE WEAVE-SIM] section (or 4/mm, 0.9, 0.7);
 --sigma-t/--albedo/--g take one value (both yarn systems) or two (warp, weft)."""
@@ -69,7 +70,8 @@ def register(subparsers) -> None:
     p.add_argument("--tolerance", type=float, metavar="MM",
                    help="largest distance between mesh and ideal yarn surface, mm (default 2%% of the thinnest "
                         "yarn, coarsened up to 4%% where the memory budget needs it)")
-    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
+    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono); an RGB variant "
+                                     "(llvm_ad_rgb, cuda_ad_rgb) traces the draft's colours, one channel each")
     p.add_argument("--side", default="T", help="T (transmission), R (reflection) or both (default T)")
     for name, unit in (("sigma-t", "extinction, 1/mm"), ("albedo", "single-scattering albedo"),
                        ("g", "HG asymmetry")):
@@ -176,6 +178,12 @@ def summary(result, paths, seconds_writing: float, fabric: str) -> str:
         if az == result.light_angles[0, 1]:  # one row per light elevation
             lines.append(f"  {el:5.1f},{az:6.1f}     {result.t_ballistic[i]:.4f}   {result.T[i]:.4f}   "
                          f"{result.R[i]:.4f}   {result.A[i]:.4f}")
+    colour = result.meta.get("colour")
+    if colour:
+        first = colour["hemispherical"][0]
+        lines.append(f"  colour ({', '.join(colour['channels'])}) at {first['light_elevation_deg']:g},"
+                     f"{first['light_azimuth_deg']:g}: T " + " / ".join(f"{v:.4f}" for v in first["T"])
+                     + ", R " + " / ".join(f"{v:.4f}" for v in first["R"]))
     target = result.meta["budget"]["rel_error"]
     goal = f" (target {target:g})" if target is not None else ""
     lines.append(f"  median rel. error {result.median_rel_error:.4f}{goal} after {result.batches} batches, "
