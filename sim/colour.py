@@ -13,7 +13,10 @@ Hulst's closed form (van de Hulst 1974; Kokhanovsky, *Light Scattering Media Opt
 
 It is exact at a = 0 (R∞ = 0) and a = 1 (R∞ = 1) and monotone in between; against
 adding–doubling (iadpython, a slab of optical depth 10⁴, diffuse incidence) it is within
-0.0025 of the reflectance (at most 0.0021) for g in [0, 0.9] and a in [0.3, 0.99] (tests/test_colour.py).
+0.0025 of the reflectance (at most 0.0021) for g in [0, 0.9] and a in [0.3, 0.99], and the
+project's own Monte Carlo slab (:func:`sim.slab.run_slab`, optical depth 50, integrated over
+incidence) traced at an inverted albedo reflects the colour it was made for within that
+(tests/test_colour.py).
 The analytic form inverts in closed form (:func:`albedo_for_reflectance`: a quadratic in s,
 then a = (1 − s²) / (1 − g s²)), so no root finding and no Monte Carlo slab
 (:mod:`sim.slab`) are needed per colour.

@@ -35,6 +35,18 @@ first collision (:func:`_trace_shared`). A walk:
    so every photon ends in exactly one of R, T, T_b, A.
 4. **Scattering** by Henyey–Greenstein sampling (:mod:`sim.phase`).
 
+**Colour channels.** A scene with per-channel albedo tables
+(:attr:`sim.scene.TracerScene.albedo_channels`, K of them: an RGB variant's draft colours,
+:mod:`sim.colour`) is traced with K weights per photon on ONE walk: the albedo does not steer
+the walk, it only scales its weight. The weight ``w`` that plays the roulette is the reference
+channel's (each medium's largest albedo), and channel k carries ``w · ratio_k``, its ratio
+multiplied by albedo_k / albedo_ref at each collision (:func:`_absorb`): unbiased for every
+channel, and a channel equal to the reference keeps ratio 1 exactly, so equal channels give the
+one-channel numbers bit for bit. Every estimator tallies each channel
+(``tally[(photon C + camera) K + k]``); :class:`Tally` then reports the channel mean in its
+usual fields and each channel in ``f_channels`` etc. Survival absorption decides a photon's
+fate by one albedo and refuses channels.
+
 Walks are bounded: a photon still alive after ``max_collisions`` collisions is
 booked as absorbed and reported in :attr:`Tally.truncated` (the results that carry it judge
 it with :func:`sim.truncation.check_truncated`: a warning above 1e-4, an error above 1e-2).
@@ -475,6 +487,8 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
     Returns
     -------
     Tally
+        With a scene of K > 1 colour channels (module docstring) its fields are the channel
+        mean and ``f_channels``, ``R_channels``, ... each channel.
 
     Examples
     --------

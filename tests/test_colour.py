@@ -61,3 +61,19 @@ def test05_bad_colours_are_input_errors():
         channel_albedos([0.5, 0.5, 0.5], 0.9, 0.7)
     with pytest.raises(InputError, match="reflectance"):
         albedo_for_reflectance(1.5, 0.0)
+
+
+@pytest.mark.parametrize("reflectance,g", [(0.277, 0.7), (0.19, 0.0)])
+def test06_the_project_slab_reflects_the_colour_its_inverted_albedo_was_made_for(mi, reflectance, g):
+    """Invert a reflectance to an albedo, trace a slab of optical depth 50 at it (:func:`sim.slab.run_slab`,
+    6 Gauss–Legendre incidences, 20 000 photons each) and integrate to the diffuse reflectance
+    2 ∫ R(μ) μ dμ: the reflectance comes back within the formula's error (0.0025) plus 3 standard errors."""
+    from sim.slab import run_slab
+
+    albedo = float(albedo_for_reflectance(reflectance, g))
+    x, w = np.polynomial.legendre.leggauss(6)
+    mu, w = 0.5 * (x + 1.0), 0.5 * w
+    runs = [run_slab(50.0, albedo, g, float(np.degrees(np.arccos(m))), photons=20000, seed=1) for m in mu]
+    diffuse = 2.0 * np.sum(w * mu * np.array([r["R"] for r in runs]))
+    error = 2.0 * np.sqrt(np.sum((w * mu * np.array([r["R_stderr"] for r in runs])) ** 2))
+    assert abs(diffuse - reflectance) < 2.5e-3 + 3.0 * error, (albedo, diffuse, error)

@@ -33,16 +33,18 @@ def _scene(optics_albedo, channel_albedo=None):
     return build_scene(tile, optics, channel_albedo=channels)
 
 
-@pytest.mark.parametrize("lights", ["separate", "shared"])
-def test01_equal_channels_give_the_one_channel_numbers_exactly(mi, lights):
+@pytest.mark.parametrize("lights,estimator", [("separate", "nee"), ("shared", "nee"), ("separate", "bins")])
+def test01_equal_channels_give_the_one_channel_numbers_exactly(mi, lights, estimator):
     """Three channels of albedo 0.8 on one walk: each channel is the mono trace of albedo 0.8 with
-    the same seed bit for bit (R, T, A, f and its error), their mean to the last bit."""
+    the same seed bit for bit (R, T, A, f and its error), their mean to the last bit; with both
+    light modes and both estimators."""
     from sim.tracer import trace
 
-    mono = trace(_scene(0.8), LIGHTS, CAMERAS, 3000, seed=5, lights=lights)
+    kw = dict(lights=lights, estimator=estimator)
+    mono = trace(_scene(0.8), LIGHTS, CAMERAS, 3000, seed=5, **kw)
     rgb_scene = _scene(0.5, (0.8, 0.8, 0.8))  # the optics' own albedo is replaced by the channels'
     assert rgb_scene.channels == 3
-    rgb = trace(rgb_scene, LIGHTS, CAMERAS, 3000, seed=5, lights=lights)
+    rgb = trace(rgb_scene, LIGHTS, CAMERAS, 3000, seed=5, **kw)
     assert rgb.f_channels.shape == mono.f_scattered.shape + (3,)
     for k in range(3):
         np.testing.assert_array_equal(rgb.f_channels[..., k], mono.f_scattered)
