@@ -813,6 +813,13 @@ def _check_tally(tally, shape: tuple) -> None:
         raise RuntimeError("tracer returned a negative or non-finite scattered value")
     if not np.all(np.isfinite(e)) or np.any(e < 0):
         raise RuntimeError("tracer returned a negative or non-finite standard error")
+    channels = getattr(tally, "f_channels", None)
+    if channels is not None:
+        c, ce = np.asarray(channels, dtype=float), np.asarray(tally.f_channels_stderr, dtype=float)
+        if c.shape[:2] != shape or ce.shape != c.shape:
+            raise RuntimeError(f"tracer returned f_channels of shape {c.shape} (stderr {ce.shape}), expected {shape} + (K,)")
+        if not (np.all(np.isfinite(c)) and np.all(c >= 0) and np.all(np.isfinite(ce)) and np.all(ce >= 0)):
+            raise RuntimeError("tracer returned a negative or non-finite channel value or error")
 
 
 def _table(preset: Preset, sides: tuple, scattered: np.ndarray, stderr: np.ndarray, peak: np.ndarray,
