@@ -13,7 +13,7 @@ sweep      draft       ``sweep.csv`` (+ ``.json``, ``.exr``; :func:`sim.simulate
 fit        sweep       ``params.json`` (:func:`fit.fit_sweep`, ``model="auto"`` by default; its source the
                        ``sweep.csv`` linked beside it), ``fit.png``, ``params.md``
 klems      fit         ``klems.xml`` (LBNL BSDF with the tile's ballistic part), ``bsdf.xml`` (Mitsuba)
-render     fit         ``curtain.png`` (+ ``.exr``; with frames > 1 ``.mp4`` and ``.webp``), in a fresh process
+render     fit         ``curtain.png`` (+ ``.exr``; with frames > 1 ``.mp4`` and ``.webp``)
 =========  ==========  ===========================================================================
 
 Every stage is deterministic for given inputs and :class:`Settings` (fixed seeds, the fit in
@@ -163,38 +163,22 @@ def _klems(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict
     params = inputs["fit"] / "params.json"
     records = load_records([params])
     facts = fabric_for_export(*klems_source(records), wif=fabric, variant=settings.variant)
-    export_klems(records, folder / "klems.xml", facts=facts)
+    # named as the download beside it, not by its place in this site's store
+    export_klems([dataclasses.replace(r, path="params.json") for r in records], folder / "klems.xml", facts=facts)
     (folder / "bsdf.xml").write_text(mitsuba_snippet(records, base=inputs["fit"]))
     return {"openness": float(facts.openness) if facts.openness is not None else None}
 
 
 def _render(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    """The curtain, rendered in a fresh Python process: in a process that has rendered another
-    fabric before, Mitsuba's LLVM kernels can round the last float32 bit differently (seen:
-    1.2e-7 in the EXR), and a stage must write the same bytes on whichever worker it runs."""
-    import subprocess
-    import sys
-
-    job = {"fabric": str(fabric), "output": str(folder / "curtain.png"), "params": str(inputs["fit"] / "params.json"),
-           "settings": dataclasses.asdict(settings)}
-    done = subprocess.run([sys.executable, "-c", "import sys; from catalogue.stages import render_job; "
-                           "render_job(sys.argv[1])", json.dumps(job)], capture_output=True, text=True)
-    if done.returncode:
-        lines = done.stderr.strip().splitlines()
-        raise RuntimeError(f"the render failed: {lines[-1] if lines else f'exit status {done.returncode}'}")
-    return {"files": sorted(p.name for p in folder.glob("curtain.*"))}
-
-
-def render_job(job_json: str) -> None:
-    """The render stage's work, in the process :func:`_render` starts (``job_json`` as it writes it)."""
     from render.render_scene import render_fabric
     from twin.klems_fabric import ballistic_table
 
-    job = json.loads(job_json)
-    settings = Settings(**{**job["settings"], "resolution": tuple(job["settings"]["resolution"])})
-    ballistic = ballistic_table(job["params"], variant=settings.render_variant, wif=job["fabric"])
-    render_fabric(job["output"], job["params"], None, ballistic, resolution=settings.resolution, spp=settings.spp,
-                  frames=settings.frames, fps=settings.fps, variant=settings.render_variant, seed=settings.seed)
+    params = inputs["fit"] / "params.json"
+    ballistic = ballistic_table(params, variant=settings.render_variant, wif=fabric)
+    result = render_fabric(folder / "curtain.png", params, None, ballistic, resolution=settings.resolution,
+                           spp=settings.spp, frames=settings.frames, fps=settings.fps,
+                           variant=settings.render_variant, seed=settings.seed)
+    return {"files": sorted(Path(f).name for f in result.files)}
 
 
 _STAGE_FUNCTIONS = {"draft": _draft, "tile": _tile, "sweep": _sweep, "fit": _fit, "klems": _klems,

@@ -41,14 +41,18 @@ def write_png(path, pixels: np.ndarray) -> None:
 
 
 def write_mp4(path, frames: list, fps: float) -> None:
-    """H.264 MP4 of uint8 (H, W, 3) frames (sizes rounded to the encoder's 16-pixel blocks by padding)."""
+    """H.264 MP4 of uint8 (H, W, 3) frames; an odd width or height is padded by one edge pixel
+    (yuv420p needs even sizes; nothing is rescaled)."""
     import imageio_ffmpeg
 
     height, width = frames[0].shape[:2]
+    pad = ((0, height % 2), (0, width % 2), (0, 0))
+    frames = [np.pad(f, pad, mode="edge") for f in frames] if any(p[1] for p in pad) else frames
+    height, width = height + height % 2, width + width % 2
     with atomic_path(path) as tmp:
         writer = imageio_ffmpeg.write_frames(str(tmp), (width, height), fps=fps, codec="libx264",
                                              pix_fmt_out="yuv420p", output_params=["-f", "mp4"],
-                                             macro_block_size=16, ffmpeg_log_level="error")
+                                             macro_block_size=2, ffmpeg_log_level="error")
         writer.send(None)
         for frame in frames:
             writer.send(np.ascontiguousarray(frame))

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from render.images import sibling, to_srgb8, write_exr, write_mp4, write_png, write_webp
-from render.scenes import Sun, curtain_scene, curtain_vertices
+from render.scenes import Sun, curtain_scene, curtain_vertices, vertex_normals
 from weave.errors import InputError
 
 #: Exposure of the PNG, MP4 and WebP pixels (the EXR keeps radiance): one for every fabric.
@@ -120,8 +120,9 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
             phase = k / frames
             sway = math.sin(2.0 * math.pi * phase)
             azimuth = sun.azimuth_deg + sun_sweep_deg * (phase - 0.5)
-            positions, _, _ = curtain_vertices(sway=sway)
+            positions, _, faces = curtain_vertices(sway=sway)
             params["curtain.vertex_positions"] = dr.ravel(mi.Point3f(positions.T.astype(np.float32)))
+            params["curtain.vertex_normals"] = dr.ravel(mi.Normal3f(vertex_normals(positions, faces).T.astype(np.float32)))
             direction = Sun(sun.elevation_deg, azimuth, sun.irradiance).direction()
             params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
                                                                      up=[0, 0, 1])

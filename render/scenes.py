@@ -85,9 +85,23 @@ def _curtain_mesh(mi, bsdf, folds: int, sway: float):
     params["vertex_positions"] = dr.ravel(mi.Point3f(positions.T.astype(np.float32)))
     params["vertex_texcoords"] = dr.ravel(mi.Point2f(uv.T.astype(np.float32)))
     params["faces"] = dr.ravel(mi.Vector3u(faces.T.astype(np.uint32)))
+    params["vertex_normals"] = dr.ravel(mi.Normal3f(vertex_normals(positions, faces).T.astype(np.float32)))
     params.update()
-    mesh.recompute_vertex_normals()
     return mesh
+
+
+def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Unit vertex normals (n, 3): the sum of the adjacent faces' area-weighted normals.
+
+    Computed here in a fixed order, not by Mitsuba's ``recompute_vertex_normals``, whose
+    parallel atomic sums round the last bit differently from run to run.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    face_normal = np.cross(p[faces[:, 1]] - p[faces[:, 0]], p[faces[:, 2]] - p[faces[:, 0]])
+    normals = np.zeros_like(p)
+    for corner in range(3):
+        np.add.at(normals, faces[:, corner], face_normal)
+    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
 
 
 def _box_face(mi, center, size, normal_axis: str, flip: bool, bsdf):

@@ -2,9 +2,9 @@
 
 One LocalCluster of 2 worker processes serves the module. A 3-fabric catalogue with a malformed
 draft among them is built undisturbed (site A) and again with a worker killed while it runs a
-sweep (site B): B completes, byte for byte A; a rerun of A computes nothing; the malformed draft
+sweep (site B): B completes, byte for byte A (but for the run times in the JSON records); a rerun of A computes nothing; the malformed draft
 is reported and the others complete. The site is then opened in headless Chromium. Small
-settings (sweep error 0.25, the two-lobe model instead of the auto choice, 48 × 36 renders at 2 spp,
+settings (sweep error 0.25, the two-lobe model instead of the auto choice, 64 × 48 renders at 2 spp,
 2 frames) keep it to a few minutes:
 what is tested is the engine and the pages, not the numbers (tested elsewhere).
 """
@@ -30,7 +30,7 @@ from weave_sim_cli.main import main
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = [REPO / "wif_samples" / n for n in ("plain.wif", "twill_2x2.wif", "basket_2x2.wif")]
 MALFORMED = REPO.parent / "shared" / "data" / "wif" / "malformed_missing_treadling.wif"
-SETTINGS = Settings(rel_error=0.25, model="two-lobe", resolution=(48, 36), spp=2, frames=2, fps=4.0)
+SETTINGS = Settings(rel_error=0.25, model="two-lobe", resolution=(64, 48), spp=2, frames=2, fps=4.0)
 
 pytestmark = pytest.mark.slow
 
@@ -64,10 +64,26 @@ def site_a(cluster, fabrics, tmp_path_factory):
     return site, result
 
 
+#: What a rerun may change: how long things took (the sweep sidecar's ``timings``, the fit's ``fit.seconds``).
+TIMING_KEYS = {"timings", "seconds"}
+
+
+def _without_timings(doc):
+    if isinstance(doc, dict):
+        return {k: _without_timings(v) for k, v in doc.items() if k not in TIMING_KEYS}
+    return [_without_timings(v) for v in doc] if isinstance(doc, list) else doc
+
+
 def site_digest(site: Path) -> dict:
-    """sha256 of every file of the site but the build log and the store."""
-    return {str(p.relative_to(site)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(site.rglob("*")) if p.is_file() and ".store" not in p.parts and p.name != "build.json"}
+    """sha256 of every file of the site but the build log and the store; JSON files without their timings."""
+    digest = {}
+    for p in sorted(site.rglob("*")):
+        if p.is_file() and ".store" not in p.parts and p.name != "build.json":
+            data = p.read_bytes()
+            if p.suffix == ".json":
+                data = json.dumps(_without_timings(json.loads(data)), sort_keys=True).encode()
+            digest[str(p.relative_to(site))] = hashlib.sha256(data).hexdigest()
+    return digest
 
 
 def test_three_fabrics_complete_and_the_malformed_one_is_reported(site_a, fabrics):
@@ -159,6 +175,8 @@ def test_site_opens_in_chromium_sorts_and_filters(site_a):
         page.select_option("#weave", "")
         page.fill("#find", "twill")
         assert order() == [card_data(e)["name"] for e in complete if "twill" in card_data(e)["name"].lower()]
+        page.fill("#find", "")
+        assert len(order()) == len(result.fabrics)
         thumb = page.locator("img.thumb").first
         thumb.hover()
         assert thumb.get_attribute("src").endswith("curtain.webp")  # the animation plays on hover
