@@ -26,12 +26,13 @@ def commands(out: Path, quick: bool) -> list:
         ("against Mitsuba volpath", ["bench_volpath.py", "--csv", str(out / "bench_volpath.csv")]),
         ("shadow rays per collision", ["bench_nee_subsets.py", "--csv", str(out / "bench_nee_subsets.csv")]),
         ("mesh tolerance against the sweep", ["bench_tolerance.py", "--csv", str(out / "bench_tolerance.csv")]),
-        ("real drafts, weave-sim run's pipeline", ["bench_real_drafts.py", "--out", str(out)]),
+        ("real drafts, weave-sim run's pipeline", ["bench_real_drafts.py", "--cli", "--out", str(out)]),
         ("calibration to measured fabrics", ["bench_calibrate.py", "--out", str(out)]),
         ("speed against accuracy", ["bench_speed_accuracy.py", "--out", str(out), *q]),
         ("fitting", ["bench_fit.py", str(out), *q]),
         ("curtain render", ["bench_render.py", "--out", str(out)]),
         ("yarn-level against the fitted model by distance", ["bench_closeup.py", "--out", str(out)]),
+        ("curtain catalogue on Dask", ["bench_catalogue.py", "--out", str(out)]),
     ]
 
 

@@ -235,6 +235,7 @@ class _client:
         self.cluster = self.client = None
 
     def __enter__(self):
+        import dask
         from distributed import Client, LocalCluster
 
         if self.scheduler:
@@ -245,8 +246,14 @@ class _client:
             n = self.workers or MACHINE_WORKERS
             if n < 1:
                 raise InputError(f"--workers must be at least 1, not {n}", section="--workers")
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, silence_logs=logging.ERROR)
+            # Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536: glibc then hands freed memory
+            # back to the system at once, and the stages' many large numpy temporaries are paged in
+            # again and again (the auto fit of plain.wif 12.7 s in such a worker, 8.6 s without it).
+            environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+                       if k != "MALLOC_TRIM_THRESHOLD_"}
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
         return self.client
 

@@ -44,7 +44,8 @@ class Settings:
     preset : the sweep layout (``"ogm3"``, SPEC.md)
     model : the macroscopic model fitted (``"auto"``: chosen by cross-validation, :func:`fit.select_model`)
     variant : Mitsuba variant of the tracer (None: ``$WEAVE_SIM_VARIANT`` or ``llvm_ad_mono``,
-        resolved when the catalogue is planned, so that it is part of every stage's address)
+        resolved when the catalogue is planned, so that it is part of every stage's address); an RGB
+        variant traces the draft's colours and the curtain then shows its drawdown (README: Colour)
     render_variant : Mitsuba variant of the curtain renders (None: ``llvm_ad_rgb``)
     resolution : (width, height) of the curtain render, pixels
     spp : samples per pixel of the render
@@ -175,9 +176,10 @@ def _render(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dic
 
     params = inputs["fit"] / "params.json"
     ballistic = ballistic_table(params, variant=settings.render_variant, wif=fabric)
+    colour = "channels" in json.loads(params.read_text())  # a colour sweep's fit: the drawdown as texture
     result = render_fabric(folder / "curtain.png", params, None, ballistic, resolution=settings.resolution,
                            spp=settings.spp, frames=settings.frames, fps=settings.fps,
-                           variant=settings.render_variant, seed=settings.seed)
+                           variant=settings.render_variant, seed=settings.seed, fabric=fabric if colour else None)
     return {"files": sorted(Path(f).name for f in result.files)}
 
 
