@@ -211,20 +211,24 @@ def _run_tasks(todo, store: Store, settings: Settings, scheduler, workers, bar) 
     from distributed import as_completed
 
     with _client(scheduler, workers) as client:
-        futures, owner = {}, {}
+        futures, by_address, owners = {}, {}, {}
         for entry, stage in todo:  # in stage order within a fabric: a needed stage is submitted first
-            needed = [futures.get((entry.slug, n)) or entry.results[n] for n in NEEDS[stage]]
-            future = client.submit(execute_stage, stage, str(entry.path.resolve()), str(store.root.resolve()),
-                                   entry.addresses[stage], settings, *needed,
-                                   key=f"{stage}-{entry.slug}-{entry.addresses[stage][:12]}", pure=False)
+            address = entry.addresses[stage]
+            future = by_address.get(address)  # the same draft twice: its stages run once
+            if future is None:
+                needed = [futures.get((entry.slug, n)) or entry.results[n] for n in NEEDS[stage]]
+                future = client.submit(execute_stage, stage, str(entry.path.resolve()), str(store.root.resolve()),
+                                       address, settings, *needed, key=f"{stage}-{entry.slug}-{address[:12]}",
+                                       pure=False)
+                by_address[address] = future
             futures[(entry.slug, stage)] = future
-            owner[future.key] = (entry, stage)
-        for future in as_completed(list(futures.values())):
-            entry, stage = owner[future.key]
-            entry.results[stage] = future.result()
-            if bar is not None:
-                bar.set_postfix_str(f"{entry.slug}: {stage}", refresh=False)
-                bar.update(1)
+            owners.setdefault(future.key, []).append((entry, stage))
+        for future in as_completed(list(by_address.values())):
+            for entry, stage in owners[future.key]:
+                entry.results[stage] = future.result()
+                if bar is not None:
+                    bar.set_postfix_str(f"{entry.slug}: {stage}", refresh=False)
+                    bar.update(1)
 
 
 class _client:

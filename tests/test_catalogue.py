@@ -1,7 +1,7 @@
 """The curtain catalogue (issue 11): Dask LocalCluster, content-addressed stages, the static site.
 
-One LocalCluster of 2 worker processes serves the module. A 3-fabric catalogue with a malformed
-draft among them is built undisturbed (site A) and again with a worker killed while it runs a
+One LocalCluster of 2 worker processes serves the module. A 3-fabric catalogue with one of them
+listed twice and a malformed draft among them is built undisturbed (site A) and again with a worker killed while it runs a
 sweep (site B): B completes, byte for byte A (but for the run times in the JSON records); a rerun of A computes nothing; the malformed draft
 is reported and the others complete. The site is then opened in headless Chromium. Small
 settings (sweep error 0.25, the two-lobe model instead of the auto choice, 64 × 48 renders at 2 spp,
@@ -46,11 +46,13 @@ def cluster():
 
 @pytest.fixture(scope="module")
 def fabrics(tmp_path_factory):
-    """The three samples and a malformed draft (copied, so that their paths are the test's own)."""
+    """The three samples, the first again from another folder, and a malformed draft (copied, so
+    that their paths are the test's own)."""
     folder = tmp_path_factory.mktemp("drafts")
+    (folder / "again").mkdir()
     paths = []
-    for source in [*SAMPLES, MALFORMED] if MALFORMED.exists() else SAMPLES:
-        target = folder / source.name
+    for source, target in [*((s, folder / s.name) for s in SAMPLES), (SAMPLES[0], folder / "again" / SAMPLES[0].name),
+                           *([(MALFORMED, folder / MALFORMED.name)] if MALFORMED.exists() else [])]:
         target.write_bytes(source.read_bytes())
         paths.append(target)
     return paths
@@ -89,7 +91,9 @@ def site_digest(site: Path) -> dict:
 def test_three_fabrics_complete_and_the_malformed_one_is_reported(site_a, fabrics):
     site, result = site_a
     complete = [f for f in result.fabrics if f.failure is None]
-    assert [f.path.name for f in complete] == [p.name for p in SAMPLES]
+    assert [f.path.name for f in complete] == [p.name for p in SAMPLES] + [SAMPLES[0].name]
+    assert complete[-1].slug == "plain-2" and complete[-1].addresses == complete[0].addresses
+    assert len([p for p in (site / ".store").iterdir() if p.name != ".tmp"]) == 3 * 6  # the duplicate's ran once
     for entry in complete:
         folder = site / "fabrics" / entry.slug
         for name in ("info.json", "drawdown.png", "tile.png", "sweep.csv", "sweep.png", "params.json", "fit.png",
@@ -144,7 +148,7 @@ def test_a_killed_worker_changes_nothing(cluster, fabrics, site_a, tmp_path):
     assert [f.path.name for f in result.failed] == ([MALFORMED.name] if MALFORMED.exists() else [])
     assert site_digest(site_b) == site_digest(site_a[0])
     stages = [p.name for p in (site_b / ".store").iterdir() if p.name != ".tmp"]
-    assert len(stages) == len(set(stages)) == len(result.computed) + len(result.cached)
+    assert len(stages) == len({a for f in result.fabrics for a in f.addresses.values()}) == 3 * 6
     assert not list((site_b / ".store").glob(".tmp/*"))
 
 
@@ -160,15 +164,17 @@ def test_site_opens_in_chromium_sorts_and_filters(site_a):
         cards = page.locator("#cards .card")
         assert cards.count() == len(result.fabrics)
 
-        def order():
-            return [cards.nth(i).get_attribute("data-name") for i in range(cards.count()) if cards.nth(i).is_visible()]
+        def order(attribute="data-name"):
+            return [cards.nth(i).get_attribute(attribute) for i in range(cards.count()) if cards.nth(i).is_visible()]
 
         page.select_option("#sort", "-t")
-        t = {card_data(e)["name"]: card_data(e)["t_normal"] for e in complete}
-        assert order()[:len(t)] == sorted(t, key=t.get, reverse=True)  # the failed card last
+        t = order("data-t")
+        assert all(v == "" for v in t[len(complete):])  # the failed card last
+        assert [float(v) for v in t[:len(complete)]] == sorted((card_data(e)["t_normal"] for e in complete),
+                                                              reverse=True)
         page.select_option("#sort", "cover")
-        cover = {card_data(e)["name"]: card_data(e)["cover"] for e in complete}
-        assert order()[:len(cover)] == sorted(cover, key=cover.get)
+        assert [float(v) for v in order("data-cover")[:len(complete)]] == sorted(card_data(e)["cover"]
+                                                                                for e in complete)
         weave = card_data(complete[0])["weave"]
         page.select_option("#weave", weave)
         assert set(order()) == {card_data(e)["name"] for e in complete if card_data(e)["weave"] == weave}
