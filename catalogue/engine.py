@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import logging
 import re
+import shutil
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -109,11 +110,11 @@ def execute_stage(stage: str, fabric: str, store_root: str, address: str, settin
         summary["warnings"] = sorted({str(w.message).splitlines()[0] for w in caught})
         store.publish(scratch, address, summary)
     except Exception as exc:  # the fabric fails, the catalogue goes on
-        import shutil
-
         shutil.rmtree(scratch, ignore_errors=True)
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        return {"ok": False, "stage": stage, "error": message, "input_error": isinstance(exc, InputError)}
+        line = str(exc).splitlines()[0] if str(exc) else ""
+        bad_input = isinstance(exc, InputError)  # its message is the user's; anything else is a bug: say what
+        message = line if bad_input else f"internal error: {type(exc).__name__}: {line}"
+        return {"ok": False, "stage": stage, "error": message, "input_error": bad_input}
     return {"ok": True, "stage": stage, "address": address, "summary": summary, "computed": True,
             "seconds": time.perf_counter() - t0}
 
