@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from render.images import sibling, to_srgb8, write_exr, write_mp4, write_png, write_webp
-from render.scenes import Sun, curtain_scene, curtain_vertices, vertex_normals
+from render.scenes import Sun, curtain_scene, curtain_shape_buffers, curtain_vertices
 from weave.errors import InputError
 
 #: Exposure of the PNG, MP4 and WebP pixels (the EXR keeps radiance): one for every fabric.
@@ -47,6 +47,16 @@ def plugin_spec(transmission=None, reflection=None, ballistic: str = "") -> dict
     if ballistic:
         spec["ballistic"] = ballistic
     return spec
+
+
+def check_render_options(resolution, spp: int, frames: int, fps: float) -> tuple[int, int]:
+    """(width, height) of ``resolution`` once it and ``spp``, ``frames``, ``fps`` are in range
+    (each side >= 8 pixels, spp >= 1, frames >= 1, fps > 0), else InputError naming them all."""
+    width, height = (int(v) for v in resolution)
+    if width < 8 or height < 8 or spp < 1 or frames < 1 or not fps > 0:
+        raise InputError(f"--resolution {width}x{height} (each >= 8), --spp {spp} (>= 1), --frames {frames} (>= 1) "
+                         f"and --fps {fps} (> 0) are out of range", section="--resolution/--spp/--frames/--fps")
+    return width, height
 
 
 def render_fabric(output, transmission=None, reflection=None, ballistic: str = "", *, resolution=(640, 480),
@@ -88,14 +98,9 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     if output.suffix.lower() != ".png":
         raise InputError("the render is written as PNG (with EXR, MP4 and WebP beside it): name it *.png",
                          file=str(output), section="-o")
-    width, height = (int(v) for v in resolution)
-    if width < 8 or height < 8 or spp < 1 or frames < 1 or not fps > 0:
-        raise InputError(f"resolution {width}x{height} (each >= 8), spp {spp} (>= 1), frames {frames} (>= 1) "
-                         f"and fps {fps} (> 0) are out of range", section="--resolution/--spp/--frames/--fps")
+    width, height = check_render_options(resolution, spp, frames, fps)
     clock = time.perf_counter()
     mi = set_variant(variant or DEFAULT_VARIANT)
-    import drjit as dr
-
     from render.bsdf import register
 
     register()
@@ -121,8 +126,8 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
             sway = math.sin(2.0 * math.pi * phase)
             azimuth = sun.azimuth_deg + sun_sweep_deg * (phase - 0.5)
             positions, _, faces = curtain_vertices(sway=sway)
-            params["curtain.vertex_positions"] = dr.ravel(mi.Point3f(positions.T.astype(np.float32)))
-            params["curtain.vertex_normals"] = dr.ravel(mi.Normal3f(vertex_normals(positions, faces).T.astype(np.float32)))
+            for key, value in curtain_shape_buffers(mi, positions, faces, prefix="curtain.").items():
+                params[key] = value
             direction = Sun(sun.elevation_deg, azimuth, sun.irradiance).direction()
             params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
                                                                      up=[0, 0, 1])

@@ -82,12 +82,19 @@ def _curtain_mesh(mi, bsdf, folds: int, sway: float):
     props["bsdf"] = bsdf
     mesh = mi.Mesh("curtain", len(positions), len(faces), props, has_vertex_normals=True, has_vertex_texcoords=True)
     params = mi.traverse(mesh)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(positions.T.astype(np.float32)))
     params["vertex_texcoords"] = dr.ravel(mi.Point2f(uv.T.astype(np.float32)))
     params["faces"] = dr.ravel(mi.Vector3u(faces.T.astype(np.uint32)))
-    params["vertex_normals"] = dr.ravel(mi.Normal3f(vertex_normals(positions, faces).T.astype(np.float32)))
-    params.update()
+    params.update(curtain_shape_buffers(mi, positions, faces))
     return mesh
+
+
+def curtain_shape_buffers(mi, positions: np.ndarray, faces: np.ndarray, prefix: str = "") -> dict:
+    """The curtain mesh's ``vertex_positions`` and ``vertex_normals`` (:func:`vertex_normals`) as
+    ``mi.traverse`` values, keys prefixed (``"curtain."`` in a scene's parameters)."""
+    import drjit as dr
+
+    return {f"{prefix}vertex_positions": dr.ravel(mi.Point3f(positions.T.astype(np.float32))),
+            f"{prefix}vertex_normals": dr.ravel(mi.Normal3f(vertex_normals(positions, faces).T.astype(np.float32)))}
 
 
 def vertex_normals(positions: np.ndarray, faces: np.ndarray) -> np.ndarray:
