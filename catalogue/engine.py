@@ -75,6 +75,12 @@ class CatalogueResult:
         return 2 if all(f.get("input_error") for f in failures) else 1
 
 
+def check_workers(workers: int | None) -> None:
+    """InputError unless ``workers`` (the LocalCluster's processes) is None or at least 1."""
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1, not {workers}", section="--workers")
+
+
 def slugs(paths) -> list:
     """Folder names of the fabrics in the site: the file stem, lower case, made unique."""
     seen, out = {}, []
@@ -128,12 +134,10 @@ def plan(paths, settings: Settings) -> list:
         try:
             entry.sha256 = file_sha256(path)
             read_wif(path)  # a malformed draft fails here, in milliseconds, not on a worker
-        except OSError as exc:
-            entry.results["draft"] = {"ok": False, "stage": "draft", "input_error": True,
-                                      "error": f"{path}: cannot read the draft ({exc.strerror or exc})"}
-        except InputError as exc:
-            entry.results["draft"] = {"ok": False, "stage": "draft", "input_error": True,
-                                      "error": str(exc).splitlines()[0]}
+        except (OSError, InputError) as exc:
+            error = (str(exc).splitlines()[0] if isinstance(exc, InputError)
+                     else f"{path}: cannot read the draft ({exc.strerror or exc})")
+            entry.results["draft"] = {"ok": False, "stage": "draft", "input_error": True, "error": error}
         if entry.failure is not None:
             entries.append(entry)
             continue
@@ -172,6 +176,8 @@ def build_catalogue(fabrics, site, *, settings: Settings | None = None, schedule
 
     clock = time.perf_counter()
     settings = (settings or Settings()).resolved()
+    settings.check()
+    check_workers(workers)
     site = Path(site)
     store = Store(site / STORE)
     store.root.mkdir(parents=True, exist_ok=True)
@@ -249,8 +255,6 @@ class _client:
             from fit.selection import MACHINE_WORKERS
 
             n = self.workers or MACHINE_WORKERS
-            if n < 1:
-                raise InputError(f"--workers must be at least 1, not {n}", section="--workers")
             # Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536: glibc then hands freed memory
             # back to the system at once, and the stages' many large numpy temporaries are paged in
             # again and again (the auto fit of plain.wif 12.7 s in such a worker, 8.6 s without it).

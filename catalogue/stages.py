@@ -72,6 +72,19 @@ class Settings:
                                    render_variant=self.render_variant or DEFAULT_VARIANT,
                                    resolution=tuple(int(v) for v in self.resolution))
 
+    def check(self) -> None:
+        """InputError for settings out of range (before any work: a render's would fail on a worker late)."""
+        from fit.models import MODEL_NAMES
+        from render.render_scene import check_render_options
+        from weave.errors import InputError
+
+        if not 0 < self.rel_error < 1:
+            raise InputError(f"--rel-error must lie in (0, 1), not {self.rel_error}", section="--rel-error")
+        if self.model != "auto" and self.model not in MODEL_NAMES:
+            raise InputError(f"unknown model {self.model!r}; choose auto or one of {', '.join(MODEL_NAMES)}",
+                             section="--model")
+        check_render_options(self.resolution, self.spp, self.frames, self.fps)
+
     def relevant(self, stage: str) -> dict:
         """The settings that shape ``stage``'s output (what its content address hashes)."""
         keys = {"draft": (), "tile": (), "sweep": ("rel_error", "seed", "preset", "variant"), "fit": ("model",),

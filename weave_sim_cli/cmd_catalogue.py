@@ -69,27 +69,16 @@ def fabric_list(args) -> list:
 
 def run(args) -> int:
     from catalogue import Settings, build_catalogue
+    from catalogue.engine import check_workers
     from weave.atomic import check_writable
     from weave_sim_cli.checks import parse_resolution
 
     fabrics = fabric_list(args)
-    if not 0 < args.rel_error < 1:
-        raise InputError(f"--rel-error must lie in (0, 1), not {args.rel_error}", section="--rel-error")
-    width, height = parse_resolution(args.resolution)
-    if width < 8 or height < 8 or args.spp < 1 or args.frames < 1 or not args.fps > 0:
-        raise InputError(f"--resolution {width}x{height} (each >= 8), --spp {args.spp} (>= 1), --frames "
-                         f"{args.frames} (>= 1) and --fps {args.fps} (> 0) are out of range",
-                         section="--resolution/--spp/--frames/--fps")
-    if args.workers is not None and args.workers < 1:
-        raise InputError(f"--workers must be at least 1, not {args.workers}", section="--workers")
+    settings = Settings(rel_error=args.rel_error, seed=args.seed, model=args.model, variant=args.variant,
+                        resolution=parse_resolution(args.resolution), spp=args.spp, frames=args.frames, fps=args.fps)
+    settings.check()  # the options before -o is probed, as every command checks them
+    check_workers(args.workers)
     check_writable(args.output, folder=True, section="-o")
-    from fit.models import MODEL_NAMES
-
-    if args.model != "auto" and args.model not in MODEL_NAMES:
-        raise InputError(f"unknown model {args.model!r}; choose auto or one of {', '.join(MODEL_NAMES)}",
-                         section="--model")
-    settings = Settings(rel_error=args.rel_error, seed=args.seed, model=args.model, variant=args.variant, resolution=(width, height),
-                        spp=args.spp, frames=args.frames, fps=args.fps)
     result = build_catalogue(fabrics, args.output, settings=settings, scheduler=args.scheduler,
                              workers=args.workers, progress=not args.no_progress)
     for entry in result.failed:
