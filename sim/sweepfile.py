@@ -66,6 +66,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.colour import CHANNELS  # colour channels of a colour sweep, in order (re-exported for readers)
 from sim.instrument import Instrument
 from weave.atomic import atomic_path
 from weave.errors import InputError
@@ -84,8 +85,6 @@ SIDES = ("T", "R")
 ANGLE_RANGES = {"light_elevation_deg": (0.0, 90.0), "camera_elevation_deg": (0.0, 90.0),
                 "light_azimuth_deg": (-360.0, 360.0), "camera_azimuth_deg": (-360.0, 360.0)}
 """Inclusive ranges of the angle columns, degrees."""
-CHANNELS = ("r", "g", "b")
-"""Colour channels of a colour sweep, in order (:data:`sim.colour.CHANNELS`)."""
 CHANNEL_VALUES = ("bsstdf", "bsstdf_scattered", "stderr")
 """The columns a colour sweep has once per channel (:func:`channel_column`)."""
 EXR_CHANNELS = {"total": "bsstdf", "scattered": "bsstdf_scattered", "stderr": "stderr", "clipped": "clipped"}

@@ -569,6 +569,11 @@ def _mean_err(x, axis: int = 1):
     return np.nanmean(x, axis=axis), np.nanstd(x, axis=axis, ddof=1) / np.sqrt(n)
 
 
+def _channel_mean(xs):
+    """The mean of per-channel arrays ``xs``; one channel: itself, exactly (a mono trace's numbers)."""
+    return xs[0] if len(xs) == 1 else sum(xs) / len(xs)
+
+
 def _channel_moments(moments, f, R, T, A, t_ballistic, trunc):
     """``(moments of the channel mean, [moments of channel k])`` of per-photon values.
 
@@ -577,7 +582,7 @@ def _channel_moments(moments, f, R, T, A, t_ballistic, trunc):
     error is that of the mean, not a combination of the channels' errors); with K = 1 it is the
     channel itself. Returns per channel (f, R, T, A) moments.
     """
-    mean = lambda xs: xs[0] if len(xs) == 1 else sum(xs) / len(xs)  # noqa: E731 - 1 channel: itself, exactly
+    mean = _channel_mean
     K = f.shape[-1]
     overall = (moments(mean([f[..., k] for k in range(K)])), moments(mean(R)), moments(mean(T)), moments(mean(A)),
                moments(t_ballistic), moments(mean(trunc)))
@@ -680,9 +685,7 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
         x = W * later_k[:, None]
         return _mean_err(x if at_first_k is None else U * at_first_k[:, None] + x, axis=0)
 
-    def mean(xs):  # over the channels; one channel: itself, exactly
-        return xs[0] if K == 1 else sum(xs) / K
-
+    mean = _channel_mean
     overall = (f_moments(mean(first), mean(rest)), per_light(mean(R)), per_light(mean(T)),
                per_light(mean(A), mean(absorbed)), _mean_err(unscattered, axis=0), per_light(mean(trunc), mean(cut)))
     channels = [(f_moments(first[i], rest[i]), per_light(R[i]), per_light(T[i]), per_light(A[i], absorbed[i]))
