@@ -35,7 +35,7 @@ PATCH_BALLISTIC_QUADRATURE = (3, 3)
 
 
 
-def _resolve(source: str, params_path) -> Path | None:
+def resolve_source(source: str, params_path) -> Path | None:
     """The source file as recorded, or relative to the PARAMS.json's folder; None when neither exists."""
     if not source:
         return None
@@ -102,7 +102,7 @@ def fabric_for_export(source: str, params_path=None, wif=None, variant: str | No
     InputError
         A sweep with a ballistic record whose draft cannot be found (give ``wif``).
     """
-    found = _resolve(source, params_path)
+    found = resolve_source(source, params_path)
     stem = Path(source).stem if source else ""
     if found is None:
         if wif is None:
@@ -155,7 +155,7 @@ def ballistic_table(params_path, variant: str | None = None, wif=None) -> str:
     from fit.params_file import read_params_doc
 
     source = (read_params_doc(params_path).get("source") or {}).get("file", "")
-    found = _resolve(source, params_path)
+    found = resolve_source(source, params_path)
     if found is None or found.suffix.lower() == ".xml":
         return ""
     sidecar = read_sidecar(found)

@@ -65,7 +65,7 @@ def _fabric(option, transmission):
 
     from render.model_terms import read_params_document
     from sim.sweepfile import SIDECAR_FABRIC, read_sidecar
-    from twin.klems_fabric import _resolve
+    from twin.klems_fabric import resolve_source
 
     if option == "none":
         return None
@@ -75,9 +75,9 @@ def _fabric(option, transmission):
         return option
     if transmission is None or "channels" not in read_params_document(transmission):
         return None
-    sweep = _resolve((read_params_document(transmission).get("source") or {}).get("file", ""), transmission)
+    sweep = resolve_source((read_params_document(transmission).get("source") or {}).get("file", ""), transmission)
     recorded = (read_sidecar(sweep).get(SIDECAR_FABRIC) or {}).get("file", "") if sweep else ""
-    found = _resolve(recorded, sweep) if recorded else None
+    found = resolve_source(recorded, sweep) if recorded else None
     print(f"drawdown pattern from {found}" if found else
           "no drawdown pattern: the colour fit's draft was not found (give --fabric FABRIC.wif)")
     return found
