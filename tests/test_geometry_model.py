@@ -3,9 +3,12 @@ and the unevenness field (its statistics against the model it claims)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from helpers import SAMPLES
 from weave.centerline import CrimpProfile, thread_centres
 from weave.section import FILL, FLATTENING_RATIO, RadiusField, semi_axes
 
@@ -62,6 +65,48 @@ def test03_sections_keep_the_area_and_the_room():
     a, b = semi_axes(d, np.ones(3), room, flatten=False)
     np.testing.assert_array_equal(a, d / 2)
     np.testing.assert_array_equal(b, d / 2)
+
+
+def test03b_a_flat_yarn_keeps_its_aspect_ratio_between_crossings():
+    """flattening F: the free span is F times wider than high, a crossing presses it FLATTENING_RATIO
+    times flatter still; the area is that of the round yarn; F = 1 is the round default, bit for bit."""
+    d = np.array([0.1])
+    room = np.array([10.0])  # no neighbour limits it
+    free_a, free_b = semi_axes(d, np.ones(1), room, flatten=True, contact=0.0, flattening=4.0)
+    pressed_a, pressed_b = semi_axes(d, np.ones(1), room, flatten=True, contact=1.0, flattening=4.0)
+    assert free_a[0] / free_b[0] == pytest.approx(4.0, rel=1e-3)
+    assert pressed_a[0] / pressed_b[0] == pytest.approx(4.0 * FLATTENING_RATIO, rel=1e-3)
+    np.testing.assert_allclose([free_a * free_b, pressed_a * pressed_b], [(d / 2) ** 2] * 2)
+    for contact in (0.0, 0.3, 1.0):
+        np.testing.assert_array_equal(semi_axes(d, np.ones(1), room, True, contact),
+                                      semi_axes(d, np.ones(1), room, True, contact, flattening=1.0))
+
+
+def test03c_flat_yarns_keep_the_openness_at_oblique_incidence(mi):
+    """Gaps between flat yarns are shallow for their width: yarns as wide as round ones of twice their
+    thickness but F = 4 (a quarter as high) leave the same openness along the normal and pass a larger
+    share of it at 50°. Opaque yarns, so T_b
+    is the open fraction seen from the light; the tiles come from the draft, as a sweep's would."""
+    from sim.ballistic import ballistic_transmittance
+    from sim.scene import build_scene
+    from sim.optics import YarnOptics
+    from weave.geometry import tile_from_draft
+    from weave.wif import read_wif
+
+    draft = read_wif(SAMPLES / "plain.wif")
+    opaque = {s: YarnOptics(sigma_t_per_mm=400.0, albedo=0.5, g=0.0) for s in ("warp", "weft")}
+    lights = np.array([[0.0, 0.0, 1.0], [np.sin(np.radians(50)), 0.0, np.cos(np.radians(50))]])
+
+    def openness(cover, flattening):
+        tile = tile_from_draft(dataclasses.replace(draft, warp_thickness_mm=cover * draft.warp_spacing_mm,
+                                                   weft_thickness_mm=cover * draft.weft_spacing_mm),
+                               flattening=flattening)
+        return np.asarray(ballistic_transmittance(build_scene(tile, opaque), lights, 4096))
+
+    round_ = openness(0.6, 1.0)
+    flat = openness(0.3, 4.0)
+    assert flat[0] == pytest.approx(round_[0], rel=0.2)
+    assert flat[1] / flat[0] > 1.5 * round_[1] / round_[0]
 
 
 @pytest.fixture(scope="module")

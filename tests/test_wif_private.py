@@ -46,12 +46,15 @@ def test_keys_in_any_case_with_comments():
     assert got.weft.albedo == 0.5 and got.weft.thickness_cv == 0.2
     assert got.warp.sigma_t_per_mm == 12.0 and got.seed == 42
     assert got.warp.albedo == 0.9  # untouched keys keep their defaults
+    assert settings(private("Weft Flattening=4")).weft.flattening == 4.0
+    assert settings(private("Weft Flattening=4")).warp.flattening == 1.0  # round by default
 
 
 @pytest.mark.parametrize("line,allowed", [
     ("Warp Sigma_t=0", "> 0"), ("Weft Albedo=1.5", "[0, 1]"), ("Warp G=1", "(-1, 1)"),
     ("Weft Thickness CV=-0.1", "[0, 1)"), ("Warp Correlation Length=0", "> 0"),
     ("Seed=-3", "[0, 4294967296)"), ("Seed=1.5", "integer"), ("Warp G=strong", "not a number"),
+    ("Weft Flattening=0.5", "[1, 20]"), ("Warp Fill=1", "(0, 1)"),
 ])
 def test_bad_values_name_file_section_line_and_range(line, allowed):
     with pytest.raises(InputError) as err:

@@ -15,7 +15,10 @@ key                           meaning                                           
 ``Warp Fill``                 fraction of the room between neighbouring yarn         0.85
                               centres a flattened yarn may fill, (0, 1): what
                               leaves the openness of a dense cloth
-``Weft ...``                  the same six for the weft
+``Warp Flattening``           width-to-height ratio of a yarn's free span, [1, 20]:  1
+                              1 = round (spun yarn); a flat filament or tape yarn
+                              is several times wider than high
+``Weft ...``                  the same seven for the weft
 ``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
 ============================  =====================================================  =======
 
@@ -40,7 +43,7 @@ from dataclasses import dataclass
 
 from weave.draft import Draft
 from weave.errors import InputError
-from weave.section import FILL
+from weave.section import FILL, FLATTENING
 from weave.wif_format import NUMBER, PRIVATE_SECTION
 
 
@@ -73,6 +76,7 @@ class YarnSettings:
     thickness_cv: float = 0.0
     correlation_length_mm: float = 1.0
     fill: float = FILL
+    flattening: float = FLATTENING
 
 
 @dataclass(frozen=True)
@@ -92,6 +96,7 @@ _YARN_FIELDS = {
     "thickness_cv": ("Thickness CV", lambda v: 0 <= v < 1, "in [0, 1)"),
     "correlation_length_mm": ("Correlation Length", lambda v: 0 < v < math.inf, "> 0 (mm)"),
     "fill": ("Fill", lambda v: 0 < v < 1, "in (0, 1)"),
+    "flattening": ("Flattening", lambda v: 1 <= v <= 20, "in [1, 20] (width / height)"),
 }
 _SEED_MAX = 2 ** 32
 

@@ -9,10 +9,12 @@ semi-axis ``a`` (in the cloth plane, across the yarn) and vertical semi-axis ``b
 * round (``flatten=False``): ``a = b = r d / 2``;
 * flattened (``flatten=True``): a yarn pressed by the crossing system spreads in the
   cloth plane. The section keeps the area of the round yarn, ``a b = (r d / 2)^2``,
-  with the free aspect ratio ``a / b = 1 + (FLATTENING_RATIO - 1) w(t)``, where the
+  with the free aspect ratio ``a / b = F (1 + (FLATTENING_RATIO - 1) w(t))``, where the
   contact weight ``w`` (:meth:`weave.centerline.CrimpProfile.contact`) is 1 on each
   crossing thread and 0 half-way between two: flattest where the yarns press on each
-  other, round where a long free span lets the yarn relax. Where the
+  other, relaxed to the yarn's own aspect ratio ``F`` (its *flattening*, 1 = round, the
+  default: a spun yarn; a flat multifilament or tape yarn is several times wider than high)
+  where a long free span lets it relax. Where the
   neighbours leave less room than that, the width is limited to
   ``half_room = FILL * min(spacing, pitch to either neighbour) / 2`` by a smooth
   minimum (so the surface stays smooth) and the height grows to keep the area.
@@ -41,8 +43,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-#: Free width-to-height ratio of a flattened yarn section.
+#: How much wider than high a crossing thread presses a yarn, relative to its free span.
 FLATTENING_RATIO = 1.5
+#: Width-to-height ratio of a yarn's free span (its own shape, ``F``): 1 = round.
+FLATTENING = 1.0
 #: Fraction of the room between neighbouring centres that a flattened yarn may fill.
 FILL = 0.85
 #: Exponent of the smooth minimum that limits a flattened yarn's width.
@@ -61,7 +65,7 @@ def smooth_min(a, b, power: float = SMOOTH_MIN_POWER):
 
 
 def semi_axes(thickness_mm, radius_factor, half_room_mm, flatten: bool,
-              contact=1.0) -> tuple[np.ndarray, np.ndarray]:
+              contact=1.0, flattening=FLATTENING) -> tuple[np.ndarray, np.ndarray]:
     """Lateral and vertical semi-axes (mm) of the cross-section (module docstring).
 
     Parameters
@@ -75,12 +79,14 @@ def semi_axes(thickness_mm, radius_factor, half_room_mm, flatten: bool,
     flatten : bool
     contact : array in [0, 1], default 1
         Contact weight (1 = pressed by a crossing thread: the free aspect ratio is
-        :data:`FLATTENING_RATIO`; 0 = free: round unless the room is short).
+        :data:`FLATTENING_RATIO` times ``flattening``; 0 = free: ``flattening`` unless the room is short).
+    flattening : float or array, >= 1, default :data:`FLATTENING`
+        The free span's width-to-height ratio ``F`` (used when flattened).
     """
     radius = np.asarray(radius_factor, dtype=float) * 0.5 * np.asarray(thickness_mm, dtype=float)
     if not flatten:
         return radius, radius
-    aspect = 1.0 + (FLATTENING_RATIO - 1.0) * np.asarray(contact, dtype=float)
+    aspect = np.asarray(flattening, dtype=float) * (1.0 + (FLATTENING_RATIO - 1.0) * np.asarray(contact, dtype=float))
     a = smooth_min(radius * np.sqrt(aspect), half_room_mm)
     return a, radius ** 2 / a
 

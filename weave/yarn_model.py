@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from weave.centerline import CrimpProfile
-from weave.section import RadiusField, semi_axes
+from weave.section import FLATTENING, RadiusField, semi_axes
 
 
 @dataclass
@@ -49,6 +49,8 @@ class YarnSystem:
         Largest lateral semi-axis its neighbours allow.
     flatten : bool
         Flattened (True) or round (False) sections.
+    flattening : float, >= 1
+        Width-to-height ratio of a free span (:data:`weave.section.FLATTENING`; used when flattened).
     profile : CrimpProfile
         Crimp shape along each yarn.
     amplitude : float, mm
@@ -67,6 +69,7 @@ class YarnSystem:
     profile: CrimpProfile
     amplitude: float = 0.0
     radius: RadiusField | None = None
+    flattening: float = FLATTENING
 
     @property
     def count(self) -> int:
@@ -83,7 +86,7 @@ class YarnSystem:
         yarn = np.asarray(yarn)
         u, du = self.profile.evaluate(yarn, t)
         a, b = semi_axes(self.thickness[yarn], self.radius_factor(yarn, t), self.half_room[yarn], self.flatten,
-                         self.profile.contact(t))
+                         self.profile.contact(t), self.flattening)
         return u, du, a, b
 
     def evaluate(self, yarn, t):
@@ -107,7 +110,7 @@ class YarnSystem:
     def max_half_width(self) -> np.ndarray:
         """Per-yarn upper bound of the lateral semi-axis ``A`` over the whole yarn, mm (full contact)."""
         r = np.ones(self.count) if self.radius is None else self.radius.maximum()
-        a, _ = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=1.0)
+        a, _ = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=1.0, flattening=self.flattening)
         return a
 
     def max_half_height(self) -> np.ndarray:
@@ -117,5 +120,5 @@ class YarnSystem:
             return 0.5 * self.thickness * r
         # b = (r d / 2)^2 / a grows with r (a grows more slowly than r) and is largest
         # where the yarn is free (contact 0, the narrowest section).
-        _, b = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=0.0)
+        _, b = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=0.0, flattening=self.flattening)
         return b
