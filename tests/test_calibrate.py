@@ -18,7 +18,8 @@ import pytest
 
 from helpers import MECHO, SAMPLES, SHARED_DATA
 
-SMALL = dict(train_max_deg=30.0, incidence_max_deg=40.0, walks=(2048, 4096, 8192), final_walks=8192,
+SMALL = dict(train_max_deg=30.0, incidence_max_deg=40.0, geometry_evaluations=24, walks=(2048, 4096, 8192),
+             final_walks=8192,
              starts=2, search_evaluations=40, refine_evaluations=12, seeds=2, seed_evaluations=14, max_seconds=None)
 #: Round yarns well inside their cells: the cover sets the openness (thicker yarns flatten against the
 #: fill limit, and then their cover only sets the height, which trades with σ_t: a weak direction).
@@ -156,3 +157,25 @@ def test07_the_twin_as_a_klems_file_reads_back_and_fits_beside_the_measurement(r
                                simulated, rtol=1e-6, atol=1e-12)
     pair = macroscopic_pair(MEASURED, path, incidence_max_deg=SMALL["incidence_max_deg"])
     assert set(pair["measured"]) == set(pair["twin"]) and np.isfinite(pair["log10_rms"]["twin"])
+
+
+def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
+    """A screen of flat, opaque, black yarns (cover 0.3, flattening 4: at 50° it keeps 90 % of its
+    openness along the normal, round yarns of the same openness 27 %; tests/test_geometry_model.py),
+    calibrated from round yarns twice as thick: the geometry stage (the ballistic part on the
+    training lights, the stage's own premise: no light scattered into the straight-through patch)
+    finds the flattening within 30 % and the covers within 0.05 (its loss profiled over the
+    flattening: a local search from round yarns stops at F ≈ 1.15), and the design starts there."""
+    from twin.calibrate import CalibrationSettings, calibrate
+
+    flat = {**TRUTH, "cover_warp": 0.3, "cover_weft": 0.3, "sigma_t": 400.0, "albedo": 0.0, "flattening": 4.0}
+    small = {**SMALL, "geometry_evaluations": 60, "design_points": 2, "search_evaluations": 8,
+             "refine_evaluations": 4, "seeds": 1, "seed_evaluations": 4}
+    result = calibrate(synthetic(flat), start_draft({**flat, "cover_warp": 0.6, "cover_weft": 0.6, "flattening": 1.0}),
+                       free=("cover_warp", "cover_weft", "flattening"), settings=CalibrationSettings(**small))
+    geometry = min((t for t in result.trace if t["stage"] == "geometry"), key=lambda t: t["loss"])
+    found = dict(zip(result.values, geometry["x"]))
+    assert found["flattening"] == pytest.approx(4.0, rel=0.3)
+    assert found["cover_warp"] == pytest.approx(0.3, abs=0.05) and found["cover_weft"] == pytest.approx(0.3, abs=0.05)
+    first_design = next(t for t in result.trace if t["stage"] == "design")
+    np.testing.assert_allclose(first_design["x"], geometry["x"])

@@ -10,13 +10,19 @@ geometry (:func:`sim.ballistic.ballistic_transmittance`), so the straight-throug
 the openness.
 
 Parameters (:data:`PARAMETERS`): the cover of each yarn system (thickness / spacing), and
-σ_t, albedo and g shared by both systems. The BSSTDF is unchanged when every length is
+σ_t, albedo and g shared by both systems; on request the fill and the flattening (the yarns'
+width-to-height ratio, which sets how the openness falls with incidence). The scattered part of
+a Klems patch is the mean over a few directions across it (:data:`twin.measurement.CAMERA_QUADRATURE`),
+as the measured patch average is. The BSSTDF is unchanged when every length is
 scaled by s and σ_t by 1/s, so the spacing and σ_t are not separately determined: the
 draft's spacing is kept and σ_t is relative to it (the report says so).
 
 The objective is stochastic. Every evaluation of one stage uses the same seed (common random
 numbers, so the optimiser sees a function, not noise), and the photon budget rises as the
-search narrows: a quasi-random design of the box, then BOBYQA from each of its best few points
+search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage`: the gap
+parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
+quasi-random design (half of it over the optics at the gaps found, half over the whole box),
+then BOBYQA from each of its best few points
 (the loss can have more than one basin), then BOBYQA again from the best of them with more walks
 and a smaller step. While searching, only a subset of the training
 lights is simulated (the normal and four azimuths per training ring: :func:`search_lights`).
@@ -94,15 +100,22 @@ PARAMETERS = {p.name: p for p in (
     Parameter("g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry (both systems)"),
     Parameter("fill", 0.6, 0.985, "linear", "", "fraction of the room between yarn centres a flattened yarn may "
               "fill (both systems): the gaps of a dense cloth"),
+    Parameter("flattening", 1.0, 8.0, "log", "", "width-to-height ratio of a yarn's free span (both systems): "
+              "how deep the gaps are for their width, so how the openness falls with incidence"),
 )}
-#: Free unless told otherwise (``fill`` joins with ``--free``: for cloths denser than the default 85 % fill).
+#: Free unless told otherwise (``fill`` and ``flattening`` join with ``--free``: for cloths denser than the
+#: default 85 % fill, and for flat yarns, whose openness holds at oblique incidence).
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
-#: Optics and fill written per yarn system into ``[PRIVATE WEAVE-SIM]`` (calibrated value -> key suffix).
-PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill"}
+#: Optics, fill and flattening written per yarn system into ``[PRIVATE WEAVE-SIM]``
+#: (calibrated value -> key suffix).
+PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill", "flattening": "flattening"}
 #: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
 #: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
 #: covers along a long curved valley.
 OPTICAL_DEPTH_BOX = (0.05, 40.0)
+#: What the gaps depend on: the parameters of the geometry stage (those of them that are free), which
+#: fits the openness with opaque yarns (σ_t at its upper bound); the optics then say what the yarns add.
+GEOMETRY = ("cover_warp", "cover_weft", "fill", "flattening")
 #: A calibration matches when its training log₁₀ RMS is at most this ...
 MATCH_LOG10_RMS = 0.25
 #: ... and its hemispherical T is within this fraction of the measured one at every training incidence.
@@ -120,6 +133,9 @@ class CalibrationSettings:
     train_max_deg, incidence_max_deg : float, degrees
         Lights up to ``train_max_deg`` train the parameters; those above it, up to
         ``incidence_max_deg``, are held out and predicted.
+    geometry_evaluations : int
+        Most evaluations of the geometry stage (0: none): the openness parameters fitted to the
+        straight-through points by the ballistic part alone (:data:`GEOMETRY`), before the design.
     walks : (int, int, int)
         Shared-light walks per evaluation in the design, search and refine stages.
     final_walks : int
@@ -143,6 +159,7 @@ class CalibrationSettings:
 
     train_max_deg: float = 30.0
     incidence_max_deg: float = 50.0
+    geometry_evaluations: int = 120
     walks: tuple = (4096, 8192, 16384)
     final_walks: int = 32768
     design_points: int | None = None
@@ -178,12 +195,14 @@ def draft_values(draft: Draft) -> dict:
             "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
             "albedo": float(np.mean([config.warp.albedo, config.weft.albedo])),
             "g": float(np.mean([config.warp.g, config.weft.g])),
-            "fill": float(np.mean([config.warp.fill, config.weft.fill]))}
+            "fill": float(np.mean([config.warp.fill, config.weft.fill])),
+            "flattening": float(np.mean([config.warp.flattening, config.weft.flattening]))}
 
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
-    """The draft with the values: thickness = cover × spacing per thread, the optics and the fill in
-    ``[PRIVATE WEAVE-SIM]``."""
+    """The draft with the values: thickness = cover × spacing per thread, the optics, the fill and the
+    flattening in ``[PRIVATE WEAVE-SIM]`` (a parameter ``values`` leaves out keeps the draft's value)."""
+    values = {**draft_values(draft), **values}
     private = dict(draft.private)
     for system in ("warp", "weft"):
         for name, key in PRIVATE_KEYS.items():
@@ -240,16 +259,13 @@ class Simulator:
                  reflection: bool = False) -> dict:
         """``{"T": Prediction, "R": Prediction}`` (R only when asked and measured) for ``lights`` (indices)."""
         from sim.ballistic import ballistic_transmittance
-        from sim.pipeline import prepare_fabric
         from sim.tracer import trace  # loads Dr.Jit: here, so that `weave-sim calibrate --help` does not
 
         m = self.measurement
         sides = {name: m.side(name) for name in (("T", "R") if reflection else ("T",)) if m.side(name) is not None}
-        draft = calibrated_draft(self.draft, values)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            fabric = prepare_fabric(draft, variant=self.variant)
-        cams = np.concatenate([s.cameras for s in sides.values()])
+        fabric = self._fabric(values)
+        samples = {name: side.samples() for name, side in sides.items()}
+        cams = np.concatenate([directions for directions, _ in samples.values()])
         tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed), lights="shared",
                       nee_cameras=min(self.settings.nee_cameras, len(cams)))
         t_b = np.asarray(ballistic_transmittance(fabric.scene, m.lights[lights], self.settings.ballistic_rays))
@@ -257,10 +273,13 @@ class Simulator:
         local[lights] = np.arange(len(lights))
         out, offset = {}, 0
         for name, side in sides.items():
-            n_cams = len(side.cameras)
-            f = tally.f_scattered[:, offset:offset + n_cams]
-            e = tally.f_stderr[:, offset:offset + n_cams]
-            offset += n_cams
+            directions, weights = samples[name]
+            n_cams, q = weights.shape
+            block = slice(offset, offset + n_cams * q)
+            offset += n_cams * q
+            # the patch average: weighted mean of its sample directions (their errors taken as independent)
+            f = np.einsum("lcq,cq->lc", tally.f_scattered[:, block].reshape(-1, n_cams, q), weights)
+            e = np.sqrt(np.einsum("lcq,cq->lc", tally.f_stderr[:, block].reshape(-1, n_cams, q) ** 2, weights ** 2))
             li = local[side.light_index]
             ok = li >= 0
             value, err = np.full(li.size, np.nan), np.full(li.size, np.nan)
@@ -268,6 +287,42 @@ class Simulator:
             err[ok] = e[li[ok], side.camera_index[ok]]
             out[name] = Prediction(value=value, stderr=err)
         return out
+
+    def ballistic(self, values: dict, lights: np.ndarray) -> np.ndarray:
+        """T_b (the unscattered transmittance) of the tile with ``values`` for ``lights`` (indices), (len(lights),)."""
+        from sim.ballistic import ballistic_transmittance
+
+        return np.asarray(ballistic_transmittance(self._fabric(values).scene, self.measurement.lights[lights],
+                                                  self.settings.ballistic_rays))
+
+    def _fabric(self, values: dict):
+        """The draft with ``values``, prepared (tile and tracer scene; its default warnings silenced)."""
+        from sim.pipeline import prepare_fabric
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return prepare_fabric(calibrated_draft(self.draft, values), variant=self.variant)
+
+
+def peak_residuals(t_b: np.ndarray, measurement: Measurement, lights: np.ndarray,
+                   options: ObjectiveOptions) -> np.ndarray:
+    """log₁₀ residuals of the ballistic part alone at each light's straight-through points (those
+    where the ballistic weight is at least half its largest for that light): the geometry stage's.
+
+    The scattered light there is left out: on a screen's straight-through patch it is a few per
+    cent of the ballistic part's T_b / Λ, so this fits the openness and how it falls with incidence.
+    """
+    side = measurement.transmission
+    local = np.full(len(measurement.lights), -1)
+    local[lights] = np.arange(len(lights))
+    li = local[side.light_index]
+    top = np.zeros(len(measurement.lights))
+    np.maximum.at(top, side.light_index, side.ballistic_weight)
+    points = (li >= 0) & (side.ballistic_weight > 0) & (side.ballistic_weight >= 0.5 * top[side.light_index])
+    value = np.full(li.size, np.nan)
+    value[points] = side.ballistic_weight[points] * t_b[li[points]]
+    r = residuals(Prediction(value=value, stderr=np.zeros(li.size)), side, points, options)
+    return r / math.sqrt(max(r.size, 1))
 
 
 def residuals(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> np.ndarray:
@@ -499,12 +554,16 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
         pred = simulator.simulate(values_of(x), on_lights, walks, seed)["T"]
         return 0.5 * float(np.sum(objective_residuals(pred, measurement, on_lights, options) ** 2))
 
+    def geometry_loss(x) -> float:
+        t_b = simulator.ballistic({**values_of(x), "sigma_t": PARAMETERS["sigma_t"].upper}, lights)
+        return 0.5 * float(np.sum(peak_residuals(t_b, measurement, lights, options) ** 2))
+
     best = {"x": coords.unit(base), "loss": math.inf}
 
-    def evaluate(stage: Stage, x, seed) -> float:
+    def evaluate(stage: Stage, x, seed, loss_of=None) -> float:
         if settings.max_seconds is not None and time.perf_counter() - start > settings.max_seconds:
             raise TimeUp
-        loss = loss_at(x, stage.walks, seed, lights)
+        loss = loss_of(x) if loss_of is not None else loss_at(x, stage.walks, seed, lights)
         stage.evaluations += 1
         if loss < stage.best_loss:
             stage.best_loss, stage.best_x = loss, [float(u) for u in x]
@@ -515,11 +574,25 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
         return loss
 
     stopped = ""
+    geometric = [k for k, p in enumerate(params) if p.name in GEOMETRY]
     try:
+        start_x = np.array(best["x"])
+        if geometric and settings.geometry_evaluations > 0:
+            start_x = _geometry_stage(stages, evaluate, geometry_loss, start_x, geometric, settings,
+                                      next((k for k, p in enumerate(params) if p.name == "flattening"), None))
         design = Stage("design", settings.walks[0])
         stages.append(design)
-        candidates = [best["x"]] + list(_halton(len(params), settings.design_points or 4 * len(params) + 2,
-                                                settings.seed))
+        candidates = [start_x] + ([best["x"]] if geometric and settings.geometry_evaluations > 0 else [])
+        n_design = settings.design_points or 4 * len(params) + 2
+        optics = [k for k in range(len(params)) if k not in geometric]
+        if optics and len(candidates) > 1:
+            # half the design keeps the geometry stage's gaps and varies the optics, half spans the box
+            for u in _halton(len(optics), n_design // 2, settings.seed):
+                x = start_x.copy()
+                x[optics] = u
+                candidates.append(x)
+            n_design -= n_design // 2
+        candidates += list(_halton(len(params), n_design, settings.seed))
         losses = [evaluate(design, x, settings.seed) for x in candidates]
         design.stopped = "design evaluated"
         # the search from the best few design points (the loss may have more than one basin), the
@@ -542,7 +615,7 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     except TimeUp:
         stopped = "time limit"
         stages[-1].stopped = "time limit"
-        if stages[-1].best_x is not None:  # the best point of the stage that was cut short
+        if stages[-1].best_x is not None and stages[-1].name != "geometry":  # the best point of the stage cut short
             best["x"] = np.array(stages[-1].best_x)
     x_best = best["x"]
     values = values_of(x_best)
@@ -610,6 +683,64 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
                                                                     "prediction": final},
                              seconds=time.perf_counter() - start, stopped=stopped, settings=settings,
                              measurement=measurement, notes=notes)
+
+
+#: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
+#: and a thick round one of the same width leave the same openness along the normal, a long curved
+#: valley a local search from a design point rarely follows to its end.
+GEOMETRY_FLATTENINGS = 6
+
+
+def _geometry_stage(stages: list, evaluate, geometry_loss, x0: np.ndarray, geometric: list,
+                    settings: CalibrationSettings, flattening: int | None = None) -> np.ndarray:
+    """Fit the free parameters of the gaps (indices ``geometric`` of the unit coordinates) to the
+    straight-through points with the T_b of opaque yarns alone (:func:`peak_residuals`). With the
+    flattening free (its index ``flattening``) the loss is profiled over it: at each of
+    :data:`GEOMETRY_FLATTENINGS` values BOBYQA fits the other gap parameters; else a
+    quasi-random design of their box, then BOBYQA from its best point. The light scattered into
+    the straight-through patch is left out, so where the yarns pass much of it (thin, bright,
+    forward-scattering yarns) the openness comes out too large and too steep: the full search
+    that follows starts from it, it does not keep it. Deterministic (lattice rays) and about a
+    tenth of a full evaluation. Returns ``x0`` with those coordinates replaced."""
+    stage = Stage("geometry", 0)
+    stages.append(stage)
+    budget = int(settings.geometry_evaluations)
+
+    def fit(fixed: dict, start: np.ndarray, evaluations: int):
+        """BOBYQA over the geometric coordinates not in ``fixed`` (index -> unit value)."""
+        moving = [k for k in geometric if k not in fixed]
+
+        def loss(u):
+            x = np.array(start, dtype=float)
+            x[moving] = u
+            for k, v in fixed.items():
+                x[k] = v
+            return evaluate(stage, x, settings.seed, geometry_loss)
+
+        if not moving:
+            loss(np.array([]))
+            return "evaluated"
+        return _bobyqa(loss, np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)[2]
+
+    if flattening is not None:
+        per_value = max(1, budget // GEOMETRY_FLATTENINGS)
+        for u in np.linspace(0.0, 1.0, GEOMETRY_FLATTENINGS):
+            stage.stopped = fit({flattening: float(u)}, np.array(x0, dtype=float), per_value)
+        best = np.asarray(stage.best_x)
+        stage.stopped = fit({}, best, per_value)
+    else:
+        points = [np.asarray(x0)[geometric]] + list(_halton(len(geometric), max(1, budget // 2), settings.seed + 1))
+        losses = []
+        for u in points:
+            x = np.array(x0, dtype=float)
+            x[geometric] = u
+            losses.append(evaluate(stage, x, settings.seed, geometry_loss))
+        start = np.array(x0, dtype=float)
+        start[geometric] = points[int(np.argmin(losses))]
+        stage.stopped = fit({}, start, budget - len(points))
+    out = np.array(x0, dtype=float)
+    out[geometric] = np.asarray(stage.best_x)[geometric]
+    return out
 
 
 def _halton(dim: int, n: int, seed: int) -> np.ndarray:

@@ -30,6 +30,10 @@ from fit.sweep_data import SweepData
 from sim.instrument import Instrument
 from weave.errors import InputError
 
+#: Directions per outgoing Klems patch, (sin² ϑ, φ), whose mean stands for the patch average of the
+#: scattered part (:meth:`fit.klems_basis.KlemsBasis.quadrature`).
+CAMERA_QUADRATURE = (2, 2)
+
 
 @dataclass
 class SideData:
@@ -46,6 +50,12 @@ class SideData:
     ballistic_weight : (n,) float, sr⁻¹
         What one unit of T_b adds at each point (1/Λ on a Klems straight-through patch, the
         instrument's peak kernel for a sweep; 0 in reflection).
+    camera_samples : (C, q, 3) float or None
+        Directions over each camera's patch whose weighted mean stands for the patch average
+        (:data:`CAMERA_QUADRATURE` points per Klems patch: a forward lobe narrower than a patch
+        is overestimated many times at the patch centre); None: the cameras themselves.
+    camera_weights : (C, q) float or None
+        Their weights (summing to 1 per camera).
     """
 
     data: SweepData
@@ -53,6 +63,14 @@ class SideData:
     light_index: np.ndarray
     camera_index: np.ndarray
     ballistic_weight: np.ndarray
+    camera_samples: np.ndarray | None = None
+    camera_weights: np.ndarray | None = None
+
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(directions (C q, 3), weights (C, q))`` to simulate for this side's cameras."""
+        if self.camera_samples is None:
+            return self.cameras, np.ones((len(self.cameras), 1))
+        return self.camera_samples.reshape(-1, 3), self.camera_weights
 
     def points_of(self, lights: np.ndarray) -> np.ndarray:
         """Mask (n,) of the points whose light is among ``lights`` (indices)."""
@@ -139,12 +157,16 @@ def _klems(path: Path, incidence_max_deg: float) -> Measurement:
     position[patches] = np.arange(patches.size)
     lam = basis.projected_solid_angle
 
+    sub_polar, sub_phi, sub_weight = basis.quadrature(*CAMERA_QUADRATURE)
+
     def side_data(data: SweepData, side: str) -> SideData:
         cameras = patch_vectors(polar, phi, "outgoing", side, "front")
+        samples = patch_vectors(sub_polar.ravel(), sub_phi.ravel(), "outgoing", side, "front")
         out = data.meta["outgoing_patch"]
         weight = np.where(data.meta["diagonal"], 1.0 / lam[out], 0.0) if side == "T" else np.zeros(out.size)
         return SideData(data=data, cameras=cameras, light_index=position[data.meta["incident_patch"]],
-                        camera_index=out, ballistic_weight=weight)
+                        camera_index=out, ballistic_weight=weight,
+                        camera_samples=samples.reshape(*sub_polar.shape, 3), camera_weights=sub_weight)
 
     reflection = None
     if ("R", "front") in blocks:

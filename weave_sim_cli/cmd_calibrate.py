@@ -11,7 +11,8 @@ from weave.errors import InputError
 
 EPILOG = """examples:
   weave-sim calibrate mecho_6216.xml --draft wif_samples/plain.wif -o out/mecho.wif --plot out/mecho.png
-  weave-sim calibrate satine.xml --draft wif_samples/basket_2x2.wif -o out/satine.wif --free cover_warp,cover_weft,sigma_t,albedo,g,fill
+  weave-sim calibrate satine.xml --draft wif_samples/basket_2x2.wif -o out/satine.wif \
+      --free cover_warp,cover_weft,sigma_t,albedo,g,fill,flattening
   weave-sim calibrate measured.csv --draft my_weave.wif -o out/twin.wif --train-max 30 --incidence-max 50
 
 Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics) and
@@ -28,9 +29,9 @@ def register(subparsers) -> None:
     defaults = CalibrationSettings()
     p = subparsers.add_parser("calibrate", help="fit a draft's yarns to a measured fabric (Klems XML or sweep CSV)",
                               description="Fit the yarn parameters of a draft (cover of each system, sigma_t, "
-                                          "albedo, g; optionally the fill) with nlopt so that its simulation at the "
-                                          "measured configurations matches the measurement, and predict the "
-                                          "held-out incidences and the reflection.",
+                                          "albedo, g; optionally the fill and the flattening) with nlopt so that "
+                                          "its simulation at the measured configurations matches the measurement, "
+                                          "and predict the held-out incidences and the reflection.",
                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("measured", metavar="MEASURED", help="LBNL Klems BSDF XML or sweep CSV (SPEC layout)")
     p.add_argument("--draft", required=True, metavar="FABRIC.wif", help="the weave whose yarns are calibrated")
