@@ -85,7 +85,7 @@ def main(argv=None) -> int:
 
     mi = set_variant(args.variant)
     from bench.results_io import machine, write_records
-    from bench.volpath_baseline import build_volpath_scene, emitter_to_world, sensor_to_world
+    from render.yarn_level import build_volpath_scene, emitter_to_world, sensor_to_world
     from fit.models import get_model
     from render import register
     from render.scenes import swatch_scene

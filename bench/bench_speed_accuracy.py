@@ -124,7 +124,8 @@ def sweep_run(scene, preset, photons: int, estimator: str, seed: int, lights: st
 
 def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[dict]:
     """All budgets of all methods on one fabric."""
-    from bench.volpath_baseline import build_volpath_scene, render_configurations
+    from bench.volpath_baseline import render_configurations
+    from render.yarn_level import build_volpath_scene
     from sim import prepare_fabric
 
     from sim.presets import load_preset

@@ -1,7 +1,8 @@
-"""Rendering with the fitted BSSTDF: the ``weave_bsstdf`` Mitsuba plugin and curtain scenes.
+"""Rendering with the fitted BSSTDF: the ``weave_bsstdf`` Mitsuba plugin, curtain and swatch scenes,
+and the yarn-level cloth a close-up needs (:mod:`render.yarn_level`, :mod:`render.swatch`).
 
-Reads PARAMS.json files as any user does (:mod:`render.model_terms`); nothing upstream
-imports this package. Importing it registers the plugin for the current Mitsuba variant,
+Reads PARAMS.json files as any user does (:mod:`render.model_terms`), and a draft's tile where the
+camera resolves its yarns; nothing upstream imports this package. Importing it registers the plugin for the current Mitsuba variant,
 if one is set; :func:`render.bsdf.register` does it once a variant is chosen later.
 """
 

@@ -169,23 +169,25 @@ def curtain_scene(mi, bsdf_spec: dict, *, width: int = 640, height: int = 480, s
 
 
 def swatch_scene(mi, bsdf_spec: dict, light_dir, camera_dir, *, size: int = 8, spp: int = 4,
-                 irradiance: float = 1.0) -> dict:
-    """A flat swatch in the plane z = 0 (u along x: weft), lit by a directional light from ``light_dir``
-    and seen by an orthographic camera from ``camera_dir`` (unit vectors from the swatch, local frame),
-    direct light only. Each pixel then reads f(ω_i, ω_o) · E · |cos ϑ_i| (SPEC.md's BSSTDF)."""
+                 irradiance: float = 1.0, sensor: dict | None = None, extent: float = 10.0) -> dict:
+    """A flat swatch in the plane z = 0 (u along x: weft), ``extent`` on each side of the origin, lit by a
+    directional light from ``light_dir`` and seen by an orthographic camera from ``camera_dir`` (unit vectors
+    from the swatch, local frame; or ``sensor``, a sensor dictionary), direct light only. Each pixel then
+    reads f(ω_i, ω_o) · E · |cos ϑ_i| (SPEC.md's BSSTDF)."""
     T = mi.ScalarTransform4f
     camera_dir = np.asarray(camera_dir, dtype=float)
     up = [0, 0, 1] if abs(camera_dir[2]) < 0.99 else [0, 1, 0]
     return {
         "type": "scene",
         "integrator": {"type": "path", "max_depth": 2},
-        "sensor": {"type": "orthographic",
-                   "to_world": T().look_at(origin=(5.0 * camera_dir).tolist(), target=[0, 0, 0], up=up)
-                   @ T().scale([0.05, 0.05, 1]),
-                   "film": {"type": "hdrfilm", "width": size, "height": size, "rfilter": {"type": "box"},
-                            "pixel_format": "luminance" if "mono" in mi.variant() else "rgb"},
-                   "sampler": {"type": "independent", "sample_count": spp}},
+        "sensor": sensor or {
+            "type": "orthographic",
+            "to_world": T().look_at(origin=(5.0 * camera_dir).tolist(), target=[0, 0, 0], up=up)
+            @ T().scale([0.05, 0.05, 1]),
+            "film": {"type": "hdrfilm", "width": size, "height": size, "rfilter": {"type": "box"},
+                     "pixel_format": "luminance" if "mono" in mi.variant() else "rgb"},
+            "sampler": {"type": "independent", "sample_count": spp}},
         "light": {"type": "directional", "direction": (-np.asarray(light_dir, dtype=float)).tolist(),
                   "irradiance": {"type": "rgb", "value": [irradiance] * 3}},
-        "swatch": {"type": "rectangle", "to_world": T().scale([10.0, 10.0, 1.0]), "bsdf": bsdf_spec},
+        "swatch": {"type": "rectangle", "to_world": T().scale([extent, extent, 1.0]), "bsdf": bsdf_spec},
     }
