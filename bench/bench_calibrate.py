@@ -15,11 +15,15 @@ macroscopic two-lobe fit reaches 0.200 on the Mecho file with four parameters.
 
 Draft choices: the Mecho 6216 shade and the Satiné 5500 screen are both roller-shade screens of
 flat, dense yarns; Satiné is woven as a basket (2 × 2), so ``basket_2x2.wif``; for Mecho the plain
-weave (``plain.wif``), the simplest weave with its near-symmetric transmission.
+weave (``plain.wif``), the simplest weave with its near-symmetric transmission. ``--classes`` asks
+the data instead: each file calibrated with each weave class (plain, basket, twill, satin: the
+samples :data:`CLASSES`) under the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a figure
+per pair (``calibrate_<file>_<class>.png``).
 
 Usage::
 
-    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine] [--max-seconds 600] [--out bench/results]
+    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine] [--classes] [--max-seconds 600]
+        [--out bench/results]
 """
 
 from __future__ import annotations
@@ -37,64 +41,92 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "bsdf"
 PAIRS = {"mecho": ("mecho_6216_measured_klems_aniso_high.xml", "plain.wif"),
          "satine": ("cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml", "basket_2x2.wif")}
-FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill")
+FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening")
+#: One sample of each weave class.
+CLASSES = {"plain": "plain.wif", "basket": "basket_2x2.wif", "twill": "twill_2x2.wif", "satin": "satin_5.wif"}
+#: The weave-class comparison's budget, the same for every class: evaluations, not seconds (so that
+#: the machine's load changes its time, not its answer), about half the default search.
+CLASS_BUDGET = {"search_evaluations": 45, "refine_evaluations": 12, "seeds": 1, "max_seconds": None}
 
 
-def main(argv=None) -> int:
-    sys.path.insert(0, str(REPO))
+def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path, stem: str) -> dict:
+    """Calibrate one draft to one measured file with the settings ``budget`` changes; write its report,
+    draft and figure; the table row."""
     from twin.calibrate import CalibrationSettings, calibrate
     from twin.calibration_plot import plot_calibration
     from weave.wif_writer import save_wif
 
+    load = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    settings = dataclasses.replace(CalibrationSettings(), **budget)
+    result = calibrate(DATA / measured, REPO / "wif_samples" / draft, free=FREE, settings=settings)
+    seconds = time.perf_counter() - t0
+    report = result.report()
+    path = out / stem
+    report.pop("simulated")  # every point (3 MB): what weave-sim calibrate's CALIBRATED.json holds besides
+    path.with_suffix(".json").write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
+    save_wif(result.draft, path.with_suffix(".wif"))
+    plot_calibration(result, path.with_suffix(".png"), title=f"{measured} with {draft}")
+    hemi = result.hemispherical.get("T", {})
+    worst = max((abs(v["relative_difference"]), k) for k, v in hemi.items()) if hemi else (None, None)
+    row = {"pair": name, "measured": measured, "draft": draft, "seconds": round(seconds, 1),
+           "evaluations": len(result.trace), "stopped": result.stopped, "load_start": round(load, 2),
+           "load_end": round(os.getloadavg()[0], 2),
+           "train_log10_rms": result.metrics["train"].get("log10_rms"),
+           "held_out_log10_rms": result.metrics["held_out"].get("log10_rms"),
+           "reflection_log10_rms": result.metrics.get("reflection", {}).get("log10_rms"),
+           "worst_hemispherical_T": worst[0], "worst_at_deg": worst[1], "verdict": result.verdict(),
+           **{k: result.values[k] for k in FREE},
+           **{f"{k}_determined": result.determined(k) for k in FREE}}
+    print(f"{name} ({draft}): train {row['train_log10_rms']:.3f}, held out {row['held_out_log10_rms']:.3f}, "
+          f"reflection {row['reflection_log10_rms']}, hemispherical T worst {worst[0]:.1%} at {worst[1]}°, "
+          f"{seconds:.0f} s ({row['evaluations']} evaluations, {result.stopped}); load {load:.1f}; "
+          f"{result.verdict()}", flush=True)
+    return row
+
+
+def write_rows(path: Path, rows: list, order: list) -> None:
+    """The table, keeping the rows of other pairs from an earlier run (--only)."""
+    if path.is_file():
+        done = {r["pair"] for r in rows}
+        with open(path, newline="") as fh:
+            rows = [r for r in csv.DictReader(fh) if r["pair"] not in done] + rows
+        rows.sort(key=lambda r: order.index(r["pair"]) if r["pair"] in order else len(order))
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    print(f"wrote {path}")
+
+
+def main(argv=None) -> int:
+    sys.path.insert(0, str(REPO))
+    from twin.calibrate import CalibrationSettings
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=sorted(PAIRS))
-    parser.add_argument("--max-seconds", type=float, default=CalibrationSettings().max_seconds)
+    parser.add_argument("--classes", action="store_true", help="every weave class against each file")
+    parser.add_argument("--max-seconds", type=float, default=CalibrationSettings().max_seconds,
+                        help="search time limit of the file's own pair (the classes run on CLASS_BUDGET)")
     parser.add_argument("--out", type=Path, default=REPO / "bench" / "results")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, order = [], []
     for name, (measured, draft) in PAIRS.items():
         if args.only and name != args.only:
             continue
-        load = os.getloadavg()[0]
-        t0 = time.perf_counter()
-        settings = dataclasses.replace(CalibrationSettings(), max_seconds=args.max_seconds)
-        result = calibrate(DATA / measured, REPO / "wif_samples" / draft, free=FREE, settings=settings)
-        seconds = time.perf_counter() - t0
-        report = result.report()
-        stem = args.out / f"calibrate_{name}"
-        report.pop("simulated")  # every point (3 MB): what weave-sim calibrate's CALIBRATED.json holds besides
-        stem.with_suffix(".json").write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
-        save_wif(result.draft, stem.with_suffix(".wif"))
-        plot_calibration(result, stem.with_suffix(".png"), title=f"{measured} with {draft}")
-        hemi = result.hemispherical.get("T", {})
-        worst = max((abs(v["relative_difference"]), k) for k, v in hemi.items()) if hemi else (None, None)
-        row = {"pair": name, "measured": measured, "draft": draft, "seconds": round(seconds, 1),
-               "evaluations": len(result.trace), "stopped": result.stopped, "load_start": round(load, 2),
-               "load_end": round(os.getloadavg()[0], 2),
-               "train_log10_rms": result.metrics["train"].get("log10_rms"),
-               "held_out_log10_rms": result.metrics["held_out"].get("log10_rms"),
-               "reflection_log10_rms": result.metrics.get("reflection", {}).get("log10_rms"),
-               "worst_hemispherical_T": worst[0], "worst_at_deg": worst[1], "verdict": result.verdict(),
-               **{k: result.values[k] for k in FREE},
-               **{f"{k}_determined": result.determined(k) for k in FREE}}
-        rows.append(row)
-        print(f"{name}: train {row['train_log10_rms']:.3f}, held out {row['held_out_log10_rms']:.3f}, "
-              f"reflection {row['reflection_log10_rms']}, hemispherical T worst {worst[0]:.1%} at {worst[1]}°, "
-              f"{seconds:.0f} s ({row['evaluations']} evaluations, {result.stopped}); load {load:.1f}; "
-              f"{result.verdict()}", flush=True)
+        if not args.classes:
+            order.append(name)
+            rows.append(calibrate_pair(name, measured, draft, {"max_seconds": args.max_seconds}, args.out,
+                                       f"calibrate_{name}"))
+            continue
+        for weave, sample in CLASSES.items():
+            order.append(f"{name}_{weave}")
+            rows.append(calibrate_pair(f"{name}_{weave}", measured, sample, CLASS_BUDGET, args.out,
+                                       f"calibrate_{name}_{weave}"))
     if rows:
-        path = args.out / "bench_calibrate.csv"
-        if path.is_file():  # keep the other pairs' rows of an earlier run (--only)
-            done = {r["pair"] for r in rows}
-            with open(path, newline="") as fh:
-                rows = [r for r in csv.DictReader(fh) if r["pair"] not in done] + rows
-            rows.sort(key=lambda r: list(PAIRS).index(r["pair"]))
-        with open(path, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-        print(f"wrote {path}")
+        write_rows(args.out / ("bench_calibrate_classes.csv" if args.classes else "bench_calibrate.csv"), rows,
+                   order)
     return 0
 
 
