@@ -1,7 +1,7 @@
 """When is the fitted BSSTDF enough? Yarn-level volpath against the macroscopic model, by pixel footprint.
 
 A flat swatch of the fabric, lit by a directional light from the front and seen in transmission by
-an orthographic camera (:mod:`bench.volpath_baseline`: volumetric yarns of the replicated tile,
+an orthographic camera (:mod:`render.yarn_level`: volumetric yarns of the replicated tile,
 Mitsuba 3's ``volpath``), is rendered with a film of 2 and of 16 tiles across at 128 × 128 pixels;
 box-filter averages of k × k pixel blocks are the same film at k times the footprint, so one pair of
 renders gives pixel footprints from 1/64 of a tile to 16 tiles. The macroscopic model's image is
@@ -71,15 +71,20 @@ def fitted_params(fabric: Path, params: Path | None, tmp: Path) -> Path:
     return tmp / "params.json"
 
 
-def main(argv=None) -> int:
-    sys.path.insert(0, str(REPO))
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def swatch_arguments(description: str) -> argparse.ArgumentParser:
+    """The options of the swatch benchmarks (this one and bench_swatch.py)."""
+    p = argparse.ArgumentParser(description=description)
     p.add_argument("--fabric", type=Path, default=REPO / "wif_samples" / "plain.wif")
     p.add_argument("--params", type=Path, help="a transmission fit of the fabric (default: simulate and fit)")
     p.add_argument("--spp", type=int, default=64)
     p.add_argument("--variant", default=None)
     p.add_argument("--out", type=Path, default=REPO / "bench" / "results")
-    args = p.parse_args(argv)
+    return p
+
+
+def main(argv=None) -> int:
+    sys.path.insert(0, str(REPO))
+    args = swatch_arguments(__doc__.splitlines()[0]).parse_args(argv)
 
     from sim.variant import set_variant
 

@@ -14,7 +14,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import tempfile
@@ -28,15 +27,9 @@ RESOLUTION = (320, 240)
 
 def main(argv=None) -> int:
     sys.path.insert(0, str(REPO))
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--fabric", type=Path, default=REPO / "wif_samples" / "plain.wif")
-    p.add_argument("--params", type=Path, help="a transmission fit of the fabric (default: simulate and fit)")
-    p.add_argument("--spp", type=int, default=64)
-    p.add_argument("--variant", default=None)
-    p.add_argument("--out", type=Path, default=REPO / "bench" / "results")
-    args = p.parse_args(argv)
+    from bench.bench_closeup import fitted_params, swatch_arguments
 
-    from bench.bench_closeup import fitted_params
+    args = swatch_arguments(__doc__.splitlines()[0]).parse_args(argv)
     from bench.results_io import machine, write_records
     from render.swatch import render_swatch
 
@@ -69,14 +62,10 @@ def main(argv=None) -> int:
 
 
 def montage(images, path: Path) -> None:
-    import io
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from weave.atomic import write_bytes
 
     fig, axes = plt.subplots(1, len(images), figsize=(3.2 * len(images), 2.9))
     for ax, (distance, result, image) in zip(axes, images):
@@ -86,10 +75,8 @@ def montage(images, path: Path) -> None:
                      f"{result.tiles_per_pixel:.2g} tiles/pixel, {result.seconds['render']:.1f} s", fontsize=9)
     fig.suptitle("weave-sim render --scene swatch --close-up (320×240, each exposed by its mean)", fontsize=10)
     fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-    write_bytes(path, buffer.getvalue())
 
 
 if __name__ == "__main__":
