@@ -110,10 +110,12 @@ def swatch_sensor(mi, camera_dir, width: int, height: int, footprint: float, cen
         raise ValueError("the swatch camera lies in the xz-plane (azimuth 0 or 180)")
     half_x = 0.5 * width * footprint * abs(c[2])
     half_y = 0.5 * height * footprint
+    # the cloth under the film is tilted against it: its depth spans ± the film's size about the centre
+    distance = 10.0 + (width + height) * footprint
     centre = np.asarray(centre, dtype=float)
     T = mi.ScalarTransform4f
-    look = T().look_at(origin=(centre + 50.0 * c).tolist(), target=centre.tolist(), up=[0.0, 1.0, 0.0])
-    return {"type": "orthographic", "near_clip": 1.0, "far_clip": 100.0,
+    look = T().look_at(origin=(centre + distance * c).tolist(), target=centre.tolist(), up=[0.0, 1.0, 0.0])
+    return {"type": "orthographic", "near_clip": 1.0, "far_clip": 2.0 * distance,
             "to_world": look @ T().scale([half_x, half_y * width / height, 1.0]),
             "film": {"type": "hdrfilm", "width": int(width), "height": int(height), "rfilter": {"type": "box"},
                      "pixel_format": "luminance" if "mono" in mi.variant() else "rgb"},

@@ -101,6 +101,11 @@ def test04_render_swatch_says_which_and_writes_the_images(mi, tmp_path, auto_fit
     far = render_swatch(tmp_path / "far.png", auto_fit, fabric=PLAIN, distance_m=2.0, close_up=True,
                         resolution=(32, 24), spp=2, variant=mi.variant())
     assert far.level == "model" and far.tiles_per_pixel > 0.5 and far.triangles == 0
+    near_model = render_swatch(tmp_path / "near.png", auto_fit, fabric=PLAIN, distance_m=0.004, close_up=False,
+                               resolution=(32, 24), spp=2, variant=mi.variant())
+    assert near_model.level == "model"
+    # a uniform model is the same radiance at any distance: the film sees the whole cloth under it
+    assert far.mean_radiance == pytest.approx(near_model.mean_radiance, rel=0.01)
     for result in (close, far):
         assert len(result.files) == 2 and all(Path(f).is_file() for f in result.files)
         assert result.mean_radiance > 0
