@@ -68,10 +68,10 @@ def _sides(paths) -> dict:
     return sides
 
 
-def _fabric(option, transmission, needed: bool):
+def _fabric(option, transmission, needed: bool, what: str):
     """The draft of the fit and the yarn optics its sweep used (None: the draft's own): ``--fabric``
     (checked), else, where ``needed``, the draft recorded by the sweep the transmission fit came from
-    (said when it is not found), else (None, None)."""
+    (said, as ``what`` it is for, found or not), else (None, None)."""
     from pathlib import Path
 
     from render.model_terms import read_params_document
@@ -90,8 +90,8 @@ def _fabric(option, transmission, needed: bool):
     sidecar = read_sidecar(sweep) if sweep else {}
     recorded = (sidecar.get(SIDECAR_FABRIC) or {}).get("file", "")
     found = resolve_source(recorded, sweep) if recorded else None
-    print(f"fabric from the sweep: {found}" if found else
-          "the fit's draft was not found (give --fabric FABRIC.wif)")
+    print(f"{what} from {found}" if found else
+          f"no {what}: the fit's draft was not found (give --fabric FABRIC.wif)")
     return found, ((sidecar.get("parameters") or {}).get("optics") if found else None)
 
 
@@ -113,7 +113,7 @@ def run(args) -> int:
         print(f"ballistic (unscattered) part from the sweep's tile: {ballistic or 'none (measured data)'}")
     elif ballistic == "none":
         ballistic = ""
-    fabric, _ = _fabric(args.fabric, sides.get("T"), needed=_colour(sides.get("T")))
+    fabric, _ = _fabric(args.fabric, sides.get("T"), needed=_colour(sides.get("T")), what="drawdown pattern")
     result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "",
                            resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
                            frames=args.frames,
@@ -138,7 +138,7 @@ def _swatch(args, sides: dict, resolution) -> int:
 
     if args.frames != 1:
         raise InputError("the swatch is a still: leave out --frames", section="--frames")
-    fabric, optics = _fabric(args.fabric, sides.get("T"), needed=True)
+    fabric, optics = _fabric(args.fabric, sides.get("T"), needed=True, what="yarns")
     result = render_swatch(args.output, sides.get("T"), sides.get("R"), fabric=fabric, optics=optics,
                            distance_m=args.distance, close_up=args.close_up, resolution=resolution, spp=args.spp,
                            sun=tuple(args.sun or SWATCH_SUN), variant=args.variant, seed=args.seed)
