@@ -47,7 +47,9 @@ def register(subparsers) -> None:
                         "tile of the sweep the transmission was fitted to ('none' to leave it out)")
     p.add_argument("--fabric", metavar="FABRIC.wif",
                    help="colour the curtain with this draft's drawdown at its real scale; default: the draft the "
-                        "transmission fit's sweep records, when that fit has colour channels ('none': no pattern)")
+                        "transmission fit's sweep records, when that fit has colour channels ('none': no pattern); "
+                        "swatch: the draft whose tile sizes the footprint and builds the close-up's yarns "
+                        "(default: the one the fit's sweep records)")
     p.add_argument("--variant", help="Mitsuba variant (default llvm_ad_rgb; cuda_ad_rgb on a GPU)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first frame (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
