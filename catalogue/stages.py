@@ -184,12 +184,13 @@ def _klems(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict
 
 
 def _render(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
+    from render.model_terms import is_colour_fit
     from render.render_scene import render_fabric
     from twin.klems_fabric import ballistic_table
 
     params = inputs["fit"] / "params.json"
     ballistic = ballistic_table(params, variant=settings.render_variant, wif=fabric)
-    colour = "channels" in json.loads(params.read_text())  # a colour sweep's fit: the drawdown as texture
+    colour = is_colour_fit(params)  # a colour sweep's fit: the drawdown as texture
     result = render_fabric(folder / "curtain.png", params, None, ballistic, resolution=settings.resolution,
                            spp=settings.spp, frames=settings.frames, fps=settings.fps,
                            variant=settings.render_variant, seed=settings.seed, fabric=fabric if colour else None)

@@ -148,6 +148,11 @@ def load_side_model(path, side: str) -> SideModel:
                      channel_scale=channel_scale(doc, path))
 
 
+def is_colour_fit(path) -> bool:
+    """Whether the PARAMS.json at ``path`` is a colour fit (it has a ``channels`` entry); False for None."""
+    return path is not None and "channels" in read_params_document(path)
+
+
 def channel_scale(doc: dict, path) -> tuple | None:
     """``channels.scale`` of a PARAMS.json document (three positive numbers, r g b), None without it.
 

@@ -183,6 +183,7 @@ def render_swatch(output, transmission=None, reflection=None, *, fabric=None,
         The light over the swatch's front (elevation above the cloth, azimuth from the weft).
     """
     from render.images import sibling, to_srgb8, write_exr, write_png
+    from render.model_terms import is_colour_fit
     from render.render_scene import DEFAULT_VARIANT, check_render_options, plugin_spec, render_passes
     from sim.variant import set_variant
     from weave.frame import direction
@@ -214,8 +215,8 @@ def render_swatch(output, transmission=None, reflection=None, *, fabric=None,
     light, camera = direction(elevation, azimuth), direction(*SWATCH_CAMERA, back=True)
     spec = plugin_spec(transmission, reflection)
     if result.level == "yarns":
-        colour = transmission is not None and _has_channels(transmission) and mi.variant().endswith("_rgb")
-        albedo = _channel_albedo(prepared) if colour else None
+        # an rgb variant's prepared fabric carries the draft's per-thread colours
+        albedo = prepared.channel_albedo if is_colour_fit(transmission) else None
         scene_dict, result.triangles = yarn_scene(mi, prepared.tile, prepared.optics, light, camera, width, height,
                                                   result.footprint_mm, channel_albedo=albedo)
     else:
@@ -231,16 +232,3 @@ def render_swatch(output, transmission=None, reflection=None, *, fabric=None,
     result.files = [str(output), str(sibling(output, ".exr"))]
     result.seconds["total"] = time.perf_counter() - clock
     return result
-
-
-def _has_channels(transmission) -> bool:
-    from render.model_terms import read_params_document
-
-    return "channels" in read_params_document(transmission)
-
-
-def _channel_albedo(prepared) -> dict:
-    """Per-thread RGB albedos of the prepared fabric's tile (its draft's colours)."""
-    from sim.colour import tile_channel_albedos
-
-    return prepared.channel_albedo or tile_channel_albedos(prepared.draft, prepared.tile, prepared.optics)

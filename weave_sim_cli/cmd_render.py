@@ -98,6 +98,7 @@ def _fabric(option, transmission, needed: bool, what: str):
 
 
 def run(args) -> int:
+    from render.model_terms import is_colour_fit
     from render.render_scene import render_fabric
     from render.scenes import Sun
 
@@ -115,7 +116,8 @@ def run(args) -> int:
         print(f"ballistic (unscattered) part from the sweep's tile: {ballistic or 'none (measured data)'}")
     elif ballistic == "none":
         ballistic = ""
-    fabric, _ = _fabric(args.fabric, sides.get("T"), needed=_colour(sides.get("T")), what="drawdown pattern")
+    fabric, _ = _fabric(args.fabric, sides.get("T"), needed=is_colour_fit(sides.get("T")),
+                        what="drawdown pattern")
     result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "",
                            resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
                            frames=args.frames,
@@ -126,12 +128,6 @@ def run(args) -> int:
     print(f"rendered {width}x{height} at {args.spp} spp in {result.seconds['total']:.1f} s{per_frame} -> "
           f"{', '.join(result.files)}")
     return 0
-
-
-def _colour(transmission) -> bool:
-    from render.model_terms import read_params_document
-
-    return transmission is not None and "channels" in read_params_document(transmission)
 
 
 def _swatch(args, sides: dict, resolution) -> int:
