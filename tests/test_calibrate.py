@@ -169,7 +169,7 @@ def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
     from twin.calibrate import CalibrationSettings, calibrate
 
     flat = {**TRUTH, "cover_warp": 0.3, "cover_weft": 0.3, "sigma_t": 400.0, "albedo": 0.0, "flattening": 4.0}
-    small = {**SMALL, "geometry_evaluations": 60, "design_points": 2, "search_evaluations": 8,
+    small = {**SMALL, "geometry_evaluations": 120, "design_points": 2, "search_evaluations": 8,
              "refine_evaluations": 4, "seeds": 1, "seed_evaluations": 4}
     result = calibrate(synthetic(flat), start_draft({**flat, "cover_warp": 0.6, "cover_weft": 0.6, "flattening": 1.0}),
                        free=("cover_warp", "cover_weft", "flattening"), settings=CalibrationSettings(**small))
@@ -179,3 +179,23 @@ def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
     assert found["cover_warp"] == pytest.approx(0.3, abs=0.05) and found["cover_weft"] == pytest.approx(0.3, abs=0.05)
     first_design = next(t for t in result.trace if t["stage"] == "design")
     np.testing.assert_allclose(first_design["x"], geometry["x"])
+
+
+def test09_the_optics_search_keeps_the_gaps_the_geometry_stage_found(recovered):
+    """With the optics free, the design and the searches move σ_t, albedo and g only, at gap
+    geometries the geometry stage evaluated (here the fill), its best point's first; the
+    refinement frees them all. Each search's start is evaluated as given (BOBYQA moves a start
+    near a bound before it evaluates)."""
+    names = list(recovered.values)
+    fill = names.index("fill")
+    geometry = [t for t in recovered.trace if t["stage"] == "geometry"]
+    held = [t for t in recovered.trace if t["stage"] == "design" or t["stage"].startswith("search")]
+    assert held[0]["x"][fill] == min(geometry, key=lambda t: t["loss"])["x"][fill]
+    assert all(any(t["x"][fill] == g["x"][fill] for g in geometry) for t in held)
+    assert len({t["x"][names.index("albedo")] for t in held}) > 10
+    design = [t["x"] for t in recovered.trace if t["stage"] == "design"]
+    for stage in recovered.stages:
+        if stage.name.startswith("search"):
+            first = next(t for t in recovered.trace if t["stage"] == stage.name)
+            assert any(np.allclose(first["x"], x, rtol=1e-5) for x in design)
+    assert recovered.stages[-1].name == "refine"

@@ -21,10 +21,10 @@ The objective is stochastic. Every evaluation of one stage uses the same seed (c
 numbers, so the optimiser sees a function, not noise), and the photon budget rises as the
 search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage`: the gap
 parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
-quasi-random design (half of it over the optics at the gaps found, half over the whole box),
-then BOBYQA from each of its best few points
-(the loss can have more than one basin), then BOBYQA again from the best of them with more walks
-and a smaller step. While searching, only a subset of the training
+quasi-random design of the optics at each gap geometry it carried on, then BOBYQA over the
+optics from each of the design's best few points (the loss can have more than one basin), then
+BOBYQA over every free parameter from the best of them, with more walks and a smaller step
+(:attr:`CalibrationSettings.hold_geometry`). While searching, only a subset of the training
 lights is simulated (the normal and four azimuths per training ring: :func:`search_lights`).
 σ_t moves as the optical depth across a mean yarn (:data:`OPTICAL_DEPTH_BOX`), which keeps it
 from trading with the covers. At the optimum: the residual Jacobian (forward differences,
@@ -100,7 +100,7 @@ PARAMETERS = {p.name: p for p in (
     Parameter("g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry (both systems)"),
     Parameter("fill", 0.6, 0.985, "linear", "", "fraction of the room between yarn centres a flattened yarn may "
               "fill (both systems): the gaps of a dense cloth"),
-    Parameter("flattening", 1.0, 8.0, "log", "", "width-to-height ratio of a yarn's free span (both systems): "
+    Parameter("flattening", 1.0, 20.0, "log", "", "width-to-height ratio of a yarn's free span (both systems): "
               "how deep the gaps are for their width, so how the openness falls with incidence"),
 )}
 #: Free unless told otherwise (``fill`` and ``flattening`` join with ``--free``: for cloths denser than the
@@ -141,7 +141,9 @@ class CalibrationSettings:
     final_walks : int
         Walks of the final simulation (every light, both sides).
     design_points : int or None
-        Quasi-random design points (default 4k + 2 for k free parameters) besides the draft's own values.
+        Quasi-random design points (default 4k + 2 for the k parameters the design moves; held, at
+        each gap geometry the geometry stage carried on), besides each start (its gaps with the
+        draft's optics).
     starts : int
         Searches, each from one of the best design points (split ``search_evaluations``).
     search_evaluations, refine_evaluations : int
@@ -150,6 +152,15 @@ class CalibrationSettings:
         Extra seeds at the optimum and the evaluations of each one's short re-optimisation.
     max_seconds : float or None
         Time limit of the search (the final simulation and the report come after it).
+    hold_geometry : bool
+        After the geometry stage, the design and the searches move the optics only (σ_t, albedo,
+        g), at the gap geometries it carried on (:data:`GEOMETRY_CARRIED`); the refinement frees
+        every parameter. Otherwise they span the
+        whole box. Held, the twin keeps the openness the straight-through points fix, and the
+        optics fit the scattered light: free, the search trades the gaps against the optics (denser
+        gaps, darker yarns) for a closer scattered profile on the training lights, a twin whose
+        transmission falls too fast at the held-out incidences and whose reflection is far too low
+        (bench/bench_calibrate.py).
     nee_cameras : int
         Shadow rays per collision (a subset of the measurement's cameras, :func:`sim.tracer.trace`).
     ballistic_rays : int
@@ -159,7 +170,7 @@ class CalibrationSettings:
 
     train_max_deg: float = 30.0
     incidence_max_deg: float = 50.0
-    geometry_evaluations: int = 120
+    geometry_evaluations: int = 200
     walks: tuple = (4096, 8192, 16384)
     final_walks: int = 32768
     design_points: int | None = None
@@ -169,6 +180,7 @@ class CalibrationSettings:
     seeds: int = 3
     seed_evaluations: int = 8
     max_seconds: float | None = 600.0
+    hold_geometry: bool = True
     nee_cameras: int = 12
     ballistic_rays: int = 4096
     seed: int = 0
@@ -576,25 +588,29 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     stopped = ""
     geometric = [k for k, p in enumerate(params) if p.name in GEOMETRY]
     try:
-        start_x = np.array(best["x"])
+        geometries = [np.array(best["x"])]
         if geometric and settings.geometry_evaluations > 0:
-            start_x = _geometry_stage(stages, evaluate, geometry_loss, start_x, geometric, settings,
-                                      next((k for k, p in enumerate(params) if p.name == "flattening"), None))
+            geometries = _geometry_stage(stages, evaluate, geometry_loss, geometries[0], geometric, settings,
+                                         next((k for k, p in enumerate(params) if p.name == "flattening"), None))
         design = Stage("design", settings.walks[0])
         stages.append(design)
-        candidates = [start_x] + ([best["x"]] if geometric and settings.geometry_evaluations > 0 else [])
-        n_design = settings.design_points or 4 * len(params) + 2
         optics = [k for k in range(len(params)) if k not in geometric]
-        if optics and len(candidates) > 1:
-            # half the design keeps the geometry stage's gaps and varies the optics, half spans the box
-            for u in _halton(len(optics), n_design // 2, settings.seed):
-                x = start_x.copy()
-                x[optics] = u
-                candidates.append(x)
-            n_design -= n_design // 2
-        candidates += list(_halton(len(params), n_design, settings.seed))
+        ran = bool(geometric) and settings.geometry_evaluations > 0
+        held = settings.hold_geometry and bool(optics) and ran
+        if held:
+            # the design and the searches move the optics only, at each gap geometry the geometry stage
+            # carried on (the full loss chooses among them), the whole design at each: the optics have more
+            # than one basin (Mecho 6216: albedo 0.46 and 0.86), which half a design can miss
+            moving = optics
+            design_u = _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)
+            candidates = [x for g in geometries for x in [g] + [_with(g, moving, u) for u in design_u]]
+        else:  # the whole box, from the geometry stage's gaps and from the draft's own values
+            moving = list(range(len(params)))
+            candidates = geometries[:1] + ([best["x"]] if ran else []) + list(
+                _halton(len(params), settings.design_points or 4 * len(params) + 2, settings.seed))
         losses = [evaluate(design, x, settings.seed) for x in candidates]
-        design.stopped = "design evaluated"
+        design.stopped = "design evaluated" + (f" (optics only, at the geometry stage's {len(geometries)} gap "
+                                               "geometries)" if held else "")
         # the search from the best few design points (the loss may have more than one basin), the
         # refinement from the best point the searches found
         order = np.argsort(losses)[:max(1, settings.starts)]
@@ -602,10 +618,12 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
         for rank, k in enumerate(order):
             stage = Stage(f"search {rank + 1}", settings.walks[1])
             stages.append(stage)
-            x, loss, why = _bobyqa(lambda x, s=stage: evaluate(s, x, settings.seed), np.array(candidates[k]),
-                                   max(2 * len(params) + 2, settings.search_evaluations // len(order)), 0.15)
+            x, loss, why = _bobyqa(lambda u, s=stage, x0=candidates[k]: evaluate(s, _with(x0, moving, u),
+                                                                                 settings.seed),
+                                   np.asarray(candidates[k])[moving],
+                                   max(2 * len(moving) + 2, settings.search_evaluations // len(order)), 0.15)
             stage.stopped = why
-            found.append((loss, x))
+            found.append((loss, _with(candidates[k], moving, x)))
         best["loss"], best["x"] = min(found, key=lambda item: item[0])
         stage = Stage("refine", settings.walks[2])
         stages.append(stage)
@@ -672,8 +690,8 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     notes = [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
              f"while searching, {len(lights)} of the {train.size} training lights are simulated "
              "(the normal and up to 4 azimuths per training ring: search.lights)",
-             "scattered values at the patch centres stand for the patch averages; the ballistic part is the "
-             "patch-averaged delta T_b / projected solid angle" if measurement.kind == "klems"
+             "a patch's scattered value is the mean over a few directions across it (twin.measurement.CAMERA_QUADRATURE); "
+             "the ballistic part is the patch-averaged delta T_b / projected solid angle" if measurement.kind == "klems"
              else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
     table = _table(measurement, final)
     return CalibrationResult(draft=calibrated_draft(draft, values), values=values, free=free, stderr=stderr,
@@ -688,58 +706,83 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
 #: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
 #: and a thick round one of the same width leave the same openness along the normal, a long curved
 #: valley a local search from a design point rarely follows to its end.
-GEOMETRY_FLATTENINGS = 6
+GEOMETRY_FLATTENINGS = 8
+#: Gap geometries the geometry stage carries on to the design: its best point and the best of other
+#: profiled flattenings whose straight-through RMS (√(2 loss), log₁₀) is within
+#: :data:`GEOMETRY_TOLERANCE_LOG10` of the best. The training peaks often leave the flattening open
+#: (Satiné 5500: flattenings 3.6, 5.5 and 13 fit them to 0.011–0.013); the scattered light and the
+#: energy, which the full loss sees, choose.
+GEOMETRY_CARRIED = 3
+GEOMETRY_TOLERANCE_LOG10 = 0.01
 
 
 def _geometry_stage(stages: list, evaluate, geometry_loss, x0: np.ndarray, geometric: list,
-                    settings: CalibrationSettings, flattening: int | None = None) -> np.ndarray:
+                    settings: CalibrationSettings, flattening: int | None = None) -> list:
     """Fit the free parameters of the gaps (indices ``geometric`` of the unit coordinates) to the
     straight-through points with the T_b of opaque yarns alone (:func:`peak_residuals`). With the
     flattening free (its index ``flattening``) the loss is profiled over it: at each of
-    :data:`GEOMETRY_FLATTENINGS` values BOBYQA fits the other gap parameters; else a
-    quasi-random design of their box, then BOBYQA from its best point. The light scattered into
-    the straight-through patch is left out, so where the yarns pass much of it (thin, bright,
-    forward-scattering yarns) the openness comes out too large and too steep: the full search
-    that follows starts from it, it does not keep it. Deterministic (lattice rays) and about a
-    tenth of a full evaluation. Returns ``x0`` with those coordinates replaced."""
+    :data:`GEOMETRY_FLATTENINGS` values BOBYQA fits the other gap parameters, then BOBYQA over all
+    of them from the best; else a quasi-random design of their box, then BOBYQA from its best
+    point. The light scattered into the straight-through patch is left out, so where the yarns pass
+    much of it (thin, bright, forward-scattering yarns) the openness comes out too large and too
+    steep: the refinement frees the gaps again. Deterministic (lattice rays) and about a tenth of a
+    full evaluation.
+
+    Returns the gap geometries carried on: ``x0`` with those coordinates replaced by the stage's
+    best point, then (profiled) by up to :data:`GEOMETRY_CARRIED` − 1 profile points of other
+    flattenings that fit nearly as well (:data:`GEOMETRY_TOLERANCE_LOG10`)."""
     stage = Stage("geometry", 0)
     stages.append(stage)
     budget = int(settings.geometry_evaluations)
 
     def fit(fixed: dict, start: np.ndarray, evaluations: int):
-        """BOBYQA over the geometric coordinates not in ``fixed`` (index -> unit value)."""
+        """BOBYQA over the geometric coordinates not in ``fixed`` (index -> unit value): (stopping
+        reason, best loss, best point)."""
         moving = [k for k in geometric if k not in fixed]
+        found = {"loss": math.inf, "x": None}
 
         def loss(u):
-            x = np.array(start, dtype=float)
-            x[moving] = u
+            x = _with(start, moving, u)
             for k, v in fixed.items():
                 x[k] = v
-            return evaluate(stage, x, settings.seed, geometry_loss)
+            value = evaluate(stage, x, settings.seed, geometry_loss)
+            if value < found["loss"]:
+                found.update(loss=value, x=x)
+            return value
 
         if not moving:
             loss(np.array([]))
-            return "evaluated"
-        return _bobyqa(loss, np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)[2]
+            return "evaluated", found["loss"], found["x"]
+        why = _bobyqa(loss, np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)[2]
+        return why, found["loss"], found["x"]
 
+    profile = []
     if flattening is not None:
         per_value = max(1, budget // GEOMETRY_FLATTENINGS)
         for u in np.linspace(0.0, 1.0, GEOMETRY_FLATTENINGS):
-            stage.stopped = fit({flattening: float(u)}, np.array(x0, dtype=float), per_value)
-        best = np.asarray(stage.best_x)
-        stage.stopped = fit({}, best, per_value)
+            stage.stopped, loss, x = fit({flattening: float(u)}, np.array(x0, dtype=float), per_value)
+            profile.append((loss, x))
+        stage.stopped = fit({}, np.asarray(stage.best_x), per_value)[0]
     else:
         points = [np.asarray(x0)[geometric]] + list(_halton(len(geometric), max(1, budget // 2), settings.seed + 1))
-        losses = []
-        for u in points:
-            x = np.array(x0, dtype=float)
-            x[geometric] = u
-            losses.append(evaluate(stage, x, settings.seed, geometry_loss))
-        start = np.array(x0, dtype=float)
-        start[geometric] = points[int(np.argmin(losses))]
-        stage.stopped = fit({}, start, budget - len(points))
-    out = np.array(x0, dtype=float)
-    out[geometric] = np.asarray(stage.best_x)[geometric]
+        losses = [evaluate(stage, _with(x0, geometric, u), settings.seed, geometry_loss) for u in points]
+        stage.stopped = fit({}, _with(x0, geometric, points[int(np.argmin(losses))]), budget - len(points))[0]
+    carried = [_with(x0, geometric, np.asarray(stage.best_x)[geometric])]
+    limit = math.sqrt(2.0 * stage.best_loss) + GEOMETRY_TOLERANCE_LOG10
+    spacing = 0.5 / max(GEOMETRY_FLATTENINGS - 1, 1)
+    for loss, x in sorted(profile, key=lambda item: item[0]):
+        if len(carried) >= GEOMETRY_CARRIED or math.sqrt(2.0 * loss) > limit:
+            break
+        if all(abs(x[flattening] - c[flattening]) > spacing for c in carried):
+            carried.append(_with(x0, geometric, x[geometric]))
+    stage.stopped += f"; {len(carried)} gap geometr{'y' if len(carried) == 1 else 'ies'} carried on"
+    return carried
+
+
+def _with(x: np.ndarray, indices: list, u) -> np.ndarray:
+    """``x`` with the coordinates ``indices`` replaced by ``u`` (a copy)."""
+    out = np.array(x, dtype=float)
+    out[indices] = u
     return out
 
 
@@ -770,12 +813,16 @@ def _bobyqa(f, x0, max_evaluations: int, step: float):
     opt.set_lower_bounds(np.zeros(k))
     opt.set_upper_bounds(np.ones(k))
     opt.set_min_objective(objective)
-    opt.set_maxeval(int(max_evaluations))
     opt.set_xtol_abs(2e-3)
     opt.set_ftol_rel(1e-4)
     opt.set_initial_step(np.full(k, step))
+    x0 = np.clip(np.asarray(x0, dtype=float), 1e-6, 1 - 1e-6)
+    # BOBYQA moves a start closer than its step to a bound onto the bound or a step inside it, never
+    # evaluating the start itself: evaluated here, so the result is never worse than the start
+    objective(x0, None)
+    opt.set_maxeval(max(1, int(max_evaluations) - 1))
     try:
-        opt.optimize(np.clip(np.asarray(x0, dtype=float), 1e-6, 1 - 1e-6))
+        opt.optimize(x0)
         code = opt.last_optimize_result()
     except nlopt.RoundoffLimited:  # TimeUp from ``f`` passes through to the caller
         code = nlopt.ROUNDOFF_LIMITED
