@@ -103,8 +103,9 @@ def test_drawdown_panels_follow_the_weavers_layout(shared_data):
 @pytest.mark.parametrize("argv", [
     ("drawdown", SAMPLES / "plain.wif", "-o", "{tmp}/x.bmp"),
     ("drawdown", "{data}/malformed_missing_treadling.wif", "-o", "{tmp}/x.png"),
+    ("run", "{data}/malformed_weft_color_too_small.wif", "-o", "{tmp}/out"),  # not even an empty folder
 ])
-def test_drawdown_bad_input_writes_nothing(capsys, tmp_path, shared_data, argv):
+def test_bad_input_writes_nothing(capsys, tmp_path, shared_data, argv):
     argv = [str(a).format(tmp=tmp_path, data=shared_data / "wif") for a in argv]
     code, out, err = run(capsys, *argv)
     assert code == 2 and err.count("\n") == 1

@@ -103,15 +103,15 @@ def run(args) -> int:
         raise InputError(f"--rel-error must lie in (0, 1), not {args.rel_error}", section="--rel-error")
     out = Path(args.output) if args.output else Path("out") / fabric.stem
     check_writable(out, folder=True, section="-o")
-    out.mkdir(parents=True, exist_ok=True)
 
     parser = build_parser()
     info = parser.parse_args(["info", str(fabric), "--json"])
     buffer = io.StringIO()
     with contextlib.redirect_stdout(buffer):
-        status = info.func(info)
+        status = info.func(info)  # reads the draft: a malformed one stops here, before the folder exists
     if status:
         return status
+    out.mkdir(parents=True, exist_ok=True)
     write_text(out / "info.json", buffer.getvalue())
     stages = stage_arguments(fabric, out, args)
     total = len(stages) + 1
