@@ -14,9 +14,9 @@ Goals (issue 9): log₁₀ RMS <= 0.20 (training) and <= 0.25 (held out), hemisp
 macroscopic two-lobe fit reaches 0.200 on the Mecho file with four parameters.
 
 Draft choices: the Mecho 6216 shade and the Satiné 5500 screen are both roller-shade screens of
-flat, dense yarns; Satiné is woven as a basket (2 × 2), so ``basket_2x2.wif``; for Mecho the plain
-weave (``plain.wif``), the simplest weave with its near-symmetric transmission. ``--classes`` asks
-the data instead: each file calibrated with each weave class (plain, basket, twill, satin: the
+flat, dense yarns; for both the plain weave (``plain.wif``), the simplest weave with their
+near-symmetric transmission and the class that predicts both best in ``--classes`` (Satiné is sold
+as a basket weave; ``basket_2x2.wif`` fits it worse: README). ``--classes`` asks the data: each file calibrated with each weave class (plain, basket, twill, satin: the
 samples :data:`CLASSES`) under the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a figure
 per pair (``calibrate_<file>_<class>.png``).
 
@@ -40,7 +40,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "bsdf"
 PAIRS = {"mecho": ("mecho_6216_measured_klems_aniso_high.xml", "plain.wif"),
-         "satine": ("cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml", "basket_2x2.wif")}
+         "satine": ("cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml", "plain.wif")}
 FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening")
 #: One sample of each weave class.
 CLASSES = {"plain": "plain.wif", "basket": "basket_2x2.wif", "twill": "twill_2x2.wif", "satin": "satin_5.wif"}
