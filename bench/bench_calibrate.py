@@ -16,8 +16,8 @@ macroscopic two-lobe fit reaches 0.200 on the Mecho file with four parameters.
 Draft choices: the Mecho 6216 shade and the Satiné 5500 screen are both roller-shade screens of
 flat, dense yarns; for both the plain weave (``plain.wif``), the simplest weave with their
 near-symmetric transmission and the class that predicts both best in ``--classes`` (Satiné is sold
-as a basket weave; ``basket_2x2.wif`` fits it worse: README). ``--classes`` asks the data: each file calibrated with each weave class (plain, basket, twill, satin: the
-samples :data:`CLASSES`) under the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a figure
+as a basket weave; ``basket_2x2.wif`` fits it worse: README). ``--classes`` asks the data: each
+file calibrated with each weave class (plain, basket, twill, satin: the samples :data:`CLASSES`) under the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a figure
 per pair (``calibrate_<file>_<class>.png``).
 
 Usage::

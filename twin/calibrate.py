@@ -155,8 +155,7 @@ class CalibrationSettings:
     hold_geometry : bool
         After the geometry stage, the design and the searches move the optics only (σ_t, albedo,
         g), at the gap geometries it carried on (:data:`GEOMETRY_CARRIED`); the refinement frees
-        every parameter. Otherwise they span the
-        whole box. Held, the twin keeps the openness the straight-through points fix, and the
+        every parameter. Otherwise they span the whole box. Held, the twin keeps the openness the straight-through points fix, and the
         optics fit the scattered light: free, the search trades the gaps against the optics (denser
         gaps, darker yarns) for a closer scattered profile on the training lights, a twin whose
         transmission falls too fast at the held-out incidences and whose reflection is far too low
@@ -589,13 +588,13 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     geometric = [k for k, p in enumerate(params) if p.name in GEOMETRY]
     try:
         geometries = [np.array(best["x"])]
-        if geometric and settings.geometry_evaluations > 0:
+        ran = bool(geometric) and settings.geometry_evaluations > 0
+        if ran:
             geometries = _geometry_stage(stages, evaluate, geometry_loss, geometries[0], geometric, settings,
                                          next((k for k, p in enumerate(params) if p.name == "flattening"), None))
         design = Stage("design", settings.walks[0])
         stages.append(design)
         optics = [k for k in range(len(params)) if k not in geometric]
-        ran = bool(geometric) and settings.geometry_evaluations > 0
         held = settings.hold_geometry and bool(optics) and ran
         if held:
             # the design and the searches move the optics only, at each gap geometry the geometry stage
@@ -739,22 +738,18 @@ def _geometry_stage(stages: list, evaluate, geometry_loss, x0: np.ndarray, geome
         """BOBYQA over the geometric coordinates not in ``fixed`` (index -> unit value): (stopping
         reason, best loss, best point)."""
         moving = [k for k in geometric if k not in fixed]
-        found = {"loss": math.inf, "x": None}
 
-        def loss(u):
+        def point(u):
             x = _with(start, moving, u)
             for k, v in fixed.items():
                 x[k] = v
-            value = evaluate(stage, x, settings.seed, geometry_loss)
-            if value < found["loss"]:
-                found.update(loss=value, x=x)
-            return value
+            return x
 
         if not moving:
-            loss(np.array([]))
-            return "evaluated", found["loss"], found["x"]
-        why = _bobyqa(loss, np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)[2]
-        return why, found["loss"], found["x"]
+            return "evaluated", evaluate(stage, point([]), settings.seed, geometry_loss), point([])
+        u, loss, why = _bobyqa(lambda u: evaluate(stage, point(u), settings.seed, geometry_loss),
+                               np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)
+        return why, loss, point(u)
 
     profile = []
     if flattening is not None:
