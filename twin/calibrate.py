@@ -10,8 +10,9 @@ geometry (:func:`sim.ballistic.ballistic_transmittance`), so the straight-throug
 the openness.
 
 Parameters (:data:`PARAMETERS`): the cover of each yarn system (thickness / spacing), and
-σ_t, albedo and g shared by both systems; on request the fill and the flattening (the yarns'
-width-to-height ratio, which sets how the openness falls with incidence). The scattered part of
+σ_t, albedo and g shared by both systems; on request the fill, the flattening (the yarns'
+width-to-height ratio) and the section exponent (how square the yarns' shoulders are), which set
+how the openness falls with incidence. The scattered part of
 a Klems patch is the mean over a few directions across it (:data:`twin.measurement.CAMERA_QUADRATURE`),
 as the measured patch average is. The BSSTDF is unchanged when every length is
 scaled by s and σ_t by 1/s, so the spacing and σ_t are not separately determined: the
@@ -102,20 +103,25 @@ PARAMETERS = {p.name: p for p in (
               "fill (both systems): the gaps of a dense cloth"),
     Parameter("flattening", 1.0, 20.0, "log", "", "width-to-height ratio of a yarn's free span (both systems): "
               "how deep the gaps are for their width, so how the openness falls with incidence"),
+    # an elliptical edge blocks a tilted sight-line by a width growing as θ² at first, a square one as tan θ
+    Parameter("section_exponent", 2.0, 20.0, "log", "", "power-ellipse exponent of the yarn sections (both "
+              "systems; 2 = ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
 )}
-#: Free unless told otherwise (``fill`` and ``flattening`` join with ``--free``: for cloths denser than the
-#: default 85 % fill, and for flat yarns, whose openness holds at oblique incidence).
+#: Free unless told otherwise (``fill``, ``flattening`` and ``section_exponent`` join with ``--free``: for
+#: cloths denser than the default 85 % fill, for flat yarns, whose openness holds at oblique incidence, and
+#: for square-shouldered (coated) yarns, whose openness falls from the first degrees of tilt).
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
-#: Optics, fill and flattening written per yarn system into ``[PRIVATE WEAVE-SIM]``
+#: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
 #: (calibrated value -> key suffix).
-PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill", "flattening": "flattening"}
+PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill", "flattening": "flattening",
+                "section_exponent": "section exponent"}
 #: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
 #: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
 #: covers along a long curved valley.
 OPTICAL_DEPTH_BOX = (0.05, 40.0)
 #: What the gaps depend on: the parameters of the geometry stage (those of them that are free), which
 #: fits the openness with opaque yarns (σ_t at its upper bound); the optics then say what the yarns add.
-GEOMETRY = ("cover_warp", "cover_weft", "fill", "flattening")
+GEOMETRY = ("cover_warp", "cover_weft", "fill", "flattening", "section_exponent")
 #: A calibration matches when its training log₁₀ RMS is at most this ...
 MATCH_LOG10_RMS = 0.25
 #: ... and its hemispherical T is within this fraction of the measured one at every training incidence.
@@ -207,12 +213,13 @@ def draft_values(draft: Draft) -> dict:
             "albedo": float(np.mean([config.warp.albedo, config.weft.albedo])),
             "g": float(np.mean([config.warp.g, config.weft.g])),
             "fill": float(np.mean([config.warp.fill, config.weft.fill])),
-            "flattening": float(np.mean([config.warp.flattening, config.weft.flattening]))}
+            "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
+            "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent]))}
 
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
-    """The draft with the values: thickness = cover × spacing per thread, the optics, the fill and the
-    flattening in ``[PRIVATE WEAVE-SIM]`` (a parameter ``values`` leaves out keeps the draft's value)."""
+    """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]`` (a parameter ``values`` leaves out keeps the draft's value)."""
     values = {**draft_values(draft), **values}
     private = dict(draft.private)
     for system in ("warp", "weft"):

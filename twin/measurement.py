@@ -110,6 +110,22 @@ class Measurement:
         """The measured side ``"T"`` or ``"R"`` (None: the file has no reflection)."""
         return self.transmission if name == "T" else self.reflection
 
+    def straight_through(self) -> np.ndarray:
+        """The measured T_b per light (L,): at the point where one unit of T_b adds most (the
+        straight-through patch or the instrument's peak), the value less the light's median
+        scattered value, over that weight. An estimate: scattered light above the median there (a
+        near-forward halo) counts as T_b."""
+        side = self.transmission
+        out = np.full(len(self.lights), np.nan)
+        for k in range(len(self.lights)):
+            sel = np.flatnonzero(side.light_index == k)
+            if sel.size == 0 or side.ballistic_weight[sel].max() <= 0:
+                continue
+            top = sel[np.argmax(side.ballistic_weight[sel])]
+            floor = float(np.median(side.data.value[sel]))
+            out[k] = max(float(side.data.value[top]) - floor, 0.0) / float(side.ballistic_weight[top])
+        return out
+
     def hemispherical(self, values, side: str = "T") -> np.ndarray | None:
         """Σ_o Λ_o f(o, i) per light from per-point values of a side (NaN where a light has no
         points); None without patch solid angles (a sweep)."""

@@ -5,8 +5,8 @@ reaches further than ``A_i,max`` from ``x_i`` and the pick never further than
 ``A_j,max`` from ``y_j`` (:mod:`weave.section` keeps yarns inside their cells), so they
 can meet only over the rectangle ``|x - x_i| < A_i,max``, ``|y - y_j| < A_j,max``.
 Over it, at a point ``(x, y)`` the warp fills ``z`` in ``Z_w(y) +- B_w(y) g_w`` with
-``g_w = sqrt(1 - ((x - x_i) / A_w(y))^2)``, the pick fills ``Z_f(x) +- B_f(x) g_f``
-(:mod:`weave.yarn_model`). With ``sigma = +1`` where the warp is on the face, they are
+``g_w = (1 - |(x - x_i) / A_w(y)|^n)^(1/n)`` (:func:`weave.section.half_height`; n = 2,
+the ellipse, by default), the pick fills ``Z_f(x) +- B_f(x) g_f`` (:mod:`weave.yarn_model`). With ``sigma = +1`` where the warp is on the face, they are
 apart wherever both are present iff
 
     gap = sigma (Z_w - Z_f) - (B_w g_w + B_f g_f) >= 0.
@@ -29,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from weave.errors import InputError
+from weave.section import half_height
 from weave.yarn_model import YarnSystem
 
 #: Samples per side of each crossing rectangle.
@@ -69,17 +70,18 @@ class CrossingSamples:
         self.warp = tuple(v.reshape(-1, n)[first] for v in w)
         self.weft = tuple(v.reshape(-1, n)[first] for v in f)
         self.inflate_mm = inflate_mm
+        self.exponents = (warp.section_exponent, weft.section_exponent)
 
     def _thickness_terms(self):
         """``B_w g_w + B_f g_f`` on the (c, n_y, n_x) grid, and where both yarns are present."""
         _, _, a_w, b_w = self.warp  # (c, n_y): warp sampled along y
         _, _, a_f, b_f = self.weft  # (c, n_x): pick sampled along x
         e = self.inflate_mm
-        rw = 1.0 - (self.dx[:, None, :] / a_w[:, :, None]) ** 2
-        rf = 1.0 - (self.dy[:, :, None] / a_f[:, None, :]) ** 2
-        both = (rw > 0.0) & (rf > 0.0)
-        thick = ((b_w + e)[:, :, None] * np.sqrt(np.maximum(rw, 0.0))
-                 + (b_f + e)[:, None, :] * np.sqrt(np.maximum(rf, 0.0)))
+        qw = self.dx[:, None, :] / a_w[:, :, None]
+        qf = self.dy[:, :, None] / a_f[:, None, :]
+        both = (np.abs(qw) < 1.0) & (np.abs(qf) < 1.0)
+        thick = ((b_w + e)[:, :, None] * half_height(qw, self.exponents[0])
+                 + (b_f + e)[:, None, :] * half_height(qf, self.exponents[1]))
         return thick, both
 
     def gap(self, amp_w: float, amp_f: float) -> np.ndarray:
@@ -122,6 +124,6 @@ def mesh_overlap_depth(points, other: YarnSystem) -> float:
     # that can contain a point.
     yarn = np.clip(np.searchsorted(other.cell_edges, lateral, side="right") - 1, 0, other.count - 1)
     z, _, a, b = other.evaluate(yarn, along)
-    r = 1.0 - ((lateral - other.lateral[yarn]) / a) ** 2
-    depth = np.where(r > 0.0, b * np.sqrt(np.maximum(r, 0.0)) - np.abs(p[:, 2] - z), -np.inf)
+    q = (lateral - other.lateral[yarn]) / a
+    depth = np.where(np.abs(q) < 1.0, b * half_height(q, other.section_exponent) - np.abs(p[:, 2] - z), -np.inf)
     return float(depth.max()) if len(depth) else -np.inf

@@ -6,7 +6,8 @@ spacing into a :class:`weave.tile.Tile` (frame and contract in :mod:`weave.tile`
 1. Threads sit in cells of their spacing (:func:`weave.centerline.thread_centres`):
    warp end ``i`` at ``x_i``, pick ``j`` at ``y_j``; the tile is ``Lx = sum(warp
    spacing)`` by ``Ly = sum(weft spacing)``.
-2. Sections (:mod:`weave.section`): elliptical with the area of the round yarn; round,
+2. Sections (:mod:`weave.section`): elliptical, or power ellipses squarer than an ellipse,
+   with the area of the round yarn; round,
    or flattened most where a crossing thread presses on the yarn; never wider than the
    room the neighbours leave; scaled along the yarn by a seeded periodic random radius
    for uneven yarns.
@@ -43,7 +44,7 @@ from weave.clearance import CrossingSamples, mesh_overlap_depth
 from weave.errors import InputError
 from weave.last_build import LastBuild, digest
 from weave.mesh import predict_triangles, tessellate
-from weave.section import FILL, FLATTENING, RadiusField
+from weave.section import FILL, FLATTENING, MAX_SECTION_EXPONENT, SECTION_EXPONENT, RadiusField
 from weave.tile import Tile, Yarn
 from weave.yarn_model import YarnSystem
 
@@ -61,7 +62,8 @@ CLEARANCE_FRACTION = 0.01
 #: (ibid.: beyond it the sweep of dense cloth moves by several standard errors).
 MAX_TOLERANCE_FRACTION = 0.04
 #: Keywords of build_tile that tile_from_draft accepts as overrides.
-_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "fill", "flattening", "seed", "crimp", "flatten",
+_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "fill", "flattening", "section_exponent", "seed",
+                "crimp", "flatten",
                 "max_triangles", "max_crossings", "limit_note")
 #: How often the crimp may be raised when the mesh check finds an overlap the samples missed: yarns
 #: that nearly fill their room (fill near 1) or are flat need up to 8 (each raise moves the deepest
@@ -127,7 +129,8 @@ class GeometryReport:
 
 def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
                tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, fill=FILL,
-               flattening=FLATTENING, seed=0, crimp=True, flatten=True, max_triangles=None, max_crossings=None, limit_note: str = "") -> Tile:
+               flattening=FLATTENING, section_exponent=SECTION_EXPONENT, seed=0, crimp=True, flatten=True,
+               max_triangles=None, max_crossings=None, limit_note: str = "") -> Tile:
     """The periodic yarn tile of one repeat (module docstring); see :func:`build_tile_report`.
 
     Examples
@@ -140,16 +143,16 @@ def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness
     """
     return build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm,
                              weft_spacing_mm, tolerance_mm=tolerance_mm, warp_cv=warp_cv, weft_cv=weft_cv,
-                             correlation_length_mm=correlation_length_mm, fill=fill, flattening=flattening, seed=seed,
-                             crimp=crimp,
+                             correlation_length_mm=correlation_length_mm, fill=fill, flattening=flattening,
+                             section_exponent=section_exponent, seed=seed, crimp=crimp,
                              flatten=flatten, max_triangles=max_triangles, max_crossings=max_crossings,
                              limit_note=limit_note)[0]
 
 
 def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
                       tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, fill=FILL,
-                      flattening=FLATTENING, seed=0, crimp=True, flatten=True, max_triangles=None, max_crossings=None,
-                      limit_note: str = "") -> tuple[Tile, GeometryReport]:
+                      flattening=FLATTENING, section_exponent=SECTION_EXPONENT, seed=0, crimp=True, flatten=True,
+                      max_triangles=None, max_crossings=None, limit_note: str = "") -> tuple[Tile, GeometryReport]:
     """Build the tile and say what it took.
 
     Parameters
@@ -173,6 +176,10 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     flattening : float or (2,) float, default :data:`weave.section.FLATTENING`
         Width-to-height ratio of a flattened yarn's free span, >= 1 (1 = round: a spun yarn;
         a flat filament or tape yarn is several times wider than high); a pair gives (warp, weft).
+    section_exponent : float or (2,) float, default :data:`weave.section.SECTION_EXPONENT`
+        Power-ellipse exponent of the sections, in [2, :data:`weave.section.MAX_SECTION_EXPONENT`]
+        (2 = ellipse; larger = squarer shoulders, whose openness falls sooner with incidence);
+        a pair gives (warp, weft).
     seed : int, default 0
         Seed of the unevenness.
     crimp, flatten : bool, default True
@@ -222,14 +229,19 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     flat_w, flat_f = np.broadcast_to(np.asarray(flattening, dtype=float), (2,))
     if not (np.isfinite([flat_w, flat_f]).all() and min(flat_w, flat_f) >= 1):
         raise InputError(f"flattening must be a width-to-height ratio >= 1, got {flattening}")
+    power_w, power_f = np.broadcast_to(np.asarray(section_exponent, dtype=float), (2,))
+    if not (np.isfinite([power_w, power_f]).all() and 2 <= min(power_w, power_f)
+            and max(power_w, power_f) <= MAX_SECTION_EXPONENT):
+        raise InputError(f"section exponent must lie in [2, {MAX_SECTION_EXPONENT:g}] (2 = ellipse), "
+                         f"got {section_exponent}")
     if not (np.isfinite([ell_w, ell_f]).all() and min(ell_w, ell_f) > 0):
         raise InputError(f"correlation length must be positive, got {correlation_length_mm}")
     tol = DEFAULT_TOLERANCE_FRACTION * min(warp_d.min(), weft_d.min()) if tolerance_mm is None else float(tolerance_mm)
     if not (np.isfinite(tol) and tol > 0):
         raise InputError(f"tolerance must be a positive length in mm, got {tolerance_mm}")
 
-    warp = _system("warp", warp_d, warp_s, cv_w, ell_w, weft_s, seed, flatten, fill_w, flat_w)
-    weft = _system("weft", weft_d, weft_s, cv_f, ell_f, warp_s, seed, flatten, fill_f, flat_f)
+    warp = _system("warp", warp_d, warp_s, cv_w, ell_w, weft_s, seed, flatten, fill_w, flat_w, power_w)
+    weft = _system("weft", weft_d, weft_s, cv_f, ell_f, warp_s, seed, flatten, fill_f, flat_f, power_f)
     over = np.where(inter.T, 1.0, -1.0) if crimp else np.ones((ends, picks))
     warp.profile = CrimpProfile.build(over, weft.lateral, warp.length, PLATEAU_FRACTION * weft.max_half_width())
     weft.profile = CrimpProfile.build(-over.T, warp.lateral, weft.length, PLATEAU_FRACTION * warp.max_half_width())
@@ -247,8 +259,8 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     report.seconds["sections and crimp"] = time.perf_counter() - clock
 
     key = digest(inter, warp_d, warp_s, weft_d, weft_s, cv_w, cv_f,
-                 [float(ell_w), float(ell_f), float(fill_w), float(fill_f), float(flat_w), float(flat_f), int(seed),
-                  bool(crimp), bool(flatten), float(tol)])
+                 [float(ell_w), float(ell_f), float(fill_w), float(fill_f), float(flat_w), float(flat_f),
+                  float(power_w), float(power_f), int(seed), bool(crimp), bool(flatten), float(tol)])
     cached = _LAST_TILE.get(key)
     if cached is not None:
         tile, built = cached
@@ -335,6 +347,7 @@ def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:
         tolerance_mm=tolerance_mm, warp_cv=private.warp.thickness_cv, weft_cv=private.weft.thickness_cv,
         correlation_length_mm=(private.warp.correlation_length_mm, private.weft.correlation_length_mm),
         fill=(private.warp.fill, private.weft.fill), flattening=(private.warp.flattening, private.weft.flattening),
+        section_exponent=(private.warp.section_exponent, private.weft.section_exponent),
         seed=private.seed, crimp=True, flatten=True,
     )
     args.update(overrides)
@@ -382,7 +395,8 @@ def _fractions(values, n: int, name: str) -> np.ndarray:
     return np.array(a)
 
 
-def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten, fill, flattening) -> YarnSystem:
+def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten, fill, flattening,
+            exponent) -> YarnSystem:
     """A yarn system without its crimp profile yet (sizes, cells, unevenness)."""
     lateral, width = thread_centres(spacing)
     _, length = thread_centres(crossing_spacing)
@@ -391,7 +405,7 @@ def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten, 
     radius = RadiusField.draw(len(thickness), length, cv, ell, seed, name) if cv.any() else None
     system = YarnSystem(name=name, lateral=lateral, cell_edges=np.concatenate([[0.0], np.cumsum(spacing)]),
                         length=length, thickness=thickness, half_room=half_room, flatten=flatten,
-                        profile=None, radius=radius, flattening=float(flattening))
+                        profile=None, radius=radius, flattening=float(flattening), section_exponent=float(exponent))
     if not flatten and np.any(system.max_half_width() >= 0.5 * spacing):
         raise InputError(f"round {name} yarns are as wide as their spacing (they would touch or be cut); "
                          "use flattened sections or thinner yarns")

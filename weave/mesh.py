@@ -2,7 +2,9 @@
 
 Each yarn is meshed on its vertical sections (planes of constant length coordinate t,
 :mod:`weave.yarn_model`): ``M`` points per section at parameter angles ``phi_m = 2 pi m /
-M``, ``(c + A cos phi, t, Z + B sin phi)`` in the yarn's (lateral, along, z) frame, on
+M``, ``(c + A X(phi), t, Z + B Y(phi))`` in the yarn's (lateral, along, z) frame, with
+``(X, Y) = (cos phi, sin phi)`` for an ellipse and the polar-angle points of a power ellipse
+(:func:`weave.section.outline`), on
 stations ``t_0 = 0 < ... < t_n = L`` along it; neighbouring sections are joined by two
 triangles per quad and the two end sections, which lie exactly in the tile-edge planes,
 are closed by fans (the caps of :class:`weave.tile.Yarn`). :data:`TOLERANCE_SHARE` of the
@@ -10,15 +12,17 @@ tolerance goes to each direction (the rest covers the twist of the quads, which 
 two one-dimensional bounds do not see):
 
 * around: a chord of a curve ``p(phi)`` deviates from it by at most ``dphi^2 / 8 *
-  max |p''|``, and ``|p''| <= max(A, B)`` on an ellipse, which fixes ``M`` per system;
+  max |p''|``, and ``|p''| <= max(A, B)`` on an ellipse, which fixes ``M`` per system; for a
+  power ellipse the deviation of the unit section's (area-scaled) chords is measured and
+  scaled by ``max(A, B)``, which bounds what the affine stretch to ``A, B`` does to it;
 * along: the same bound with ``|d^2 p / dt^2| <= |Z''| + |A''| + |B''|``, estimated by
   second differences on a fine grid (windowed maximum, so curvature jumps at ramp ends
   are caught); stations equidistribute ``integral sqrt(M(t) / (8 tol))``, so a straight
   stretch gets no stations at all and an even uncrimped yarn just its two end sections.
 
 Area-preserving rings: the ``M`` vertices of a section sit at ``k(M) = sqrt(2 pi / (M sin(2 pi /
-M)))`` times the ellipse's semi-axes (:func:`ring_scale`), so that the polygon has the
-ellipse's area (a polygon inscribed in the ellipse has less: at 1 % of the yarn's thickness
+M)))`` times the ellipse's semi-axes (:func:`ring_scale`; for a power ellipse the ratio of the
+areas of the unit section and its polygon), so that the polygon has the section's area (a polygon inscribed in the ellipse has less: at 1 % of the yarn's thickness
 its yarns would be about 1.2 % thinner in cross-section, which opens the gaps and moves the
 sweep by more than its error; bench/bench_tolerance.py). Vertices then lie about 2/3 of a
 chord's sagitta outside the ideal surface and chord midpoints 1/3 inside it: the
@@ -37,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from weave.centerline import neighbour_pitches
+from weave.section import SECTION_EXPONENT, area_factor, outline
 from weave.yarn_model import YarnSystem
 
 #: Share of the tolerance given to the chords around and to the chords along a yarn.
@@ -49,16 +54,34 @@ MIN_SEGMENTS_AROUND = 6
 FINE_PER_PITCH = 32
 
 
-def ring_scale(m: int) -> float:
-    """Factor on a section's semi-axes that gives its ``m``-gon of vertices the ellipse's area."""
+def ring_scale(m: int, exponent: float = SECTION_EXPONENT) -> float:
+    """Factor on a section's semi-axes that gives its ``m``-gon of vertices the section's area."""
     x = 2.0 * np.pi / m
-    return float(np.sqrt(x / np.sin(x)))
+    if exponent == 2.0:
+        return float(np.sqrt(x / np.sin(x)))
+    px, py = outline(x * np.arange(m), exponent)
+    polygon = 0.5 * float(np.sum(px * np.roll(py, -1) - np.roll(px, -1) * py))
+    return float(np.sqrt(area_factor(exponent) / polygon))
 
 
-def segments_around(max_semi_axis_mm: float, tol_mm: float) -> int:
-    """Points around a section so that chords stay within ``tol_mm`` of an ellipse of that size."""
+def _chord_deviation(m: int, exponent: float) -> float:
+    """Largest distance between the unit section at the parameter midpoints of an ``m``-gon's edges
+    and the midpoints of its area-scaled edges (what :func:`tessellation_error` compares)."""
+    phi = 2.0 * np.pi * np.arange(m + 1) / m
+    vx, vy = (ring_scale(m, exponent) * v for v in outline(phi, exponent))
+    ix, iy = outline(0.5 * (phi[1:] + phi[:-1]), exponent)
+    return float(np.hypot(ix - 0.5 * (vx[1:] + vx[:-1]), iy - 0.5 * (vy[1:] + vy[:-1])).max())
+
+
+def segments_around(max_semi_axis_mm: float, tol_mm: float, exponent: float = SECTION_EXPONENT) -> int:
+    """Points around a section so that chords stay within ``tol_mm`` of a section of that size."""
     step = np.sqrt(8.0 * tol_mm / max_semi_axis_mm)
-    return max(MIN_SEGMENTS_AROUND, int(np.ceil(2.0 * np.pi / step)))
+    m = max(MIN_SEGMENTS_AROUND, int(np.ceil(2.0 * np.pi / step)))
+    if exponent == 2.0:
+        return m
+    while max_semi_axis_mm * _chord_deviation(m, exponent) > tol_mm:
+        m = int(np.ceil(1.05 * m))
+    return m
 
 
 def _fine_grid(system: YarnSystem) -> np.ndarray:
@@ -138,9 +161,10 @@ def _rings(system: YarnSystem, yarn: np.ndarray, t: np.ndarray, phi: np.ndarray,
         Centreline heights (for cap centres).
     """
     z, _, a, b = system.evaluate(yarn, np.mod(t, system.length))
-    rings = np.stack([system.lateral[yarn][:, None] + (scale * a)[:, None] * np.cos(phi),
+    around, up = outline(phi, system.section_exponent)
+    rings = np.stack([system.lateral[yarn][:, None] + (scale * a)[:, None] * around,
                       np.broadcast_to(t[:, None], (len(t), len(phi))),
-                      z[:, None] + (scale * b)[:, None] * np.sin(phi)], axis=-1)
+                      z[:, None] + (scale * b)[:, None] * up], axis=-1)
     return rings, z
 
 
@@ -187,7 +211,7 @@ def predict_triangles(system: YarnSystem, tol_mm: float) -> int:
     quads' twist needs one, adds a few per cent.
     """
     t_fine, bound, max_axis = curvature_bound(system)
-    m = segments_around(max_axis, TOLERANCE_SHARE * tol_mm)
+    m = segments_around(max_axis, TOLERANCE_SHARE * tol_mm, system.section_exponent)
     along = stations(t_fine, bound, system.length, TOLERANCE_SHARE * tol_mm)
     return int(sum(2 * m * (len(s) - 1) + 2 * m for s in along))
 
@@ -213,7 +237,7 @@ def tessellate(system: YarnSystem, tol_mm: float):
     t_fine, bound, max_axis = curvature_bound(system)
     share = TOLERANCE_SHARE
     for _ in range(MAX_REFINEMENTS + 1):
-        m = segments_around(max_axis, share * tol_mm)
+        m = segments_around(max_axis, share * tol_mm, system.section_exponent)
         along = stations(t_fine, bound, system.length, share * tol_mm)
         error = tessellation_error(system, along, m)
         if error <= tol_mm:
@@ -227,7 +251,7 @@ def _meshes(system: YarnSystem, along: list, m: int) -> list:
     phi = 2.0 * np.pi * np.arange(m) / m
     sizes = np.array([len(s) for s in along])
     yarn = np.repeat(np.arange(system.count), sizes)
-    ring, z = _rings(system, yarn, np.concatenate(along), phi, ring_scale(m))  # (stations, m, 3)
+    ring, z = _rings(system, yarn, np.concatenate(along), phi, ring_scale(m, system.section_exponent))  # (stations, m, 3)
     flip = system.name != "warp"  # the x <-> y swap mirrors the frame
     out = []
     start = 0
@@ -263,7 +287,7 @@ def tessellation_error(system: YarnSystem, along: list, m: int) -> float:
         p, _ = _rings(system, np.full(len(tt), k), tt, ph)  # (len(tt), len(ph), 3)
         n = len(s)
         ideal_corner = p[:n, :m + 1]
-        corner, _ = _rings(system, np.full(n, k), s, phi, ring_scale(m))  # mesh vertices (seam repeated)
+        corner, _ = _rings(system, np.full(n, k), s, phi, ring_scale(m, system.section_exponent))  # mesh vertices (seam repeated)
         ideal_around = p[:n, m + 1:]  # ideal points between vertices of a ring
         ideal_along = p[n:, :m]  # ideal points halfway between rings
         ideal_centre = p[n:, m + 1:]  # ideal quad centres

@@ -18,7 +18,10 @@ key                           meaning                                           
 ``Warp Flattening``           width-to-height ratio of a yarn's free span, [1, 20]:  1
                               1 = round (spun yarn); a flat filament or tape yarn
                               is several times wider than high
-``Weft ...``                  the same seven for the weft
+``Warp Section Exponent``     power-ellipse exponent n of the yarn's section,        2
+                              [2, 20]: 2 = ellipse; larger squares its shoulders
+                              (coated, heat-set screen yarns)
+``Weft ...``                  the same eight for the weft
 ``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
 ============================  =====================================================  =======
 
@@ -43,7 +46,7 @@ from dataclasses import dataclass
 
 from weave.draft import Draft
 from weave.errors import InputError
-from weave.section import FILL, FLATTENING
+from weave.section import FILL, FLATTENING, MAX_SECTION_EXPONENT, SECTION_EXPONENT
 from weave.wif_format import NUMBER, PRIVATE_SECTION
 
 
@@ -68,6 +71,11 @@ class YarnSettings:
         Fraction of the room between neighbouring yarn centres that a flattened yarn may
         fill, in (0, 1) (:data:`weave.section.FILL` by default): the gaps of a cloth whose
         yarns are as thick as their spacing or thicker.
+    flattening : float
+        Width-to-height ratio of a flattened yarn's free span, in [1, 20] (:data:`weave.section.FLATTENING`).
+    section_exponent : float
+        Power-ellipse exponent of the yarn's section, in [2, 20] (:data:`weave.section.SECTION_EXPONENT`:
+        2 = ellipse; larger = squarer).
     """
 
     sigma_t_per_mm: float = 4.0
@@ -77,6 +85,7 @@ class YarnSettings:
     correlation_length_mm: float = 1.0
     fill: float = FILL
     flattening: float = FLATTENING
+    section_exponent: float = SECTION_EXPONENT
 
 
 @dataclass(frozen=True)
@@ -97,6 +106,8 @@ _YARN_FIELDS = {
     "correlation_length_mm": ("Correlation Length", lambda v: 0 < v < math.inf, "> 0 (mm)"),
     "fill": ("Fill", lambda v: 0 < v < 1, "in (0, 1)"),
     "flattening": ("Flattening", lambda v: 1 <= v <= 20, "in [1, 20] (width / height)"),
+    "section_exponent": ("Section Exponent", lambda v: 2 <= v <= MAX_SECTION_EXPONENT,
+                         f"in [2, {MAX_SECTION_EXPONENT:g}] (2 = ellipse)"),
 }
 _SEED_MAX = 2 ** 32
 

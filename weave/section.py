@@ -2,13 +2,22 @@
 
 Cross-section model
 -------------------
-A yarn of thickness (diameter) ``d`` has an elliptical cross-section with lateral
-semi-axis ``a`` (in the cloth plane, across the yarn) and vertical semi-axis ``b``
-(along z), both scaled by the local radius factor ``r(t)`` of an uneven yarn:
+A yarn of thickness (diameter) ``d`` has a *power-ellipse* (superellipse, Lamé curve)
+cross-section ``|x / a|^n + |z / b|^n <= 1`` with lateral semi-axis ``a`` (in the cloth
+plane, across the yarn) and vertical semi-axis ``b`` (along z), both scaled by the local
+radius factor ``r(t)`` of an uneven yarn. The exponent ``n`` (:data:`SECTION_EXPONENT`,
+>= 2) is the section's squareness: 2 is the ellipse, larger values square the section's
+shoulders towards a rectangle, as coated and heat-set screen yarns are (the power-ellipse
+sections of textile modellers such as TexGen). Its area is ``kappa(n) a b`` with
+``kappa(n) = 4 Gamma(1 + 1/n)^2 / Gamma(1 + 2/n)`` (pi for the ellipse, 4 for the
+rectangle: :func:`area_factor`). What the shoulders change is how the openness falls
+with incidence: a sight-line tilted by theta past an elliptical edge is blocked by a
+width that grows as theta^2 at first, past a square edge in proportion to tan(theta).
 
-* round (``flatten=False``): ``a = b = r d / 2``;
+* round (``flatten=False``): ``a = b = r d / 2`` for the ellipse, shrunk by
+  ``sqrt(pi / kappa(n))`` for a squarer section so that the area is the round yarn's;
 * flattened (``flatten=True``): a yarn pressed by the crossing system spreads in the
-  cloth plane. The section keeps the area of the round yarn, ``a b = (r d / 2)^2``,
+  cloth plane. The section keeps the area of the round yarn, ``kappa(n) a b = pi (r d / 2)^2``,
   with the free aspect ratio ``a / b = F (1 + (FLATTENING_RATIO - 1) w(t))``, where the
   contact weight ``w`` (:meth:`weave.centerline.CrimpProfile.contact`) is 1 on each
   crossing thread and 0 half-way between two: flattest where the yarns press on each
@@ -38,6 +47,7 @@ depend on how many other yarns the tile has.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,6 +57,10 @@ from scipy.interpolate import CubicSpline
 FLATTENING_RATIO = 1.5
 #: Width-to-height ratio of a yarn's free span (its own shape, ``F``): 1 = round.
 FLATTENING = 1.0
+#: Exponent ``n`` of the power-ellipse section (module docstring): 2 = the ellipse.
+SECTION_EXPONENT = 2.0
+#: Largest exponent a section may have (a rectangle with slightly rounded corners).
+MAX_SECTION_EXPONENT = 20.0
 #: Fraction of the room between neighbouring centres that a flattened yarn may fill.
 FILL = 0.85
 #: Exponent of the smooth minimum that limits a flattened yarn's width.
@@ -64,8 +78,35 @@ def smooth_min(a, b, power: float = SMOOTH_MIN_POWER):
     return (a ** -power + np.asarray(b, dtype=float) ** -power) ** (-1.0 / power)
 
 
+def area_factor(exponent: float = SECTION_EXPONENT) -> float:
+    """``kappa(n)``: a power-ellipse section of semi-axes ``a, b`` has the area ``kappa(n) a b``."""
+    if exponent == 2.0:
+        return math.pi
+    return 4.0 * math.gamma(1.0 + 1.0 / exponent) ** 2 / math.gamma(1.0 + 2.0 / exponent)
+
+
+def half_height(lateral_fraction, exponent: float = SECTION_EXPONENT) -> np.ndarray:
+    """Half-height of the unit section at ``x / a`` (``(1 - |x / a|^n)^(1/n)``; 0 outside ``|x / a| < 1``)."""
+    q = np.asarray(lateral_fraction, dtype=float)
+    if exponent == 2.0:
+        return np.sqrt(np.maximum(1.0 - q * q, 0.0))
+    return np.maximum(1.0 - np.abs(q) ** exponent, 0.0) ** (1.0 / exponent)
+
+
+def outline(phi, exponent: float = SECTION_EXPONENT) -> tuple[np.ndarray, np.ndarray]:
+    """Points of the unit section's boundary at polar angles ``phi``: ``rho (cos phi, sin phi)`` with
+    ``rho = (|cos phi|^n + |sin phi|^n)^(-1/n)`` (the circle for the ellipse). The polar angle, unlike
+    the superellipse's own ``(|cos|^(2/n), |sin|^(2/n))``, moves along the boundary at a bounded,
+    smooth speed, so chords between equal steps of it stay close to the curve."""
+    c, s = np.cos(phi), np.sin(phi)
+    if exponent == 2.0:
+        return c, s
+    rho = (np.abs(c) ** exponent + np.abs(s) ** exponent) ** (-1.0 / exponent)
+    return rho * c, rho * s
+
+
 def semi_axes(thickness_mm, radius_factor, half_room_mm, flatten: bool,
-              contact=1.0, flattening=FLATTENING) -> tuple[np.ndarray, np.ndarray]:
+              contact=1.0, flattening=FLATTENING, exponent=SECTION_EXPONENT) -> tuple[np.ndarray, np.ndarray]:
     """Lateral and vertical semi-axes (mm) of the cross-section (module docstring).
 
     Parameters
@@ -82,8 +123,13 @@ def semi_axes(thickness_mm, radius_factor, half_room_mm, flatten: bool,
         :data:`FLATTENING_RATIO` times ``flattening``; 0 = free: ``flattening`` unless the room is short).
     flattening : float or array, >= 1, default :data:`FLATTENING`
         The free span's width-to-height ratio ``F`` (used when flattened).
+    exponent : float, >= 2, default :data:`SECTION_EXPONENT`
+        The power-ellipse exponent ``n`` (2 = ellipse).
     """
+    # the semi-axes of the round (a = b) section with the round yarn's area: kappa(n) radius^2 = pi (r d / 2)^2
     radius = np.asarray(radius_factor, dtype=float) * 0.5 * np.asarray(thickness_mm, dtype=float)
+    if exponent != 2.0:
+        radius = radius * math.sqrt(math.pi / area_factor(exponent))
     if not flatten:
         return radius, radius
     aspect = np.asarray(flattening, dtype=float) * (1.0 + (FLATTENING_RATIO - 1.0) * np.asarray(contact, dtype=float))

@@ -1,9 +1,10 @@
 """The ideal (analytic) surface of every yarn of one system: centreline height and section size.
 
 A yarn ``k`` of a system is the set of points whose *vertical section* (the plane of
-constant length coordinate ``t``) lies inside the ellipse
+constant length coordinate ``t``) lies inside the power ellipse of exponent ``n``
+(:mod:`weave.section`; ``n = 2``, the default, is the ellipse)
 
-    ((lateral - c_k) / A_k(t))^2 + ((z - Z_k(t)) / B_k(t))^2 <= 1,
+    |(lateral - c_k) / A_k(t)|^n + |(z - Z_k(t)) / B_k(t)|^n <= 1,
 
 with lateral = x, t = y for a warp end and lateral = y, t = x for a pick. ``Z_k(t) =
 amplitude * u_k(t)`` is the crimped centreline (:mod:`weave.centerline`); the semi-axes
@@ -14,7 +15,7 @@ By Cavalieri's principle a yarn then keeps the volume per unit tile length of th
 uncrimped yarn, and its perpendicular thickness is ``2 B cos(beta)`` where the
 centreline climbs at angle ``beta`` (a yarn drawn thinner over its crimp). In exchange
 the surface can never fold onto itself however steep the crimp, every vertical plane
-across a yarn meets it in exactly one ellipse, and the implicit description above is
+across a yarn meets it in exactly one section, and the implicit description above is
 exact: it is what the overlap check and the tessellation error estimate use.
 """
 
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from weave.centerline import CrimpProfile
-from weave.section import FLATTENING, RadiusField, semi_axes
+from weave.section import FLATTENING, SECTION_EXPONENT, RadiusField, semi_axes
 
 
 @dataclass
@@ -51,6 +52,8 @@ class YarnSystem:
         Flattened (True) or round (False) sections.
     flattening : float, >= 1
         Width-to-height ratio of a free span (:data:`weave.section.FLATTENING`; used when flattened).
+    section_exponent : float, >= 2
+        Power-ellipse exponent of the sections (:data:`weave.section.SECTION_EXPONENT`: 2 = ellipse).
     profile : CrimpProfile
         Crimp shape along each yarn.
     amplitude : float, mm
@@ -70,6 +73,7 @@ class YarnSystem:
     amplitude: float = 0.0
     radius: RadiusField | None = None
     flattening: float = FLATTENING
+    section_exponent: float = SECTION_EXPONENT
 
     @property
     def count(self) -> int:
@@ -86,7 +90,7 @@ class YarnSystem:
         yarn = np.asarray(yarn)
         u, du = self.profile.evaluate(yarn, t)
         a, b = semi_axes(self.thickness[yarn], self.radius_factor(yarn, t), self.half_room[yarn], self.flatten,
-                         self.profile.contact(t), self.flattening)
+                         self.profile.contact(t), self.flattening, self.section_exponent)
         return u, du, a, b
 
     def evaluate(self, yarn, t):
@@ -110,15 +114,15 @@ class YarnSystem:
     def max_half_width(self) -> np.ndarray:
         """Per-yarn upper bound of the lateral semi-axis ``A`` over the whole yarn, mm (full contact)."""
         r = np.ones(self.count) if self.radius is None else self.radius.maximum()
-        a, _ = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=1.0, flattening=self.flattening)
+        a, _ = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=1.0, flattening=self.flattening,
+                          exponent=self.section_exponent)
         return a
 
     def max_half_height(self) -> np.ndarray:
         """Per-yarn upper bound of the vertical semi-axis ``B`` over the whole yarn, mm."""
         r = np.ones(self.count) if self.radius is None else self.radius.maximum()
-        if not self.flatten:
-            return 0.5 * self.thickness * r
-        # b = (r d / 2)^2 / a grows with r (a grows more slowly than r) and is largest
+        # Flattened, b = radius^2 / a grows with r (a grows more slowly than r) and is largest
         # where the yarn is free (contact 0, the narrowest section).
-        _, b = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=0.0, flattening=self.flattening)
+        _, b = semi_axes(self.thickness, r, self.half_room, self.flatten, contact=0.0, flattening=self.flattening,
+                          exponent=self.section_exponent)
         return b
