@@ -17,8 +17,9 @@ Draft choices: the Mecho 6216 shade and the Satiné 5500 screen are both roller-
 flat, dense yarns; for both the plain weave (``plain.wif``), the simplest weave with their
 near-symmetric transmission and the class that predicts both best in ``--classes`` (Satiné is sold
 as a basket weave; ``basket_2x2.wif`` fits it worse: README). ``--classes`` asks the data: each
-file calibrated with each weave class (plain, basket, twill, satin: the samples :data:`CLASSES`) under the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a figure
-per pair (``calibrate_<file>_<class>.png``).
+file calibrated with each weave class (plain, basket, twill, satin: the samples :data:`CLASSES`) under
+the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a
+figure per pair (``calibrate_<file>_<class>.png``).
 
 Usage::
 

@@ -219,7 +219,8 @@ def draft_values(draft: Draft) -> dict:
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
     """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
-    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]`` (a parameter ``values`` leaves out keeps the draft's value)."""
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]`` (a parameter ``values`` leaves out
+    keeps the draft's value)."""
     values = {**draft_values(draft), **values}
     private = dict(draft.private)
     for system in ("warp", "weft"):

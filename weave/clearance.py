@@ -6,8 +6,8 @@ reaches further than ``A_i,max`` from ``x_i`` and the pick never further than
 can meet only over the rectangle ``|x - x_i| < A_i,max``, ``|y - y_j| < A_j,max``.
 Over it, at a point ``(x, y)`` the warp fills ``z`` in ``Z_w(y) +- B_w(y) g_w`` with
 ``g_w = (1 - |(x - x_i) / A_w(y)|^n)^(1/n)`` (:func:`weave.section.half_height`; n = 2,
-the ellipse, by default), the pick fills ``Z_f(x) +- B_f(x) g_f`` (:mod:`weave.yarn_model`). With ``sigma = +1`` where the warp is on the face, they are
-apart wherever both are present iff
+the ellipse, by default), the pick fills ``Z_f(x) +- B_f(x) g_f`` (:mod:`weave.yarn_model`).
+With ``sigma = +1`` where the warp is on the face, they are apart wherever both are present iff
 
     gap = sigma (Z_w - Z_f) - (B_w g_w + B_f g_f) >= 0.
 

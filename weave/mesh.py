@@ -21,8 +21,9 @@ two one-dimensional bounds do not see):
   stretch gets no stations at all and an even uncrimped yarn just its two end sections.
 
 Area-preserving rings: the ``M`` vertices of a section sit at ``k(M) = sqrt(2 pi / (M sin(2 pi /
-M)))`` times the ellipse's semi-axes (:func:`ring_scale`; for a power ellipse the ratio of the
-areas of the unit section and its polygon), so that the polygon has the section's area (a polygon inscribed in the ellipse has less: at 1 % of the yarn's thickness
+M)))`` times the ellipse's semi-axes (:func:`ring_scale`; for a power ellipse the square root of
+the ratio of the areas of the unit section and its polygon), so that the polygon has the
+section's area (a polygon inscribed in the ellipse has less: at 1 % of the yarn's thickness
 its yarns would be about 1.2 % thinner in cross-section, which opens the gaps and moves the
 sweep by more than its error; bench/bench_tolerance.py). Vertices then lie about 2/3 of a
 chord's sagitta outside the ideal surface and chord midpoints 1/3 inside it: the
@@ -251,7 +252,8 @@ def _meshes(system: YarnSystem, along: list, m: int) -> list:
     phi = 2.0 * np.pi * np.arange(m) / m
     sizes = np.array([len(s) for s in along])
     yarn = np.repeat(np.arange(system.count), sizes)
-    ring, z = _rings(system, yarn, np.concatenate(along), phi, ring_scale(m, system.section_exponent))  # (stations, m, 3)
+    # (stations, m, 3)
+    ring, z = _rings(system, yarn, np.concatenate(along), phi, ring_scale(m, system.section_exponent))
     flip = system.name != "warp"  # the x <-> y swap mirrors the frame
     out = []
     start = 0
@@ -287,7 +289,8 @@ def tessellation_error(system: YarnSystem, along: list, m: int) -> float:
         p, _ = _rings(system, np.full(len(tt), k), tt, ph)  # (len(tt), len(ph), 3)
         n = len(s)
         ideal_corner = p[:n, :m + 1]
-        corner, _ = _rings(system, np.full(n, k), s, phi, ring_scale(m, system.section_exponent))  # mesh vertices (seam repeated)
+        # mesh vertices (seam repeated)
+        corner, _ = _rings(system, np.full(n, k), s, phi, ring_scale(m, system.section_exponent))
         ideal_around = p[:n, m + 1:]  # ideal points between vertices of a ring
         ideal_along = p[n:, :m]  # ideal points halfway between rings
         ideal_centre = p[n:, m + 1:]  # ideal quad centres
