@@ -28,6 +28,7 @@ def commands(out: Path, quick: bool) -> list:
         ("mesh tolerance against the sweep", ["bench_tolerance.py", "--csv", str(out / "bench_tolerance.csv")]),
         ("real drafts, weave-sim run's pipeline", ["bench_real_drafts.py", "--cli", "--out", str(out)]),
         ("calibration to measured fabrics", ["bench_calibrate.py", "--out", str(out)]),
+        ("openness of the calibrated twins by incidence", ["bench_openness.py", "--results", str(out)]),
         ("speed against accuracy", ["bench_speed_accuracy.py", "--out", str(out), *q]),
         ("fitting", ["bench_fit.py", str(out), *q]),
         ("curtain render", ["bench_render.py", "--out", str(out)]),
