@@ -204,17 +204,23 @@ def render_swatch(output, transmission=None, reflection=None, *, fabric=None,
 
     register()
     result = SwatchResult(footprint_mm=footprint_mm(distance_m, width))
-    prepared, tile_mm = None, None
+    tile_mm = None
     if fabric is not None:
-        from sim.pipeline import prepare_fabric
+        from weave.geometry import draft_tile_arguments
+        from weave.wif import read_wif
 
-        prepared = prepare_fabric(fabric, optics=optics, variant=mi.variant())
-        tile_mm = float(max(prepared.tile.period))
+        fabric = read_wif(fabric) if isinstance(fabric, (str, Path)) else fabric
+        # the tile's period (the minimal repeat's spacings) without building it: the model path needs no yarns
+        repeat = draft_tile_arguments(fabric)
+        tile_mm = float(max(np.sum(repeat["warp_spacing_mm"]), np.sum(repeat["weft_spacing_mm"])))
         result.tiles_per_pixel = result.footprint_mm / tile_mm
     result.level, result.reason = choose_level(result.footprint_mm, tile_mm, close_up)
     light, camera = direction(elevation, azimuth), direction(*SWATCH_CAMERA, back=True)
     spec = plugin_spec(transmission, reflection)
     if result.level == "yarns":
+        from sim.pipeline import prepare_fabric
+
+        prepared = prepare_fabric(fabric, optics=optics, variant=mi.variant())
         # an rgb variant's prepared fabric carries the draft's per-thread colours
         albedo = prepared.channel_albedo if is_colour_fit(transmission) else None
         scene_dict, result.triangles = yarn_scene(mi, prepared.tile, prepared.optics, light, camera, width, height,

@@ -117,6 +117,26 @@ def auto_fit(tmp_path_factory):
     return write_params(tmp_path_factory.mktemp("swatch_fit"), "two-lobe")
 
 
+def test04b_the_model_path_builds_no_tile(mi, tmp_path, auto_fit, monkeypatch):
+    """Where the fitted model suffices, the draft sizes the footprint by its repeat's spacings (the
+    built tile's period, here checked against one) and neither the tile nor the tracer scene is built."""
+    import sim.pipeline
+    from render.swatch import footprint_mm, render_swatch
+    from weave.geometry import tile_from_draft
+    from weave.wif import read_wif
+
+    period = float(max(tile_from_draft(read_wif(PLAIN)).period))
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the model path prepared the fabric")
+
+    monkeypatch.setattr(sim.pipeline, "prepare_fabric", refuse)
+    far = render_swatch(tmp_path / "far.png", auto_fit, fabric=PLAIN, distance_m=2.0, close_up=True,
+                        resolution=(32, 24), spp=2, variant=mi.variant())
+    assert far.level == "model"
+    assert far.tiles_per_pixel == pytest.approx(footprint_mm(2.0, 32) / period, rel=1e-12)
+
+
 @pytest.mark.parametrize("extra, message", [
     (["--frames", "3"], "still"),
     (["--distance", "-1"], "--distance"),

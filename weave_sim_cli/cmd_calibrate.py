@@ -29,7 +29,7 @@ def register(subparsers) -> None:
     defaults = CalibrationSettings()
     p = subparsers.add_parser("calibrate", help="fit a draft's yarns to a measured fabric (Klems XML or sweep CSV)",
                               description="Fit the yarn parameters of a draft (cover of each system, sigma_t, "
-                                          "albedo, g; optionally the fill and the flattening) with nlopt so that "
+                                          "albedo, g; optionally the fill, the flattening and the section exponent) with nlopt so that "
                                           "its simulation at the measured configurations matches the measurement, "
                                           "and predict the held-out incidences and the reflection.",
                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
