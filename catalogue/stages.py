@@ -155,12 +155,9 @@ def _fit(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
     sweep = inputs["sweep"] / "sweep.csv"
     result = fit.fit_sweep(sweep, model=settings.model, workers=1)  # one process: the same bytes on any worker
     params = folder / "params.json"
-    result.write(params)
     # The PARAMS.json names its sweep as "sweep.csv", beside it (with its sidecar): the same bytes
     # in every site, and a download that keeps working where it is saved.
-    doc = json.loads(params.read_text())
-    doc["source"]["file"] = "sweep.csv"
-    params.write_text(json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n")
+    result.write(params, source_file="sweep.csv")
     for name in ("sweep.csv", "sweep.json"):
         link_or_copy(inputs["sweep"] / name, folder / name)
     data = load_sweep(sweep, side="T")

@@ -161,6 +161,12 @@ class FitResult(FittedModel):
             doc["channels"] = self.channels
         return doc
 
-    def write(self, path) -> None:
-        """Write :meth:`to_dict` as indented JSON (PARAMS.json) to ``path``, whole or not at all."""
-        write_text(path, json.dumps(self.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
+    def write(self, path, source_file: str | None = None) -> None:
+        """Write :meth:`to_dict` as indented JSON (PARAMS.json) to ``path``, whole or not at all.
+
+        ``source_file`` replaces the sweep's path in ``source.file`` (a PARAMS.json published beside
+        a copy of its sweep names that copy)."""
+        doc = self.to_dict()
+        if source_file is not None:
+            doc["source"]["file"] = source_file
+        write_text(path, json.dumps(doc, indent=2, ensure_ascii=False, allow_nan=False) + "\n")

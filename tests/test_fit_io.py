@@ -176,6 +176,10 @@ def test_public_fit_sweep_reads_a_path_and_reports_a_readable_status(sweep_csv, 
     from_path.write(out)
     record = json.loads(out.read_text())["fit"]
     assert (record["success"], record["status"]) == (True, from_path.status) and "result_code" not in record
+    # published beside a copy of its sweep, the record names that copy; the sweep's digest stays
+    from_path.write(out, source_file="sweep.csv")
+    source = json.loads(out.read_text())["source"]
+    assert source == {"file": "sweep.csv", "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
     reflection = fit.fit_sweep(path, model="reflect-lobe", side="R", starts=3)
     assert reflection.side == "R" and reflection.values.keys() == {"A_l", "A_r", "g_r"}
 
