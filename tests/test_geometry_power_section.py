@@ -73,7 +73,7 @@ def test05_straight_yarns_cast_the_analytic_shadow(mi, n):
     across the warp, is (1 - 2 w / p)(1 - 2 a / p) with the warp's shadow half-width
     w = (a^m + (b tan theta)^m)^(1/m), m = n / (n - 1) (the section's support function), the
     weft's shadow (along its length) unchanged. The mesh tolerance (0.05 % of the thickness) and the
-    lattice (about 1/N) are far below the 0.5 % allowed (measured: 0.03-0.2 %)."""
+    lattice (about 1/N) are far below the 0.5 % allowed (measured: 0.01-0.08 % for n = 2, 0.03-0.21 % for n = 6)."""
     from sim.ballistic import ballistic_transmittance
     from sim.optics import YarnOptics
     from sim.scene import build_scene
