@@ -49,9 +49,12 @@ def openness(measured: Path, twin_wif: Path, incidence_max_deg: float = 50.0) ->
 def plot(tables: dict, path: Path) -> None:
     import matplotlib
 
+    from twin.calibrate import CalibrationSettings
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    train_max_deg = CalibrationSettings().train_max_deg  # bench_calibrate's, the default
     fig, axes = plt.subplots(2, len(tables), figsize=(5.2 * len(tables), 7.6), squeeze=False)
     for col, (name, t) in enumerate(tables.items()):
         ax = axes[0, col]
@@ -61,7 +64,7 @@ def plot(tables: dict, path: Path) -> None:
                                   ("twin_gaps", "bs", "twin, gaps only (opaque yarns)")):
             ax.plot(t["incidence_deg"] + (0 if key == "measured" else 0.8 if key == "twin" else -0.8),
                     t[key] / scale, style, ms=3.5, alpha=0.6, label=label)
-        ax.axvspan(-2, 31, color="0.92", zorder=0, label="training incidences")
+        ax.axvspan(-2, train_max_deg + 1, color="0.92", zorder=0, label="training incidences")
         ax.set(xlabel="incidence, degrees", ylabel="T_b / measured T_b at normal incidence", title=name)
         ax.legend(fontsize=8)
         ax = axes[1, col]

@@ -161,9 +161,10 @@ class CalibrationSettings:
     hold_geometry : bool
         After the geometry stage, the design and the searches move the optics only (σ_t, albedo,
         g), at the gap geometries it carried on (:data:`GEOMETRY_CARRIED`); the refinement frees
-        every parameter. Otherwise they span the whole box. Held, the twin keeps the openness the straight-through points fix, and the
-        optics fit the scattered light: free, the search trades the gaps against the optics (denser
-        gaps, darker yarns) for a closer scattered profile on the training lights, a twin whose
+        every parameter. Otherwise they span the whole box. Held, the twin keeps the openness the
+        straight-through points fix, and the optics fit the scattered light: free, the search trades
+        the gaps against the optics (denser gaps, darker yarns) for a closer scattered profile on the
+        training lights, a twin whose
         transmission falls too fast at the held-out incidences and whose reflection is far too low
         (bench/bench_calibrate.py).
     nee_cameras : int
@@ -697,8 +698,9 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     notes = [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
              f"while searching, {len(lights)} of the {train.size} training lights are simulated "
              "(the normal and up to 4 azimuths per training ring: search.lights)",
-             "a patch's scattered value is the mean over a few directions across it (twin.measurement.CAMERA_QUADRATURE); "
-             "the ballistic part is the patch-averaged delta T_b / projected solid angle" if measurement.kind == "klems"
+             "a patch's scattered value is the mean over a few directions across it "
+             "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
+             "T_b / projected solid angle" if measurement.kind == "klems"
              else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
     table = _table(measurement, final)
     return CalibrationResult(draft=calibrated_draft(draft, values), values=values, free=free, stderr=stderr,
