@@ -110,3 +110,16 @@ def test_bad_input_writes_nothing(capsys, tmp_path, shared_data, argv):
     code, out, err = run(capsys, *argv)
     assert code == 2 and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("line", ["Fuzz G=1.3", "Weft Fill=1.5"])
+def test_run_stops_on_a_bad_private_section_before_writing(capsys, tmp_path, line):
+    """info only notes a bad [PRIVATE WEAVE-SIM] value; run must stop on it before making its folder."""
+    source = (SAMPLES / "plain.wif").read_text()
+    bad = tmp_path / "in" / "bad.wif"
+    bad.parent.mkdir()
+    bad.write_text(source.rstrip() + f"\n\n[PRIVATE WEAVE-SIM]\n{line}\n" if "[PRIVATE WEAVE-SIM]" not in source
+                   else source.replace("[PRIVATE WEAVE-SIM]", f"[PRIVATE WEAVE-SIM]\n{line}"))
+    code, out, err = run(capsys, "run", bad, "-o", tmp_path / "out")
+    assert code == 2 and err.count("\n") == 1 and line.split("=")[0] in err and "line" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in"]

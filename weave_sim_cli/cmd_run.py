@@ -16,7 +16,9 @@ Stages, each the same code as its own subcommand (so they cannot drift apart):
 
 The stages run in one process and build the draft's tile and tracer scene once
 (:func:`weave.last_build.reusing`). Every file is written whole or not at all; a failing
-stage stops the run with its own message and exit status, leaving the earlier stages' files in place.
+stage stops the run with its own message and exit status, leaving the earlier stages' files in place;
+a draft that cannot be read, or whose ``[PRIVATE WEAVE-SIM]`` section is bad, stops it before the
+output folder is made.
 """
 
 from __future__ import annotations
@@ -111,6 +113,11 @@ def run(args) -> int:
         status = info.func(info)  # reads the draft: a malformed one stops here, before the folder exists
     if status:
         return status
+    # info reports a bad [PRIVATE WEAVE-SIM] section as a note; every later stage would stop on it
+    from weave.private_settings import settings
+    from weave.wif import read_wif
+
+    settings(read_wif(fabric))  # so it stops here too, before the folder exists
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "info.json", buffer.getvalue())
     stages = stage_arguments(fabric, out, args)
