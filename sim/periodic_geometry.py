@@ -2,7 +2,8 @@
 
 A segment starts at a point inside the central tile ``[0, Lx] × [0, Ly]`` and ends at
 the first of: a yarn surface, the escape planes just outside the cloth
-(``z_range`` widened by a small margin) or the edge of the replicated region of
+(``z_range`` widened by a small margin; with fuzz, whose layers already keep the yarns off them,
+by a few ulps only) or the edge of the replicated region of
 :class:`sim.scene.TracerScene` (with one tile, the default, the tile's own edges). End
 points are wrapped back into the central tile by modulo, which keeps every lateral
 coordinate in [0, L] (no signed distances that could turn into a negative optical depth),
@@ -81,6 +82,10 @@ class PeriodicGeometry:
         # lateral size, so that a very thick slab does not put them far above its surface, where
         # grazing escapes would wrap for ever), and at least a few ulps of the coordinate there.
         z_margin = 1e-4 * max(min(z1 - z0, max(lx, ly)), min(lx, ly))
+        if getattr(scene, "fuzz", None) is not None:
+            # the z range already ends a fuzz layer beyond the yarns, and the margin would be fuzz too
+            # (its optical depth added to every path): only the ulps
+            z_margin = 0.0
         self.z_bot = z0 - max(z_margin, 64 * eps32 * abs(z0))
         self.z_top = z1 + max(z_margin, 64 * eps32 * abs(z1))
         extent = max(abs(self.lo[0]), abs(self.lo[1]), self.hi[0], self.hi[1], 1.0)
@@ -123,7 +128,7 @@ class PeriodicGeometry:
         from weave.errors import InputError
 
         sigma = np.asarray(self.sigma_t.numpy(), dtype=float)[: self.empty]
-        if not sigma.size:
+        if not sigma.size or sigma.max() <= 0.0:  # transparent yarns skip nothing
             return
         k = int(np.argmax(sigma))
         system, thread = self.scene.media[k]

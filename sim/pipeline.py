@@ -21,7 +21,7 @@ from sim.budget import DEFAULT_MEMORY_BUDGET_GB
 from sim.budget import plan as memory_plan
 from sim.colour import CHANNELS, COLOUR_METHOD, tile_channel_albedos
 from sim.instrument import Instrument
-from sim.optics import YarnOptics, optics_from_settings
+from sim.optics import YarnOptics, fuzz_from_settings, optics_from_settings
 from sim.presets import Preset, load_preset
 from sim.sweep import (DEFAULT_LIGHTS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
                        resumable_state, simulate_sweep, sweep_settings)
@@ -205,7 +205,7 @@ class PreparedFabric:
         h = hashlib.blake2b(digest_size=16)
         tile = self.tile
         h.update(json.dumps({"optics": {s: dataclasses.asdict(o) for s, o in sorted(self.optics.items())},
-                             "settings": dataclasses.asdict(self.settings), "variant": self.variant,
+                             "settings": _settings_record(self.settings), "variant": self.variant,
                              "period": [float(v) for v in tile.period], "z_range": [float(v) for v in tile.z_range],
                              "tolerance_mm": float(tile.tolerance_mm)}, sort_keys=True, default=str).encode())
         if self.channel_albedo is not None:  # only then: monochrome fingerprints stay what they were
@@ -225,7 +225,7 @@ class PreparedFabric:
                              FABRIC_OPTICAL_DEPTH: mean_optical_depth(self.draft, self.optics),
                              "defaults": self.defaults},
             "parameters": {"optics": {s: dataclasses.asdict(o) for s, o in self.optics.items()},
-                           "settings": dataclasses.asdict(self.settings),
+                           "settings": _settings_record(self.settings),
                            "tile": {"period_mm": [float(v) for v in tile.period],
                                     "z_range_mm": [float(v) for v in tile.z_range],
                                     "triangles": tile.triangle_count, "tolerance_mm": float(tile.tolerance_mm)}},
@@ -233,6 +233,15 @@ class PreparedFabric:
             **({} if self.channel_albedo is None else {SIDECAR_COLOUR: {
                 "channels": list(CHANNELS), "method": COLOUR_METHOD, "albedo": _channel_record(self.channel_albedo)}}),
         }
+
+
+def _settings_record(config: WeaveSimSettings) -> dict:
+    """The settings as a dict, without the fuzz where there is none (so that fuzz-free fabrics keep
+    the fingerprints and sidecars they had before the fuzz existed)."""
+    record = dataclasses.asdict(config)
+    if fuzz_from_settings(config) is None:
+        record.pop("fuzz")
+    return record
 
 
 def _channel_record(channel_albedo: dict) -> dict:
@@ -318,9 +327,11 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
                       limit_note=memory.note)
     tile_arguments = draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **limits)
     yarn_optics = optics_from_settings(config)
+    fuzz = fuzz_from_settings(config)
     colour = variant.endswith("_rgb")  # the variant is the setting: RGB variants trace the draft's colours
     key = digest(tile_arguments, {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant,
-                 *((draft.warp_colors, draft.weft_colors) if colour else ()))
+                 *((draft.warp_colors, draft.weft_colors) if colour else ()),
+                 *(() if fuzz is None else (dataclasses.asdict(fuzz),)))
     cached = _LAST_SCENE.get(key)  # drops a different fabric's scene before this one is built
     if cached is not None:
         tile, scene, channel_albedo = cached
@@ -331,7 +342,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         timings["geometry"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         channel_albedo = tile_channel_albedos(draft, tile, yarn_optics) if colour else None
-        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo)
+        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo, fuzz=fuzz)
         timings["scene"] = time.perf_counter() - t0
         _LAST_SCENE.put(key, (tile, scene, channel_albedo))
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,

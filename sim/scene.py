@@ -28,6 +28,13 @@ group's). Each triangle carries the index of its yarn's medium
 ``dot(d, n) > 0`` leaves that medium, with ``dot(d, n) < 0`` it enters it. Index
 ``TracerScene.empty`` (the last table entry, σ_t = 0) is the empty space between yarns.
 Boundaries are index-matched (no refraction, no Fresnel reflection).
+
+Fuzz
+----
+A cloth with fibre fuzz (:class:`sim.optics.Fuzz`) gives that last entry the fuzz's medium, and
+its z range reaches the fuzz height beyond the yarns on each face: the space between the yarns
+and a layer over both faces are then one dilute medium. Everything that walks or casts rays
+(:mod:`sim.periodic_geometry`) reads the scene's z range, so the layers need no faces of their own.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.optics import YarnOptics
+from sim.optics import Fuzz, YarnOptics
 from weave.errors import InputError
 from weave.tile import Tile
 
@@ -54,19 +61,23 @@ class TracerScene:
     face_normal : mitsuba.Vector3f, (F,)
         Outward unit normal of each triangle.
     sigma_t, albedo, g : mitsuba.Float, (M + 1,)
-        Medium tables (1/mm, -, -); entry ``M`` (= :attr:`empty`) is the empty gap. With
+        Medium tables (1/mm, -, -); entry ``M`` (= :attr:`empty`) is the empty gap (the fuzz's medium
+        where there is :attr:`fuzz`). With
         colour channels, ``albedo`` is the largest channel's (the walk's reference weight).
     media : list of (str, int)
         ``(system, thread)`` of medium ``k``.
     period : (2,) float, mm
         Lateral tile period.
     z_range : (2,) float, mm
-        Back and front faces of the cloth.
+        Back and front faces of the cloth: the yarns' (the tile's), widened on both sides by the
+        fuzz height where there is fuzz.
     replicas : int
         Odd number of tile copies per lateral axis in :attr:`mi_scene` (1: the tile alone).
     albedo_channels : tuple of mitsuba.Float, (M + 1,) each, or None
         Per colour channel (:data:`sim.colour.CHANNELS`) albedo tables: the tracer then carries
         one weight per channel on each walk (:func:`sim.tracer.trace`); None: one albedo.
+    fuzz : sim.optics.Fuzz or None
+        The fibre fuzz between and over the yarns (module docstring); None: empty gaps.
     """
 
     mi_scene: object
@@ -80,6 +91,7 @@ class TracerScene:
     z_range: np.ndarray
     replicas: int
     albedo_channels: tuple | None = None
+    fuzz: Fuzz | None = None
 
     @property
     def empty(self) -> int:
@@ -92,16 +104,32 @@ class TracerScene:
         return 1 if self.albedo_channels is None else len(self.albedo_channels)
 
     def with_optics(self, optics: dict, per_thread: dict | None = None,
-                    channel_albedo: dict | None = None) -> "TracerScene":
+                    channel_albedo: dict | None = None, fuzz: Fuzz | None = None) -> "TracerScene":
         """The same geometry (and Mitsuba scene, so no new kernel) with other media
-        (``channel_albedo``: as in :func:`build_scene`)."""
-        sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread)
-        albedo, channels = _channel_tables(self.media, albedo, channel_albedo)
-        return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels)
+        (``channel_albedo`` and ``fuzz``: as in :func:`build_scene`; the z range follows the fuzz)."""
+        fuzz = _checked_fuzz(fuzz)
+        sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread, fuzz)
+        albedo, channels = _channel_tables(self.media, albedo, channel_albedo, fuzz)
+        yarns = np.asarray(self.z_range, dtype=float) + _margin(self.fuzz) * np.array([1.0, -1.0])
+        return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels, fuzz=fuzz,
+                       z_range=yarns + _margin(fuzz) * np.array([-1.0, 1.0]))
 
 
-def _medium_tables(media, optics, per_thread):
-    """Dr.Jit tables (σ_t, albedo, g) of the media plus the empty entry."""
+def _checked_fuzz(fuzz):
+    """``fuzz`` if it is a :class:`Fuzz` with fuzz in it, None for None or a fuzz-free one."""
+    if fuzz is None:
+        return None
+    if not isinstance(fuzz, Fuzz):
+        raise InputError(f"fuzz must be a sim.optics.Fuzz, got {type(fuzz).__name__}", section="optics")
+    return fuzz if fuzz.present else None
+
+
+def _margin(fuzz) -> float:
+    return 0.0 if fuzz is None else fuzz.margin_mm
+
+
+def _medium_tables(media, optics, per_thread, fuzz=None):
+    """Dr.Jit tables (σ_t, albedo, g) of the media plus the empty entry (the fuzz's medium, if any)."""
     import mitsuba as mi
 
     per_thread = per_thread or {}
@@ -114,15 +142,16 @@ def _medium_tables(media, optics, per_thread):
             raise InputError(f"optics for {system} {thread} must be a YarnOptics, got {type(o).__name__}",
                              section="optics")
         rows.append((o.sigma_t_per_mm, o.albedo, o.g))
-    rows.append((0.0, 0.0, 0.0))  # the empty gap
+    rows.append((0.0, 0.0, 0.0) if fuzz is None else (fuzz.sigma_t_per_mm, fuzz.albedo, fuzz.g))  # the gap
     table = np.asarray(rows, dtype=np.float32)
     # Evaluated arrays (data, not literals baked into the kernel): new optics reuse compiled kernels.
     return tuple(mi.Float(np.ascontiguousarray(table[:, k])) for k in range(3))
 
 
-def _channel_tables(media, albedo, channel_albedo):
+def _channel_tables(media, albedo, channel_albedo, fuzz=None):
     """``(reference albedo table, per-channel tables or None)`` from ``channel_albedo``, a dict
-    (system, thread) -> (K,) albedos (every medium needs one): the reference is their maximum."""
+    (system, thread) -> (K,) albedos (every medium needs one): the reference is their maximum.
+    The fuzz (if any) has its one albedo in every channel (a grey haze)."""
     import mitsuba as mi
 
     if not channel_albedo:
@@ -133,7 +162,8 @@ def _channel_tables(media, albedo, channel_albedo):
         if a is None:
             raise InputError(f"no channel albedos for the {key[0]} thread {key[1]}", section="colour")
         rows.append(np.asarray(a, dtype=float))
-    table = np.asarray(rows + [np.zeros_like(rows[0])], dtype=np.float32)  # the empty gap
+    gap = np.zeros_like(rows[0]) if fuzz is None else np.full_like(rows[0], fuzz.albedo)
+    table = np.asarray(rows + [gap], dtype=np.float32)  # the gap
     if table.ndim != 2 or not np.all((table >= 0) & (table <= 1)):
         raise InputError("channel albedos must be equal-length lists of numbers in [0, 1]", section="colour")
     reference = mi.Float(np.ascontiguousarray(table.max(axis=1)))
@@ -178,7 +208,7 @@ def _reaches_past_edges(tile: Tile) -> bool:
 
 
 def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 1,
-                instanced: bool = True, channel_albedo: dict | None = None) -> TracerScene:
+                instanced: bool = True, channel_albedo: dict | None = None, fuzz: Fuzz | None = None) -> TracerScene:
     """Build the tracer scene of a periodic tile.
 
     Parameters
@@ -198,6 +228,9 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     channel_albedo : dict of (str, int) -> (K,) float, optional
         Per-channel albedos of every thread (colour: :func:`sim.colour.channel_albedos`); they
         replace the optics' albedo, and the tracer tallies K channels.
+    fuzz : sim.optics.Fuzz, optional
+        Fibre fuzz between the yarns and over both faces (module docstring); None or one with
+        σ_t = 0: the gaps are empty and the z range is the tile's.
 
     Returns
     -------
@@ -223,8 +256,9 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     if not z_range[1] > z_range[0]:
         raise InputError(f"tile z_range must be increasing, got {z_range}", section="scene")
     media = [(y.system, int(y.thread)) for y in tile.yarns]
-    sigma_t, albedo, g = _medium_tables(media, optics, per_thread)
-    albedo, albedo_channels = _channel_tables(media, albedo, channel_albedo)
+    fuzz = _checked_fuzz(fuzz)
+    sigma_t, albedo, g = _medium_tables(media, optics, per_thread, fuzz)
+    albedo, albedo_channels = _channel_tables(media, albedo, channel_albedo, fuzz)
 
     if replicas == 1 and _reaches_past_edges(tile):
         replicas = 3
@@ -254,5 +288,6 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
         mi_scene = mi.load_dict({"type": "scene", "yarns": mesh})
     face_normal = dirs_to_vector3f(normals)
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
-                       sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period, z_range=z_range,
-                       replicas=replicas, albedo_channels=albedo_channels)
+                       sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period,
+                       z_range=z_range + _margin(fuzz) * np.array([-1.0, 1.0]), replicas=replicas,
+                       albedo_channels=albedo_channels, fuzz=fuzz)

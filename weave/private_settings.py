@@ -22,6 +22,13 @@ key                           meaning                                           
                               [2, 20]: 2 = ellipse; larger squares its shoulders
                               (coated, heat-set screen yarns)
 ``Weft ...``                  the same eight for the weft
+``Fuzz Sigma_t``              extinction coefficient of the cloth's fibre fuzz       0
+                              (hairiness: loose fibres between the yarns and over
+                              both faces), 1/mm (>= 0; 0 = no fuzz)
+``Fuzz Height``               how far the fuzz layer reaches beyond the yarns on     0
+                              each face, mm (>= 0)
+``Fuzz Albedo``               the fuzz's single-scattering albedo, [0, 1]            0.9
+``Fuzz G``                    the fuzz's Henyey–Greenstein asymmetry, (-1, 1)        0
 ``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
 ============================  =====================================================  =======
 
@@ -89,12 +96,37 @@ class YarnSettings:
 
 
 @dataclass(frozen=True)
+class FuzzSettings:
+    """The cloth's fibre fuzz (hairiness): a dilute medium of loose fibres that fills the space
+    between the yarns and reaches ``height_mm`` beyond the yarns' envelope on each face
+    (:class:`sim.optics.Fuzz`).
+
+    Attributes
+    ----------
+    sigma_t_per_mm : float
+        Extinction coefficient, 1/mm, >= 0 (0, the default: no fuzz, the gaps are empty).
+    height_mm : float
+        Height of the layer over each face beyond the yarns, mm, >= 0.
+    albedo : float
+        Single-scattering albedo, in [0, 1].
+    g : float
+        Henyey–Greenstein asymmetry, in (-1, 1).
+    """
+
+    sigma_t_per_mm: float = 0.0
+    height_mm: float = 0.0
+    albedo: float = 0.9
+    g: float = 0.0
+
+
+@dataclass(frozen=True)
 class WeaveSimSettings:
-    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings` and the seed."""
+    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings`, the fuzz and the seed."""
 
     warp: YarnSettings = YarnSettings()
     weft: YarnSettings = YarnSettings()
     seed: int = 0
+    fuzz: FuzzSettings = FuzzSettings()
 
 
 #: YarnSettings field -> (key suffix as written, test, allowed range in words).
@@ -109,11 +141,20 @@ _YARN_FIELDS = {
     "section_exponent": ("Section Exponent", lambda v: 2 <= v <= MAX_SECTION_EXPONENT,
                          f"in [2, {MAX_SECTION_EXPONENT:g}] (2 = ellipse)"),
 }
+#: FuzzSettings field -> (key suffix as written, test, allowed range in words).
+_FUZZ_FIELDS = {
+    "sigma_t_per_mm": ("Sigma_t", lambda v: 0 <= v < math.inf, ">= 0 (1/mm; 0 = no fuzz)"),
+    "height_mm": ("Height", lambda v: 0 <= v < math.inf, ">= 0 (mm)"),
+    "albedo": ("Albedo", lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "g": ("G", lambda v: -1 < v < 1, "in (-1, 1)"),
+}
+#: The sections' groups of keys: group -> its fields (the seed stands alone).
+_GROUPS = {"warp": _YARN_FIELDS, "weft": _YARN_FIELDS, "fuzz": _FUZZ_FIELDS}
 _SEED_MAX = 2 ** 32
 
-#: lower-cased key -> (system or None, field) for every key the section knows.
-_KEYS = {f"{system} {suffix.lower()}": (system, name)
-         for system in ("warp", "weft") for name, (suffix, _, _) in _YARN_FIELDS.items()}
+#: lower-cased key -> (group or None, field) for every key the section knows.
+_KEYS = {f"{group} {suffix.lower()}": (group, name)
+         for group, fields in _GROUPS.items() for name, (suffix, _, _) in fields.items()}
 _KEYS["seed"] = (None, "seed")
 
 
@@ -122,8 +163,8 @@ def display_key(key: str) -> str:
     if key == "seed":
         return "Seed"
     if key in _KEYS:
-        system, name = _KEYS[key]
-        return f"{system.capitalize()} {_YARN_FIELDS[name][0]}"
+        group, name = _KEYS[key]
+        return f"{group.capitalize()} {_GROUPS[group][name][0]}"
     return key
 
 
@@ -136,20 +177,21 @@ def settings(draft: Draft) -> WeaveSimSettings:
         Naming the file, the section ``PRIVATE WEAVE-SIM``, the line and the allowed range.
         Unknown keys only warn (a newer weave-sim may know them).
     """
-    values: dict = {"warp": {}, "weft": {}}
+    values: dict = {group: {} for group in _GROUPS}
     seed = 0
     for key, (text, line) in draft.private.items():
         if key not in _KEYS:
             warnings.warn(str(InputError(f"unknown key {key!r} ignored (known: {', '.join(map(display_key, _KEYS))})",
                                          file=draft.source, section=PRIVATE_SECTION, line=line)), stacklevel=2)
             continue
-        system, name = _KEYS[key]
+        group, name = _KEYS[key]
         where = {"file": draft.source, "section": PRIVATE_SECTION, "line": line}
-        if system is None:
+        if group is None:
             seed = _seed(text, display_key(key), where)
         else:
-            values[system][name] = _number(text, display_key(key), where)
-    result = WeaveSimSettings(warp=YarnSettings(**values["warp"]), weft=YarnSettings(**values["weft"]), seed=seed)
+            values[group][name] = _number(text, display_key(key), where)
+    result = WeaveSimSettings(warp=YarnSettings(**values["warp"]), weft=YarnSettings(**values["weft"]), seed=seed,
+                              fuzz=FuzzSettings(**values["fuzz"]))
     return validated(result, file=draft.source, lines={k: v[1] for k, v in draft.private.items()})
 
 
@@ -159,12 +201,12 @@ def validated(value: WeaveSimSettings, file: str | None = None, lines: dict | No
     ``lines`` maps lower-cased keys to the line they came from, for the message.
     """
     lines = lines or {}
-    for system in ("warp", "weft"):
-        yarn = getattr(value, system)
-        for name, (suffix, ok, allowed) in _YARN_FIELDS.items():
-            number = getattr(yarn, name)
+    for group, fields in _GROUPS.items():
+        part = getattr(value, group)
+        for name, (suffix, ok, allowed) in fields.items():
+            number = getattr(part, name)
             if not ok(number):
-                key = f"{system} {suffix.lower()}"
+                key = f"{group} {suffix.lower()}"
                 raise InputError(f"{display_key(key)}={number!r} must be {allowed}", file=file,
                                  section=PRIVATE_SECTION if key in lines else None, line=lines.get(key))
     if not (isinstance(value.seed, int) and 0 <= value.seed < _SEED_MAX):
@@ -174,7 +216,8 @@ def validated(value: WeaveSimSettings, file: str | None = None, lines: dict | No
 
 
 def override(value: WeaveSimSettings, system: str, **fields) -> WeaveSimSettings:
-    """``value`` with some fields of one system replaced (None = keep), validated.
+    """``value`` with some fields of one system (``"warp"``, ``"weft"``) or of the ``"fuzz"`` replaced
+    (None = keep), validated.
 
     Examples
     --------

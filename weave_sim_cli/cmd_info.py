@@ -62,6 +62,10 @@ def optics_lines(doc: dict) -> list:
     depth = defaults["optical_depth"]
     lines = [f"  optics     {used} ({origin}); optical depth σ_t × thickness {depth['warp']:.3g} warp, "
              f"{depth['weft']:.3g} weft"]
+    fuzz = doc.get("fuzz")
+    if fuzz:
+        lines.append(f"  fuzz       σ_t {fuzz['sigma_t_per_mm']:g}/mm between the yarns and {fuzz['height_mm']:g} mm "
+                     f"beyond them on each face, albedo {fuzz['albedo']:g}, g {fuzz['g']:g}")
     if defaults["lengths"]:
         parts = [f"{key} {d['value']} ({d['threads']} of {d['of']} threads)" for key, d in defaults["lengths"].items()]
         lines.append(f"  defaults   {', '.join(parts)}: not in the file")
