@@ -1,11 +1,11 @@
 """Calibrate drafts to the measured fabrics in ``../shared/data/bsdf`` (issue 9): figures against the goals.
 
 For each (measured file, draft) pair, :func:`twin.calibrate.calibrate` with its default
-settings (a 600 s search limit) and every parameter free, the fill included (dense screens are
-less open than the default 85 % fill allows): log₁₀ RMS on the training incidences (<= 30°) and
-the held-out ones (<= 50°), hemispherical T per incidence against the measurement, the
-reflection predicted from the transmission-trained microstructure, time, evaluations and the
-stopping reason, with the machine's load. Writes per pair ``bench/results/calibrate_<name>.wif``
+settings (a 600 s search limit) and the parameters :data:`FREE`, the fill included (dense screens
+are less open than the default 85 % fill allows) and the fibre fuzz (fitted after the bare yarns):
+log₁₀ RMS on the training incidences (<= 30°) and the held-out ones (<= 50°), hemispherical T per
+incidence against the measurement, the reflection predicted from the transmission-trained
+microstructure, time, evaluations and the stopping reason, with the machine's load. Writes per pair ``bench/results/calibrate_<name>.wif``
 / ``.json`` (the report without its point-by-point table) / ``.png`` and the table
 ``bench/results/bench_calibrate.csv``.
 
@@ -24,7 +24,7 @@ figure per pair (``calibrate_<file>_<class>.png``).
 Usage::
 
     .venv/bin/python bench/bench_calibrate.py [--only mecho|satine] [--classes] [--max-seconds 600]
-        [--out bench/results]
+        [--free cover_warp,...] [--out bench/results]
 """
 
 from __future__ import annotations
@@ -42,7 +42,9 @@ REPO = Path(__file__).resolve().parents[1]
 DATA = REPO.parent / "shared" / "data" / "bsdf"
 PAIRS = {"mecho": ("mecho_6216_measured_klems_aniso_high.xml", "plain.wif"),
          "satine": ("cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml", "plain.wif")}
-FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening")
+#: Every parameter of the bare yarns, the fill and the flattening, and the fibre fuzz (isotropic: its g,
+#: free on Mecho 6216, was not determined); the section exponent stays the ellipse's (README).
+FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth", "fuzz_height")
 #: One sample of each weave class.
 CLASSES = {"plain": "plain.wif", "basket": "basket_2x2.wif", "twill": "twill_2x2.wif", "satin": "satin_5.wif"}
 #: The weave-class comparison's budget, the same for every class: evaluations, not seconds (so that
@@ -50,9 +52,10 @@ CLASSES = {"plain": "plain.wif", "basket": "basket_2x2.wif", "twill": "twill_2x2
 CLASS_BUDGET = {"search_evaluations": 45, "refine_evaluations": 12, "seeds": 1, "max_seconds": None}
 
 
-def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path, stem: str) -> dict:
-    """Calibrate one draft to one measured file with the settings ``budget`` changes; write its report,
-    draft and figure; the table row."""
+def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path, stem: str,
+                   free: tuple = FREE) -> dict:
+    """Calibrate one draft to one measured file with the settings ``budget`` changes and the parameters
+    ``free``; write its report, draft and figure; the table row."""
     from twin.calibrate import CalibrationSettings, calibrate
     from twin.calibration_plot import plot_calibration
     from weave.wif_writer import save_wif
@@ -60,7 +63,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     settings = dataclasses.replace(CalibrationSettings(), **budget)
-    result = calibrate(DATA / measured, REPO / "wif_samples" / draft, free=FREE, settings=settings)
+    result = calibrate(DATA / measured, REPO / "wif_samples" / draft, free=free, settings=settings)
     seconds = time.perf_counter() - t0
     report = result.report()
     path = out / stem
@@ -77,8 +80,8 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
            "held_out_log10_rms": result.metrics["held_out"].get("log10_rms"),
            "reflection_log10_rms": result.metrics.get("reflection", {}).get("log10_rms"),
            "worst_hemispherical_T": worst[0], "worst_at_deg": worst[1], "verdict": result.verdict(),
-           **{k: result.values[k] for k in FREE},
-           **{f"{k}_determined": result.determined(k) for k in FREE}}
+           **{k: result.values[k] for k in free},
+           **{f"{k}_determined": result.determined(k) for k in free}}
     print(f"{name} ({draft}): train {row['train_log10_rms']:.3f}, held out {row['held_out_log10_rms']:.3f}, "
           f"reflection {row['reflection_log10_rms']}, hemispherical T worst {worst[0]:.1%} at {worst[1]}°, "
           f"{seconds:.0f} s ({row['evaluations']} evaluations, {result.stopped}); load {load:.1f}; "
@@ -109,6 +112,7 @@ def main(argv=None) -> int:
     parser.add_argument("--classes", action="store_true", help="every weave class against each file")
     parser.add_argument("--max-seconds", type=float, default=CalibrationSettings().max_seconds,
                         help="search time limit of the file's own pair (the classes run on CLASS_BUDGET)")
+    parser.add_argument("--free", default=",".join(FREE), help=f"the parameters fitted (default {','.join(FREE)})")
     parser.add_argument("--out", type=Path, default=REPO / "bench" / "results")
     args = parser.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -119,12 +123,12 @@ def main(argv=None) -> int:
         if not args.classes:
             order.append(name)
             rows.append(calibrate_pair(name, measured, draft, {"max_seconds": args.max_seconds}, args.out,
-                                       f"calibrate_{name}"))
+                                       f"calibrate_{name}", tuple(args.free.split(","))))
             continue
         for weave, sample in CLASSES.items():
             order.append(f"{name}_{weave}")
             rows.append(calibrate_pair(f"{name}_{weave}", measured, sample, CLASS_BUDGET, args.out,
-                                       f"calibrate_{name}_{weave}"))
+                                       f"calibrate_{name}_{weave}", tuple(args.free.split(","))))
     if rows:
         write_rows(args.out / ("bench_calibrate_classes.csv" if args.classes else "bench_calibrate.csv"), rows,
                    order)

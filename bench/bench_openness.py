@@ -4,8 +4,8 @@ For each measured file of :data:`bench_calibrate.PAIRS` and its calibrated twin
 (``bench/results/calibrate_<name>.wif``, written by ``bench/bench_calibrate.py``): the measured T_b
 per light (:meth:`twin.measurement.Measurement.straight_through`: the straight-through patch less the
 scattered floor) and the twin's (:meth:`twin.calibrate.Simulator.ballistic`, with its calibrated
-optics, and with opaque yarns: the gaps alone), against incidence, each azimuth a point, and at the
-largest incidence against azimuth. What it shows: whether the twin's gaps close with incidence as
+optics, and with opaque yarns: the gaps alone, through the twin's fuzz if it has any), against
+incidence, each azimuth a point, and at the largest incidence against azimuth. What it shows: whether the twin's gaps close with incidence as
 fast as the fabric's and where the training incidences (<= 30°) leave that shape open. Writes
 ``bench/results/bench_openness.csv`` and ``bench_openness.png``.
 
@@ -61,7 +61,7 @@ def plot(tables: dict, path: Path) -> None:
         normal = t["incidence_deg"] < 1e-6
         scale = float(t["measured"][normal][0])
         for key, style, label in (("measured", "ko", "measured"), ("twin", "r^", "twin"),
-                                  ("twin_gaps", "bs", "twin, gaps only (opaque yarns)")):
+                                  ("twin_gaps", "bs", "twin, opaque yarns (its gaps and fuzz)")):
             ax.plot(t["incidence_deg"] + (0 if key == "measured" else 0.8 if key == "twin" else -0.8),
                     t[key] / scale, style, ms=3.5, alpha=0.6, label=label)
         ax.axvspan(-2, train_max_deg + 1, color="0.92", zorder=0, label="training incidences")

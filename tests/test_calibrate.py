@@ -199,3 +199,28 @@ def test09_the_optics_search_keeps_the_gaps_the_geometry_stage_found(recovered):
             first = next(t for t in recovered.trace if t["stage"] == stage.name)
             assert any(np.allclose(first["x"], x, rtol=1e-5) for x in design)
     assert recovered.stages[-1].name == "refine"
+
+
+def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
+    """A cloth with fibre fuzz between its yarns (optical depth 0.4 across a mean yarn), calibrated
+    from a fuzz-free draft with the albedo and the fuzz free: the design and the searches fit the
+    bare yarns (the fuzz held at the draft's none), the fuzz stage then moves the fuzz alone from
+    their best point, and the fuzz is found within 3 standard errors."""
+    from twin.calibrate import CalibrationSettings, calibrate
+
+    truth = {**TRUTH, "fuzz_depth": 0.4}
+    small = {**SMALL, "design_points": 4, "search_evaluations": 12, "refine_evaluations": 8, "fuzz_evaluations": 12,
+             "seeds": 1, "seed_evaluations": 6}
+    result = calibrate(synthetic(truth), start_draft({**TRUTH, "albedo": 0.6}), free=("albedo", "fuzz_depth"),
+                       settings=CalibrationSettings(**small))
+    names = list(result.values)
+    depth, albedo = names.index("fuzz_depth"), names.index("albedo")
+    order = [s.name for s in result.stages]
+    assert order.index("fuzz") == len(order) - 2 and order[-1] == "refine"
+    bare = [t for t in result.trace if t["stage"] == "design" or t["stage"].startswith("search")]
+    assert all(t["x"][depth] == 0.0 for t in bare)
+    fuzz = [t for t in result.trace if t["stage"] == "fuzz"]
+    assert len({t["x"][albedo] for t in fuzz}) == 1 and len({t["x"][depth] for t in fuzz}) > 3
+    assert result.determined("fuzz_depth")
+    assert abs(result.values["fuzz_depth"] - 0.4) <= 3 * result.stderr["fuzz_depth"]
+    assert result.stderr["fuzz_depth"] < 0.2

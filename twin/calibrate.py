@@ -12,7 +12,8 @@ the openness.
 Parameters (:data:`PARAMETERS`): the cover of each yarn system (thickness / spacing), and
 σ_t, albedo and g shared by both systems; on request the fill, the flattening (the yarns'
 width-to-height ratio) and the section exponent (how square the yarns' shoulders are), which set
-how the openness falls with incidence. The scattered part of
+how the openness falls with incidence, and the fibre fuzz (:class:`sim.optics.Fuzz`: its optical
+depth and layer height in mean yarn thicknesses, its g; its albedo is the yarns'). The scattered part of
 a Klems patch is the mean over a few directions across it (:data:`twin.measurement.CAMERA_QUADRATURE`),
 as the measured patch average is. The BSSTDF is unchanged when every length is
 scaled by s and σ_t by 1/s, so the spacing and σ_t are not separately determined: the
@@ -106,15 +107,26 @@ PARAMETERS = {p.name: p for p in (
     # an elliptical edge blocks a tilted sight-line by a width growing as θ² at first, a square one as tan θ
     Parameter("section_exponent", 2.0, 20.0, "log", "", "power-ellipse exponent of the yarn sections (both "
               "systems; 2 = ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
+    # the fuzz (sim.optics.Fuzz) in lengths of the mean yarn thickness, so that it scales with the cloth
+    Parameter("fuzz_depth", 0.0, 2.0, "linear", "", "optical depth of the fibre fuzz across a mean yarn thickness "
+              "(fuzz sigma_t x mean yarn thickness; 0 = none): light it scatters out of the gaps' straight path and "
+              "into grazing exits"),
+    Parameter("fuzz_height", 0.0, 1.0, "linear", "", "height of the fuzz layer beyond the yarns on each face, in "
+              "mean yarn thicknesses"),
+    Parameter("fuzz_g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the "
+              "yarns')"),
 )}
 #: Free unless told otherwise (``fill``, ``flattening`` and ``section_exponent`` join with ``--free``: for
 #: cloths denser than the default 85 % fill, for flat yarns, whose openness holds at oblique incidence, and
-#: for square-shouldered (coated) yarns, whose openness falls from the first degrees of tilt).
+#: for square-shouldered (coated) yarns, whose openness falls from the first degrees of tilt; the
+#: ``fuzz_*`` for hairy cloths, whose scattered light holds out to grazing exits).
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
 #: (calibrated value -> key suffix).
 PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill", "flattening": "flattening",
                 "section_exponent": "section exponent"}
+#: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
+FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
 #: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
 #: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
 #: covers along a long curved valley.
@@ -154,6 +166,12 @@ class CalibrationSettings:
         Searches, each from one of the best design points (split ``search_evaluations``).
     search_evaluations, refine_evaluations : int
         Most BOBYQA evaluations of the searches together and of the refinement.
+    fuzz_evaluations : int
+        Most BOBYQA evaluations of the fuzz stage, where the fuzz is free: the design and the
+        searches fit the bare yarns (the fuzz at the draft's), then this stage the fuzz from their
+        best point, before the refinement frees everything (the fuzz extends the smaller model;
+        searched together from the start, the design missed the basin the smaller model's optimum
+        leads to: Satiné 5500, held-out log₁₀ RMS 0.21 against 0.11 there).
     seeds, seed_evaluations : int
         Extra seeds at the optimum and the evaluations of each one's short re-optimisation.
     max_seconds : float or None
@@ -183,6 +201,7 @@ class CalibrationSettings:
     starts: int = 3
     search_evaluations: int = 90
     refine_evaluations: int = 25
+    fuzz_evaluations: int = 30
     seeds: int = 3
     seed_evaluations: int = 8
     max_seconds: float | None = 600.0
@@ -205,9 +224,20 @@ def search_lights(measurement: Measurement, train_max_deg: float, per_ring: int 
     return np.array(sorted(chosen), dtype=int)
 
 
+def mean_thickness(values: dict, spacing: tuple) -> float:
+    """The mean yarn thickness of warp and weft, mm, with the covers of ``values`` and the mean
+    ``spacing`` (warp, weft) in mm: the length that σ_t's optical depth and the fuzz are measured in."""
+    return 0.5 * (values["cover_warp"] * spacing[0] + values["cover_weft"] * spacing[1])
+
+
+def _mean_spacing(draft: Draft) -> tuple:
+    return float(np.mean(draft.warp_spacing_mm)), float(np.mean(draft.weft_spacing_mm))
+
+
 def draft_values(draft: Draft) -> dict:
     """The draft's own values of every calibrated parameter (means over threads and systems)."""
     config = draft_settings(draft)
+    thickness = 0.5 * (float(np.mean(draft.warp_thickness_mm)) + float(np.mean(draft.weft_thickness_mm)))
     return {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
             "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm)),
             "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
@@ -215,18 +245,28 @@ def draft_values(draft: Draft) -> dict:
             "g": float(np.mean([config.warp.g, config.weft.g])),
             "fill": float(np.mean([config.warp.fill, config.weft.fill])),
             "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
-            "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent]))}
+            "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
+            "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
+            "fuzz_g": config.fuzz.g}
 
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
     """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
-    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]`` (a parameter ``values`` leaves out
-    keeps the draft's value)."""
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz where it has any
+    (its albedo the yarns'; a parameter ``values`` leaves out keeps the draft's value)."""
     values = {**draft_values(draft), **values}
     private = dict(draft.private)
     for system in ("warp", "weft"):
         for name, key in PRIVATE_KEYS.items():
             private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
+    thickness = mean_thickness(values, _mean_spacing(draft))
+    fuzz = {"fuzz sigma_t": values["fuzz_depth"] / thickness, "fuzz height": values["fuzz_height"] * thickness,
+            "fuzz albedo": values["albedo"], "fuzz g": values["fuzz_g"]}
+    for key, value in fuzz.items():
+        if values["fuzz_depth"] > 0:
+            private[key] = (f"{value:.6g}", 0)
+        else:  # no fuzz: no keys (a fuzz-free draft is written as before)
+            private.pop(key, None)
     defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
                                weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
@@ -238,11 +278,11 @@ class Coordinates:
 
     def __init__(self, params: list, base: dict, draft: Draft):
         self.params, self.base = params, base
-        self.spacing = (float(np.mean(draft.warp_spacing_mm)), float(np.mean(draft.weft_spacing_mm)))
+        self.spacing = _mean_spacing(draft)
         self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", "", "σ_t × mean yarn thickness")
 
     def thickness(self, values: dict) -> float:
-        return 0.5 * (values["cover_warp"] * self.spacing[0] + values["cover_weft"] * self.spacing[1])
+        return mean_thickness(values, self.spacing)
 
     def values(self, x) -> dict:
         out = dict(self.base)
@@ -604,6 +644,12 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
         design = Stage("design", settings.walks[0])
         stages.append(design)
         optics = [k for k in range(len(params)) if k not in geometric]
+        # the fuzz extends the bare-yarn model: fitted after it, from its optimum (its own stage)
+        fuzz = [k for k in optics if params[k].name in FUZZ]
+        if len(fuzz) < len(optics):
+            optics = [k for k in optics if k not in fuzz]
+        else:
+            fuzz = []
         held = settings.hold_geometry and bool(optics) and ran
         if held:
             # the design and the searches move the optics only, at each gap geometry the geometry stage
@@ -613,9 +659,10 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
             design_u = _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)
             candidates = [x for g in geometries for x in [g] + [_with(g, moving, u) for u in design_u]]
         else:  # the whole box, from the geometry stage's gaps and from the draft's own values
-            moving = list(range(len(params)))
-            candidates = geometries[:1] + ([best["x"]] if ran else []) + list(
-                _halton(len(params), settings.design_points or 4 * len(params) + 2, settings.seed))
+            moving = [k for k in range(len(params)) if k not in fuzz]
+            candidates = geometries[:1] + ([best["x"]] if ran else []) + [
+                _with(geometries[0], moving, u)
+                for u in _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)]
         losses = [evaluate(design, x, settings.seed) for x in candidates]
         design.stopped = "design evaluated" + (f" (optics only, at the geometry stage's {len(geometries)} gap "
                                                "geometries)" if held else "")
@@ -633,6 +680,13 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
             stage.stopped = why
             found.append((loss, _with(candidates[k], moving, x)))
         best["loss"], best["x"] = min(found, key=lambda item: item[0])
+        if fuzz:
+            stage = Stage("fuzz", settings.walks[1])
+            stages.append(stage)
+            u, loss, stage.stopped = _bobyqa(lambda u, x0=best["x"]: evaluate(stage, _with(x0, fuzz, u), settings.seed),
+                                             np.asarray(best["x"])[fuzz], settings.fuzz_evaluations, 0.15)
+            if loss < best["loss"]:
+                best["loss"], best["x"] = loss, _with(best["x"], fuzz, u)
         stage = Stage("refine", settings.walks[2])
         stages.append(stage)
         best["x"], best["loss"], stage.stopped = _bobyqa(lambda x: evaluate(stage, x, settings.seed), best["x"],
@@ -696,6 +750,8 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
                                              measurement.reflection.points_of(everything), options)
     hemi = _hemispherical(measurement, final)
     notes = [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
+             *(["the fuzz's albedo is the yarns' (one fibre material); its depth and height are in mean yarn "
+                "thicknesses"] if set(free) & set(FUZZ) else []),
              f"while searching, {len(lights)} of the {train.size} training lights are simulated "
              "(the normal and up to 4 azimuths per training ring: search.lights)",
              "a patch's scattered value is the mean over a few directions across it "
@@ -872,7 +928,8 @@ def _hemispherical(measurement: Measurement, final: dict) -> dict:
         for inc in np.unique(np.round(measurement.incidence_deg, 6)):
             sel = np.isclose(measurement.incidence_deg, inc)
             mv, sv = float(np.nanmean(measured[sel])), float(np.nanmean(simulated[sel]))
-            rings[f"{inc:g}"] = {"measured": mv, "simulated": sv, "relative_difference": sv / mv - 1 if mv > 0 else None}
+            rings[f"{inc:g}"] = {"measured": mv, "simulated": sv,
+                                 "relative_difference": sv / mv - 1 if mv > 0 else None}
         out[side] = rings
     return out
 
