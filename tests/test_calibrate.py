@@ -209,8 +209,8 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     from twin.calibrate import CalibrationSettings, calibrate
 
     truth = {**TRUTH, "fuzz_depth": 0.4}
-    small = {**SMALL, "design_points": 4, "search_evaluations": 12, "refine_evaluations": 8, "fuzz_evaluations": 12,
-             "seeds": 1, "seed_evaluations": 6}
+    small = {**SMALL, "design_points": 4, "search_evaluations": 12, "refine_evaluations": 6, "fuzz_evaluations": 12,
+             "seeds": 1, "seed_evaluations": 4, "walks": (1024, 2048, 4096), "final_walks": 4096}
     result = calibrate(synthetic(truth), start_draft({**TRUTH, "albedo": 0.6}), free=("albedo", "fuzz_depth"),
                        settings=CalibrationSettings(**small))
     names = list(result.values)

@@ -24,8 +24,9 @@ numbers, so the optimiser sees a function, not noise), and the photon budget ris
 search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage`: the gap
 parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
 quasi-random design of the optics at each gap geometry it carried on, then BOBYQA over the
-optics from each of the design's best few points (the loss can have more than one basin), then
-BOBYQA over every free parameter from the best of them, with more walks and a smaller step
+optics from each of the design's best few points (the loss can have more than one basin), with the
+fuzz free BOBYQA over the fuzz alone from the best of them (the bare yarns first: the fuzz extends
+that model), then BOBYQA over every free parameter from the best point, with more walks and a smaller step
 (:attr:`CalibrationSettings.hold_geometry`). While searching, only a subset of the training
 lights is simulated (the normal and four azimuths per training ring: :func:`search_lights`).
 σ_t moves as the optical depth across a mean yarn (:data:`OPTICAL_DEPTH_BOX`), which keeps it
