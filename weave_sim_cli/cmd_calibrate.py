@@ -11,11 +11,11 @@ from weave.errors import InputError
 
 EPILOG = """examples:
   weave-sim calibrate mecho_6216.xml --draft wif_samples/plain.wif -o out/mecho.wif --plot out/mecho.png
-  weave-sim calibrate satine.xml --draft wif_samples/basket_2x2.wif -o out/satine.wif \
-      --free cover_warp,cover_weft,sigma_t,albedo,g,fill,flattening
+  weave-sim calibrate satine.xml --draft wif_samples/plain.wif -o out/satine.wif \\
+      --free cover_warp,cover_weft,sigma_t,albedo,g,fill,flattening,fuzz_depth,fuzz_height   # with fibre fuzz
   weave-sim calibrate measured.csv --draft my_weave.wif -o out/twin.wif --train-max 30 --incidence-max 50
 
-Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics) and
+Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics and fuzz) and
 CALIBRATED.json beside it: parameters with standard errors and determined flags, log10 RMS on the
 training and held-out incidences, hemispherical T (and R) per incidence against the measurement,
 the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason;
