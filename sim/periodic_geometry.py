@@ -127,15 +127,15 @@ class PeriodicGeometry:
 
         from weave.errors import InputError
 
-        sigma = np.asarray(self.sigma_t.numpy(), dtype=float)[: self.empty]
-        if not sigma.size or sigma.max() <= 0.0:  # transparent yarns skip nothing
+        sigma = np.asarray(self.sigma_t.numpy(), dtype=float)  # the yarns' media, then the gap's (fuzz or 0)
+        if not sigma.size or sigma.max() <= 0.0:  # transparent media skip nothing
             return
         k = int(np.argmax(sigma))
-        system, thread = self.scene.media[k]
+        medium = "the fibre fuzz" if k == self.empty else f"the {self.scene.media[k][0]} yarns"
         skip = float(sigma[k]) * self.surface_eps
         why = (f"a ray is pushed {self.surface_eps:.2g} mm off each surface it crosses at these float32 "
-               f"coordinates (the tile's copies reach {self.extent:.4g} mm), so each entry into the {system} "
-               f"yarns (σ_t = {sigma[k]:.4g}/mm, free path {1 / sigma[k]:.2g} mm) skips {skip:.2g} optical depths")
+               f"coordinates (the tile's copies reach {self.extent:.4g} mm), so each entry into {medium} "
+               f"(σ_t = {sigma[k]:.4g}/mm, free path {1 / sigma[k]:.2g} mm) skips {skip:.2g} optical depths")
         if skip > MAX_SKIPPED_DEPTH:
             raise InputError(f"σ_t too large for this tile: {why}, more than {MAX_SKIPPED_DEPTH:g}; the largest "
                              f"usable σ_t here is {self.max_sigma_t():.4g}/mm (--sigma-t; a smaller repeat "

@@ -169,3 +169,20 @@ def test07_info_tells_the_fuzz_only_where_there_is_some(capsys, tmp_path):
     assert json.loads(capsys.readouterr().out)["fuzz"]["height_mm"] == 0.03
     assert main(["info", str(SAMPLES / "plain.wif"), "--json"]) == 0
     assert "fuzz" not in json.loads(capsys.readouterr().out)
+
+
+def test08_a_fuzz_too_dense_for_float32_is_refused_in_one_line(mi):
+    from sim.optics import Fuzz, YarnOptics
+    from sim.periodic_geometry import PeriodicGeometry
+    from sim.scene import build_scene
+    from sim.tracer import trace
+    from weave.geometry import tile_from_draft
+
+    tile = tile_from_draft(read_wif(SAMPLES / "plain.wif"))
+    optics = {s: YarnOptics(6.0, 0.9, 0.5) for s in ("warp", "weft")}
+    bare = PeriodicGeometry(build_scene(tile, optics))
+    scene = build_scene(tile, optics, fuzz=Fuzz(2.0 * bare.max_sigma_t(), 0.01))
+    with pytest.raises(InputError) as err:
+        trace(scene, np.array([[0.0, 0.0, 1.0]]), np.array([[0.0, 0.0, -1.0]]), 64, seed=0)
+    message = str(err.value)
+    assert "σ_t too large for this tile" in message and "the fibre fuzz" in message and "\n" not in message
