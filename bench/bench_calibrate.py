@@ -5,9 +5,9 @@ settings (a 600 s search limit) and the parameters :data:`FREE`, the fill includ
 are less open than the default 85 % fill allows) and the fibre fuzz (fitted after the bare yarns):
 log₁₀ RMS on the training incidences (<= 30°) and the held-out ones (<= 50°), hemispherical T per
 incidence against the measurement, the reflection predicted from the transmission-trained
-microstructure, time, evaluations and the stopping reason, with the machine's load. Writes per pair ``bench/results/calibrate_<name>.wif``
-/ ``.json`` (the report without its point-by-point table) / ``.png`` and the table
-``bench/results/bench_calibrate.csv``.
+microstructure, time, evaluations and the stopping reason, with the machine's load. Writes per pair
+``bench/results/calibrate_<name>.wif`` / ``.json`` (the report without its point-by-point table) /
+``.png`` and the table ``bench/results/bench_calibrate.csv``.
 
 Goals (issue 9): log₁₀ RMS <= 0.20 (training) and <= 0.25 (held out), hemispherical T within
 10 % at every incidence <= 50°, <= 10 minutes on the 2-core machine. For reference the
@@ -115,6 +115,7 @@ def main(argv=None) -> int:
     parser.add_argument("--free", default=",".join(FREE), help=f"the parameters fitted (default {','.join(FREE)})")
     parser.add_argument("--out", type=Path, default=REPO / "bench" / "results")
     args = parser.parse_args(argv)
+    free = tuple(args.free.split(","))
     args.out.mkdir(parents=True, exist_ok=True)
     rows, order = [], []
     for name, (measured, draft) in PAIRS.items():
@@ -123,12 +124,12 @@ def main(argv=None) -> int:
         if not args.classes:
             order.append(name)
             rows.append(calibrate_pair(name, measured, draft, {"max_seconds": args.max_seconds}, args.out,
-                                       f"calibrate_{name}", tuple(args.free.split(","))))
+                                       f"calibrate_{name}", free))
             continue
         for weave, sample in CLASSES.items():
             order.append(f"{name}_{weave}")
             rows.append(calibrate_pair(f"{name}_{weave}", measured, sample, CLASS_BUDGET, args.out,
-                                       f"calibrate_{name}_{weave}", tuple(args.free.split(","))))
+                                       f"calibrate_{name}_{weave}", free))
     if rows:
         write_rows(args.out / ("bench_calibrate_classes.csv" if args.classes else "bench_calibrate.csv"), rows,
                    order)

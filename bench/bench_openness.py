@@ -5,8 +5,9 @@ For each measured file of :data:`bench_calibrate.PAIRS` and its calibrated twin
 per light (:meth:`twin.measurement.Measurement.straight_through`: the straight-through patch less the
 scattered floor) and the twin's (:meth:`twin.calibrate.Simulator.ballistic`, with its calibrated
 optics, and with opaque yarns: the gaps alone, through the twin's fuzz if it has any), against
-incidence, each azimuth a point, and at the largest incidence against azimuth. What it shows: whether the twin's gaps close with incidence as
-fast as the fabric's and where the training incidences (<= 30°) leave that shape open. Writes
+incidence, each azimuth a point, and at the largest incidence against azimuth. What it shows:
+whether the twin's gaps close with incidence as fast as the fabric's and where the training
+incidences (<= 30°) leave that shape open. Writes
 ``bench/results/bench_openness.csv`` and ``bench_openness.png``.
 
 Usage::

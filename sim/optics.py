@@ -88,11 +88,6 @@ class Fuzz:
         """Whether there is any fuzz (σ_t > 0)."""
         return self.sigma_t_per_mm > 0.0
 
-    @property
-    def margin_mm(self) -> float:
-        """How far the scene reaches beyond the yarns on each face, mm (0 without fuzz)."""
-        return self.height_mm if self.present else 0.0
-
 
 def fuzz_from_settings(config) -> Fuzz | None:
     """The :class:`Fuzz` of :class:`weave.private_settings.WeaveSimSettings`, or None where it has none."""

@@ -110,9 +110,9 @@ class TracerScene:
         fuzz = _checked_fuzz(fuzz)
         sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread, fuzz)
         albedo, channels = _channel_tables(self.media, albedo, channel_albedo, fuzz)
-        yarns = np.asarray(self.z_range, dtype=float) + _margin(self.fuzz) * np.array([1.0, -1.0])
+        yarns = np.asarray(self.z_range, dtype=float) - _margins(self.fuzz)
         return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels, fuzz=fuzz,
-                       z_range=yarns + _margin(fuzz) * np.array([-1.0, 1.0]))
+                       z_range=yarns + _margins(fuzz))
 
 
 def _checked_fuzz(fuzz):
@@ -124,8 +124,10 @@ def _checked_fuzz(fuzz):
     return fuzz if fuzz.present else None
 
 
-def _margin(fuzz) -> float:
-    return 0.0 if fuzz is None else fuzz.margin_mm
+def _margins(fuzz) -> np.ndarray:
+    """What the fuzz (:func:`_checked_fuzz`'s) adds to the yarns' z range, (2,) mm: its layers."""
+    height = 0.0 if fuzz is None else fuzz.height_mm
+    return np.array([-height, height])
 
 
 def _medium_tables(media, optics, per_thread, fuzz=None):
@@ -289,5 +291,5 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     face_normal = dirs_to_vector3f(normals)
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period,
-                       z_range=z_range + _margin(fuzz) * np.array([-1.0, 1.0]), replicas=replicas,
+                       z_range=z_range + _margins(fuzz), replicas=replicas,
                        albedo_channels=albedo_channels, fuzz=fuzz)

@@ -238,9 +238,10 @@ def _mean_spacing(draft: Draft) -> tuple:
 def draft_values(draft: Draft) -> dict:
     """The draft's own values of every calibrated parameter (means over threads and systems)."""
     config = draft_settings(draft)
-    thickness = 0.5 * (float(np.mean(draft.warp_thickness_mm)) + float(np.mean(draft.weft_thickness_mm)))
-    return {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
-            "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm)),
+    covers = {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
+              "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm))}
+    thickness = mean_thickness(covers, _mean_spacing(draft))
+    return {**covers,
             "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
             "albedo": float(np.mean([config.warp.albedo, config.weft.albedo])),
             "g": float(np.mean([config.warp.g, config.weft.g])),
@@ -263,10 +264,10 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
     thickness = mean_thickness(values, _mean_spacing(draft))
     fuzz = {"fuzz sigma_t": values["fuzz_depth"] / thickness, "fuzz height": values["fuzz_height"] * thickness,
             "fuzz albedo": values["albedo"], "fuzz g": values["fuzz_g"]}
-    for key, value in fuzz.items():
-        if values["fuzz_depth"] > 0:
-            private[key] = (f"{value:.6g}", 0)
-        else:  # no fuzz: no keys (a fuzz-free draft is written as before)
+    if values["fuzz_depth"] > 0:
+        private.update({key: (f"{value:.6g}", 0) for key, value in fuzz.items()})
+    else:  # no fuzz: no keys (a fuzz-free draft is written as before)
+        for key in fuzz:
             private.pop(key, None)
     defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),

@@ -113,17 +113,16 @@ def run(args) -> int:
         status = info.func(info)  # reads the draft: a malformed one stops here, before the folder exists
     if status:
         return status
-    # info reports a bad [PRIVATE WEAVE-SIM] section as a note; every later stage would stop on it
-    from weave.private_settings import settings
-    from weave.wif import read_wif
-
-    settings(read_wif(fabric))  # so it stops here too, before the folder exists
+    doc = json.loads(buffer.getvalue())
+    problem = doc["defaults"].get("settings_error")  # info only notes it; every later stage would stop on it
+    if problem:
+        raise InputError(problem)  # so it stops here too, before the folder exists
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "info.json", buffer.getvalue())
     stages = stage_arguments(fabric, out, args)
     total = len(stages) + 1
     print(f"[1/{total}] info      -> {out / 'info.json'}")
-    for line in optics_lines(json.loads(buffer.getvalue())):  # what the file left unsaid and was assumed
+    for line in optics_lines(doc):  # what the file left unsaid and was assumed
         print(f"        {line}")
 
     with reusing():  # the tile and scene built once, shared by geometry, simulate and the Klems export
