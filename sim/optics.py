@@ -7,7 +7,9 @@ inside equals the surrounding air (n = 1), so a ray crosses a yarn surface witho
 refraction or Fresnel reflection; only the medium it travels through changes.
 Gaps between yarns are empty (σ_t = 0) unless the cloth has *fuzz* (:class:`Fuzz`): loose
 fibres (hairiness) that fill the space between the yarns with a dilute medium and reach a given
-height beyond the yarns' envelope on each face.
+height beyond the yarns' envelope on each face. A *coating* (:class:`Coating`) puts a thin clear
+film over every yarn: the ray still crosses unbent, but part of the light reaching a yarn surface
+is reflected off it (:func:`film_reflectance`), into a gloss lobe about the mirror direction.
 """
 
 from __future__ import annotations
@@ -16,7 +18,12 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from weave.errors import InputError
+
+#: Largest gloss-lobe asymmetry of a coating (HG's float32 sampling stays exact below it).
+MAX_GLOSS = 0.999
 
 
 @dataclass(frozen=True)
@@ -87,6 +94,71 @@ class Fuzz:
     def present(self) -> bool:
         """Whether there is any fuzz (σ_t > 0)."""
         return self.sigma_t_per_mm > 0.0
+
+
+@dataclass(frozen=True)
+class Coating:
+    """A thin clear film of refractive index ``index`` over every yarn surface (the PVC of a coated
+    screen yarn), its surface as glossy as ``gloss``.
+
+    The film is thin against the yarn and thick against the wavelength (no interference). A ray
+    reaching a yarn surface, from outside or inside, is reflected with the film's reflectance
+    :func:`film_reflectance` at its angle, into the gloss lobe about the mirror direction on the
+    side it came from (:mod:`sim.phase`: HG of asymmetry ``gloss`` about the mirror direction,
+    folded off the surface); otherwise it crosses unbent (the film's two parallel faces undo each
+    other's refraction). The film absorbs nothing. Reflection is what makes a coated screen's gaps
+    pass light at oblique incidence that bare yarns would take in: at grazing angles on the gap
+    walls the reflectance approaches 1, and the light goes on near the straight-through direction.
+    The tracer (:mod:`sim.tracer`) and what it feeds see it; the Mitsuba yarn-level renders of
+    :mod:`render.yarn_level` draw uncoated yarns.
+
+    Parameters
+    ----------
+    index : float
+        Refractive index of the film, in [1, 3] (1: no coating; PVC about 1.54).
+    gloss : float
+        Asymmetry of the gloss lobe, in [0, 0.999]: 0 spreads the reflected light over the
+        hemisphere (as HG(0) folded: uniformly), towards 1 a mirror.
+    """
+
+    index: float = 1.0
+    gloss: float = 0.9
+
+    def __post_init__(self):
+        if not (math.isfinite(self.index) and 1.0 <= self.index <= 3.0):
+            raise InputError(f"coating index must lie in [1, 3] (1 = no coating), got {self.index!r}",
+                             section="optics")
+        if not (math.isfinite(self.gloss) and 0.0 <= self.gloss <= MAX_GLOSS):
+            raise InputError(f"coating gloss must lie in [0, {MAX_GLOSS}], got {self.gloss!r}", section="optics")
+
+    @property
+    def present(self) -> bool:
+        """Whether there is a coating (index > 1)."""
+        return self.index > 1.0
+
+
+def film_reflectance(cos_i, index, sqrt=np.sqrt):
+    """Reflectance of a thin non-absorbing film of refractive index ``index`` in air, at incidence
+    cosine ``cos_i`` in [0, 1]: numpy arrays, or Dr.Jit arrays with ``sqrt=dr.sqrt`` (inside a
+    kernel Dr.Jit's power operator would evaluate).
+
+    Unpolarised Fresnel reflectance F of one face, and the incoherent sum over the film's internal
+    reflections, R = 2F / (1 + F) (Mitsuba's ``thindielectric``): 2(n−1)²/(n²+1) at normal
+    incidence, 1 at grazing. Its transmission 1 − R goes straight on. For index > 1 (at 1 and grazing
+    incidence it is 0/0; an uncoated scene never calls it).
+    """
+    c = abs(cos_i)
+    ct = sqrt(1.0 - (1.0 - c * c) / (index * index))  # cosine inside the film (Snell); > 0 for n > 1
+    rs = (c - index * ct) / (c + index * ct)
+    rp = (index * c - ct) / (index * c + ct)
+    f = 0.5 * (rs * rs + rp * rp)
+    return 2.0 * f / (1.0 + f)
+
+
+def coating_from_settings(config) -> Coating | None:
+    """The :class:`Coating` of :class:`weave.private_settings.WeaveSimSettings`, or None where it has none."""
+    coating = Coating(config.coating.index, config.coating.gloss)
+    return coating if coating.present else None
 
 
 def fuzz_from_settings(config) -> Fuzz | None:

@@ -96,6 +96,11 @@ class PeriodicGeometry:
         self.surface_eps = float(32 * eps32 * extent)
         self._z_eps = 32 * eps32
         self.empty = scene.empty
+        # the coating's film index and gloss (sim.optics.Coating), None where the yarn surfaces are
+        # index-matched: the kernels reflect rays and weight shadow rays only where they are set
+        coating = getattr(scene, "coating", None)
+        self.coating_index = None if coating is None else float(coating.index)
+        self.coating_gloss = None if coating is None else float(coating.gloss)
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
         # per colour channel albedo tables (one channel: the albedo itself; sim.tracer's weights)
         self.albedo_channels = tuple(getattr(scene, "albedo_channels", None) or (scene.albedo,))
@@ -191,10 +196,11 @@ class PeriodicGeometry:
         y = dr.clip(p.y - ly * dr.floor(p.y * (1.0 / ly)), 0.0, ly)
         return mi.Point3f(x, y, p.z)
 
-    def advance(self, o, d, t_end, hit, n_hit):
-        """End point of a segment, pushed off the surface it hit (to the side ``d`` goes), wrapped."""
+    def advance(self, o, d, t_end, hit, n_hit, towards=None):
+        """End point of a segment, pushed off the surface it hit (to the side ``towards`` goes:
+        by default ``d``, for a ray mirrored there its new direction), wrapped."""
         p = o + d * t_end
-        side = dr.select(dr.dot(d, n_hit) > 0, 1.0, -1.0)
+        side = dr.select(dr.dot(d if towards is None else towards, n_hit) > 0, 1.0, -1.0)
         eps = dr.maximum(self.surface_eps, self._z_eps * dr.abs(p.z))
         p = dr.select(hit, p + n_hit * (side * eps), p)
         p = self.wrap(p)

@@ -4,6 +4,12 @@ Convention: ``mu = dot(d_in, d_out)``, the cosine of the scattering angle betwee
 propagation directions before and after scattering, so g > 0 scatters forwards.
 
 p(μ; g) = (1 − g²) / (4π (1 + g² − 2 g μ)^{3/2}), in sr⁻¹, normalised over the sphere.
+
+The *gloss lobe* of a coating's surface event (:class:`sim.optics.Coating`) is HG(g) about the
+mirror direction m = d − 2 (d·n) n, folded onto the side the photon came from (``n``, the surface
+normal on that side, d·n < 0): a direction drawn on the far side is mirrored about the surface.
+The fold maps m onto d, so its density is p(o·m) + p(o·d) for o·n > 0, 0 for o·n <= 0,
+normalised over that hemisphere; as g → 1 it is the mirror.
 """
 
 from __future__ import annotations
@@ -49,3 +55,19 @@ def hg_sample(d_in, g, u1, u2):
     sin_az, cos_az = dr.sincos(2.0 * dr.pi * u2)  # azimuth about d_in
     local = mi.Vector3f(sin_scatter * cos_az, sin_scatter * sin_az, mu)
     return dr.normalize(mi.Frame3f(d_in).to_world(local))
+
+
+def gloss_lobe_eval(cos_od, cos_on, cos_dn, g):
+    """Gloss-lobe density (sr⁻¹, module docstring) towards o from the cosines o·d, o·n and d·n
+    (numpy or Dr.Jit arrays, like :func:`hg_eval`)."""
+    xp = np if isinstance(cos_od, np.ndarray) else dr
+    value = hg_eval(cos_od - 2.0 * cos_dn * cos_on, g) + hg_eval(cos_od, g)
+    return np.where(cos_on > 0, value, 0.0) if xp is np else dr.select(cos_on > 0, value, 0.0)
+
+
+def gloss_lobe_sample(d_in, n, g, u1, u2):
+    """Sample a direction from the gloss lobe of a photon arriving along ``d_in`` at a surface of
+    normal ``n`` on its side (unit Vector3f; module docstring)."""
+    m = d_in - 2.0 * dr.dot(d_in, n) * n
+    out = hg_sample(m, g, u1, u2)
+    return dr.select(dr.dot(out, n) < 0, out - 2.0 * dr.dot(out, n) * n, out)

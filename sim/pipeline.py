@@ -21,7 +21,7 @@ from sim.budget import DEFAULT_MEMORY_BUDGET_GB
 from sim.budget import plan as memory_plan
 from sim.colour import CHANNELS, COLOUR_METHOD, tile_channel_albedos
 from sim.instrument import Instrument
-from sim.optics import YarnOptics, fuzz_from_settings, optics_from_settings
+from sim.optics import YarnOptics, coating_from_settings, fuzz_from_settings, optics_from_settings
 from sim.presets import Preset, load_preset
 from sim.sweep import (DEFAULT_LIGHTS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
                        resumable_state, simulate_sweep, sweep_settings)
@@ -236,11 +236,13 @@ class PreparedFabric:
 
 
 def _settings_record(config: WeaveSimSettings) -> dict:
-    """The settings as a dict, without the fuzz where there is none (so that fuzz-free fabrics keep
-    the fingerprints and sidecars they had before the fuzz existed)."""
+    """The settings as a dict, without the fuzz and the coating where there are none (so that fabrics
+    without them keep the fingerprints and sidecars they had before either existed)."""
     record = dataclasses.asdict(config)
     if fuzz_from_settings(config) is None:
         record.pop("fuzz")
+    if coating_from_settings(config) is None:
+        record.pop("coating")
     return record
 
 
@@ -327,11 +329,12 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
                       limit_note=memory.note)
     tile_arguments = draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **limits)
     yarn_optics = optics_from_settings(config)
-    fuzz = fuzz_from_settings(config)
+    fuzz, coating = fuzz_from_settings(config), coating_from_settings(config)
     colour = variant.endswith("_rgb")  # the variant is the setting: RGB variants trace the draft's colours
     key = digest(tile_arguments, {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant,
                  *((draft.warp_colors, draft.weft_colors) if colour else ()),
-                 *(() if fuzz is None else (dataclasses.asdict(fuzz),)))
+                 *(() if fuzz is None else (dataclasses.asdict(fuzz),)),
+                 *(() if coating is None else (dataclasses.asdict(coating),)))
     cached = _LAST_SCENE.get(key)  # drops a different fabric's scene before this one is built
     if cached is not None:
         tile, scene, channel_albedo = cached
@@ -342,7 +345,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         timings["geometry"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         channel_albedo = tile_channel_albedos(draft, tile, yarn_optics) if colour else None
-        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo, fuzz=fuzz)
+        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo, fuzz=fuzz, coating=coating)
         timings["scene"] = time.perf_counter() - t0
         _LAST_SCENE.put(key, (tile, scene, channel_albedo))
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,

@@ -27,7 +27,9 @@ group's). Each triangle carries the index of its yarn's medium
 ``prim_index`` (the face index within the mesh, instanced or not); a ray hitting a face with
 ``dot(d, n) > 0`` leaves that medium, with ``dot(d, n) < 0`` it enters it. Index
 ``TracerScene.empty`` (the last table entry, σ_t = 0) is the empty space between yarns.
-Boundaries are index-matched (no refraction, no Fresnel reflection).
+Boundaries are index-matched (no refraction, no Fresnel reflection) unless the scene has a
+coating (:class:`sim.optics.Coating`), whose thin film reflects part of the light reaching a yarn
+surface (:mod:`sim.tracer`); the face normals are the surface normals there.
 
 Fuzz
 ----
@@ -43,7 +45,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from sim.optics import Fuzz, YarnOptics
+from sim.optics import Coating, Fuzz, YarnOptics
 from weave.errors import InputError
 from weave.tile import Tile
 
@@ -78,6 +80,8 @@ class TracerScene:
         one weight per channel on each walk (:func:`sim.tracer.trace`); None: one albedo.
     fuzz : sim.optics.Fuzz or None
         The fibre fuzz between and over the yarns (module docstring); None: empty gaps.
+    coating : sim.optics.Coating or None
+        The thin film over the yarns (module docstring); None: index-matched yarn surfaces.
     """
 
     mi_scene: object
@@ -92,6 +96,7 @@ class TracerScene:
     replicas: int
     albedo_channels: tuple | None = None
     fuzz: Fuzz | None = None
+    coating: Coating | None = None
 
     @property
     def empty(self) -> int:
@@ -104,24 +109,36 @@ class TracerScene:
         return 1 if self.albedo_channels is None else len(self.albedo_channels)
 
     def with_optics(self, optics: dict, per_thread: dict | None = None,
-                    channel_albedo: dict | None = None, fuzz: Fuzz | None = None) -> "TracerScene":
-        """The same geometry (and Mitsuba scene, so no new kernel) with other media
-        (``channel_albedo`` and ``fuzz``: as in :func:`build_scene`; the z range follows the fuzz)."""
+                    channel_albedo: dict | None = None, fuzz: Fuzz | None = None,
+                    coating: Coating | None = None) -> "TracerScene":
+        """The same geometry (and Mitsuba scene) with other media (``channel_albedo``, ``fuzz`` and
+        ``coating``: as in :func:`build_scene`; the z range follows the fuzz)."""
         fuzz = _checked_fuzz(fuzz)
         sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread, fuzz)
         albedo, channels = _channel_tables(self.media, albedo, channel_albedo, fuzz)
         yarns = np.asarray(self.z_range, dtype=float) - _margins(self.fuzz)
         return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels, fuzz=fuzz,
-                       z_range=yarns + _margins(fuzz))
+                       z_range=yarns + _margins(fuzz), coating=_checked_coating(coating))
+
+
+def _present(part, kind, name: str):
+    """``part`` if it is a ``kind`` (:class:`Fuzz`, :class:`Coating`) that is present, None for None or
+    an absent one (a fuzz of σ_t 0, a coating of index 1)."""
+    if part is None:
+        return None
+    if not isinstance(part, kind):
+        raise InputError(f"{name} must be a sim.optics.{kind.__name__}, got {type(part).__name__}", section="optics")
+    return part if part.present else None
 
 
 def _checked_fuzz(fuzz):
     """``fuzz`` if it is a :class:`Fuzz` with fuzz in it, None for None or a fuzz-free one."""
-    if fuzz is None:
-        return None
-    if not isinstance(fuzz, Fuzz):
-        raise InputError(f"fuzz must be a sim.optics.Fuzz, got {type(fuzz).__name__}", section="optics")
-    return fuzz if fuzz.present else None
+    return _present(fuzz, Fuzz, "fuzz")
+
+
+def _checked_coating(coating):
+    """``coating`` if it is a :class:`Coating` with a film (index > 1), None for None or index 1."""
+    return _present(coating, Coating, "coating")
 
 
 def _margins(fuzz) -> np.ndarray:
@@ -210,7 +227,8 @@ def _reaches_past_edges(tile: Tile) -> bool:
 
 
 def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 1,
-                instanced: bool = True, channel_albedo: dict | None = None, fuzz: Fuzz | None = None) -> TracerScene:
+                instanced: bool = True, channel_albedo: dict | None = None, fuzz: Fuzz | None = None,
+                coating: Coating | None = None) -> TracerScene:
     """Build the tracer scene of a periodic tile.
 
     Parameters
@@ -233,6 +251,9 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     fuzz : sim.optics.Fuzz, optional
         Fibre fuzz between the yarns and over both faces (module docstring); None or one with
         σ_t = 0: the gaps are empty and the z range is the tile's.
+    coating : sim.optics.Coating, optional
+        A thin film over the yarns that reflects part of the light at their surfaces (module
+        docstring); None or index 1: index-matched surfaces.
 
     Returns
     -------
@@ -292,4 +313,4 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period,
                        z_range=z_range + _margins(fuzz), replicas=replicas,
-                       albedo_channels=albedo_channels, fuzz=fuzz)
+                       albedo_channels=albedo_channels, fuzz=fuzz, coating=_checked_coating(coating))

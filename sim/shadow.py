@@ -4,7 +4,9 @@ Exp(−optical depth) along the ray, which crosses yarns and empty gaps and wrap
 tile edges (:mod:`sim.periodic_geometry`), until it leaves through the front or back escape
 plane. Used by next-event estimation (shadow rays to each camera) and by the
 exact ballistic transmittance. The transmittance is a product of exp(−σ_t × segment length),
-each factor in [0, 1], so it lies in [0, 1].
+each factor in [0, 1], so it lies in [0, 1]. With a coating (:class:`sim.optics.Coating`) each
+yarn surface the ray crosses multiplies it by the film's transmission 1 − R(cos) as well: the
+straight path is the one that was mirrored nowhere.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ prepare_llvm()  # before Dr.Jit loads: it must pick libLLVM >= 16
 import drjit as dr
 import mitsuba as mi
 import numpy as np
+
+from sim.optics import film_reflectance
 
 #: Without roulette, rays stop once their transmittance falls below this (optical depth 40):
 #: far below any tally's resolution.
@@ -62,6 +66,9 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
     while alive:
         t_end, seg_medium, next_medium, hit, escaped, n_hit = geo.segment(p, d, medium, alive)
         tr *= dr.exp(-dr.gather(mi.Float, geo.sigma_t, seg_medium, alive) * t_end)
+        if dr.hint(geo.coating_index is not None, mode="scalar"):
+            # the straight path crosses the film where it is not mirrored
+            tr *= dr.select(hit, 1.0 - film_reflectance(dr.abs(dr.dot(d, n_hit)), geo.coating_index, dr.sqrt), 1.0)
         segments += 1
         p = geo.advance(p, d, t_end, hit, n_hit)
         medium = next_medium

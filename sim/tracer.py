@@ -47,6 +47,16 @@ one-channel numbers bit for bit. Every estimator tallies each channel
 usual fields and each channel in ``f_channels`` etc. Survival absorption decides a photon's
 fate by one albedo and refuses channels.
 
+**Coating.** A scene with a coating (:class:`sim.optics.Coating`) reflects a ray reaching a yarn
+surface with the film's reflectance R(cos) (:func:`sim.optics.film_reflectance`) and lets it cross
+unbent otherwise (:func:`_flight`). A reflection is a *surface event*: a collision of albedo 1 whose
+phase function is the gloss lobe about the mirror direction on the photon's side
+(:func:`sim.phase.gloss_lobe_eval`), with its own next-event estimate, so every path ends in a
+shadow ray as in a medium. A shadow ray's transmittance carries 1 − R at each surface it crosses
+(:mod:`sim.shadow`): the straight path is the one reflected nowhere. A photon reflected but never
+scattered in a medium is scattered light T, not T_b. With shared lights a surface event at the first
+collision is weighted for every light by its density and gloss lobe (:func:`_first_vertex`).
+
 Walks are bounded: a photon still alive after ``max_collisions`` collisions is
 booked as absorbed and reported in :attr:`Tally.truncated` (the results that carry it judge
 it with :func:`sim.truncation.check_truncated`: a warning above 1e-4, an error above 1e-2).
@@ -78,7 +88,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-from sim.phase import hg_eval, hg_sample
+from sim.optics import film_reflectance
+from sim.phase import gloss_lobe_eval, gloss_lobe_sample, hg_eval, hg_sample
 from sim.periodic_geometry import PeriodicGeometry
 from sim.shadow import transmittance
 from weave.errors import InputError
@@ -105,6 +116,9 @@ NEE_FULL_COLLISIONS = 0
 #: Default way of choosing the subset: "phase" (by unoccluded value p(d·ω)/|cos|) or "uniform".
 NEE_SAMPLING = "phase"
 NEE_SAMPLINGS = ("phase", "uniform")
+#: Shared walks whose first collision is a coating's surface event, per block of the numpy sum
+#: over (walks, lights, cameras) that weights their first next-event estimate (:func:`_shared_f_moments`).
+SURFACE_BLOCK = 64
 #: Largest photons × cameras of one launch (its per-photon tally: 1 GiB of float32).
 MAX_TALLY = 2**28
 ESTIMATORS = ("nee", "bins")
@@ -208,12 +222,18 @@ def _flight(geo, p, d, medium, rng, active):
     """Free flight from ``p`` along ``d`` to the next collision or out of the cloth.
 
     Across as many segments as it takes: a distance drawn per segment from its medium's σ_t
-    (gaps, σ_t = 0, are crossed without collision). Returns ``(p, medium, collide, escaped,
-    segments)``: the collision point (or the point of escape) and its medium, whether the
-    lane collided or left through an escape plane, and the segments traced.
+    (gaps, σ_t = 0, are crossed without collision). With a coating (``geo.coating_index``), a
+    ray reaching a yarn surface is reflected there with the film's reflectance: a *surface
+    event*, which ends the flight like a collision, on the side it came from and in its medium.
+    Returns ``(p, medium, collide, escaped, surface, normal, segments)``: the collision point (or
+    the point of escape) and its medium, whether the lane collided or left through an escape
+    plane, whether its collision is a surface event and, for one, the surface normal on the
+    photon's side, and the segments traced.
     """
     collide = mi.Bool(False)
     escaped = mi.Bool(False)
+    surface = mi.Bool(False)
+    normal = mi.Vector3f(0.0)
     segs = mi.UInt32(0)
     flying = mi.Bool(active)
     while dr.hint(flying, label="free flight"):
@@ -224,12 +244,54 @@ def _flight(geo, p, d, medium, rng, active):
         t_coll = dr.select(sigma > 0, -dr.log(1.0 - u) * dr.rcp(sigma), dr.inf)
         here = t_coll < t_end
         gone = ~here & esc
-        p = dr.select(here, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit))
-        medium = dr.select(here, seg_medium, next_medium)
+        towards = d
+        if dr.hint(geo.coating_index is not None, mode="scalar"):
+            at_surface = flying & ~here & hit
+            cos_i = dr.dot(d, n_hit)
+            reflect = at_surface & (rng.next_float32(at_surface)
+                                    < film_reflectance(dr.abs(cos_i), geo.coating_index, dr.sqrt))
+            side = dr.select(cos_i < 0, n_hit, -n_hit)  # the normal on the side the photon came from
+            normal = dr.select(reflect, side, normal)
+            towards = dr.select(reflect, side, d)       # the end point stays on that side
+            next_medium = dr.select(reflect, seg_medium, next_medium)
+            surface |= reflect
+            here |= reflect
+        p = dr.select(here & ~surface, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit, towards))
+        medium = dr.select(here & ~surface, seg_medium, next_medium)
         collide |= flying & here
         escaped |= flying & gone
         flying &= ~here & ~gone
-    return p, medium, collide, escaped, segs
+    return p, medium, collide, escaped, surface, normal, segs
+
+
+def _vertex_media(geo, medium, collide, surface):
+    """``(albedo, channel albedos, g)`` at the collisions: the medium's, and at a coating's surface
+    event albedo 1 in every channel (the film absorbs nothing)."""
+    albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
+    channel_albedo = tuple(dr.gather(mi.Float, table, medium, collide) for table in geo.albedo_channels)
+    g = dr.gather(mi.Float, geo.g, medium, collide)
+    if geo.coating_index is not None:
+        albedo = dr.select(surface, 1.0, albedo)
+        channel_albedo = tuple(dr.select(surface, 1.0, a) for a in channel_albedo)
+    return albedo, channel_albedo, g
+
+
+def _phase(geo, d, o, g, surface, normal):
+    """Scattering density (sr⁻¹) from ``d`` towards ``o`` at the collisions: HG(g) in a medium, the
+    coating's gloss lobe (:func:`sim.phase.gloss_lobe_eval`) at a surface event."""
+    value = hg_eval(dr.dot(d, o), g)
+    if geo.coating_index is not None:
+        lobe = gloss_lobe_eval(dr.dot(o, d), dr.dot(o, normal), dr.dot(d, normal), geo.coating_gloss)
+        value = dr.select(surface, lobe, value)
+    return value
+
+
+def _scattered(geo, d, g, surface, normal, u1, u2):
+    """A new direction at the collisions, from HG(g) in a medium or from the gloss lobe at a surface event."""
+    new = hg_sample(d, g, u1, u2)
+    if geo.coating_index is not None:
+        new = dr.select(surface, gloss_lobe_sample(d, normal, geo.coating_gloss, u1, u2), new)
+    return new
 
 
 @dr.syntax
@@ -268,7 +330,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
     while dr.hint(active, label="photon walk"):
         # Free flight to the next collision; an escape is reflection through the front,
         # transmission through the back (ballistic if never scattered)
-        p, medium, collide, esc, s = _flight(geo, p, d, medium, rng, active)
+        p, medium, collide, esc, surface, normal, s = _flight(geo, p, d, medium, rng, active)
         segs += s
         R = tuple(dr.select(esc & (d.z > 0), R[k] + w * ratio[k], R[k]) for k in range(K))
         T = tuple(dr.select(esc & (d.z < 0) & (depth > 0), T[k] + w * ratio[k], T[k]) for k in range(K))
@@ -286,9 +348,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                 c += 1
         active &= collide
 
-        albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
-        channel_albedo = tuple(dr.gather(mi.Float, table, medium, collide) for table in geo.albedo_channels)
-        g = dr.gather(mi.Float, geo.g, medium, collide)
+        albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
 
         if dr.hint(estimator == "nee", mode="scalar"):
             # Next-event estimation: the expected scattered radiance towards the cameras
@@ -301,7 +361,8 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                     tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
                     segs += s
                     for k in range(K):
-                        value = (w * ratio[k]) * channel_albedo[k] * hg_eval(dr.dot(d, o), g) * tr / dr.abs(o.z)
+                        value = ((w * ratio[k]) * channel_albedo[k] * _phase(geo, d, o, g, surface, normal) * tr
+                                 / dr.abs(o.z))
                         dr.scatter_add(tally, value, (lane * n_cams + c) * K + k, value > 0)
                     c += 1
             else:
@@ -317,10 +378,10 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                     k = dr.select(collide & ~full, 0, n_cams)
                     while dr.hint(k < n_cams, label="nee total"):
                         o = dr.gather(mi.Vector3f, cams, k)
-                        total += hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                        total += _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
                         k += 1
                     o = dr.gather(mi.Vector3f, cams, c)
-                    cum = hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                    cum = _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
                 j = mi.UInt32(0)
                 while dr.hint(j < count, label="nee"):
                     if dr.hint(nee_sampling == "phase", mode="scalar"):
@@ -330,7 +391,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                         while dr.hint(seek, label="nee seek"):
                             c += 1
                             o = dr.gather(mi.Vector3f, cams, c)
-                            cum += hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                            cum += _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
                             seek &= (cum < target) & (c < n_cams - 1)
                         cam = dr.select(full, j, c)
                     else:
@@ -340,7 +401,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                     o = dr.gather(mi.Vector3f, cams, cam)
                     tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
                     segs += s
-                    unoccluded = hg_eval(dr.dot(d, o), g) / dr.abs(o.z)
+                    unoccluded = _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
                     if dr.hint(nee_sampling == "phase", mode="scalar"):
                         weighted = dr.select(full, unoccluded, total * (1.0 / nee_cameras))
                     else:
@@ -358,7 +419,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
         # Scattering: a new direction from the HG phase function
         u1 = rng.next_float32(scatter)
         u2 = rng.next_float32(scatter)
-        d = dr.select(scatter, hg_sample(d, g, u1, u2), d)
+        d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2), d)
 
     return R, T, t_ballistic, A, trunc, segs
 
@@ -414,18 +475,29 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
     transmittance from x₁ to every camera goes to ``tr_first[i C + c]`` (with the shadow
     rays' roulette: unbiased, it only multiplies).
 
-    Returns ``(p, d, medium, collide, segments)``: x₁, the direction it was reached along,
-    its medium, whether the lane collided at all (else it left unscattered) and the segments.
+    With a coating, x₁ may be a surface event (:func:`_flight`), whose density (per unit area) for
+    light j is ``Tr(x₁ → front along l_j) |l_j · n| R(|l_j · n|) / cos θ_j`` (its beam crosses the
+    surface with that projected density and is reflected with the film's reflectance R), and 0
+    for a light on the surface's other side; the factor common to every light is again left out.
+
+    Returns ``(p, d, medium, collide, surface, normal, segments)``: x₁, the direction it was
+    reached along, its medium, whether the lane collided at all (else it left unscattered),
+    whether x₁ is a surface event and its surface normal there, and the segments.
     """
     lane = dr.arange(mi.UInt32, dr.width(p))
     d = -dr.gather(mi.Vector3f, lights, k)
-    p, medium, collide, _, segs = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
+    p, medium, collide, _, surface, normal, segs = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
     j = dr.select(collide, 0, n_lights)
     while dr.hint(j < n_lights, label="light densities"):
         light = dr.gather(mi.Vector3f, lights, j)
         tr, s = transmittance(geo, p, light, medium, True)
         segs += s
-        dr.scatter(density, tr / light.z, lane * n_lights + j)
+        value = tr / light.z
+        if dr.hint(geo.coating_index is not None, mode="scalar"):
+            cos_l = dr.dot(light, normal)
+            reflected = value * cos_l * film_reflectance(cos_l, geo.coating_index, dr.sqrt)
+            value = dr.select(surface, dr.select(cos_l > 0, reflected, 0.0), value)
+        dr.scatter(density, value, lane * n_lights + j)
         j += 1
     c = dr.select(collide, 0, n_cams)
     while dr.hint(c < n_cams, label="first nee"):
@@ -434,7 +506,7 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
         segs += s
         dr.scatter(tr_first, tr, lane * n_cams + c)
         c += 1
-    return p, d, medium, collide, segs
+    return p, d, medium, collide, surface, normal, segs
 
 
 def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
@@ -638,30 +710,38 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     k = dr.arange(mi.UInt32, per) % n_lights
     density = dr.zeros(mi.Float, per * n_lights)
     tr_first = dr.zeros(mi.Float, per * n_cams_py)
-    p, d, medium, collide, segs = _first_vertex(geo, p, k, dirs_to_vector3f(light_dirs),
-                                                dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
-                                                walk_settings[4], density, tr_first)
-    albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
-    channel_albedo = tuple(dr.gather(mi.Float, table, medium, collide) for table in geo.albedo_channels)
-    g = dr.gather(mi.Float, geo.g, medium, collide)
+    p, d, medium, collide, surface, normal, segs = _first_vertex(geo, p, k, dirs_to_vector3f(light_dirs),
+                                                                 dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
+                                                                 walk_settings[4], density, tr_first)
+    albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
     zero = tuple(mi.Float(0.0) for _ in range(K))
     w, ratio, depth, absorbed, cut, scatter = _absorb(mi.Float(1.0), tuple(mi.Float(1.0) for _ in range(K)),
                                                       mi.UInt32(0), zero, zero, collide, albedo, channel_albedo,
                                                       rng, walk_settings[1], walk_settings[3])
     u1 = rng.next_float32(scatter)
     u2 = rng.next_float32(scatter)
-    d = dr.select(scatter, hg_sample(d, g, u1, u2), d)
+    d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2), d)
     later = dr.zeros(mi.Float, per * n_cams_py * K)
     outs = _walk(geo, p, d, medium, w, ratio, depth, scatter, rng, cams, n_cams, later, *walk_settings)
-    dr.eval(density, tr_first, later, d, channel_albedo, g, collide, scatter, absorbed, cut, segs, *outs)
+    dr.eval(density, tr_first, later, d, surface, normal, channel_albedo, g, collide, scatter, absorbed, cut, segs,
+            *outs)
 
     f64 = lambda a: np.asarray(a.numpy(), dtype=np.float64)  # noqa: E731
     q = f64(density).reshape(per, n_lights)
     collided, scattered = collide.numpy().astype(bool), scatter.numpy().astype(bool)
     g = f64(g)
     d1 = np.stack([f64(d.x), f64(d.y), f64(d.z)], axis=1)
+    h = hg_eval(-d1 @ light_dirs.T, g[:, None])  # (per, L): density of d₁ under light j's phase
+    surface_terms = None
+    if geo.coating_index is not None:
+        rows = np.flatnonzero(surface.numpy())  # x₁ a surface event: the gloss lobe about each light's mirror
+        if rows.size:
+            normals = np.stack([f64(normal.x), f64(normal.y), f64(normal.z)], axis=1)[rows]
+            h[rows] = gloss_lobe_eval(-d1[rows] @ light_dirs.T, np.sum(d1[rows] * normals, axis=1)[:, None],
+                                      -normals @ light_dirs.T, geo.coating_gloss)
+            surface_terms = (rows, normals, light_dirs, camera_dirs, geo.coating_gloss)
     U = _balance(q, collided)
-    W = _balance(q * hg_eval(-d1 @ light_dirs.T, g[:, None]), scattered)
+    W = _balance(q * h, scattered)
     R, T, _, A, trunc = ([f64(o) for o in x] if isinstance(x, tuple) else f64(x) for x in outs[:5])
     # T_b from the walks' own beams: walks along light j that left unscattered (L-fold fewer samples)
     beam = np.arange(per) % n_lights
@@ -676,9 +756,10 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     later = f64(later).reshape(per, n_cams_py, K)
     rest = [np.ascontiguousarray(later[..., i]) for i in range(K)]
     absorbed, cut = [f64(a) for a in absorbed], [f64(c) for c in cut]
+    at_medium = collided if surface_terms is None else collided & ~surface.numpy()
 
     def f_moments(first_k, rest_k):
-        return _shared_f_moments(U, W, first_k, rest_k, g, collided, mu, per)
+        return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms)
 
     def per_light(later_k, at_first_k=None):
         """Moments per light of a walk's tally after x₁ (weighted by W) plus at x₁ (by U)."""
@@ -694,18 +775,31 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     return (overall, channels), segments
 
 
-def _shared_f_moments(U, W, first, rest, g, collided, mu, per):
+def _shared_f_moments(U, W, first, rest, g, at_medium, mu, per, surface_terms=None):
     """(mean, stderr) (L, C) of f over ``per`` shared walks: walk i gives light j and camera c
-    ``U_ij p(mu_jc; g_i) first_ic + W_ij rest_ic``; its sums and sums of squares as matrix
-    products, per phase parameter g (the walks' first-collision media)."""
+    ``U_ij p_ij(c) first_ic + W_ij rest_ic``; its sums and sums of squares as matrix products, per
+    phase parameter g over the walks whose x₁ is a medium collision (``at_medium``: p_ij(c) =
+    HG(mu_jc; g_i)), and for those whose x₁ is a coating's surface event (``surface_terms``: their
+    rows, normals there, the lights, the cameras and the gloss) in blocks of walks, with p_ij(c)
+    the gloss lobe about light j's mirror direction (:func:`sim.phase.gloss_lobe_eval`)."""
     total, square = W.T @ rest, np.square(W).T @ np.square(rest)
-    for g_value in np.unique(g[collided]):
-        at = collided & (g == g_value)
+    for g_value in np.unique(g[at_medium]):
+        at = at_medium & (g == g_value)
         phase = hg_eval(mu, g_value)
         Ua, Fa = U[at], first[at]
         total += phase * (Ua.T @ Fa)
         square += (np.square(phase) * (np.square(Ua).T @ np.square(Fa))
                    + 2.0 * phase * ((Ua * W[at]).T @ (Fa * rest[at])))
+    if surface_terms is not None:
+        rows, normals, light_dirs, camera_dirs, gloss = surface_terms
+        arrive = -light_dirs @ camera_dirs.T  # (L, C): o · d for arrival d = −l_j
+        for block in np.array_split(np.arange(rows.size), max(1, rows.size // SURFACE_BLOCK)):
+            at, n = rows[block], normals[block]
+            lobe = gloss_lobe_eval(arrive[None], (n @ camera_dirs.T)[:, None, :], (-n @ light_dirs.T)[:, :, None],
+                                   gloss)  # (b, L, C)
+            x = U[at][:, :, None] * lobe * first[at][:, None, :]
+            total += x.sum(axis=0)
+            square += (x * (x + 2.0 * W[at][:, :, None] * rest[at][:, None, :])).sum(axis=0)
     f_mean = total / per
     f_err = np.sqrt(np.maximum(square - per * np.square(f_mean), 0.0) / (per - 1) / per)
     return f_mean, f_err

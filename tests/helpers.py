@@ -18,6 +18,16 @@ MECHO = "bsdf/mecho_6216_measured_klems_aniso_high.xml"
 """The measured Mecho shade fabric (Klems XML), relative to :data:`SHARED_DATA`."""
 
 
+def with_private(draft, **keys):
+    """``draft`` with ``[PRIVATE WEAVE-SIM]`` keys added (``Fuzz_Sigma_t=2.5`` is the key ``fuzz sigma_t``,
+    lower-cased as the reader stores it, on line 900 and after)."""
+    import dataclasses
+
+    private = dict(draft.private)
+    private.update({k.replace("_", " ", 1).lower(): (str(v), 900 + i) for i, (k, v) in enumerate(keys.items())})
+    return dataclasses.replace(draft, private=private)
+
+
 def coloured_plain(path, warp=((0.8, 0.15, 0.1),) * 4 + ((1.0, 1.0, 1.0),) * 4, weft=((0.2, 0.3, 0.8),) * 8):
     """``wif_samples/plain.wif`` with other thread colours (default: red/white warp stripes, blue weft),
     saved as ``path``; returns ``path``."""

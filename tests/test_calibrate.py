@@ -216,10 +216,10 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     names = list(result.values)
     depth, albedo = names.index("fuzz_depth"), names.index("albedo")
     order = [s.name for s in result.stages]
-    assert order.index("fuzz") == len(order) - 2 and order[-1] == "refine"
+    assert order.index("surface") == len(order) - 2 and order[-1] == "refine"
     bare = [t for t in result.trace if t["stage"] == "design" or t["stage"].startswith("search")]
     assert all(t["x"][depth] == 0.0 for t in bare)
-    fuzz = [t for t in result.trace if t["stage"] == "fuzz"]
+    fuzz = [t for t in result.trace if t["stage"] == "surface"]
     assert len({t["x"][albedo] for t in fuzz}) == 1 and len({t["x"][depth] for t in fuzz}) > 3
     assert result.determined("fuzz_depth")
     assert abs(result.values["fuzz_depth"] - 0.4) <= 3 * result.stderr["fuzz_depth"]

@@ -16,16 +16,9 @@ import math
 import numpy as np
 import pytest
 
-from helpers import SAMPLES
+from helpers import SAMPLES, with_private
 from weave.errors import InputError
 from weave.wif import read_wif
-
-
-def with_private(draft, **keys):
-    """``draft`` with ``[PRIVATE WEAVE-SIM]`` keys added (lower-cased, as the reader stores them)."""
-    private = dict(draft.private)
-    private.update({k.replace("_", " ", 1).lower(): (str(v), 900 + i) for i, (k, v) in enumerate(keys.items())})
-    return dataclasses.replace(draft, private=private)
 
 
 def test01_settings_read_validate_and_spell_the_fuzz_keys():

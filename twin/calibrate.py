@@ -13,9 +13,10 @@ Parameters (:data:`PARAMETERS`): the cover of each yarn system (thickness / spac
 σ_t, albedo and g shared by both systems; on request the fill, the flattening (the yarns'
 width-to-height ratio) and the section exponent (how square the yarns' shoulders are), which set
 how the openness falls with incidence, and the fibre fuzz (:class:`sim.optics.Fuzz`: its optical
-depth and layer height in mean yarn thicknesses, its g; its albedo is the yarns'). The scattered part of
-a Klems patch is the mean over a few directions across it (:data:`twin.measurement.CAMERA_QUADRATURE`),
-as the measured patch average is. The BSSTDF is unchanged when every length is
+depth and layer height in mean yarn thicknesses, its g; its albedo is the yarns') and the coating
+(:class:`sim.optics.Coating`: the index and the gloss of a thin film that reflects light off the
+yarns). The scattered part of a Klems patch is the mean over a few directions across it
+(:data:`twin.measurement.CAMERA_QUADRATURE`), as the measured patch average is. The BSSTDF is unchanged when every length is
 scaled by s and σ_t by 1/s, so the spacing and σ_t are not separately determined: the
 draft's spacing is kept and σ_t is relative to it (the report says so).
 
@@ -25,8 +26,9 @@ search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage
 parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
 quasi-random design of the optics at each gap geometry it carried on, then BOBYQA over the
 optics from each of the design's best few points (the loss can have more than one basin), with the
-fuzz free BOBYQA over the fuzz alone from the best of them (the bare yarns first: the fuzz extends
-that model), then BOBYQA over every free parameter from the best point, with more walks and a smaller step
+fuzz or the coating free BOBYQA over them alone from the best of them (the surface stage: the bare
+yarns first, which they extend), then BOBYQA over every free parameter from the best point, with
+more walks and a smaller step
 (:attr:`CalibrationSettings.hold_geometry`). While searching, only a subset of the training
 lights is simulated (the normal and four azimuths per training ring: :func:`search_lights`).
 σ_t moves as the optical depth across a mean yarn (:data:`OPTICAL_DEPTH_BOX`), which keeps it
@@ -116,11 +118,18 @@ PARAMETERS = {p.name: p for p in (
               "mean yarn thicknesses"),
     Parameter("fuzz_g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the "
               "yarns')"),
+    # the coating (sim.optics.Coating): a thin film that reflects light off the yarn surfaces
+    Parameter("coating_index", 1.0, 2.0, "linear", "", "refractive index of a thin clear film over the yarns "
+              "(1 = none): it reflects light off the gap walls, so that the gaps pass more at oblique incidence, "
+              "around the straight-through direction"),
+    Parameter("coating_gloss", 0.0, 0.99, "linear", "", "asymmetry of the coating's reflection lobe about the "
+              "mirror direction (towards 1 a mirror)"),
 )}
 #: Free unless told otherwise (``fill``, ``flattening`` and ``section_exponent`` join with ``--free``: for
 #: cloths denser than the default 85 % fill, for flat yarns, whose openness holds at oblique incidence, and
 #: for square-shouldered (coated) yarns, whose openness falls from the first degrees of tilt; the
-#: ``fuzz_*`` for hairy cloths, whose scattered light holds out to grazing exits).
+#: ``fuzz_*`` for hairy cloths, whose scattered light holds out to grazing exits, and ``coating_index``
+#: for coated screen yarns, whose gaps pass light off their walls at oblique incidence).
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
 #: (calibrated value -> key suffix).
@@ -128,6 +137,9 @@ PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fil
                 "section_exponent": "section exponent"}
 #: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
 FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
+#: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
+#: (written as ``Coating Index`` and ``Coating Gloss``).
+SURFACE = FUZZ + ("coating_index", "coating_gloss")
 #: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
 #: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
 #: covers along a long curved valley.
@@ -168,9 +180,10 @@ class CalibrationSettings:
     search_evaluations, refine_evaluations : int
         Most BOBYQA evaluations of the searches together and of the refinement.
     fuzz_evaluations : int
-        Most BOBYQA evaluations of the fuzz stage, where the fuzz is free: the design and the
-        searches fit the bare yarns (the fuzz at the draft's), then this stage the fuzz from their
-        best point, before the refinement frees everything (the fuzz extends the smaller model;
+        Most BOBYQA evaluations of the surface stage, where the fuzz or the coating is free
+        (:data:`SURFACE`): the design and the searches fit the bare yarns (these at the draft's),
+        then this stage them from their best point, before the refinement frees everything (they
+        extend the smaller model; for the fuzz:
         searched together from the start, the design missed the basin the smaller model's optimum
         leads to: Satiné 5500, held-out log₁₀ RMS 0.21 against 0.11 there).
     seeds, seed_evaluations : int
@@ -249,13 +262,13 @@ def draft_values(draft: Draft) -> dict:
             "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
             "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
             "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
-            "fuzz_g": config.fuzz.g}
+            "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss}
 
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
     """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
-    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz where it has any
-    (its albedo the yarns'; a parameter ``values`` leaves out keeps the draft's value)."""
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
+    it has them (the fuzz's albedo the yarns'; a parameter ``values`` leaves out keeps the draft's value)."""
     values = {**draft_values(draft), **values}
     private = dict(draft.private)
     for system in ("warp", "weft"):
@@ -268,6 +281,12 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
         private.update({key: (f"{value:.6g}", 0) for key, value in fuzz.items()})
     else:  # no fuzz: no keys (a fuzz-free draft is written as before)
         for key in fuzz:
+            private.pop(key, None)
+    coating = {"coating index": values["coating_index"], "coating gloss": values["coating_gloss"]}
+    if values["coating_index"] > 1:
+        private.update({key: (f"{value:.6g}", 0) for key, value in coating.items()})
+    else:  # uncoated: no keys
+        for key in coating:
             private.pop(key, None)
     defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
@@ -646,8 +665,8 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
         design = Stage("design", settings.walks[0])
         stages.append(design)
         optics = [k for k in range(len(params)) if k not in geometric]
-        # the fuzz extends the bare-yarn model: fitted after it, from its optimum (its own stage)
-        fuzz = [k for k in optics if params[k].name in FUZZ]
+        # the fuzz and the coating extend the bare-yarn model: fitted after it, from its optimum (their own stage)
+        fuzz = [k for k in optics if params[k].name in SURFACE]
         if len(fuzz) < len(optics):
             optics = [k for k in optics if k not in fuzz]
         else:
@@ -683,7 +702,7 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
             found.append((loss, _with(candidates[k], moving, x)))
         best["loss"], best["x"] = min(found, key=lambda item: item[0])
         if fuzz:
-            stage = Stage("fuzz", settings.walks[1])
+            stage = Stage("surface", settings.walks[1])
             stages.append(stage)
             u, loss, stage.stopped = _bobyqa(lambda u, x0=best["x"]: evaluate(stage, _with(x0, fuzz, u), settings.seed),
                                              np.asarray(best["x"])[fuzz], settings.fuzz_evaluations, 0.15)

@@ -205,7 +205,8 @@ DEFAULTS = {"spacing_mm": DEFAULT_SPACING_MM, "thickness": "= spacing",
 def info_document(draft: Draft) -> dict:
     """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
     used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``), ``fuzz`` (the fibre fuzz's settings,
-    only where it has any: :class:`weave.private_settings.FuzzSettings`) and ``defaults``
+    only where it has any: :class:`weave.private_settings.FuzzSettings`), ``coating`` (``{"index"}``,
+    only where the yarns are coated: :class:`weave.private_settings.CoatingSettings`) and ``defaults``
     (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
     ``[PRIVATE WEAVE-SIM]`` section is bad: ``simulate`` would refuse it)."""
     doc = describe(draft)
@@ -217,6 +218,8 @@ def info_document(draft: Draft) -> dict:
                      for s in ("warp", "weft")}
     if config.fuzz.sigma_t_per_mm > 0:  # only then: fuzz-free documents stay as they were
         doc["fuzz"] = dataclasses.asdict(config.fuzz)
+    if config.coating.index > 1:
+        doc["coating"] = dataclasses.asdict(config.coating)
     doc["defaults"] = describe_defaults(draft, config)
     if problem:
         doc["defaults"]["settings_error"] = problem

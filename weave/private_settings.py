@@ -29,6 +29,11 @@ key                           meaning                                           
                               each face, mm (>= 0)
 ``Fuzz Albedo``               the fuzz's single-scattering albedo, [0, 1]            0.9
 ``Fuzz G``                    the fuzz's Henyey–Greenstein asymmetry, (-1, 1)        0
+``Coating Index``             refractive index of a thin clear film over the         1
+                              yarns (a PVC-coated screen's), [1, 3]: it reflects
+                              light off the yarn surfaces (1 = no coating)
+``Coating Gloss``             asymmetry of its gloss lobe about the mirror           0.9
+                              direction, [0, 0.999] (towards 1 a mirror)
 ``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
 ============================  =====================================================  =======
 
@@ -120,13 +125,32 @@ class FuzzSettings:
 
 
 @dataclass(frozen=True)
+class CoatingSettings:
+    """A thin clear film over every yarn (the coating of a PVC-coated screen yarn), which reflects
+    part of the light reaching a yarn surface (:class:`sim.optics.Coating`).
+
+    Attributes
+    ----------
+    index : float
+        The film's refractive index, in [1, 3] (1, the default: no coating, index-matched yarns).
+    gloss : float
+        Asymmetry of the reflection's lobe about the mirror direction, in [0, 0.999].
+    """
+
+    index: float = 1.0
+    gloss: float = 0.9
+
+
+@dataclass(frozen=True)
 class WeaveSimSettings:
-    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings`, the fuzz and the seed."""
+    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings`, the fuzz, the coating
+    and the seed."""
 
     warp: YarnSettings = YarnSettings()
     weft: YarnSettings = YarnSettings()
     seed: int = 0
     fuzz: FuzzSettings = FuzzSettings()
+    coating: CoatingSettings = CoatingSettings()
 
 
 #: YarnSettings field -> (key suffix as written, test, allowed range in words).
@@ -148,8 +172,11 @@ _FUZZ_FIELDS = {
     "albedo": ("Albedo", lambda v: 0 <= v <= 1, "in [0, 1]"),
     "g": ("G", lambda v: -1 < v < 1, "in (-1, 1)"),
 }
+#: CoatingSettings field -> (key suffix as written, test, allowed range in words).
+_COATING_FIELDS = {"index": ("Index", lambda v: 1 <= v <= 3, "in [1, 3] (1 = no coating)"),
+                   "gloss": ("Gloss", lambda v: 0 <= v <= 0.999, "in [0, 0.999] (towards 1 a mirror)")}
 #: The sections' groups of keys: group -> its fields (the seed stands alone).
-_GROUPS = {"warp": _YARN_FIELDS, "weft": _YARN_FIELDS, "fuzz": _FUZZ_FIELDS}
+_GROUPS = {"warp": _YARN_FIELDS, "weft": _YARN_FIELDS, "fuzz": _FUZZ_FIELDS, "coating": _COATING_FIELDS}
 _SEED_MAX = 2 ** 32
 
 #: lower-cased key -> (group or None, field) for every key the section knows.
@@ -191,7 +218,7 @@ def settings(draft: Draft) -> WeaveSimSettings:
         else:
             values[group][name] = _number(text, display_key(key), where)
     result = WeaveSimSettings(warp=YarnSettings(**values["warp"]), weft=YarnSettings(**values["weft"]), seed=seed,
-                              fuzz=FuzzSettings(**values["fuzz"]))
+                              fuzz=FuzzSettings(**values["fuzz"]), coating=CoatingSettings(**values["coating"]))
     return validated(result, file=draft.source, lines={k: v[1] for k, v in draft.private.items()})
 
 
@@ -216,8 +243,8 @@ def validated(value: WeaveSimSettings, file: str | None = None, lines: dict | No
 
 
 def override(value: WeaveSimSettings, system: str, **fields) -> WeaveSimSettings:
-    """``value`` with some fields of one system (``"warp"``, ``"weft"``) or of the ``"fuzz"`` replaced
-    (None = keep), validated.
+    """``value`` with some fields of one system (``"warp"``, ``"weft"``), of the ``"fuzz"`` or of the
+    ``"coating"`` replaced (None = keep), validated.
 
     Examples
     --------

@@ -15,7 +15,7 @@ EPILOG = """examples:
       --free cover_warp,cover_weft,sigma_t,albedo,g,fill,flattening,fuzz_depth,fuzz_height   # with fibre fuzz
   weave-sim calibrate measured.csv --draft my_weave.wif -o out/twin.wif --train-max 30 --incidence-max 50
 
-Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics and fuzz) and
+Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics, fuzz and coating) and
 CALIBRATED.json beside it: parameters with standard errors and determined flags, log10 RMS on the
 training and held-out incidences, hemispherical T (and R) per incidence against the measurement,
 the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason;
@@ -29,7 +29,8 @@ def register(subparsers) -> None:
     defaults = CalibrationSettings()
     p = subparsers.add_parser("calibrate", help="fit a draft's yarns to a measured fabric (Klems XML or sweep CSV)",
                               description="Fit the yarn parameters of a draft (cover of each system, sigma_t, "
-                                          "albedo, g; optionally the fill, the flattening and the section exponent) with nlopt so that "
+                                          "albedo, g; optionally the fill, the flattening, the section exponent, "
+                                          "the fibre fuzz and the coating) with nlopt so that "
                                           "its simulation at the measured configurations matches the measurement, "
                                           "and predict the held-out incidences and the reflection.",
                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
