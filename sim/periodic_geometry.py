@@ -197,8 +197,8 @@ class PeriodicGeometry:
         return mi.Point3f(x, y, p.z)
 
     def advance(self, o, d, t_end, hit, n_hit, towards=None):
-        """End point of a segment, pushed off the surface it hit (to the side ``towards`` goes:
-        by default ``d``, for a ray mirrored there its new direction), wrapped."""
+        """End point of a segment, pushed off the surface it hit (to the side ``towards`` points
+        to: by default ``d``; for a ray reflected there, the surface normal on its own side), wrapped."""
         p = o + d * t_end
         side = dr.select(dr.dot(d if towards is None else towards, n_hit) > 0, 1.0, -1.0)
         eps = dr.maximum(self.surface_eps, self._z_eps * dr.abs(p.z))

@@ -6,7 +6,7 @@ plane. Used by next-event estimation (shadow rays to each camera) and by the
 exact ballistic transmittance. The transmittance is a product of exp(−σ_t × segment length),
 each factor in [0, 1], so it lies in [0, 1]. With a coating (:class:`sim.optics.Coating`) each
 yarn surface the ray crosses multiplies it by the film's transmission 1 − R(cos) as well: the
-straight path is the one that was mirrored nowhere.
+straight path is the one that was reflected nowhere.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
         t_end, seg_medium, next_medium, hit, escaped, n_hit = geo.segment(p, d, medium, alive)
         tr *= dr.exp(-dr.gather(mi.Float, geo.sigma_t, seg_medium, alive) * t_end)
         if dr.hint(geo.coating_index is not None, mode="scalar"):
-            # the straight path crosses the film where it is not mirrored
+            # the straight path crosses the film where it is not reflected
             tr *= dr.select(hit, 1.0 - film_reflectance(dr.abs(dr.dot(d, n_hit)), geo.coating_index, dr.sqrt), 1.0)
         segments += 1
         p = geo.advance(p, d, t_end, hit, n_hit)

@@ -733,13 +733,13 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     d1 = np.stack([f64(d.x), f64(d.y), f64(d.z)], axis=1)
     h = hg_eval(-d1 @ light_dirs.T, g[:, None])  # (per, L): density of d₁ under light j's phase
     surface_terms = None
-    if geo.coating_index is not None:
-        rows = np.flatnonzero(surface.numpy())  # x₁ a surface event: the gloss lobe about each light's mirror
-        if rows.size:
-            normals = np.stack([f64(normal.x), f64(normal.y), f64(normal.z)], axis=1)[rows]
-            h[rows] = gloss_lobe_eval(-d1[rows] @ light_dirs.T, np.sum(d1[rows] * normals, axis=1)[:, None],
-                                      -normals @ light_dirs.T, geo.coating_gloss)
-            surface_terms = (rows, normals, light_dirs, camera_dirs, geo.coating_gloss)
+    at_surface = surface.numpy().astype(bool) if geo.coating_index is not None else np.zeros(per, dtype=bool)
+    if at_surface.any():  # x₁ a surface event: the gloss lobe about each light's mirror direction
+        rows = np.flatnonzero(at_surface)
+        normals = np.stack([f64(normal.x), f64(normal.y), f64(normal.z)], axis=1)[rows]
+        h[rows] = gloss_lobe_eval(-d1[rows] @ light_dirs.T, np.sum(d1[rows] * normals, axis=1)[:, None],
+                                  -normals @ light_dirs.T, geo.coating_gloss)
+        surface_terms = (rows, normals, light_dirs, camera_dirs, geo.coating_gloss)
     U = _balance(q, collided)
     W = _balance(q * h, scattered)
     R, T, _, A, trunc = ([f64(o) for o in x] if isinstance(x, tuple) else f64(x) for x in outs[:5])
@@ -756,7 +756,7 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     later = f64(later).reshape(per, n_cams_py, K)
     rest = [np.ascontiguousarray(later[..., i]) for i in range(K)]
     absorbed, cut = [f64(a) for a in absorbed], [f64(c) for c in cut]
-    at_medium = collided if surface_terms is None else collided & ~surface.numpy()
+    at_medium = collided & ~at_surface
 
     def f_moments(first_k, rest_k):
         return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms)

@@ -275,23 +275,26 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
         for name, key in PRIVATE_KEYS.items():
             private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
     thickness = mean_thickness(values, _mean_spacing(draft))
-    fuzz = {"fuzz sigma_t": values["fuzz_depth"] / thickness, "fuzz height": values["fuzz_height"] * thickness,
-            "fuzz albedo": values["albedo"], "fuzz g": values["fuzz_g"]}
-    if values["fuzz_depth"] > 0:
-        private.update({key: (f"{value:.6g}", 0) for key, value in fuzz.items()})
-    else:  # no fuzz: no keys (a fuzz-free draft is written as before)
-        for key in fuzz:
-            private.pop(key, None)
-    coating = {"coating index": values["coating_index"], "coating gloss": values["coating_gloss"]}
-    if values["coating_index"] > 1:
-        private.update({key: (f"{value:.6g}", 0) for key, value in coating.items()})
-    else:  # uncoated: no keys
-        for key in coating:
-            private.pop(key, None)
+    # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
+    _write_or_drop(private, values["fuzz_depth"] > 0,
+                   {"fuzz sigma_t": values["fuzz_depth"] / thickness, "fuzz height": values["fuzz_height"] * thickness,
+                    "fuzz albedo": values["albedo"], "fuzz g": values["fuzz_g"]})
+    _write_or_drop(private, values["coating_index"] > 1,
+                   {"coating index": values["coating_index"], "coating gloss": values["coating_gloss"]})
     defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
                                weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
                                private=private, meta={**draft.meta, "defaults": defaults})
+
+
+def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
+    """Set the ``[PRIVATE WEAVE-SIM]`` ``keys`` (lower-cased key -> value) in ``private`` where the part
+    they describe is ``present``, else remove them all."""
+    for key, value in keys.items():
+        if present:
+            private[key] = (f"{value:.6g}", 0)
+        else:
+            private.pop(key, None)
 
 
 class Coordinates:

@@ -205,7 +205,7 @@ DEFAULTS = {"spacing_mm": DEFAULT_SPACING_MM, "thickness": "= spacing",
 def info_document(draft: Draft) -> dict:
     """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
     used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``), ``fuzz`` (the fibre fuzz's settings,
-    only where it has any: :class:`weave.private_settings.FuzzSettings`), ``coating`` (``{"index"}``,
+    only where it has any: :class:`weave.private_settings.FuzzSettings`), ``coating`` (``{"index", "gloss"}``,
     only where the yarns are coated: :class:`weave.private_settings.CoatingSettings`) and ``defaults``
     (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
     ``[PRIVATE WEAVE-SIM]`` section is bad: ``simulate`` would refuse it)."""

@@ -66,9 +66,10 @@ def optics_lines(doc: dict) -> list:
     if fuzz:
         lines.append(f"  fuzz       σ_t {fuzz['sigma_t_per_mm']:g}/mm between the yarns and {fuzz['height_mm']:g} mm "
                      f"beyond them on each face, albedo {fuzz['albedo']:g}, g {fuzz['g']:g}")
-    if doc.get("coating"):
-        lines.append(f"  coating    a thin film of index {doc['coating']['index']:g} over the yarns (reflects light off "
-                     "their surfaces)")
+    coating = doc.get("coating")
+    if coating:
+        lines.append(f"  coating    a thin film of index {coating['index']:g} over the yarns (reflects light off "
+                     f"their surfaces into a gloss lobe of g {coating['gloss']:g})")
     if defaults["lengths"]:
         parts = [f"{key} {d['value']} ({d['threads']} of {d['of']} threads)" for key, d in defaults["lengths"].items()]
         lines.append(f"  defaults   {', '.join(parts)}: not in the file")
