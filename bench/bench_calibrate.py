@@ -1,6 +1,6 @@
-"""Calibrate drafts to the measured fabrics in ``../shared/data/bsdf`` (issue 9): figures against the goals.
+"""Calibrate drafts to the measured fabrics in ``../shared/data/bsdf``: figures against the goals.
 
-For each (measured file, draft) pair, :func:`twin.calibrate.calibrate` with its default
+For each (measured file, draft) pair, :func:`weave_sim.twin.calibrate.calibrate` with its default
 settings (a 600 s search limit) and the parameters :data:`FREE`, the fill included (dense screens
 are less open than the default 85 % fill allows) and the fibre fuzz (fitted after the bare yarns):
 log₁₀ RMS on the training incidences (<= 30°) and the held-out ones (<= 50°), hemispherical T per
@@ -9,7 +9,7 @@ microstructure, time, evaluations and the stopping reason, with the machine's lo
 ``bench/results/calibrate_<name>.wif`` / ``.json`` (the report without its point-by-point table) /
 ``.png`` and the table ``bench/results/bench_calibrate.csv``.
 
-Goals (issue 9): log₁₀ RMS <= 0.20 (training) and <= 0.25 (held out), hemispherical T within
+Goals: log₁₀ RMS <= 0.20 (training) and <= 0.25 (held out), hemispherical T within
 10 % at every incidence <= 50°, <= 10 minutes on the 2-core machine. For reference the
 macroscopic two-lobe fit reaches 0.200 on the Mecho file with four parameters.
 
@@ -56,8 +56,8 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
                    free: tuple = FREE) -> dict:
     """Calibrate one draft to one measured file with the settings ``budget`` changes and the parameters
     ``free``; write its report, draft and figure; the table row."""
-    from twin.calibrate import CalibrationSettings, calibrate
-    from twin.calibration_plot import plot_calibration
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibration_plot import plot_calibration
     from weave.wif_writer import save_wif
 
     load = os.getloadavg()[0]
@@ -105,7 +105,7 @@ def write_rows(path: Path, rows: list, order: list) -> None:
 
 def main(argv=None) -> int:
     sys.path.insert(0, str(REPO))
-    from twin.calibrate import CalibrationSettings
+    from weave_sim.twin.calibrate import CalibrationSettings
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=sorted(PAIRS))

@@ -3,11 +3,11 @@
 Builds the same catalogue three times, each into a fresh site (nothing from a store):
 
 * **one process**: every stage of every fabric run one after the other in this process by
-  :func:`catalogue.engine.execute_stage` (the tasks' own code, without Dask) — the baseline;
-* **1 worker**: :func:`catalogue.build_catalogue` on a LocalCluster of one worker process;
+  :func:`weave_sim.catalogue.engine.execute_stage` (the tasks' own code, without Dask) — the baseline;
+* **1 worker**: :func:`weave_sim.catalogue.build_catalogue` on a LocalCluster of one worker process;
 * **2 workers**: the same with two.
 
-The overhead of the engine is (1 worker − one process) / one process (goal <= 10 %, issue 11):
+The overhead of the engine is (1 worker − one process) / one process (goal <= 10 %):
 the cluster's start, task shipping, a fresh worker's imports and kernel loads, and the site's
 pages (which the baseline also writes). Prints each figure and writes
 ``bench/results/bench_catalogue.csv`` and ``bench_catalogue.png``.
@@ -32,17 +32,17 @@ DEFAULT_FABRICS = ("plain.wif", "twill_2x2.wif", "basket_2x2.wif", "satin_5.wif"
 
 def stage_seconds(entries) -> dict:
     """Seconds spent inside each stage, summed over the fabrics."""
-    from catalogue.stages import STAGES
+    from weave_sim.catalogue.stages import STAGES
 
     return {s: sum(e.results[s].get("seconds", 0.0) for e in entries if s in e.results) for s in STAGES}
 
 
 def in_one_process(fabrics, site: Path, settings) -> tuple:
     """(seconds, stage seconds) to run every stage of ``fabrics`` in this process, then write the site."""
-    from catalogue.engine import CatalogueResult, execute_stage, plan
-    from catalogue.site import write_site
-    from catalogue.stages import NEEDS, STAGES
-    from catalogue.store import STORE, Store
+    from weave_sim.catalogue.engine import CatalogueResult, execute_stage, plan
+    from weave_sim.catalogue.site import write_site
+    from weave_sim.catalogue.stages import NEEDS, STAGES
+    from weave_sim.catalogue.store import STORE, Store
 
     t0 = time.perf_counter()
     settings = settings.resolved()
@@ -62,7 +62,7 @@ def in_one_process(fabrics, site: Path, settings) -> tuple:
 
 
 def on_dask(fabrics, site: Path, settings, workers: int) -> tuple:
-    from catalogue import build_catalogue
+    from weave_sim.catalogue import build_catalogue
 
     t0 = time.perf_counter()
     result = build_catalogue(fabrics, site, settings=settings, workers=workers, progress=False)
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     sys.path.insert(0, str(REPO))
     from bench.results_io import machine, write_rows
-    from catalogue import Settings
+    from weave_sim.catalogue import Settings
 
     settings = Settings(rel_error=args.rel_error, frames=args.frames)
     n = len(args.fabrics)
@@ -126,7 +126,7 @@ def main(argv=None) -> int:
     print(f"engine overhead (1 worker against one process): {rows[1]['overhead']:+.1%} (goal <= +10 %); "
           f"2 workers: {rows[2]['seconds'] / rows[1]['seconds']:.2f}× the time of 1")
     args.out.mkdir(parents=True, exist_ok=True)
-    from catalogue.stages import STAGES
+    from weave_sim.catalogue.stages import STAGES
 
     header = ["engine", "fabrics", "seconds", "fabrics_per_hour", "overhead", *(f"{k}_s" for k in STAGES)]
     write_rows(args.out / "bench_catalogue.csv", [*header, "frames", "rel_error", "load", "machine"],

@@ -1,7 +1,7 @@
 """When is the fitted BSSTDF enough? Yarn-level volpath against the macroscopic model, by pixel footprint.
 
 A flat swatch of the fabric, lit by a directional light from the front and seen in transmission by
-an orthographic camera (:mod:`render.yarn_level`: volumetric yarns of the replicated tile,
+an orthographic camera (:mod:`weave_sim.render.yarn_level`: volumetric yarns of the replicated tile,
 Mitsuba 3's ``volpath``), is rendered with a film of 2 and of 16 tiles across at 128 × 128 pixels;
 box-filter averages of k × k pixel blocks are the same film at k times the footprint, so one pair of
 renders gives pixel footprints from 1/64 of a tile to 16 tiles. The macroscopic model's image is
@@ -90,10 +90,10 @@ def main(argv=None) -> int:
 
     mi = set_variant(args.variant)
     from bench.results_io import machine, write_records
-    from render.yarn_level import build_volpath_scene, emitter_to_world, sensor_to_world
+    from weave_sim.render.yarn_level import build_volpath_scene, emitter_to_world, sensor_to_world
     from fit.models import get_model
-    from render import register
-    from render.scenes import swatch_scene
+    from weave_sim.render import register
+    from weave_sim.render.scenes import swatch_scene
     from sim.pipeline import prepare_fabric
     from weave.frame import direction
 

@@ -4,7 +4,7 @@ For each well-formed draft in ``../shared/data/wif`` (``malformed_*`` skipped) a
 in ``wif_samples/``, in a fresh process of its own (so that one draft's memory is not the
 next one's): :func:`sim.simulate_draft` at the run command's default error (0.03),
 :func:`fit.fit_sweep` with ``model="auto"`` and the Klems export with the tile's ballistic part
-(:func:`twin.klems_fabric.fabric_for_export`, :func:`fit.export.export_klems`), as ``weave-sim
+(:func:`weave_sim.twin.klems_fabric.fabric_for_export`, :func:`fit.export.export_klems`), as ``weave-sim
 run`` does, through the library, inside :func:`weave.last_build.reusing` as ``run`` (so the Klems
 export reuses the sweep's tile and scene; run's pictures and tables are not counted: with ``--cli``
 each draft is also timed through ``weave-sim run`` itself, in a process of its own, pictures and all).
@@ -15,7 +15,7 @@ the error reached, and what stopped a draft that did not finish (a refusal's one
 the memory guard). A watchdog kills a child whose resident memory passes ``--kill-gb``
 (default 12), so a runaway draft cannot take the machine with it.
 
-Goals (issue 8): each draft <= 60 s on the 2-core machine (30 s aimed for), peak <= 4 GB.
+Goals: each draft <= 60 s on the 2-core machine (30 s aimed for), peak <= 4 GB.
 Writes ``bench/results/bench_real_drafts.csv`` and a chart ``bench_real_drafts.png``.
 
 Usage::
@@ -107,7 +107,7 @@ def klems_stage(fitted, folder: Path) -> float:
     import shutil
 
     from fit.export import export_klems, klems_source, load_records
-    from twin.klems_fabric import fabric_for_export
+    from weave_sim.twin.klems_fabric import fabric_for_export
 
     params = folder / "params.json"
     fitted.write(params)

@@ -1,6 +1,6 @@
 """The curtain render: 640 × 480 at 64 spp with the weave_bsstdf plugin, and an animation's time per frame.
 
-Renders :func:`render.render_scene.render_fabric` (what ``weave-sim render`` runs) with the
+Renders :func:`weave_sim.render.render_scene.render_fabric` (what ``weave-sim render`` runs) with the
 largest model (two-lobe-streak: two stretched lobes and two streaks, plus reflect-lobe and a
 ballistic table), and in the same run the same scene with the stock-Mitsuba approximation that
 ``export --format mitsuba`` writes (a mask over a two-sided diffuse) as the baseline: what the
@@ -31,7 +31,7 @@ BALLISTIC = "0:0.3, 20:0.28, 40:0.18, 60:0.05, 80:0, 90:0"
 def main(argv=None) -> int:
     sys.path.insert(0, str(REPO))
     from bench.results_io import machine, write_records
-    from render.render_scene import render_fabric
+    from weave_sim.render.render_scene import render_fabric
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=4)

@@ -87,7 +87,7 @@ def sub_preset(azimuths):
 
 def subset_light_rows(full, subset) -> np.ndarray:
     """Indices of ``subset``'s light configurations among ``full``'s (same elevations, fewer azimuths;
-    light configurations run elevation-major, SPEC.md's row order)."""
+    light configurations run elevation-major, docs/formats.md's row order)."""
     az = list(np.round(full.light_azimuth_deg, 6))
     n_az = len(az)
     return np.array([e * n_az + az.index(round(float(a), 6))
@@ -125,7 +125,7 @@ def sweep_run(scene, preset, photons: int, estimator: str, seed: int, lights: st
 def fabric_rows(name: str, settings: Settings, variant, seed: int = 0) -> list[dict]:
     """All budgets of all methods on one fabric."""
     from bench.volpath_baseline import render_configurations
-    from render.yarn_level import build_volpath_scene
+    from weave_sim.render.yarn_level import build_volpath_scene
     from sim import prepare_fabric
 
     from sim.presets import load_preset

@@ -1,6 +1,6 @@
 """The swatch at viewing distances either side of the close-up threshold: what ``render`` chooses, and its cost.
 
-``render.swatch.render_swatch`` of the plain sample's transmission fit at four distances, each with
+``weave_sim.render.swatch.render_swatch`` of the plain sample's transmission fit at four distances, each with
 ``close_up=True`` (the yarn-level cloth where a pixel covers less than half a tile, the fitted model
 elsewhere) and with ``close_up=False`` (the model throughout), 320 × 240 at 64 spp: the level each
 chose and why, the render times of both in the same run, the mean radiance of both (their ratio
@@ -31,7 +31,7 @@ def main(argv=None) -> int:
 
     args = swatch_arguments(__doc__.splitlines()[0]).parse_args(argv)
     from bench.results_io import machine, write_records
-    from render.swatch import render_swatch
+    from weave_sim.render.swatch import render_swatch
 
     rows, images = [], []
     with tempfile.TemporaryDirectory() as tmp:

@@ -73,7 +73,7 @@ def subset_index(preset, lights: np.ndarray) -> np.ndarray:
 def slab_check(spp: int, renders: int) -> dict:
     """volpath's BSSTDF convention on a homogeneous slab against sim.slab.run_slab."""
     from bench.volpath_baseline import render_configurations
-    from render.yarn_level import slab_volpath_scene
+    from weave_sim.render.yarn_level import slab_volpath_scene
     from sim.optics import YarnOptics
     from sim.slab import incidence_light, run_slab
 
@@ -96,7 +96,7 @@ def run(fabric: Path, rel_error: float, lights_text: str, spp: int, renders: int
 
     from bench.results_io import machine
     from bench.volpath_baseline import render_configurations
-    from render.yarn_level import build_volpath_scene
+    from weave_sim.render.yarn_level import build_volpath_scene
     from sim import prepare_fabric
     from sim.presets import load_preset
     from sim.sweep import median_relative_error, simulate_sweep

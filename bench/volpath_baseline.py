@@ -1,9 +1,9 @@
 """What a user would otherwise do: Mitsuba 3's own ``volpath`` integrator, one render per configuration.
 
-The scene is :mod:`render.yarn_level`'s replicated patch of volumetric yarns (see there for the
+The scene is :mod:`weave_sim.render.yarn_level`'s replicated patch of volumetric yarns (see there for the
 film's footprint and the sensor and emitter transforms). The directional emitter is a delta in
 direction, so the camera never sees the unscattered beam: the render is the scattered part only.
-The BSSTDF follows from its definition (SPEC: f = dL_o / (L_i cos(incidence) dω_i), incidence the
+The BSSTDF follows from its definition (docs/formats.md: f = dL_o / (L_i cos(incidence) dω_i), incidence the
 light's polar angle from the normal, and E = L_i dω_i for a collimated beam):
 
     f = mean pixel radiance / (E · cos(incidence)).
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from render.yarn_level import VolpathScene, emitter_to_world, sensor_to_world
+from weave_sim.render.yarn_level import VolpathScene, emitter_to_world, sensor_to_world
 
 
 @dataclass

@@ -22,7 +22,7 @@ PARAMS.json then carries ``channels``::
 ``amplitudes`` are the fitted amplitudes times each channel's scale (what the model evaluates
 to in that channel); ``parameters`` stay those of the channel mean. A reader without colour
 uses ``parameters`` alone (the channel-mean fit); the render plugin multiplies its f by
-``scale`` in an RGB variant (:mod:`render.model_terms`).
+``scale`` in an RGB variant (:mod:`weave_sim.render.model_terms`).
 """
 
 from __future__ import annotations

@@ -14,8 +14,8 @@ Renderer inputs
     A Mitsuba 3 XML fragment with, per fabric, ``<bsdf type="weave_bsstdf" id="FABRIC">``
     naming its PARAMS.json files (``<string name="transmission">`` and/or
     ``"reflection"``, absolute paths: the fabric's first fit of each side), which the
-    project's plugin (:mod:`render.bsdf`, registered by importing :mod:`render`) loads as
-    they are (SPEC.md's frame: normal +z, weft along the mesh's u; the unscattered part
+    project's plugin (:mod:`weave_sim.render.bsdf`, registered by importing :mod:`weave_sim.render`) loads as
+    they are (the sample frame of docs/formats.md: normal +z, weft along the mesh's u; the unscattered part
     is a ``ballistic`` table that ``weave-sim render`` adds from the sweep's tile). And per
     fabric a clearly named approximation, ``<bsdf type="mask" id="FABRIC_stock_approximation">``,
     for stock Mitsuba 3 without the plugin: a two-sided ``diffuse`` behind a ``mask`` whose
@@ -304,7 +304,7 @@ def export_klems(records, path, reflection_back=None, solar=None, facts=None, na
     estimates of the thermal IR properties (:meth:`fit.klems.KlemsMaterial.woven`). The
     ballistic (unscattered) part, which a fit to a simulated sweep leaves out, is added
     on the transmission diagonals from ``facts`` (found by
-    :func:`twin.klems_fabric.fabric_for_export`, which rebuilds the sweep's tile).
+    :func:`weave_sim.twin.klems_fabric.fabric_for_export`, which rebuilds the sweep's tile).
 
     Parameters
     ----------

@@ -41,7 +41,7 @@ def fit_sweep(sweep_or_path, *, model: str = "auto", side: str = "T", incidence_
     sweep_or_path : SweepData, SweepResult, SweepFile, str or Path
         The data, a sweep just simulated (:func:`sim.simulate_draft`), a sweep table
         (:func:`sim.sweepfile.read_sweep`), or a file to read them from: a ``.csv`` sweep
-        (SPEC layout) or an ``.xml`` LBNL Klems BSDF (:func:`fit.sources.sweep_source`).
+        (sweep layout of docs/formats.md) or an ``.xml`` LBNL Klems BSDF (:func:`fit.sources.sweep_source`).
     model : str
         ``auto`` selects among candidates by cross-validation (:mod:`fit.selection`);
         ``paper`` fixes ρ and τ from the sidecar (:mod:`fit.paper`).

@@ -1,4 +1,4 @@
-"""The Henyey–Greenstein phase function (SPEC.md eq. 2) and its derivatives.
+"""The Henyey–Greenstein phase function (docs/formats.md eq. 2) and its derivatives.
 
 p(μ; g) = (1 − g²) / (4π (1 + g² − 2 g μ)^{3/2}),  in sr⁻¹, normalised over the sphere.
 

@@ -1,4 +1,4 @@
-"""LBNL BSDF XML files (WINDOW format, Klems basis): read every block, map it to SPEC.md's frame.
+"""LBNL BSDF XML files (WINDOW format, Klems basis): read every block, map it to the sample frame of docs/formats.md.
 
 File layout
 -----------
@@ -7,7 +7,7 @@ File layout
 ``Wavelength`` (``Visible``, ``Solar``, …) and a ``WavelengthDataBlock`` whose
 ``WavelengthDataDirection`` is ``Transmission Front``, ``Transmission Back``,
 ``Reflection Front`` or ``Reflection Back`` and whose ``ScatteringData`` is an n × n
-matrix of BSDF values in sr⁻¹ (SPEC.md's f; files label reflection ``BTDF`` too, so the
+matrix of BSDF values in sr⁻¹ (the BSSTDF of docs/formats.md; files label reflection ``BTDF`` too, so the
 direction, not the label, says which it is). With ``IncidentDataStructure`` =
 ``Columns`` each text row is one outgoing patch and each column one incident patch:
 ``matrix[o, i]``, columns = incident patch. ``Rows`` stores the transpose; both are read
@@ -38,8 +38,8 @@ with φ counter-clockwise about +z_R. Hence in transmission the same patch index
 out is the straight-through direction (outgoing = −incident: the diagonal of a T
 matrix), and in reflection it is the mirror direction.
 
-SPEC.md's frame has the front at +z. The sample frame is R turned half a turn about its
-x axis, ``(x, y, z)_SPEC = (x, −y, −z)_R``: a proper rotation, so the handedness of a
+the sample frame of docs/formats.md has the front at +z. The sample frame is R turned half a turn about its
+x axis, ``(x, y, z)_sample = (x, −y, −z)_R``: a proper rotation, so the handedness of a
 twill survives. A front block's incident patch (ϑ, φ) is then the light at elevation
 90° − ϑ, azimuth 180° − φ; its outgoing patch the camera at elevation 90° − ϑ (back side
 for T), azimuth −φ. For a *back* block the light is on −z; :func:`read_klems_sweep`
@@ -113,7 +113,7 @@ def _frame_flip(turned: bool) -> np.ndarray:
 
 
 def patch_vectors(polar, phi, role: str, side: str, face: str, turned: bool = False) -> np.ndarray:
-    """Klems angles -> unit vectors in SPEC.md's frame.
+    """Klems angles -> unit vectors in the sample frame of docs/formats.md.
 
     Parameters
     ----------
@@ -396,7 +396,7 @@ def read_klems_sweep(path, side: str = "T", face: str = "front", wavelength: str
                      incidence_max_deg: float | None = None, averaging: str = "patch",
                      quadrature: tuple[int, int] = (3, 3),
                      incident_quadrature: tuple[int, int] = (2, 2)) -> SweepData:
-    """One block of a Klems file as :class:`~fit.sweep_data.SweepData` in SPEC.md's frame.
+    """One block of a Klems file as :class:`~fit.sweep_data.SweepData` in the sample frame of docs/formats.md.
 
     Every (incident patch, outgoing patch) pair is one point, incident patch outer.
     Back blocks are given with the sample turned over about the weft (x) axis, so the
@@ -573,7 +573,7 @@ def patch_average(function, basis: KlemsBasis = FULL, quadrature: tuple[int, int
     Parameters
     ----------
     function : callable
-        ``function(incident (m, 3)) -> (m,)``, unit vectors towards the light in SPEC.md's
+        ``function(incident (m, 3)) -> (m,)``, unit vectors towards the light in docs/formats.md's
         frame (light on +z; for ``face="back"`` in the turned-over frame, also on +z).
     quadrature : (int, int)
         Points per patch in (sin² ϑ, φ).

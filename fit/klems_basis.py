@@ -22,7 +22,7 @@ midpoint grid that is uniform in (sin² ϑ, φ), where every point carries the s
 projected solid angle.
 
 Angles here are the basis's own (ϑ polar, φ azimuth, radians or degrees as named);
-the map to SPEC.md's frame lives in :mod:`fit.klems`.
+the map to the sample frame of docs/formats.md lives in :mod:`fit.klems`.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """What a Klems file needs from the fabric behind a fit, as data: the ballistic part, the thickness, the name.
 
 A fit to a simulated sweep describes the *scattered* light only: the unscattered
-(ballistic) transmittance T_b is the sweep's known offset (SPEC.md, "The quantity").
+(ballistic) transmittance T_b is the sweep's known offset (docs/formats.md, "The quantity").
 A Klems file needs T_b averaged over each of its 145 incident patches instead. Finding
-these facts may take the fabric's tile (:func:`twin.klems_fabric.fabric_for_export`
+these facts may take the fabric's tile (:func:`weave_sim.twin.klems_fabric.fabric_for_export`
 rebuilds it with ``sim``); :func:`fit.export.export_klems` only writes what it is given.
 """
 

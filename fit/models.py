@@ -1,9 +1,9 @@
 """Macroscopic BSSTDF models: the paper's eq. 3, its identifiable forms, and a reflection lobe.
 
-Conventions (SPEC.md): ``incident`` (n, 3) are unit vectors towards the light (z > 0),
+Conventions (docs/formats.md): ``incident`` (n, 3) are unit vectors towards the light (z > 0),
 ``outgoing`` (n, 3) towards the camera (z < 0 in transmission). s = −incident is the
 straight-through direction, μ = ω_o · s, p(μ; g) the HG function (:mod:`fit.hg`);
-ϑ_i and ϑ_o are the light's and the camera's polar angles from the normal (θ is SPEC's
+ϑ_i and ϑ_o are the light's and the camera's polar angles from the normal (θ is the formats doc's
 azimuth). Every model returns the BSSTDF in sr⁻¹.
 
 | name | f_t | parameters |

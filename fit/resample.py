@@ -1,6 +1,6 @@
 """A Klems block seen through another instrument's layout (the OGM-3 sweep by default).
 
-Each configuration of the preset (light and camera direction in SPEC.md's frame, light
+Each configuration of the preset (light and camera direction in the sample frame of docs/formats.md, light
 on +z) takes the value of the Klems patch pair it falls in: the Klems BSDF is piecewise
 constant over its patches, exactly as Radiance evaluates it, so a 2°-step camera arc
 shows 10°–15° steps. Nothing is interpolated: the resampled sweep carries no more

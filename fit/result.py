@@ -42,7 +42,7 @@ class FittedModel:
         return self.model.unpack(self.params)
 
     def evaluate(self, incident, outgoing) -> np.ndarray:
-        """BSSTDF (n,), sr⁻¹, at unit direction pairs (SPEC frame)."""
+        """BSSTDF (n,), sr⁻¹, at unit direction pairs (sample frame)."""
         return self.model.evaluate(self.params, incident, outgoing)
 
     def predict(self, data: SweepData) -> np.ndarray:

@@ -1,6 +1,6 @@
 """One entry point for every sweep source: dispatch on the file suffix or the object.
 
-``.csv`` is SPEC.md's sweep layout (:func:`fit.sweep_csv.read_sweep_data`); ``.xml`` is an
+``.csv`` is docs/formats.md's sweep layout (:func:`fit.sweep_csv.read_sweep_data`); ``.xml`` is an
 LBNL Klems BSDF file (:func:`fit.klems.read_klems_sweep`).
 """
 
@@ -33,7 +33,7 @@ def load_sweep(path, side: str = "T", incidence_max_deg: float | None = None) ->
         from fit.klems import read_klems_sweep
 
         return read_klems_sweep(path, side=side, incidence_max_deg=incidence_max_deg)
-    raise InputError(f"unknown sweep format {suffix or '(no suffix)'!r}: expected .csv (SPEC sweep) "
+    raise InputError(f"unknown sweep format {suffix or '(no suffix)'!r}: expected .csv (sweep layout) "
                      "or .xml (LBNL Klems BSDF)", file=str(path))
 
 

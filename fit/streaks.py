@@ -13,7 +13,7 @@ is the density on the sphere
 with t = ω·a, t₀ = s·a, ψ the azimuth about a and Φ the normal CDF. h integrates to 1
 over t ∈ [−1, 1] and N to 1 over ψ, and dω = dt dψ, so ∫ S dω = 1 for every t₀, w and
 |r| < 1 (energy stays right); r > 0 favours forward azimuths, r = 0 spreads the cone
-evenly. Weft yarns run along x, warp yarns along y (SPEC.md), so a woven sheet has two
+evenly. Weft yarns run along x, warp yarns along y (docs/formats.md), so a woven sheet has two
 streaks, seen in measured BSDFs as a cross through the straight-through peak.
 """
 

@@ -1,8 +1,8 @@
-"""One side of a sweep file (SPEC.md CSV layout, simulated or measured) as the fitters see it.
+"""One side of a sweep file (docs/formats.md CSV layout, simulated or measured) as the fitters see it.
 
 The file itself is read by :func:`sim.sweepfile.read_sweep`, the one reader of the format
 (columns, flags, sidecar); this module turns one side of it into a :class:`SweepData`:
-directions as unit vectors in the SPEC frame, azimuths in [0, 360), a standard error only
+directions as unit vectors in the sample frame, azimuths in [0, 360), a standard error only
 where the file gives one, and the sidecar's ballistic transmittance and instrument
 (:class:`sim.sweepfile.BallisticTable`) as ``SweepData.ballistic``.
 """
@@ -27,7 +27,7 @@ def sweep_data(sweep: SweepFile, side: str = "T", channel: str | None = None) ->
     side : {"T", "R"}
     channel : str, optional
         One colour channel of a colour sweep (``"r"``, ``"g"``, ``"b"``: its ``bsstdf_c`` and
-        ``stderr_c`` columns, :mod:`sim.sweepfile`); None: the SPEC columns (for a colour
+        ``stderr_c`` columns, :mod:`sim.sweepfile`); None: the standard columns (for a colour
         sweep, the channel mean).
 
     Returns

@@ -35,7 +35,7 @@ class SweepData:
     side : str
         ``"T"`` or ``"R"``.
     light_elevation_deg, light_azimuth_deg, camera_elevation_deg, camera_azimuth_deg : (n,) float
-        The file's angles (SPEC.md), kept for tables and figures.
+        The file's angles (docs/formats.md), kept for tables and figures.
     outgoing_quadrature, quadrature_weights : (n, q, 3), (n, q) float or None
         For patch-averaged data (Klems): directions and weights (summing to 1 per row)
         over which a model must be averaged to compare with ``value``.

@@ -1,4 +1,4 @@
-"""Synthetic sweeps from known parameters on a preset's layout (OGM-3 of SPEC.md by default): for tests and benchmarks."""
+"""Synthetic sweeps from known parameters on a preset's layout (OGM-3 of docs/formats.md by default): for tests and benchmarks."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def synthetic_sweep(model_name: str, params, noise: float = 0.0, seed: int = 0, 
     with_stderr : bool
         Report ``noise × value`` as the standard error.
     preset : Preset or str
-        The layout (default the OGM-3 sweep of SPEC.md), rows in its order.
+        The layout (default the OGM-3 sweep of docs/formats.md), rows in its order.
     """
     model = get_model(model_name)
     layout = preset if isinstance(preset, Preset) else load_preset(preset)

@@ -132,7 +132,7 @@ def tile_channel_albedos(draft, tile, optics) -> dict:
     which may be shorter than its colour repeat: tile thread t stands for every thread
     t, t + n, t + 2n, ... of the draft (n the tile's threads of that system), so it gets the
     mean of their linear colours, and the sweep is the whole fabric's mean appearance (the
-    render's drawdown texture, :mod:`render.texture`, puts the pattern back around that mean).
+    render's drawdown texture, :mod:`weave_sim.render.texture`, puts the pattern back around that mean).
 
     Parameters
     ----------

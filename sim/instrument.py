@@ -157,7 +157,7 @@ class Instrument:
         -------
         (L, C) float, sr^-1 : :math:`T_b K(\\psi)/|\\cos(\\mathrm{polar}_o)|`, 0 on the front side.
         """
-        s = -np.asarray(light_dirs, dtype=float)  # straight-through directions (SPEC.md)
+        s = -np.asarray(light_dirs, dtype=float)  # straight-through directions (docs/formats.md)
         cams = np.asarray(camera_dirs, dtype=float)
         return self._peak(np.asarray(t_ballistic, dtype=float)[:, None], s @ cams.T, cams[None, :, 2])
 

@@ -66,7 +66,7 @@ class Fuzz:
     is ``tau / cos``. Fibre fuzz of this kind is what cloth-appearance models add around their
     yarn cores (the "fly-away" fibres of fibre-level cloth models). The tracer (:mod:`sim.tracer`)
     and what it feeds (sweeps, Klems exports, calibrations) see it; the Mitsuba yarn-level renders of
-    :mod:`render.yarn_level` draw the bare yarns.
+    :mod:`weave_sim.render.yarn_level` draw the bare yarns.
 
     Parameters
     ----------
@@ -110,7 +110,7 @@ class Coating:
     pass light at oblique incidence that bare yarns would take in: at grazing angles on the gap
     walls the reflectance approaches 1, and the light goes on near the straight-through direction.
     The tracer (:mod:`sim.tracer`) and what it feeds see it; the Mitsuba yarn-level renders of
-    :mod:`render.yarn_level` draw uncoated yarns.
+    :mod:`weave_sim.render.yarn_level` draw uncoated yarns.
 
     Parameters
     ----------

@@ -59,7 +59,7 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
         :func:`prepare_fabric` (its optics and variant are used; ``optics`` and ``variant``
         must then be None).
     preset : str, Path or sim.presets.Preset
-        The sweep layout: a built-in name (``"ogm3"``, SPEC.md), a preset JSON file or a
+        The sweep layout: a built-in name (``"ogm3"``, docs/formats.md), a preset JSON file or a
         loaded preset.
     side : {"T", "R", "both"}
         Transmission (cameras on the back), reflection (front) or both.

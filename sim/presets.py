@@ -12,7 +12,7 @@ degrees or an inclusive range ``{"start": a, "stop": b, "step": h}``::
 Built-in presets live in ``sim/presets/<name>.json``; another instrument (or another
 reading of the paper) is a new file, passed by name or by path.
 
-Row order (SPEC.md): light elevation, light azimuth, camera elevation, camera azimuth,
+Row order (docs/formats.md): light elevation, light azimuth, camera elevation, camera azimuth,
 outer to inner. A sweep row ``k`` is light configuration ``k // C`` and camera
 configuration ``k % C`` with ``C`` camera configurations.
 """
@@ -41,7 +41,7 @@ class Preset:
     name : str
     description : str
     light_elevation_deg, light_azimuth_deg, camera_elevation_deg, camera_azimuth_deg : (n,) float
-        The axes, degrees (SPEC.md angles: elevation from the sample plane, azimuth from +x).
+        The axes, degrees (docs/formats.md angles: elevation from the sample plane, azimuth from +x).
     source : str
         The file it was read from.
     """
@@ -85,7 +85,7 @@ class Preset:
         return direction(a[:, 0], a[:, 1], back=(side == "T"))
 
     def rows(self, side: str) -> dict:
-        """The per-row angles and directions of one side, in SPEC.md row order.
+        """The per-row angles and directions of one side, in docs/formats.md row order.
 
         Row ``k`` is light configuration ``k // C`` and camera configuration ``k % C``.
 

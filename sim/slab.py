@@ -24,7 +24,7 @@ there is reported (``truncated``) and checked by :func:`sim.truncation.check_tru
 walks are long, and a cut walk is booked as absorbed.
 
 Angles here are polar angles from the slab normal (the convention of
-adding–doubling), not SPEC elevations: ``incidence_deg = 0`` is normal incidence.
+adding–doubling), not elevations from the sample plane: ``incidence_deg = 0`` is normal incidence.
 """
 
 from __future__ import annotations

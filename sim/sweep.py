@@ -50,7 +50,7 @@ match, or the resume is refused; the budget and the time limit may change.
 The ballistic transmittance T_b comes from the exact ballistic routine, not from the
 photons, and becomes a finite peak only through the :class:`~sim.instrument.Instrument`.
 
-Rows (SPEC.md): for each side (``T`` block first when both), light elevation, light
+Rows (docs/formats.md): for each side (``T`` block first when both), light elevation, light
 azimuth, camera elevation, camera azimuth, outer to inner.
 """
 
@@ -759,7 +759,7 @@ def _result(state: SweepState, preset, sides, side, instrument, light_dirs, came
     peak = instrument.ballistic_peak(t_ballistic, light_dirs, camera_dirs)
     columns, saturation = _table(preset, sides, f_mean, f_err, peak, instrument)
     colour = {}
-    if "f_channels" in state.mean:  # a colour sweep: the SPEC columns hold the channel mean (sim.sweepfile)
+    if "f_channels" in state.mean:  # a colour sweep: the standard columns hold the channel mean (sim.sweepfile)
         f_k, e_k = state.mean["f_channels"], state.stderr("f_channels")
         for k, channel in enumerate(CHANNELS):
             block, _ = _table(preset, sides, f_k[..., k], e_k[..., k], peak, instrument)
@@ -824,7 +824,7 @@ def _check_tally(tally, shape: tuple) -> None:
 
 def _table(preset: Preset, sides: tuple, scattered: np.ndarray, stderr: np.ndarray, peak: np.ndarray,
            instrument: Instrument) -> tuple[dict, float | None]:
-    """The per-row columns (side blocks in order, each (L, C) block raveled row-major: SPEC order)
+    """The per-row columns (side blocks in order, each (L, C) block raveled row-major: the formats doc's row order)
     and the exposure's saturation level, sr^-1 (None without exposure emulation)."""
     rows = preset.rows(sides[0])
     k = len(sides)

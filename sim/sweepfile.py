@@ -1,12 +1,12 @@
 """Sweep files, one module for the stage that writes them (``sim``) and those that read them (``fit``).
 
 ``SWEEP.csv``
-    Header line, then one row per configuration: :data:`COLUMNS` in that order (SPEC.md),
+    Header line, then one row per configuration: :data:`COLUMNS` in that order (docs/formats.md),
     then extras (``clipped``, ``below_floor`` as 0/1). Floats are written in Python's
     shortest round-trip form, so reading gives back the same numbers. Reading accepts
     measured files in the same layout: ``bsstdf_scattered`` and ``stderr`` may be empty
     (read as NaN), the flag columns may say 0/1, true/false or yes/no (empty reads as 0).
-    *Colour* (a sweep traced in an RGB variant, :mod:`sim.colour`): after the SPEC columns, per
+    *Colour* (a sweep traced in an RGB variant, :mod:`sim.colour`): after the standard columns, per
     channel ``c`` of :data:`CHANNELS` (``r``, ``g``, ``b``) the extra columns
     ``bsstdf_c, bsstdf_scattered_c, stderr_c`` (:func:`channel_column`; all nine or none),
     while ``bsstdf``, ``bsstdf_scattered`` and ``stderr`` hold the channel mean and its error,
@@ -73,7 +73,7 @@ from weave.errors import InputError
 
 COLUMNS = ("light_elevation_deg", "light_azimuth_deg", "camera_elevation_deg", "camera_azimuth_deg",
            "side", "bsstdf", "bsstdf_scattered", "stderr")
-"""The columns every sweep file starts with, in this order (SPEC.md)."""
+"""The columns every sweep file starts with, in this order (docs/formats.md)."""
 OPTIONAL_COLUMNS = ("bsstdf_scattered", "stderr")
 """Columns a measured file may leave empty (read as NaN)."""
 FLAG_COLUMNS = ("clipped", "below_floor")
@@ -433,7 +433,7 @@ def read_sweep(path) -> SweepFile:
     Parameters
     ----------
     path : str or Path
-        The CSV (SPEC.md layout); the sidecar is the JSON of the same stem, if any.
+        The CSV (docs/formats.md layout); the sidecar is the JSON of the same stem, if any.
 
     Returns
     -------
@@ -475,14 +475,14 @@ def read_sweep(path) -> SweepFile:
     if not raw["bsstdf"]:
         raise InputError("no data rows after the header", file=str(path))
     columns = {name: _column(name, cells, path) for name, cells in raw.items()}
-    for channel in sweep_channels(columns, str(path)):  # a colour sweep's columns are values like the SPEC ones
+    for channel in sweep_channels(columns, str(path)):  # a colour sweep's columns are values like the standard ones
         for name in CHANNEL_VALUES:
             _check_channel_column(channel_column(name, channel), name, columns, raw, path)
     return SweepFile(columns=columns, sidecar=read_sidecar(path), source=str(path))
 
 
 def _check_channel_column(column: str, name: str, columns: dict, raw: dict, path: Path) -> None:
-    """A colour column must read as its SPEC twin ``name`` would (numbers; empty only where that may be)."""
+    """A colour column must read as its standard twin ``name`` would (numbers; empty only where that may be)."""
     values = columns[column]
     bad = ~np.isfinite(values) if values.dtype.kind == "f" else np.ones(len(values), dtype=bool)
     if name in OPTIONAL_COLUMNS and values.dtype.kind == "f":

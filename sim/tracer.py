@@ -23,7 +23,7 @@ first collision (:func:`_trace_shared`). A walk:
    stratified along the cumulative sum, each carrying ``w · albedo · Tr · V / K`` (unbiased:
    camera c is drawn K v_c / V times on average); ``nee_sampling="uniform"`` draws a
    stratified uniform subset (weight C/K) instead, ``nee_cameras=None`` every camera. With N photons per light
-   spread uniformly over the tile, ``f(ω_o) = (1/N) Σ`` this, in sr⁻¹ (SPEC:
+   spread uniformly over the tile, ``f(ω_o) = (1/N) Σ`` this, in sr⁻¹ (docs/formats.md:
    f = dL_o / (L_i cos(incidence) dω_i), polar_o and incidence the camera's and the
    light's polar angles from the normal). ``estimator="bins"`` instead counts scattered
    photons leaving within the instrument's aperture cone around ω_o, divided by its

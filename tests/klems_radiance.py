@@ -51,7 +51,7 @@ def radiance(path, query=(), hemi=()) -> dict:
 
 
 def to_radiance_angles(vectors) -> tuple[np.ndarray, np.ndarray]:
-    """SPEC sample-frame unit vectors -> (θ, φ) in degrees in Radiance's frame, (x, y, z)_R = (x, −y, −z)."""
+    """Sample-frame unit vectors -> (θ, φ) in degrees in Radiance's frame, (x, y, z)_R = (x, −y, −z)."""
     v = np.asarray(vectors, dtype=float) * np.array([1.0, -1.0, -1.0])
     return np.degrees(np.arccos(np.clip(v[:, 2], -1.0, 1.0))), np.degrees(np.arctan2(v[:, 1], v[:, 0]))
 

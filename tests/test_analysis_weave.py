@@ -110,7 +110,7 @@ def plain_draft(warp_mm, weft_mm, spacing=(0.5, 0.5)):
 def test_openness_is_the_crossed_cylinder_value(d):
     s = 0.5
     draft = plain_draft([d] * 4, [d] * 4)
-    expected = max(s - d, 0) ** 2 / s ** 2  # SPEC: ((s - d) / s)^2, zero once the yarns touch
+    expected = max(s - d, 0) ** 2 / s ** 2  # crossed cylinders: ((s - d) / s)^2, zero once the yarns touch
     assert openness(draft) == pytest.approx(expected)
     cover = cover_factor(draft)
     assert cover["warp"] == pytest.approx(min(d / s, 1.0))

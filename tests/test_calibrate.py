@@ -1,4 +1,4 @@
-"""Calibration of a draft to a measurement (issue 9): recovery, identifiability, misfit, bad input.
+"""Calibration of a draft to a measurement: recovery, identifiability, misfit, bad input.
 
 The synthetic measurements are the simulator's own BSSTDF of a sample with known yarn
 parameters, at the Mecho 6216 file's Klems configurations (incidences up to 40°, training up to 30°), with
@@ -30,8 +30,8 @@ MEASURED = SHARED_DATA / MECHO
 
 def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
     """The Mecho layout (T front, up to 30°) filled with the plain sample's simulation at ``truth``."""
-    from twin.calibrate import CalibrationSettings, Simulator, calibrated_draft
-    from twin.measurement import load_measurement
+    from weave_sim.twin.calibrate import CalibrationSettings, Simulator, calibrated_draft
+    from weave_sim.twin.measurement import load_measurement
     from weave.wif import read_wif
 
     m = load_measurement(MEASURED, incidence_max_deg=SMALL["incidence_max_deg"])
@@ -44,7 +44,7 @@ def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
 
 
 def start_draft(values: dict):
-    from twin.calibrate import calibrated_draft
+    from weave_sim.twin.calibrate import calibrated_draft
     from weave.wif import read_wif
 
     return calibrated_draft(read_wif(SAMPLES / "plain.wif"), values)
@@ -52,7 +52,7 @@ def start_draft(values: dict):
 
 @pytest.fixture(scope="module")
 def recovered(mi):
-    from twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
 
     start = {**TRUTH, "sigma_t": 5.0, "albedo": 0.6, "g": 0.3, "fill": 0.7}
     return calibrate(synthetic(TRUTH), start_draft(start), free=("sigma_t", "albedo", "g", "fill"),
@@ -104,7 +104,7 @@ def test03_the_report_and_the_written_draft_hold_the_calibrated_values(recovered
 
 
 def test04_a_draft_that_cannot_match_ends_in_a_misfit_report(mi):
-    from twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
 
     open_cloth = {**TRUTH, "cover_warp": 0.4, "cover_weft": 0.4, "sigma_t": 2.0}  # about 30 % open
     opaque = {**TRUTH, "cover_warp": 1.0, "cover_weft": 1.0, "sigma_t": 40.0, "fill": 0.985}
@@ -119,7 +119,7 @@ def test04_a_draft_that_cannot_match_ends_in_a_misfit_report(mi):
 def test05_a_measurement_without_transmission_is_refused_in_one_line(mi, tmp_path, capsys):
     import re
 
-    from weave_sim_cli.main import main
+    from weave_sim.cli.main import main
 
     text = MEASURED.read_text()
     no_front_t = re.sub(r"<WavelengthData>(?:(?!</WavelengthData>).)*?Transmission Front.*?</WavelengthData>", "",
@@ -134,7 +134,7 @@ def test05_a_measurement_without_transmission_is_refused_in_one_line(mi, tmp_pat
 
 
 def test06_bad_options_are_refused(mi):
-    from twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
     from weave.errors import InputError
 
     with pytest.raises(InputError, match="--free"):
@@ -145,7 +145,7 @@ def test06_bad_options_are_refused(mi):
 
 def test07_the_twin_as_a_klems_file_reads_back_and_fits_beside_the_measurement(recovered, tmp_path):
     from fit.klems import read_klems
-    from twin.twin_klems import macroscopic_pair, twin_klems_xml
+    from weave_sim.twin.twin_klems import macroscopic_pair, twin_klems_xml
 
     path = tmp_path / "twin.xml"
     path.write_text(twin_klems_xml(recovered))
@@ -166,7 +166,7 @@ def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
     training lights, the stage's own premise: no light scattered into the straight-through patch)
     finds the flattening within 30 % and the covers within 0.05 (its loss profiled over the
     flattening: a local search from round yarns stops at F ≈ 1.15), and the design starts there."""
-    from twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
 
     flat = {**TRUTH, "cover_warp": 0.3, "cover_weft": 0.3, "sigma_t": 400.0, "albedo": 0.0, "flattening": 4.0}
     small = {**SMALL, "geometry_evaluations": 120, "design_points": 2, "search_evaluations": 8,
@@ -206,7 +206,7 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     from a fuzz-free draft with the albedo and the fuzz free: the design and the searches fit the
     bare yarns (the fuzz held at the draft's none), the fuzz stage then moves the fuzz alone from
     their best point, and the fuzz is found within 3 standard errors."""
-    from twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
 
     truth = {**TRUTH, "fuzz_depth": 0.4}
     small = {**SMALL, "design_points": 4, "search_evaluations": 12, "refine_evaluations": 6, "fuzz_evaluations": 12,

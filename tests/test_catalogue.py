@@ -1,4 +1,4 @@
-"""The curtain catalogue (issue 11): Dask LocalCluster, content-addressed stages, the static site.
+"""The curtain catalogue: Dask LocalCluster, content-addressed stages, the static site.
 
 One LocalCluster of 2 worker processes serves the module. A 3-fabric catalogue with one of them
 listed twice and a malformed draft among them is built undisturbed (site A) and again with a worker killed while it runs a
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import pytest
 
-from catalogue import Settings, build_catalogue
-from catalogue.engine import slugs
-from catalogue.site import card_data
-from weave_sim_cli.main import main
+from weave_sim.catalogue import Settings, build_catalogue
+from weave_sim.catalogue.engine import slugs
+from weave_sim.catalogue.site import card_data
+from weave_sim.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = [REPO / "wif_samples" / n for n in ("plain.wif", "twill_2x2.wif", "basket_2x2.wif")]
@@ -153,7 +153,7 @@ def test_a_killed_worker_changes_nothing(cluster, fabrics, site_a, tmp_path):
 
 
 def test_site_opens_in_chromium_sorts_and_filters(site_a):
-    from catalogue.browser import broken_media, browser_page
+    from browser import broken_media, browser_page
 
     site, result = site_a
     complete = [e for e in result.fabrics if e.failure is None]

@@ -10,7 +10,7 @@ import pytest
 
 from helpers import SAMPLES
 from weave.wif import read_wif
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 
 

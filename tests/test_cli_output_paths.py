@@ -15,7 +15,7 @@ import pytest
 from helpers import SAMPLES
 from weave.atomic import check_writable, write_text
 from weave.errors import InputError
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 PLAIN = str(SAMPLES / "plain.wif")
 UNWRITABLE = ("/proc/weave-sim-test.{ext}", "/proc/weave-sim-missing/sub/x.{ext}")

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from helpers import SAMPLES
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 
 @pytest.fixture()

@@ -241,10 +241,10 @@ def test08_prepare_fabric_info_and_the_calibrated_draft_carry_the_coating(mi, ca
     import json
 
     from sim.pipeline import prepare_fabric
-    from twin.calibrate import calibrated_draft, draft_values
+    from weave_sim.twin.calibrate import calibrated_draft, draft_values
     from weave.private_settings import settings
     from weave.wif_writer import write_wif
-    from weave_sim_cli.main import main
+    from weave_sim.cli.main import main
 
     plain = read_wif(SAMPLES / "plain.wif")
     coated = with_private(plain, Coating_Index=1.5)

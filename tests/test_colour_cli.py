@@ -13,7 +13,7 @@ import pytest
 
 from helpers import coloured_plain
 from sim.sweepfile import CHANNELS, channel_column, read_sidecar, read_sweep
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 SMALL = {"name": "small", "light_elevation_deg": [50, 70], "light_azimuth_deg": [0, 180],
          "camera_elevation_deg": {"start": 30, "stop": 80, "step": 10}, "camera_azimuth_deg": [0]}
@@ -52,13 +52,13 @@ def test01_white_draft_in_rgb_is_the_mono_sweep_in_every_channel(tmp_path, small
     for c in CHANNELS:
         for name in ("bsstdf", "stderr"):
             np.testing.assert_array_equal(rgb.columns[channel_column(name, c)], mono.columns[name])
-    # the SPEC column is the channels' mean: (3x)/3 may differ from x in the last bit
+    # the standard column is the channels' mean: (3x)/3 may differ from x in the last bit
     np.testing.assert_allclose(rgb.columns["bsstdf"], mono.columns["bsstdf"], rtol=1e-15, atol=0)
 
 
 def test02_colour_sweep_fit_and_render(tmp_path, small, capsys):
     """Red/white warp stripes and a blue weft: the sweep's channels differ as the colours do, the
-    SPEC columns are their mean, the fit carries per-channel amplitudes, and the render finds the
+    standard columns are their mean, the fit carries per-channel amplitudes, and the render finds the
     draft the sweep records and writes the curtain."""
     wif = coloured_plain(tmp_path / "stripes.wif")
     sweep_csv, params = tmp_path / "stripes.csv", tmp_path / "stripes.params.json"

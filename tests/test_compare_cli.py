@@ -10,7 +10,7 @@ import pytest
 from fit.synthetic import synthetic_sweep
 from helpers import MECHO
 from sim.sweepfile import COLUMNS
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 TRUTH = (0.0095, 0.2, 0.003, 0.9)
 HEADER = ",".join(COLUMNS) + "\n"
@@ -28,7 +28,7 @@ def cross_rms(noise_data, noise_fit):
 
 
 def write_sweep_csv(path, noise, seed):
-    """A synthetic two-lobe sweep in SPEC.md's CSV layout (a stand-in for a simulated or measured one)."""
+    """A synthetic two-lobe sweep in docs/formats.md's CSV layout (a stand-in for a simulated or measured one)."""
     d = synthetic_sweep("two-lobe", TRUTH, noise=noise, seed=seed)
     rows = zip(d.light_elevation_deg, d.light_azimuth_deg, d.camera_elevation_deg, d.camera_azimuth_deg, d.value,
                d.stderr)

@@ -19,7 +19,7 @@ from weave.defaults import DEFAULTS, DefaultWarning, default_warnings, describe_
 from weave.private_settings import YarnSettings
 from weave.wif import read_wif
 from weave.wif_format import DEFAULT_SPACING_MM
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 NO_THICKNESS = "fw_two_color_single_treadles.wif"  # FiberWorks, 4 × 6, spacing 0.212 cm, no thickness
 EQUAL_THICKNESS = "fw_simple_draft_crlf.wif"  # writes Thickness = Spacing (the program's default)
@@ -120,7 +120,7 @@ def test06_info_prints_the_defaults(shared_data, capsys):
 
 
 def test07_run_prints_the_defaults(shared_data, capsys, tmp_path, monkeypatch):
-    from weave_sim_cli import cmd_run
+    from weave_sim.cli import cmd_run
 
     monkeypatch.setattr(cmd_run, "stage_arguments", lambda fabric, out, args: [])  # the info stage alone
     assert main(["run", str(shared_data / "wif" / NO_THICKNESS), "-o", str(tmp_path / "out")]) == 0

@@ -16,7 +16,7 @@ from fit.klems import read_klems, read_klems_sweep
 from fit.klems_basis import FULL
 from fit.models import get_model
 from fit.result import FitResult
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 TWO_LOBE = (0.0093597, 0.2024, 0.0031859, 0.6)
 TWO_LOBE_ERR = (0.000213, 0.0035, 7.7e-5, 0.0007)
@@ -95,7 +95,7 @@ def test_mitsuba_fragment(params, tmp_path, capsys, mi):
     files = {s.get("name"): s.get("value") for s in custom.findall("string")}
     assert files == {"transmission": str(params[0].resolve()), "reflection": str(params[2].resolve())}
     # the project's plugin loads the fragment as written, and evaluates the fitted model
-    import render
+    from weave_sim import render
 
     render.register()
     plugin = mi.load_string(ET.tostring(custom, encoding="unicode").replace("<bsdf ", '<bsdf version="3.0.0" ', 1))

@@ -24,7 +24,7 @@ NOISE = 0.01
 
 def _colour_sweep_file(model="two-lobe", truth=TRUTH, factors=CHANNEL_FACTORS) -> SweepFile:
     """A colour sweep table: channel c is the model at ``factors[c]`` × its amplitudes with its own 1 %
-    noise, the SPEC columns their mean (as sim writes it)."""
+    noise, the standard columns their mean (as sim writes it)."""
     m = get_model(model)
     columns, values, errors = None, [], []
     for k, factor in enumerate(factors):
@@ -76,7 +76,7 @@ def test02_fit_recovers_known_channel_amplitudes():
 
 
 def test03_channel_columns_round_trip_and_mono_files_still_read(tmp_path):
-    """Written and read back, a colour sweep keeps its nine channel columns bit for bit after the SPEC
+    """Written and read back, a colour sweep keeps its nine channel columns bit for bit after the standard
     ones; a file without them is monochrome (no channels) as before."""
     sweep = _colour_sweep_file()
     path = tmp_path / "colour.csv"

@@ -19,14 +19,14 @@ from sim.instrument import Instrument
 from sim.sweepfile import COLUMNS
 from weave.errors import InputError
 from weave.frame import direction
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 TRUTH_T = [0.3, 0.2, 0.4, 0.9]
 TRUTH_R = [0.25, 0.08, 0.6]
 
 
 def write_csv(path, sweeps, *, clipped=False, blank_optional=False, sidecar=None):
-    """Write SPEC-layout rows for each SweepData in ``sweeps`` (an independent little writer)."""
+    """Write sweep layout of docs/formats.md rows for each SweepData in ``sweeps`` (an independent little writer)."""
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(list(COLUMNS) + (["clipped"] if clipped else []))

@@ -1,7 +1,7 @@
-"""The measured Mecho shade fabric (Klems XML), front transmission to 50° incidence: the issue's
-accuracy goal for fits of measured data.
+"""The measured Mecho shade fabric (Klems XML), front transmission to 50° incidence: the accuracy
+goal for fits of measured data (log₁₀ RMS 0.12).
 
-A plain two-lobe fit at patch centres reaches log₁₀ RMS 0.200 (the figure the issue quotes);
+A plain two-lobe fit at patch centres reaches log₁₀ RMS 0.200;
 the yarn-streak model with patch averaging reaches 0.1183 (two-lobe-aniso: 0.1865). Every
 model's figure: ``fit_sweep(read_klems_sweep(path, "T", incidence_max_deg=50), model=NAME)``
 (patch averaging is the reader's default; ``averaging="centre"`` for patch centres).
@@ -26,7 +26,7 @@ STREAK_PATCH_LOG10_RMS = 0.118316
 """Reached by ``two-lobe-streak`` with patch averaging. Measured over optimiser seeds 0-3 (12 starts,
 9-11 of them reaching the best optimum): the same optimum every time, spread 1e-13. The test allows
 1e-4, as for the two-lobe figure; the old slack of 0.003 would have passed 0.121, short of the
-issue's goal of 0.12."""
+goal of 0.12."""
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_streak_model_with_patch_averaging_reaches_the_goal_region(mecho_path):
     data = read_klems_sweep(mecho_path, "T", incidence_max_deg=INCIDENCE_MAX_DEG)
     result = fit_sweep(data, model="two-lobe-streak")
     rms = result.metrics["log10_rms"]
-    assert rms == pytest.approx(STREAK_PATCH_LOG10_RMS, abs=1e-4)  # the issue's goal: 0.12; two-lobe-aniso: 0.186
+    assert rms == pytest.approx(STREAK_PATCH_LOG10_RMS, abs=1e-4)  # the goal: 0.12; two-lobe-aniso: 0.186
     assert result.success
     values = result.values
     # the physical reading: a near-specular lobe through the gaps, the warp streak narrower than the weft's

@@ -130,7 +130,7 @@ def test05_prepare_fabric_reads_the_fuzz_and_fingerprints_it(mi):
 
 
 def test06_the_calibrated_draft_carries_the_fuzz_in_yarn_thicknesses():
-    from twin.calibrate import calibrated_draft, draft_values
+    from weave_sim.twin.calibrate import calibrated_draft, draft_values
     from weave.private_settings import settings
 
     plain = read_wif(SAMPLES / "plain.wif")
@@ -151,7 +151,7 @@ def test07_info_tells_the_fuzz_only_where_there_is_some(capsys, tmp_path):
     import json
 
     from weave.wif_writer import write_wif
-    from weave_sim_cli.main import main
+    from weave_sim.cli.main import main
 
     plain = read_wif(SAMPLES / "plain.wif")
     path = tmp_path / "fuzzy.wif"

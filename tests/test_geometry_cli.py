@@ -11,7 +11,7 @@ import trimesh
 from helpers import SAMPLES
 from weave.geometry import build_tile_report, draft_tile_arguments, tile_from_draft
 from weave.wif import read_wif
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 
 

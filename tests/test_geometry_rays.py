@@ -1,4 +1,4 @@
-"""Ray casting through tile meshes with Mitsuba: the crossed-cylinder formula of SPEC.md, and a
+"""Ray casting through tile meshes with Mitsuba: the crossed-cylinder formula of docs/formats.md, and a
 mesh-level check that warp and weft never share space (with a tile built to fail it)."""
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ def cylinders():
 
 @pytest.mark.parametrize("theta_deg, plane", [(0.0, "x"), (45.0, "x"), (45.0, "y")])
 def test01_crossed_cylinders_unobstructed_fraction(mi, cylinders, theta_deg, plane):
-    """SPEC.md: ((s - d)/s)^2-type product at normal incidence, (1 - d/s)(1 - d/(s cos θ)) at 45°:
+    """docs/formats.md: ((s - d)/s)^2-type product at normal incidence, (1 - d/s)(1 - d/(s cos θ)) at 45°:
     the yarns across the plane of incidence widen by 1/cos θ, those in it do not."""
     th = np.radians(theta_deg)
     across_x = 0.4 / 1.0  # warp (runs along y): across a plane of incidence containing x

@@ -57,7 +57,7 @@ def test_ballistic_peak_sits_on_the_straight_through_direction_only():
     inst = Instrument()
     lights = direction([40.0, 60.0], [180.0, 30.0])
     s = straight_through([40.0, 60.0], [180.0, 30.0])
-    np.testing.assert_allclose(s[0], direction(40.0, 0.0, back=True), atol=1e-12)  # SPEC: θ_C = θ_L + 180°
+    np.testing.assert_allclose(s[0], direction(40.0, 0.0, back=True), atol=1e-12)  # docs/formats.md: θ_C = θ_L + 180°
     cams = np.concatenate([s, -s, direction([40.0], [90.0], back=True)])  # s, front mirrors, elsewhere
     peak = inst.ballistic_peak([0.2, 0.4], lights, cams)
     k0 = inst.kernel(0.0)

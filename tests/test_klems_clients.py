@@ -1,4 +1,4 @@
-"""The Klems export as the daylighting tools read it: pywincalc (WINDOW's engine) and Radiance (issue 12).
+"""The Klems export as the daylighting tools read it: pywincalc (WINDOW's engine) and Radiance.
 
 pywincalc computes a single-layer system from the file (normal incidence, both faces,
 photopic and solar); Radiance's ``rtrace`` lights a horizontal window of the fabric with
@@ -27,7 +27,7 @@ from fit.models import get_model
 from helpers import SAMPLES
 from klems_radiance import skylit_window
 from klems_wincalc import wincalc
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 TWO_LOBE = np.array([0.05, 0.2, 0.03, 0.6])   # A_d, g_d, A_s, g_s
 REFLECT = np.array([0.3, 0.05, 0.6])          # A_l, A_r, g_r
@@ -142,7 +142,7 @@ def test_rtrace_skylit_window_transmits_what_the_model_predicts(export):
 
     Within 4 Monte Carlo standard errors (64 independent sensors) and 0.25 %: Radiance's
     jittered sampling of the file's peaked part reads about 0.1 % low (with ``-ss 0`` the
-    offset vanishes; measured on this export, see the report of issue 12).
+    offset vanishes; measured on this export).
     """
     path, _, _ = export
     mean, stderr = skylit_window(path)

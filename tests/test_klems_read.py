@@ -45,7 +45,7 @@ def test_every_block_is_read(mecho, cgdb):
 
 
 def test_cgdb_diagonal_is_straight_through(shared_data, cgdb):
-    """The direct term sits on the diagonal, and there outgoing = −incident in SPEC's frame."""
+    """The direct term sits on the diagonal, and there outgoing = −incident in the sample frame."""
     tf = cgdb.block("T", "front", "visible")
     off = tf - np.diag(np.diag(tf))
     assert np.all(np.diag(tf) > 10 * off.max(axis=0))  # each incident column: diagonal dominates
@@ -63,7 +63,7 @@ def test_cgdb_diagonal_is_straight_through(shared_data, cgdb):
 
 @pytest.mark.parametrize("side, face", [("T", "front"), ("T", "back"), ("R", "front"), ("R", "back")])
 def test_mapping_agrees_with_radiance(shared_data, mecho, side, face):
-    """Radiance's SDevalBSDF at our SPEC directions returns our matrix value (anisotropic measured file)."""
+    """Radiance's SDevalBSDF at our sample-frame directions returns our matrix value (anisotropic measured file)."""
     rng = np.random.default_rng(7)
     inc, out = rng.integers(0, 145, 150), rng.integers(0, 145, 150)
     theta, phi = np.radians(FULL.polar_deg), np.radians(FULL.phi_deg)

@@ -1,4 +1,4 @@
-"""The measured straight-through T_b (:meth:`twin.measurement.Measurement.straight_through`): what
+"""The measured straight-through T_b (:meth:`weave_sim.twin.measurement.Measurement.straight_through`): what
 ``bench/bench_openness.py`` sets the twins' gaps against."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ def test_a_known_openness_over_a_scattered_floor_is_read_back():
     """A Klems layout filled with a floor of 0.01 sr⁻¹ plus T_b / Λ on each light's straight-through
     patch, T_b falling with incidence and varying with azimuth: read back exactly; the Mecho file's
     own estimate lies between 0 and its hemispherical T."""
-    from twin.measurement import load_measurement
+    from weave_sim.twin.measurement import load_measurement
 
     m = load_measurement(SHARED_DATA / MECHO, incidence_max_deg=50.0)
     side = m.transmission

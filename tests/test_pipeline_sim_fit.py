@@ -1,4 +1,4 @@
-"""End to end: simulated sweeps of real samples are fitted by the two-lobe model (issue 4).
+"""End to end: simulated sweeps of real samples are fitted by the two-lobe model.
 
 The simulator and the fitter meet only through the sweep files, as a user's would; the
 fit of the plain and twill sweeps must reach log10 RMS < 0.1 over all 1920 points.
@@ -11,7 +11,7 @@ import json
 import pytest
 
 from helpers import SAMPLES
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ RNG_SEED = 7
 @pytest.fixture(scope="module")
 def plugin(mi, tmp_path_factory):
     """``load(models..., ballistic=...)`` -> a loaded weave_bsstdf BSDF."""
-    import render
+    from weave_sim import render
 
     render.register()
     folder = tmp_path_factory.mktemp("params")
@@ -177,14 +177,14 @@ def test05_ballistic_is_a_null_component(mi, plugin):
 
 @pytest.mark.parametrize("text", ["0:0.3, 0:0.2", "0:1.5", "a:b", "100:0.1", "50:0.1, 10:0.2"])
 def test06_bad_ballistic_table_is_one_clear_error(text):
-    from render.bsdf import parse_ballistic
+    from weave_sim.render.bsdf import parse_ballistic
 
     with pytest.raises(InputError, match="ballistic"):
         parse_ballistic(text)
 
 
 def test07_wrong_side_or_unknown_model_is_refused(mi, plugin, tmp_path):
-    from render.model_terms import load_side_model
+    from weave_sim.render.model_terms import load_side_model
 
     with pytest.raises(InputError, match="given as the reflection"):
         load_side_model(plugin.paths["two-lobe"], "R")
@@ -202,7 +202,7 @@ def test08_flat_swatch_rendered_reproduces_the_model_at_ogm3_configurations(mi, 
     light only): every pixel is f(ω_i, ω_o) E |cos ϑ_i| within 1 % at 8 OGM-3 configurations,
     front-lit and (transmission) back-lit. The swatch's u (weft) runs along x, so the anisotropic
     streak model also checks the plugin's frame."""
-    from render.scenes import swatch_scene
+    from weave_sim.render.scenes import swatch_scene
     from sim.presets import load_preset
 
     preset = load_preset("ogm3")

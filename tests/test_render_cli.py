@@ -17,7 +17,7 @@ import pytest
 
 from helpers import SAMPLES
 from render_models import write_params
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 WEAVE_SIM = Path(sys.executable).with_name("weave-sim")
 
@@ -70,7 +70,7 @@ def test04_ballistic_table_agrees_with_the_sweeps_own_unscattered_part(mi, tmp_p
     (the 12-azimuth mean itself is 1.6e-3 above the converged one at 50°)."""
     import sim
     from sim.sweepfile import SIDECAR_BALLISTIC, T_B, read_sidecar
-    from twin.klems_fabric import ballistic_table
+    from weave_sim.twin.klems_fabric import ballistic_table
 
     sweep = sim.simulate_draft(SAMPLES / "plain.wif", photons=128, batch_photons=64, seed=1)
     csv = tmp_path / "sweep.csv"

@@ -26,7 +26,7 @@ def rgb(mi):
 
     previous = mi.variant()
     mi_rgb = set_variant("llvm_ad_rgb")
-    import render
+    from weave_sim import render
 
     render.register()
     yield mi_rgb
@@ -106,7 +106,7 @@ def test02_rgb_sample_weights_are_scaled_per_channel(rgb, tmp_path):
 def test03_drawdown_texture_modulates_f_around_its_mean(rgb, tmp_path):
     """The striped draft's face texture has mean 1 per channel; eval at a cell's centre is
     SCALE × f × that cell's value, seen from the front (face) and from the back (back texture)."""
-    from render.texture import drawdown_textures, normalised_pattern
+    from weave_sim.render.texture import drawdown_textures, normalised_pattern
     from weave.wif import read_wif
 
     draft = read_wif(coloured_plain(tmp_path / "stripes.wif"))
@@ -133,7 +133,7 @@ def test03_drawdown_texture_modulates_f_around_its_mean(rgb, tmp_path):
 
 def test04_mono_renders_the_channel_mean_fit(mi, tmp_path):
     """In a monochrome variant the channel scales are not applied: f is the channel-mean fit."""
-    import render
+    from weave_sim import render
 
     render.register()
     light, camera = _pairs(100)
@@ -146,7 +146,7 @@ def test04_mono_renders_the_channel_mean_fit(mi, tmp_path):
 
 @pytest.mark.parametrize("scale", [[1.0, 2.0], [1.0, -1.0, 1.0], "red"])
 def test05_bad_channel_scales_are_input_errors(tmp_path, scale):
-    from render.model_terms import load_side_model
+    from weave_sim.render.model_terms import load_side_model
 
     with pytest.raises(InputError, match=r"\[channels\]: channels.scale must be three positive numbers"):
         load_side_model(_colour_params(tmp_path, scale=scale), "T")

@@ -1,6 +1,6 @@
-"""The swatch scene and its yarn-level close-up (issue 10, §4: model no more than the scene needs).
+"""The swatch scene and its yarn-level close-up (model no more than the scene needs).
 
-The yarn-level cloth (:mod:`render.yarn_level`, instanced bands of volumetric yarns rendered by
+The yarn-level cloth (:mod:`weave_sim.render.yarn_level`, instanced bands of volumetric yarns rendered by
 Mitsuba's volpath) is held against independent things: its image repeats at the draft's thread
 spacing over the footprint the viewing distance gives, and its mean radiance over E cos ϑ_i is the
 project's own tracer's scattered BSSTDF at the same configuration (a second estimator on the
@@ -23,7 +23,7 @@ PLAIN = SAMPLES / "plain.wif"
 
 
 def test01_footprint_and_choice_follow_the_distance():
-    from render.swatch import CLOSE_UP_TILES_PER_PIXEL, choose_level, footprint_mm
+    from weave_sim.render.swatch import CLOSE_UP_TILES_PER_PIXEL, choose_level, footprint_mm
 
     # a 640-pixel image across 62° at 1 m: 2 tan 31° m over 640 pixels
     assert footprint_mm(1.0, 640) == pytest.approx(2000 * math.tan(math.radians(31)) / 640)
@@ -45,7 +45,7 @@ def plain(mi):
 
 
 def _render(mi, scene_dict, spp, seed=0):
-    from render.render_scene import render_passes
+    from weave_sim.render.render_scene import render_passes
 
     scene = mi.load_dict(scene_dict)
     image = render_passes(mi, scene, mi.traverse(scene), seed * spp, spp)
@@ -54,7 +54,7 @@ def _render(mi, scene_dict, spp, seed=0):
 
 def test02_the_close_up_repeats_at_the_thread_spacing(mi, plain):
     """A plain weave's holes repeat at its thread spacing: 0.48 mm / footprint pixels along x and y."""
-    from render.swatch import SWATCH_CAMERA, footprint_mm, yarn_scene
+    from weave_sim.render.swatch import SWATCH_CAMERA, footprint_mm, yarn_scene
     from weave.frame import direction
 
     spacing = float(plain.tile.period[0]) / 2
@@ -76,7 +76,7 @@ def test03_the_close_up_mean_is_the_tracers_bsstdf(mi, plain):
     """Mean pixel / (E cos ϑ_i) of the yarn-level swatch = the tracer's scattered f at the same light and
     camera (the film covers whole tiles, so its mean is the tile average), within 4 standard errors:
     volpath's from 4 seeds, the tracer's own."""
-    from render.swatch import SWATCH_CAMERA, yarn_scene
+    from weave_sim.render.swatch import SWATCH_CAMERA, yarn_scene
     from sim.tracer import trace
     from weave.frame import direction
 
@@ -93,7 +93,7 @@ def test03_the_close_up_mean_is_the_tracers_bsstdf(mi, plain):
 
 
 def test04_render_swatch_says_which_and_writes_the_images(mi, tmp_path, auto_fit):
-    from render.swatch import render_swatch
+    from weave_sim.render.swatch import render_swatch
 
     close = render_swatch(tmp_path / "close.png", auto_fit, fabric=PLAIN, distance_m=0.004, close_up=True,
                           resolution=(32, 24), spp=2, variant=mi.variant())
@@ -121,7 +121,7 @@ def test04b_the_model_path_builds_no_tile(mi, tmp_path, auto_fit, monkeypatch):
     """Where the fitted model suffices, the draft sizes the footprint by its repeat's spacings (the
     built tile's period, here checked against one) and neither the tile nor the tracer scene is built."""
     import sim.pipeline
-    from render.swatch import footprint_mm, render_swatch
+    from weave_sim.render.swatch import footprint_mm, render_swatch
     from weave.geometry import tile_from_draft
     from weave.wif import read_wif
 
@@ -143,7 +143,7 @@ def test04b_the_model_path_builds_no_tile(mi, tmp_path, auto_fit, monkeypatch):
     (["--distance", "0.3", "--close-up", "--resolution", "4000x4000"], "lower --resolution or --distance"),
 ])
 def test05_bad_swatch_options_are_one_line_and_exit_2(auto_fit, tmp_path, capsys, extra, message):
-    from weave_sim_cli.main import main
+    from weave_sim.cli.main import main
 
     out = tmp_path / "s.png"
     assert main(["render", str(auto_fit), "-o", str(out), "--scene", "swatch", "--fabric", str(PLAIN),

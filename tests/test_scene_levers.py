@@ -200,7 +200,7 @@ def test08_a_draft_that_cannot_fit_is_refused_in_one_line_before_any_mesh(tmp_pa
     import time
 
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "weave_sim_cli.main", "simulate", str(WEAVEPOINT), "-o",
+    proc = subprocess.run([sys.executable, "-m", "weave_sim.cli.main", "simulate", str(WEAVEPOINT), "-o",
                            str(tmp_path / "s.csv"), "--no-progress"], capture_output=True, text=True, cwd=REPO)
     assert proc.returncode == 2, proc.stderr
     errors = [line for line in proc.stderr.splitlines() if "warning" not in line]

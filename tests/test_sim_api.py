@@ -20,7 +20,7 @@ from sim.presets import load_preset
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_FABRIC, read_sweep
 from weave.errors import InputError
 from weave.wif import read_wif
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 PLAIN = SAMPLES / "plain.wif"
 SMALL = {"name": "small", "light_elevation_deg": [50, 70], "light_azimuth_deg": [0, 90],

@@ -1,4 +1,4 @@
-"""Validation of the virtual gonioreflectometer on REAL tiles (issue 3), built from ``wif_samples/``.
+"""Validation of the virtual gonioreflectometer on REAL tiles, built from ``wif_samples/``.
 
 Every tile here is ``weave.geometry.tile_from_draft(read_wif(sample))`` with the sample's
 own optics (σ_t 6/mm, albedo 0.95, g 0.75), meshed at a coarser tolerance (10 µm) to keep

@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 
 def test01_json_output_has_the_contract_fields(mi, capsys):

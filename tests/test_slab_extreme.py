@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from weave.errors import InputError
-from weave_sim_cli.main import main
+from weave_sim.cli.main import main
 
 iadpython = pytest.importorskip("iadpython")
 
@@ -118,7 +118,7 @@ def test03_thickness_carries_the_optical_depth():
         assert t >= tau and 0.5 < tau / t <= 1.0 and math.log2(t).is_integer()
 
 
-def test04_cli_issue_case_gives_the_semi_infinite_reflectance(mi, capsys):
+def test04_cli_deep_slab_gives_the_semi_infinite_reflectance(mi, capsys):
     rc = main(["slab", "--optical-depth", "1e9", "--albedo", "0.999", "--g", "0.9", "--incidence", "89.9",
                "--photons", "40000", "--json"])
     assert rc == 0

@@ -1,4 +1,4 @@
-"""Presets: the OGM-3 table of SPEC.md, row order, directions, and bad preset files."""
+"""Presets: the OGM-3 table of docs/formats.md, row order, directions, and bad preset files."""
 
 from __future__ import annotations
 

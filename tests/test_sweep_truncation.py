@@ -44,7 +44,7 @@ def test03_refuses_above_1e_2():
 
 
 def test04_simulate_summary_shows_it():
-    from weave_sim_cli.cmd_simulate import summary
+    from weave_sim.cli.cmd_simulate import summary
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

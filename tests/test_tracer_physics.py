@@ -47,7 +47,7 @@ def test01_energy_exact_per_photon_with_survival(mi, optics):
 
 @pytest.mark.parametrize("azimuth", [0.0, 90.0])
 def test03_ballistic_of_opaque_round_yarns_vs_crossed_cylinder_formula(mi, azimuth):
-    """SPEC: T_b = (1 − d/s)(1 − d/(s cos θ)) in a plane of incidence along one yarn set."""
+    """Crossed opaque cylinders: T_b = (1 − d/s)(1 − d/(s cos θ)) in a plane of incidence along one yarn set."""
     from sim.ballistic import ballistic_transmittance
     from sim.optics import YarnOptics
     from sim.scene import build_scene

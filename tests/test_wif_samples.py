@@ -52,7 +52,7 @@ def test_material_a_is_uniform_and_open_as_crossed_cylinders():
         assert np.ptp(values) == 0
     d, s = draft.warp_thickness_mm[0], draft.warp_spacing_mm[0]
     assert (d, s) == pytest.approx((0.28, 0.48))
-    assert openness(draft) == pytest.approx(((s - d) / s) ** 2)  # SPEC's crossed-cylinder value, 17.4 %
+    assert openness(draft) == pytest.approx(((s - d) / s) ** 2)  # the crossed-cylinder value (docs/validation.md), 17.4 %
     assert settings(draft).weft.thickness_cv == 0
 
 

@@ -1,6 +1,6 @@
 """What a draft is: its minimal repeat, weave class, floats, cover and openness.
 
-Frame (SPEC.md): end ``i`` lies at x index ``i`` (+x), pick ``j`` at y index ``j`` (+y),
+Frame (docs/formats.md): end ``i`` lies at x index ``i`` (+x), pick ``j`` at y index ``j`` (+y),
 the face towards +z; ``interlacement[j, i]`` is True where end ``i`` lies over pick
 ``j`` on the face.
 
@@ -103,7 +103,7 @@ def weave_class(interlacement: np.ndarray) -> str:
       a pick (``"2/2"``, ``"3/1"``, ``"2/1/1/2"``), starting with the longest warp float
       sequence. ``D`` is ``Z`` when the warp floats step to +x (higher ends) as the
       picks go to +y — the diagonal runs like the middle stroke of a Z ("/") seen on
-      the face in SPEC's frame (x right, y up), which is also how it looks in the
+      the face in the sample frame (x right, y up), which is also how it looks in the
       weavers' drawdown with end 1 at the right and pick 1 at the top — and ``S`` when
       they step to −x;
     * ``"satin N/M warp-faced"`` or ``"satin N/M weft-faced"``: an N × N repeat (N ≥ 5)
@@ -230,7 +230,7 @@ def openness(draft: Draft, repeat: tuple[int, int] | None = None) -> float:
 
     The open area is the sum over gaps between neighbouring ends times gaps between
     neighbouring picks; for uniform round yarns of diameter d at spacing s it is the
-    crossed-cylinder value ((s − d)/s)² of SPEC.md. ``repeat`` as in :func:`cover_factor`.
+    crossed-cylinder value ((s − d)/s)² of docs/formats.md. ``repeat`` as in :func:`cover_factor`.
     """
     return _open_fraction(cover_factor(draft, repeat))
 

@@ -1,6 +1,6 @@
 """Yarn centrelines: where threads sit in the tile and how they crimp over and under each other.
 
-Frame (SPEC.md): warp ends run along y and are placed side by side along x; picks run
+Frame (docs/formats.md): warp ends run along y and are placed side by side along x; picks run
 along x and are stacked along y; the front is +z. Lengths in millimetres.
 
 A yarn is described by its *lateral* position (x for a warp end, y for a pick) and by a

@@ -152,7 +152,7 @@ def default_warnings(draft: Draft, config: WeaveSimSettings | None = None, overr
     * optics not given (σ_t, albedo, g): the numbers describe the default material.
 
     Spacing alone is not listed: the reader warns about it, and by the scale invariance
-    (SPEC.md) it changes nothing once thickness and σ_t × thickness are given.
+    (docs/formats.md) it changes nothing once thickness and σ_t × thickness are given.
     """
     config = config or settings(draft)
     counts = draft.meta.get("defaults", {})

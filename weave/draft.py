@@ -7,7 +7,7 @@ Conventions
   Picks (weft threads) run along x and are stacked along y; pick ``j`` sits at y index ``j``.
 * Shafts and treadles are 1-based, as in WIF; an empty tuple means "none".
 * :meth:`Draft.interlacement` is ``(picks, ends)`` bool, True where the warp end lies
-  on the face (+z, SPEC.md). A rising-shed draft lifts the listed shafts, so their
+  on the face (+z, docs/formats.md). A rising-shed draft lifts the listed shafts, so their
   ends show on the face; a sinking-shed draft lowers them, so the *other* ends show.
 """
 

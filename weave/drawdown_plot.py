@@ -5,7 +5,7 @@ the top with end 1 at the right and shaft 1 on the row nearest the drawdown; the
 tie-up sits at the top right (treadle 1 at the left); the treadling (or the liftplan,
 one column per shaft) runs down the right with pick 1 at the top; the drawdown fills
 the rest, each cell in the colour of the thread on the face. End 1 at the right and
-pick 1 at the top is the face seen in SPEC's frame turned by 180°, so a Z twill
+pick 1 at the top is the face seen in the sample frame turned by 180°, so a Z twill
 (:func:`weave.analysis.weave_class`) shows as "/" here too.
 """
 

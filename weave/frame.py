@@ -1,4 +1,4 @@
-"""The sample frame of SPEC.md and conversions between angles and unit vectors.
+"""The sample frame of docs/formats.md and conversions between angles and unit vectors.
 
 The sample lies in the xy-plane with its front (face) towards +z. A direction is
 named by where the light or camera *is*, seen from the sample:
@@ -42,7 +42,7 @@ def angles(v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def straight_through(light_elevation_deg, light_azimuth_deg) -> np.ndarray:
-    """Unit vector(s) of the straight-through direction s on the back side (SPEC.md).
+    """Unit vector(s) of the straight-through direction s on the back side (docs/formats.md).
 
     For a light at (φ_L, θ_L) on the front, s points to (φ_L, θ_L + 180°) on the back,
     which equals minus the light direction.

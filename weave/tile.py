@@ -1,6 +1,6 @@
 """The periodic yarn tile: the contract between ``weave`` (which builds it) and ``sim``.
 
-Frame (SPEC.md): sample in the xy-plane, front towards +z, weft yarns along x,
+Frame (docs/formats.md): sample in the xy-plane, front towards +z, weft yarns along x,
 warp yarns along y. Lengths in millimetres.
 
 The tile covers ``[0, period[0]) × [0, period[1])`` laterally and repeats exactly

@@ -1,0 +1,280 @@
+"""Build a catalogue: every fabric's stages as Dask tasks, then the static site.
+
+:func:`build_catalogue` plans each fabric's stages (:data:`weave_sim.catalogue.stages.NEEDS`) and their
+content addresses (:mod:`weave_sim.catalogue.store`), takes the finished ones from the store, and submits
+the rest to a Dask distributed cluster — a :class:`distributed.LocalCluster` of ``workers``
+processes by default, or the scheduler at ``scheduler`` (``tcp://host:8786``; its workers must
+see the drafts and the site folder on a shared file system). One task per fabric and stage;
+a task whose worker dies is run again elsewhere by the scheduler, and since a stage publishes
+its folder by one rename (and every stage is deterministic) nothing is lost, duplicated or
+changed. A stage that fails (bad input, a sweep over its time budget, a crash) fails its
+fabric's later stages without running them; the other fabrics go on. Then
+:func:`weave_sim.catalogue.site.write_site` writes the pages.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import shutil
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from weave_sim.catalogue.stages import NEEDS, STAGES, Settings, run_stage
+from weave_sim.catalogue.store import STORE, Store, file_sha256, stage_address
+from weave.errors import InputError
+from weave.wif import read_wif
+
+
+@dataclass
+class FabricEntry:
+    """One fabric of the catalogue: its draft, its folder name in the site and its stages' results."""
+
+    path: Path
+    slug: str
+    sha256: str = ""
+    addresses: dict = field(default_factory=dict)
+    results: dict = field(default_factory=dict)
+
+    @property
+    def failure(self) -> dict | None:
+        """The first failed stage's result (``stage``, ``error``, ``input_error``), or None."""
+        for stage in STAGES:
+            result = self.results.get(stage)
+            if result is not None and not result["ok"]:
+                return result
+        return None
+
+
+@dataclass
+class CatalogueResult:
+    """What :func:`build_catalogue` did.
+
+    fabrics : the entries, in the order given
+    computed, cached : (slug, stage) pairs run in this build and taken from the store
+    seconds : wall time of the whole build
+    """
+
+    site: Path
+    fabrics: list
+    computed: list
+    cached: list
+    seconds: float
+
+    @property
+    def failed(self) -> list:
+        return [f for f in self.fabrics if f.failure is not None]
+
+    def exit_status(self) -> int:
+        """0 when every fabric is complete; 2 when failures are all bad input (as the CLI's); else 1."""
+        failures = [f.failure for f in self.failed]
+        if not failures:
+            return 0
+        return 2 if all(f.get("input_error") for f in failures) else 1
+
+
+def check_workers(workers: int | None) -> None:
+    """InputError unless ``workers`` (the LocalCluster's processes) is None or at least 1."""
+    if workers is not None and workers < 1:
+        raise InputError(f"--workers must be at least 1, not {workers}", section="--workers")
+
+
+def slugs(paths) -> list:
+    """Folder names of the fabrics in the site: the file stem, lower case, made unique."""
+    seen, out = {}, []
+    for path in paths:
+        base = re.sub(r"[^a-z0-9]+", "-", Path(path).stem.lower()).strip("-") or "fabric"
+        n = seen.get(base, 0) + 1
+        seen[base] = n
+        out.append(base if n == 1 else f"{base}-{n}")
+    return out
+
+
+def execute_stage(stage: str, fabric: str, store_root: str, address: str, settings: Settings, *needed) -> dict:
+    """One task: run ``stage`` of ``fabric`` unless the store has it; its result as a dict.
+
+    ``needed`` are the results of the stages ``stage`` needs (in :data:`NEEDS` order). A failed
+    one is passed on unchanged (its fabric's stage fails without running). Never raises for a
+    stage's own failure: the result says ``ok: False`` with the error's first line.
+    """
+    for result in needed:
+        if not result["ok"]:
+            return result
+    store = Store(store_root)
+    summary = store.summary(address)
+    if summary is not None:
+        return {"ok": True, "stage": stage, "address": address, "summary": summary, "computed": False}
+    inputs = {name: str(store.folder(r["address"])) for name, r in zip(NEEDS[stage], needed)}
+    scratch = store.scratch(address)
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            summary = run_stage(stage, Path(fabric), scratch, inputs, settings)
+        summary["warnings"] = sorted({str(w.message).splitlines()[0] for w in caught})
+        store.publish(scratch, address, summary)
+    except Exception as exc:  # the fabric fails, the catalogue goes on
+        shutil.rmtree(scratch, ignore_errors=True)
+        line = str(exc).splitlines()[0] if str(exc) else ""
+        bad_input = isinstance(exc, InputError)  # its message is the user's; anything else is a bug: say what
+        message = line if bad_input else f"internal error: {type(exc).__name__}: {line}"
+        return {"ok": False, "stage": stage, "error": message, "input_error": bad_input}
+    return {"ok": True, "stage": stage, "address": address, "summary": summary, "computed": True,
+            "seconds": time.perf_counter() - t0}
+
+
+def plan(paths, settings: Settings) -> list:
+    """The fabric entries with every stage's content address (a missing or malformed draft fails its
+    entry at once)."""
+    entries = []
+    for path, slug in zip(paths, slugs(paths)):
+        entry = FabricEntry(Path(path), slug)
+        try:
+            entry.sha256 = file_sha256(path)
+            read_wif(path)  # a malformed draft fails here, in milliseconds, not on a worker
+        except (OSError, InputError) as exc:
+            error = (str(exc).splitlines()[0] if isinstance(exc, InputError)
+                     else f"{path}: cannot read the draft ({exc.strerror or exc})")
+            entry.results["draft"] = {"ok": False, "stage": "draft", "input_error": True, "error": error}
+        if entry.failure is not None:
+            entries.append(entry)
+            continue
+        for stage in STAGES:
+            needs = {n: entry.addresses[n] for n in NEEDS[stage]}
+            entry.addresses[stage] = stage_address(stage, entry.sha256, settings.relevant(stage), needs)
+        entries.append(entry)
+    return entries
+
+
+def build_catalogue(fabrics, site, *, settings: Settings | None = None, scheduler: str | None = None,
+                    workers: int | None = None, progress: bool = True) -> CatalogueResult:
+    """Build (or bring up to date) the catalogue of ``fabrics`` in the folder ``site``.
+
+    Parameters
+    ----------
+    fabrics : list of str or Path
+        The WIF drafts, in the order the index lists them first.
+    site : str or Path
+        The site folder: ``index.html``, ``fabrics/<slug>/`` and the store ``.store/``.
+    settings : Settings, optional
+        Sweep error, seed, render size and animation (default :class:`Settings`).
+    scheduler : str, optional
+        Address of a running Dask scheduler; default a LocalCluster of ``workers`` processes.
+    workers : int, optional
+        Worker processes of the LocalCluster (default :data:`fit.selection.MACHINE_WORKERS`).
+    progress : bool
+        A progress bar over fabrics and stages on stderr.
+
+    Returns
+    -------
+    CatalogueResult
+        ``exit_status()`` is what ``weave-sim catalogue`` returns.
+    """
+    from weave_sim.catalogue.site import write_site
+
+    clock = time.perf_counter()
+    settings = (settings or Settings()).resolved()
+    settings.check()
+    check_workers(workers)
+    site = Path(site)
+    store = Store(site / STORE)
+    store.root.mkdir(parents=True, exist_ok=True)
+    store.clear_scratch()
+    entries = plan([Path(p) for p in fabrics], settings)
+    todo = []
+    for entry in entries:
+        if entry.failure is not None:  # its draft could not be read
+            continue
+        for stage in STAGES:
+            summary = store.summary(entry.addresses[stage])
+            if summary is None:
+                todo.append((entry, stage))
+            else:
+                entry.results[stage] = {"ok": True, "stage": stage, "address": entry.addresses[stage],
+                                        "summary": summary, "computed": False}
+    bar = _bar(progress, len(entries) * len(STAGES))
+    if bar is not None:
+        bar.update(sum(len(e.results) for e in entries))
+    if todo:  # a catalogue that is up to date starts no cluster
+        _run_tasks(todo, store, settings, scheduler, workers, bar)
+    if bar is not None:
+        bar.close()
+    store.clear_scratch()  # what a lost worker left half-written
+    computed, cached = [], []
+    for entry in entries:
+        for stage, result in entry.results.items():
+            if result["ok"]:
+                (computed if result.get("computed") else cached).append((entry.slug, stage))
+    result = CatalogueResult(site=site, fabrics=entries, computed=computed, cached=cached,
+                             seconds=time.perf_counter() - clock)
+    write_site(result, store, settings)
+    return result
+
+
+def _run_tasks(todo, store: Store, settings: Settings, scheduler, workers, bar) -> None:
+    """Submit the ``todo`` (entry, stage) pairs, each after the stages it needs; gather their results."""
+    from distributed import as_completed
+
+    with _client(scheduler, workers) as client:
+        futures, by_address, owners = {}, {}, {}
+        for entry, stage in todo:  # in stage order within a fabric: a needed stage is submitted first
+            address = entry.addresses[stage]
+            future = by_address.get(address)  # the same draft twice: its stages run once
+            if future is None:
+                needed = [futures.get((entry.slug, n)) or entry.results[n] for n in NEEDS[stage]]
+                future = client.submit(execute_stage, stage, str(entry.path.resolve()), str(store.root.resolve()),
+                                       address, settings, *needed, key=f"{stage}-{entry.slug}-{address[:12]}",
+                                       pure=False)
+                by_address[address] = future
+            futures[(entry.slug, stage)] = future
+            owners.setdefault(future.key, []).append((entry, stage))
+        for future in as_completed(list(by_address.values())):
+            for entry, stage in owners[future.key]:
+                entry.results[stage] = future.result()
+                if bar is not None:
+                    bar.set_postfix_str(f"{entry.slug}: {stage}", refresh=False)
+                    bar.update(1)
+
+
+class _client:
+    """A Dask client on ``scheduler``, or on a LocalCluster of ``workers`` processes it owns."""
+
+    def __init__(self, scheduler: str | None, workers: int | None):
+        self.scheduler, self.workers = scheduler, workers
+        self.cluster = self.client = None
+
+    def __enter__(self):
+        import dask
+        from distributed import Client, LocalCluster
+
+        if self.scheduler:
+            self.client = Client(self.scheduler, timeout="30s")
+        else:
+            from fit.selection import MACHINE_WORKERS
+
+            n = self.workers or MACHINE_WORKERS
+            # Dask starts its workers with MALLOC_TRIM_THRESHOLD_=65536: glibc then hands freed memory
+            # back to the system at once, and the stages' many large numpy temporaries are paged in
+            # again and again (the auto fit of plain.wif 12.7 s in such a worker, 8.6 s without it).
+            environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+                       if k != "MALLOC_TRIM_THRESHOLD_"}
+            with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+                self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                            dashboard_address=None, silence_logs=logging.CRITICAL)
+            self.client = Client(self.cluster)
+        return self.client
+
+    def __exit__(self, *exc):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def _bar(enabled: bool, total: int):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="stage", desc="catalogue", dynamic_ncols=True)

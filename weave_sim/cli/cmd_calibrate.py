@@ -1,0 +1,149 @@
+"""``weave-sim calibrate``: fit a draft's yarns to a measured fabric (its simulated twin)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from weave.errors import InputError
+
+EPILOG = """examples:
+  weave-sim calibrate mecho_6216.xml --draft wif_samples/plain.wif -o out/mecho.wif --plot out/mecho.png
+  weave-sim calibrate satine.xml --draft wif_samples/plain.wif -o out/satine.wif \\
+      --free cover_warp,cover_weft,sigma_t,albedo,g,fill,flattening,fuzz_depth,fuzz_height   # with fibre fuzz
+  weave-sim calibrate measured.csv --draft my_weave.wif -o out/twin.wif --train-max 30 --incidence-max 50
+
+Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics, fuzz and coating) and
+CALIBRATED.json beside it: parameters with standard errors and determined flags, log10 RMS on the
+training and held-out incidences, hemispherical T (and R) per incidence against the measurement,
+the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason;
+for a Klems measurement also CALIBRATED.twin.xml (the twin in the measurement's layout, for fit and
+compare) and, in the report, the two-lobe model fitted to the measurement and to the twin side by side."""
+
+
+def register(subparsers) -> None:
+    from weave_sim.twin.calibrate import DEFAULT_FREE, PARAMETERS, CalibrationSettings
+
+    defaults = CalibrationSettings()
+    p = subparsers.add_parser("calibrate", help="fit a draft's yarns to a measured fabric (Klems XML or sweep CSV)",
+                              description="Fit the yarn parameters of a draft (cover of each system, sigma_t, "
+                                          "albedo, g; optionally the fill, the flattening, the section exponent, "
+                                          "the fibre fuzz and the coating) with nlopt so that "
+                                          "its simulation at the measured configurations matches the measurement, "
+                                          "and predict the held-out incidences and the reflection.",
+                              epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("measured", metavar="MEASURED", help="LBNL Klems BSDF XML or sweep CSV (sweep layout of docs/formats.md)")
+    p.add_argument("--draft", required=True, metavar="FABRIC.wif", help="the weave whose yarns are calibrated")
+    p.add_argument("-o", "--output", required=True, metavar="CALIBRATED.wif", help="the calibrated draft to write")
+    p.add_argument("--free", default=",".join(DEFAULT_FREE),
+                   help=f"parameters to fit, comma-separated, of {', '.join(PARAMETERS)} "
+                        f"(default {','.join(DEFAULT_FREE)})")
+    p.add_argument("--train-max", type=float, default=defaults.train_max_deg, metavar="DEG",
+                   help=f"train on incidences up to DEG (default {defaults.train_max_deg:g})")
+    p.add_argument("--incidence-max", type=float, default=defaults.incidence_max_deg, metavar="DEG",
+                   help=f"predict held-out incidences up to DEG (default {defaults.incidence_max_deg:g})")
+    p.add_argument("--max-seconds", type=float, default=defaults.max_seconds, metavar="S",
+                   help=f"time limit of the search (default {defaults.max_seconds:g}; the best point so far stands)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the common random numbers (default 0)")
+    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
+    p.add_argument("--plot", metavar="PNG", help="also write the profiles / energy / trace figure")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import dataclasses
+
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.twin_klems import macroscopic_pair, twin_klems_xml
+    from weave.atomic import check_writable, write_text
+    from weave.wif_writer import write_wif
+
+    for path in (args.measured, args.draft):
+        if not Path(path).is_file():
+            raise InputError("no such file", file=path)
+    output = Path(args.output)
+    report_path = output.with_suffix(".json")
+    for path, option in ((output, "-o"), (report_path, "-o"), (output.with_suffix(".twin.xml"), "-o"),
+                         *(((args.plot, "--plot"),) if args.plot else ())):
+        check_writable(path, section=option)
+    if args.max_seconds is not None and not args.max_seconds > 0:
+        raise InputError(f"--max-seconds must be positive, not {args.max_seconds}", section="--max-seconds")
+    settings = dataclasses.replace(CalibrationSettings(), train_max_deg=args.train_max,
+                                   incidence_max_deg=args.incidence_max, max_seconds=args.max_seconds, seed=args.seed)
+    free = [name.strip() for name in args.free.split(",") if name.strip()]
+    with _progress(not args.no_progress) as progress:
+        result = calibrate(args.measured, args.draft, free=free, settings=settings, variant=args.variant,
+                           progress=progress)
+    report = result.report()
+    twin_text = twin_klems_xml(result)
+    if twin_text is not None:  # the twin as a Klems file, and the macroscopic model fitted to both
+        twin_path = output.with_suffix(".twin.xml")
+        write_text(twin_path, twin_text)
+        report["twin_klems"] = str(twin_path)
+        report["macroscopic"] = macroscopic_pair(args.measured, twin_path, args.incidence_max)
+    write_text(report_path, json.dumps(report, indent=1, allow_nan=False) + "\n")
+    write_text(output, write_wif(result.draft))
+    if args.plot:
+        from weave_sim.twin.calibration_plot import plot_calibration
+
+        plot_calibration(result, args.plot, title=f"{Path(args.measured).name} with {Path(args.draft).name}")
+    print(_summary(result, output, report_path))
+    if "macroscopic" in report:
+        pair = report["macroscopic"]
+        print(f"  {pair['model']} fitted to both: log10 RMS measured {pair['log10_rms']['measured']:.3f}, twin "
+              f"{pair['log10_rms']['twin']:.3f}; " + ", ".join(
+                  f"{name} {pair['measured'][name]['value']:.3g} / {pair['twin'][name]['value']:.3g}"
+                  for name in pair["measured"] if pair["measured"][name]["value"] is not None
+                  and pair["twin"].get(name, {}).get("value") is not None)
+              + f" (measured / twin; {report['twin_klems']})")
+    return 0
+
+
+class _progress:
+    """A tqdm bar over the evaluations (stderr, only on a terminal); yields the callback."""
+
+    def __init__(self, enabled: bool):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.bar = None
+
+    def __enter__(self):
+        if not self.enabled:
+            return None
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=None, unit="eval", file=sys.stderr, dynamic_ncols=True, desc="calibrate")
+
+        def update(stage, evaluation, loss):
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"{stage}, loss {loss:.4g}")
+
+        return update
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.close()
+        return False
+
+
+def _summary(result, output, report_path) -> str:
+    lines = [f"calibrated {Path(result.measurement.source).name} with {Path(result.draft.source).name or 'the draft'}"
+             f" -> {output}, {report_path}"]
+    for name in result.free:
+        err = result.stderr.get(name)
+        flag = "" if result.determined(name) else "  (not determined by the data)"
+        lines.append(f"  {name:11s} {result.values[name]:.4g} ± {err:.2g}{flag}")
+    for key in ("train", "held_out", "reflection"):
+        figures = result.metrics.get(key) or {}
+        if "log10_rms" in figures:
+            lines.append(f"  log10 RMS {key.replace('_', '-')}: {figures['log10_rms']:.3f} over {figures['points']} points")
+    worst = [(abs(v["relative_difference"]), k) for k, v in result.hemispherical.get("T", {}).items()
+             if v["relative_difference"] is not None]
+    if worst:
+        value, inc = max(worst)
+        lines.append(f"  hemispherical T: worst {value:.1%} off at {inc}° incidence")
+    lines.append(f"  {len(result.trace)} evaluations in {result.seconds:.0f} s; stopped: {result.stopped}")
+    lines.append(f"  verdict: {result.verdict()}")
+    return "\n".join(lines)

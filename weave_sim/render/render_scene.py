@@ -1,0 +1,176 @@
+"""One call from fitted PARAMS.json files to a curtain (or swatch) still or animation.
+
+:func:`render_fabric` is what ``weave-sim render`` runs: it builds the scene of
+:mod:`weave_sim.render.scenes` with the ``weave_bsstdf`` plugin, renders it with Mitsuba's path tracer
+and writes OUT.png and OUT.exr; with ``frames > 1`` the curtain sways and the sun moves across
+``sun_sweep_deg`` of azimuth, each frame changing the loaded scene in place (``mi.traverse``
+and ``update()``: the kernels compiled for the first frame are reused), written as OUT.mp4 and
+OUT.webp beside the first frame's OUT.png.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from weave_sim.render.images import sibling, to_srgb8, write_exr, write_mp4, write_png, write_webp
+from weave_sim.render.scenes import Sun, curtain_scene, curtain_shape_buffers, curtain_vertices
+from weave.errors import InputError
+
+#: Exposure of the PNG, MP4 and WebP pixels (the EXR keeps radiance): one for every fabric.
+EXPOSURE = 1.0
+DEFAULT_VARIANT = "llvm_ad_rgb"
+
+
+@dataclass
+class RenderResult:
+    """What :func:`render_fabric` wrote and how long it took (seconds)."""
+
+    files: list = field(default_factory=list)
+    seconds: dict = field(default_factory=dict)
+    frames: int = 1
+
+
+def plugin_spec(transmission=None, reflection=None, ballistic: str = "") -> dict:
+    """The ``weave_bsstdf`` dictionary for ``mi.load_dict`` (paths as strings; empty parts left out)."""
+    if not transmission and not reflection:
+        raise InputError("give at least one PARAMS.json (a transmission or a reflection fit)", section="PARAMS.json")
+    spec = {"type": "weave_bsstdf"}
+    if transmission:
+        spec["transmission"] = str(transmission)
+    if reflection:
+        spec["reflection"] = str(reflection)
+    if ballistic:
+        spec["ballistic"] = ballistic
+    return spec
+
+
+def check_render_options(resolution, spp: int, frames: int, fps: float) -> tuple[int, int]:
+    """(width, height) of ``resolution`` once it and ``spp``, ``frames``, ``fps`` are in range
+    (each side >= 8 pixels, spp >= 1, frames >= 1, fps > 0), else InputError naming them all."""
+    width, height = (int(v) for v in resolution)
+    if width < 8 or height < 8 or spp < 1 or frames < 1 or not fps > 0:
+        raise InputError(f"--resolution {width}x{height} (each >= 8), --spp {spp} (>= 1), --frames {frames} (>= 1) "
+                         f"and --fps {fps} (> 0) are out of range", section="--resolution/--spp/--frames/--fps")
+    return width, height
+
+
+def render_fabric(output, transmission=None, reflection=None, ballistic: str = "", *, resolution=(640, 480),
+                  spp: int = 64, sun: Sun = Sun(), frames: int = 1, fps: float = 12.0,
+                  sun_sweep_deg: float = 30.0, variant: str | None = None, seed: int = 0,
+                  progress: bool = False, bsdf: dict | None = None, fabric=None) -> RenderResult:
+    """Render the curtain room lit through the fabric.
+
+    Parameters
+    ----------
+    output : str or Path
+        ``*.png``: the still (or the first frame), with ``*.exr`` beside it (linear radiance);
+        ``*.mp4`` and ``*.webp`` beside it with ``frames > 1``.
+    transmission, reflection : path, optional
+        PARAMS.json of ``fit --side T`` and ``--side R`` (at least one).
+    ballistic : str
+        The unscattered part as the plugin's ``"ϑ:T_b, ..."`` table (:func:`weave_sim.render.bsdf.parse_ballistic`).
+    resolution : (width, height)
+    spp : int
+        Samples per pixel.
+    sun : Sun
+        Elevation and azimuth (degrees); with frames the azimuth sweeps ±``sun_sweep_deg``/2 about it.
+    frames, fps
+        An animation of ``frames`` frames at ``fps`` per second (1: a still).
+    variant : str, optional
+        Mitsuba variant (default ``llvm_ad_rgb``; ``cuda_ad_rgb`` on a GPU).
+    seed : int
+        Seed of the first frame (frame k uses seeds from (seed + k) · spp on: :func:`render_passes`).
+    bsdf : dict, optional
+        A ``mi.load_dict`` BSDF to hang instead of the plugin (a baseline: e.g. the stock
+        approximation of ``export --format mitsuba``); the PARAMS.json files are then not read.
+    fabric : weave.draft.Draft, str or Path, optional
+        A draft (or its WIF file) whose drawdown colours the curtain at the fabric's real scale
+        (:func:`weave_sim.render.texture.drawdown_textures`; nothing for a draft of one colour).
+    """
+    from sim.variant import set_variant
+
+    output = Path(output)
+    if output.suffix.lower() != ".png":
+        raise InputError("the render is written as PNG (with EXR, MP4 and WebP beside it): name it *.png",
+                         file=str(output), section="-o")
+    width, height = check_render_options(resolution, spp, frames, fps)
+    clock = time.perf_counter()
+    mi = set_variant(variant or DEFAULT_VARIANT)
+    from weave_sim.render.bsdf import register
+
+    register()
+    spec = bsdf or plugin_spec(transmission, reflection, ballistic)
+    if fabric is not None and bsdf is None:
+        from weave_sim.render.scenes import curtain_extent_mm
+        from weave_sim.render.texture import drawdown_textures
+        from weave.draft import Draft
+        from weave.wif import read_wif
+
+        draft = fabric if isinstance(fabric, Draft) else read_wif(fabric)
+        spec.update(drawdown_textures(draft, curtain_extent_mm()) or {})
+    scene = mi.load_dict(curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun))
+    result = RenderResult(frames=frames)
+    result.seconds["load"] = time.perf_counter() - clock
+    params = mi.traverse(scene)
+    pixels, first = [], None
+    bar = _progress(frames, progress)
+    for k in range(frames):
+        t0 = time.perf_counter()
+        if frames > 1:
+            phase = k / frames
+            sway = math.sin(2.0 * math.pi * phase)
+            azimuth = sun.azimuth_deg + sun_sweep_deg * (phase - 0.5)
+            positions, _, faces = curtain_vertices(sway=sway)
+            for key, value in curtain_shape_buffers(mi, positions, faces, prefix="curtain.").items():
+                params[key] = value
+            direction = Sun(sun.elevation_deg, azimuth, sun.irradiance).direction()
+            params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
+                                                                     up=[0, 0, 1])
+            params.update()
+        image = render_passes(mi, scene, params, (seed + k) * spp, spp)
+        if first is None:
+            first = image
+        pixels.append(to_srgb8(image, EXPOSURE))
+        result.seconds.setdefault("frames", []).append(time.perf_counter() - t0)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    write_exr(sibling(output, ".exr"), first)
+    write_png(output, pixels[0])
+    result.files += [str(output), str(sibling(output, ".exr"))]
+    if frames > 1:
+        write_mp4(sibling(output, ".mp4"), pixels, fps)
+        write_webp(sibling(output, ".webp"), pixels, fps)
+        result.files += [str(sibling(output, ".mp4")), str(sibling(output, ".webp"))]
+    result.seconds["total"] = time.perf_counter() - clock
+    return result
+
+
+def render_passes(mi, scene, params, first_seed: int, spp: int) -> np.ndarray:
+    """The mean of ``spp`` one-sample renders (seeds ``first_seed`` ...), float32 (H, W, C).
+
+    One sample per pixel per pass and the scene's box filter mean no two samples of a pass
+    meet in a pixel: Mitsuba's film accumulation (parallel atomic adds, whose order varies
+    from run to run in the last bits of float32) has nothing to race on, and the passes are
+    summed here in a fixed order, so a render is the same bytes on every run and worker (a
+    catalogue's stages rely on it). It costs 10-25 % over one call at ``spp`` samples.
+    """
+    total = None
+    for j in range(spp):
+        image = np.asarray(mi.render(scene, params, seed=first_seed + j, spp=1), dtype=np.float64)
+        total = image if total is None else total + image
+    return (total / spp).astype(np.float32)
+
+
+def _progress(frames: int, enabled: bool):
+    if not enabled or frames < 2:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=frames, unit="frame", desc="render", leave=False)

@@ -1,0 +1,972 @@
+"""Calibrate a draft's yarns to a measured fabric: the simulated twin of a measurement.
+
+``calibrate(measured, draft)`` fits the draft's yarn parameters with nlopt so that the
+simulated BSSTDF at the measured configurations (:mod:`weave_sim.twin.measurement`) matches the
+measured one, with the fitter's rules (:mod:`fit.objective`): log₁₀ residuals
+r = log₁₀ m − log₁₀ v, the measurement's noise floor and censoring, least squares; the loss
+adds to their mean square that of the straight-through points and that of the hemispherical
+transmittance per light (:func:`objective_residuals`). The ballistic part comes from the
+geometry (:func:`sim.ballistic.ballistic_transmittance`), so the straight-through peak pins
+the openness.
+
+Parameters (:data:`PARAMETERS`): the cover of each yarn system (thickness / spacing), and
+σ_t, albedo and g shared by both systems; on request the fill, the flattening (the yarns'
+width-to-height ratio) and the section exponent (how square the yarns' shoulders are), which set
+how the openness falls with incidence, and the fibre fuzz (:class:`sim.optics.Fuzz`: its optical
+depth and layer height in mean yarn thicknesses, its g; its albedo is the yarns') and the coating
+(:class:`sim.optics.Coating`: the index and the gloss of a thin film that reflects light off the
+yarns). The scattered part of a Klems patch is the mean over a few directions across it
+(:data:`weave_sim.twin.measurement.CAMERA_QUADRATURE`), as the measured patch average is. The BSSTDF is unchanged when every length is
+scaled by s and σ_t by 1/s, so the spacing and σ_t are not separately determined: the
+draft's spacing is kept and σ_t is relative to it (the report says so).
+
+The objective is stochastic. Every evaluation of one stage uses the same seed (common random
+numbers, so the optimiser sees a function, not noise), and the photon budget rises as the
+search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage`: the gap
+parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
+quasi-random design of the optics at each gap geometry it carried on, then BOBYQA over the
+optics from each of the design's best few points (the loss can have more than one basin), with the
+fuzz or the coating free BOBYQA over them alone from the best of them (the surface stage: the bare
+yarns first, which they extend), then BOBYQA over every free parameter from the best point, with
+more walks and a smaller step
+(:attr:`CalibrationSettings.hold_geometry`). While searching, only a subset of the training
+lights is simulated (the normal and four azimuths per training ring: :func:`search_lights`).
+σ_t moves as the optical depth across a mean yarn (:data:`OPTICAL_DEPTH_BOX`), which keeps it
+from trading with the covers. At the optimum: the residual Jacobian (forward differences,
+common random numbers) gives the
+standard errors and the identifiability (:mod:`fit.identifiability`); short re-optimisations
+with other seeds show how far the objective and the parameters move (the reported standard
+error combines both); a parameter the data do not determine is flagged and given no value in
+the report (the written draft keeps the value the search ended at); and one final
+simulation of every light up to ``incidence_max_deg`` (and the reflection, if the file has
+it) gives the training and held-out figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fit.identifiability import analyse, covariance
+from fit.metrics import metrics
+from fit.objective import ObjectiveOptions, log10_residual, usable_points
+from weave_sim.twin.measurement import Measurement, SideData, load_measurement
+from weave.draft import Draft
+from weave.errors import InputError
+from weave.private_settings import settings as draft_settings
+from weave.wif import read_wif
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One calibrated quantity: its box and the coordinate the optimiser moves it in."""
+
+    name: str
+    lower: float
+    upper: float
+    transform: str  # "log" (σ_t: per e-fold) or "linear"
+    unit: str
+    what: str
+
+    def to_unit(self, value: float) -> float:
+        """Physical value -> [0, 1] (clipped into the box)."""
+        v = min(max(float(value), self.lower), self.upper)
+        if self.transform == "log":
+            return math.log(v / self.lower) / math.log(self.upper / self.lower)
+        return (v - self.lower) / (self.upper - self.lower)
+
+    def from_unit(self, u: float) -> float:
+        u = min(max(float(u), 0.0), 1.0)
+        if self.transform == "log":
+            return self.lower * (self.upper / self.lower) ** u
+        return self.lower + u * (self.upper - self.lower)
+
+    def step(self, value: float, fraction: float = 0.08) -> float:
+        """A finite-difference step from ``value`` (``fraction`` of the box, per e-fold for log),
+        pointing inwards near the upper bound."""
+        if self.transform == "log":
+            h = value * (math.exp(fraction * math.log(self.upper / self.lower)) - 1.0)
+        else:
+            h = fraction * (self.upper - self.lower)
+        return -h if value + h > self.upper else h
+
+
+PARAMETERS = {p.name: p for p in (
+    # above 1 the yarns, held within their fill of the cell, flatten and grow taller (the area is kept)
+    Parameter("cover_warp", 0.3, 1.6, "linear", "", "warp thickness / warp spacing"),
+    Parameter("cover_weft", 0.3, 1.6, "linear", "", "weft thickness / weft spacing"),
+    Parameter("sigma_t", 0.05, 400.0, "log", "1/mm", "yarn extinction coefficient (both systems)"),
+    Parameter("albedo", 0.02, 0.995, "linear", "", "single-scattering albedo (both systems)"),
+    Parameter("g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry (both systems)"),
+    Parameter("fill", 0.6, 0.985, "linear", "", "fraction of the room between yarn centres a flattened yarn may "
+              "fill (both systems): the gaps of a dense cloth"),
+    Parameter("flattening", 1.0, 20.0, "log", "", "width-to-height ratio of a yarn's free span (both systems): "
+              "how deep the gaps are for their width, so how the openness falls with incidence"),
+    # an elliptical edge blocks a tilted sight-line by a width growing as θ² at first, a square one as tan θ
+    Parameter("section_exponent", 2.0, 20.0, "log", "", "power-ellipse exponent of the yarn sections (both "
+              "systems; 2 = ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
+    # the fuzz (sim.optics.Fuzz) in lengths of the mean yarn thickness, so that it scales with the cloth
+    Parameter("fuzz_depth", 0.0, 2.0, "linear", "", "optical depth of the fibre fuzz across a mean yarn thickness "
+              "(fuzz sigma_t x mean yarn thickness; 0 = none): light it scatters out of the gaps' straight path and "
+              "into grazing exits"),
+    Parameter("fuzz_height", 0.0, 1.0, "linear", "", "height of the fuzz layer beyond the yarns on each face, in "
+              "mean yarn thicknesses"),
+    Parameter("fuzz_g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the "
+              "yarns')"),
+    # the coating (sim.optics.Coating): a thin film that reflects light off the yarn surfaces
+    Parameter("coating_index", 1.0, 2.0, "linear", "", "refractive index of a thin clear film over the yarns "
+              "(1 = none): it reflects light off the gap walls, so that the gaps pass more at oblique incidence, "
+              "around the straight-through direction"),
+    Parameter("coating_gloss", 0.0, 0.99, "linear", "", "asymmetry of the coating's reflection lobe about the "
+              "mirror direction (towards 1 a mirror)"),
+)}
+#: Free unless told otherwise (``fill``, ``flattening`` and ``section_exponent`` join with ``--free``: for
+#: cloths denser than the default 85 % fill, for flat yarns, whose openness holds at oblique incidence, and
+#: for square-shouldered (coated) yarns, whose openness falls from the first degrees of tilt; the
+#: ``fuzz_*`` for hairy cloths, whose scattered light holds out to grazing exits, and ``coating_index``
+#: for coated screen yarns, whose gaps pass light off their walls at oblique incidence).
+DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
+#: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
+#: (calibrated value -> key suffix).
+PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill", "flattening": "flattening",
+                "section_exponent": "section exponent"}
+#: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
+FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
+#: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
+#: (written as ``Coating Index`` and ``Coating Gloss``).
+SURFACE = FUZZ + ("coating_index", "coating_gloss")
+#: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
+#: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
+#: covers along a long curved valley.
+OPTICAL_DEPTH_BOX = (0.05, 40.0)
+#: What the gaps depend on: the parameters of the geometry stage (those of them that are free), which
+#: fits the openness with opaque yarns (σ_t at its upper bound); the optics then say what the yarns add.
+GEOMETRY = ("cover_warp", "cover_weft", "fill", "flattening", "section_exponent")
+#: A calibration matches when its training log₁₀ RMS is at most this ...
+MATCH_LOG10_RMS = 0.25
+#: ... and its hemispherical T is within this fraction of the measured one at every training incidence.
+MATCH_ENERGY = 0.10
+SCALE_NOTE = ("the BSSTDF is unchanged when every length is scaled by s and sigma_t by 1/s: spacing and sigma_t are "
+              "not separately determined, so the draft's spacing is kept and sigma_t is relative to it")
+
+
+@dataclass
+class CalibrationSettings:
+    """How hard the calibration works (defaults sized for ≤ 10 minutes on 2 cores).
+
+    Attributes
+    ----------
+    train_max_deg, incidence_max_deg : float, degrees
+        Lights up to ``train_max_deg`` train the parameters; those above it, up to
+        ``incidence_max_deg``, are held out and predicted.
+    geometry_evaluations : int
+        Most evaluations of the geometry stage (0: none): the openness parameters fitted to the
+        straight-through points by the ballistic part alone (:data:`GEOMETRY`), before the design.
+    walks : (int, int, int)
+        Shared-light walks per evaluation in the design, search and refine stages.
+    final_walks : int
+        Walks of the final simulation (every light, both sides).
+    design_points : int or None
+        Quasi-random design points (default 4k + 2 for the k parameters the design moves; held, at
+        each gap geometry the geometry stage carried on), besides each start (its gaps with the
+        draft's optics).
+    starts : int
+        Searches, each from one of the best design points (split ``search_evaluations``).
+    search_evaluations, refine_evaluations : int
+        Most BOBYQA evaluations of the searches together and of the refinement.
+    fuzz_evaluations : int
+        Most BOBYQA evaluations of the surface stage, where the fuzz or the coating is free
+        (:data:`SURFACE`): the design and the searches fit the bare yarns (these at the draft's),
+        then this stage them from their best point, before the refinement frees everything (they
+        extend the smaller model; for the fuzz:
+        searched together from the start, the design missed the basin the smaller model's optimum
+        leads to: Satiné 5500, held-out log₁₀ RMS 0.21 against 0.11 there).
+    seeds, seed_evaluations : int
+        Extra seeds at the optimum and the evaluations of each one's short re-optimisation.
+    max_seconds : float or None
+        Time limit of the search (the final simulation and the report come after it).
+    hold_geometry : bool
+        After the geometry stage, the design and the searches move the optics only (σ_t, albedo,
+        g), at the gap geometries it carried on (:data:`GEOMETRY_CARRIED`); the refinement frees
+        every parameter. Otherwise they span the whole box. Held, the twin keeps the openness the
+        straight-through points fix, and the optics fit the scattered light: free, the search trades
+        the gaps against the optics (denser gaps, darker yarns) for a closer scattered profile on the
+        training lights, a twin whose
+        transmission falls too fast at the held-out incidences and whose reflection is far too low
+        (bench/bench_calibrate.py).
+    nee_cameras : int
+        Shadow rays per collision (a subset of the measurement's cameras, :func:`sim.tracer.trace`).
+    ballistic_rays : int
+        Lattice rays per light of the ballistic part.
+    seed : int
+    """
+
+    train_max_deg: float = 30.0
+    incidence_max_deg: float = 50.0
+    geometry_evaluations: int = 200
+    walks: tuple = (4096, 8192, 16384)
+    final_walks: int = 32768
+    design_points: int | None = None
+    starts: int = 3
+    search_evaluations: int = 90
+    refine_evaluations: int = 25
+    fuzz_evaluations: int = 30
+    seeds: int = 3
+    seed_evaluations: int = 8
+    max_seconds: float | None = 600.0
+    hold_geometry: bool = True
+    nee_cameras: int = 12
+    ballistic_rays: int = 4096
+    seed: int = 0
+
+
+def search_lights(measurement: Measurement, train_max_deg: float, per_ring: int = 4) -> np.ndarray:
+    """Indices of the lights simulated while searching: up to ``per_ring`` evenly spread azimuths
+    of every incidence ring within ``train_max_deg`` (the normal's one light included)."""
+    chosen = []
+    for inc in np.unique(np.round(measurement.incidence_deg, 6)):
+        if inc > train_max_deg + 1e-9:
+            continue
+        ring = np.flatnonzero(np.isclose(measurement.incidence_deg, inc))
+        step = max(1, int(math.ceil(ring.size / per_ring)))
+        chosen.extend(ring[::step][:per_ring])
+    return np.array(sorted(chosen), dtype=int)
+
+
+def mean_thickness(values: dict, spacing: tuple) -> float:
+    """The mean yarn thickness of warp and weft, mm, with the covers of ``values`` and the mean
+    ``spacing`` (warp, weft) in mm: the length that σ_t's optical depth and the fuzz are measured in."""
+    return 0.5 * (values["cover_warp"] * spacing[0] + values["cover_weft"] * spacing[1])
+
+
+def _mean_spacing(draft: Draft) -> tuple:
+    return float(np.mean(draft.warp_spacing_mm)), float(np.mean(draft.weft_spacing_mm))
+
+
+def draft_values(draft: Draft) -> dict:
+    """The draft's own values of every calibrated parameter (means over threads and systems)."""
+    config = draft_settings(draft)
+    covers = {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
+              "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm))}
+    thickness = mean_thickness(covers, _mean_spacing(draft))
+    return {**covers,
+            "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
+            "albedo": float(np.mean([config.warp.albedo, config.weft.albedo])),
+            "g": float(np.mean([config.warp.g, config.weft.g])),
+            "fill": float(np.mean([config.warp.fill, config.weft.fill])),
+            "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
+            "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
+            "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
+            "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss}
+
+
+def calibrated_draft(draft: Draft, values: dict) -> Draft:
+    """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
+    it has them (the fuzz's albedo the yarns'; a parameter ``values`` leaves out keeps the draft's value)."""
+    values = {**draft_values(draft), **values}
+    private = dict(draft.private)
+    for system in ("warp", "weft"):
+        for name, key in PRIVATE_KEYS.items():
+            private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
+    thickness = mean_thickness(values, _mean_spacing(draft))
+    # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
+    _write_or_drop(private, values["fuzz_depth"] > 0,
+                   {"fuzz sigma_t": values["fuzz_depth"] / thickness, "fuzz height": values["fuzz_height"] * thickness,
+                    "fuzz albedo": values["albedo"], "fuzz g": values["fuzz_g"]})
+    _write_or_drop(private, values["coating_index"] > 1,
+                   {"coating index": values["coating_index"], "coating gloss": values["coating_gloss"]})
+    defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
+    return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
+                               weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
+                               private=private, meta={**draft.meta, "defaults": defaults})
+
+
+def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
+    """Set the ``[PRIVATE WEAVE-SIM]`` ``keys`` (lower-cased key -> value) in ``private`` where the part
+    they describe is ``present``, else remove them all."""
+    for key, value in keys.items():
+        if present:
+            private[key] = (f"{value:.6g}", 0)
+        else:
+            private.pop(key, None)
+
+
+class Coordinates:
+    """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth)."""
+
+    def __init__(self, params: list, base: dict, draft: Draft):
+        self.params, self.base = params, base
+        self.spacing = _mean_spacing(draft)
+        self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", "", "σ_t × mean yarn thickness")
+
+    def thickness(self, values: dict) -> float:
+        return mean_thickness(values, self.spacing)
+
+    def values(self, x) -> dict:
+        out = dict(self.base)
+        for p, u in zip(self.params, x):
+            if p.name != "sigma_t":
+                out[p.name] = p.from_unit(u)
+        for p, u in zip(self.params, x):
+            if p.name == "sigma_t":
+                sigma = self.depth.from_unit(u) / self.thickness(out)
+                out["sigma_t"] = min(max(sigma, p.lower), p.upper)
+        return out
+
+    def unit(self, values: dict) -> np.ndarray:
+        return np.array([self.depth.to_unit(values["sigma_t"] * self.thickness(values)) if p.name == "sigma_t"
+                         else p.to_unit(values[p.name]) for p in self.params])
+
+
+@dataclass
+class Prediction:
+    """Simulated values at a side's measured points (NaN where the light was not simulated)."""
+
+    value: np.ndarray
+    stderr: np.ndarray
+
+
+class Simulator:
+    """Simulates a draft, with parameter values, at a measurement's configurations."""
+
+    def __init__(self, draft: Draft, measurement: Measurement, settings: CalibrationSettings,
+                 variant: str | None = None):
+        self.draft, self.measurement, self.settings, self.variant = draft, measurement, settings, variant
+
+    def simulate(self, values: dict, lights: np.ndarray, walks: int, seed: int,
+                 reflection: bool = False) -> dict:
+        """``{"T": Prediction, "R": Prediction}`` (R only when asked and measured) for ``lights`` (indices)."""
+        from sim.ballistic import ballistic_transmittance
+        from sim.tracer import trace  # loads Dr.Jit: here, so that `weave-sim calibrate --help` does not
+
+        m = self.measurement
+        sides = {name: m.side(name) for name in (("T", "R") if reflection else ("T",)) if m.side(name) is not None}
+        fabric = self._fabric(values)
+        samples = {name: side.samples() for name, side in sides.items()}
+        cams = np.concatenate([directions for directions, _ in samples.values()])
+        tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed), lights="shared",
+                      nee_cameras=min(self.settings.nee_cameras, len(cams)))
+        t_b = np.asarray(ballistic_transmittance(fabric.scene, m.lights[lights], self.settings.ballistic_rays))
+        local = np.full(len(m.lights), -1)
+        local[lights] = np.arange(len(lights))
+        out, offset = {}, 0
+        for name, side in sides.items():
+            directions, weights = samples[name]
+            n_cams, q = weights.shape
+            block = slice(offset, offset + n_cams * q)
+            offset += n_cams * q
+            # the patch average: weighted mean of its sample directions (their errors taken as independent)
+            f = np.einsum("lcq,cq->lc", tally.f_scattered[:, block].reshape(-1, n_cams, q), weights)
+            e = np.sqrt(np.einsum("lcq,cq->lc", tally.f_stderr[:, block].reshape(-1, n_cams, q) ** 2, weights ** 2))
+            li = local[side.light_index]
+            ok = li >= 0
+            value, err = np.full(li.size, np.nan), np.full(li.size, np.nan)
+            value[ok] = f[li[ok], side.camera_index[ok]] + side.ballistic_weight[ok] * t_b[li[ok]]
+            err[ok] = e[li[ok], side.camera_index[ok]]
+            out[name] = Prediction(value=value, stderr=err)
+        return out
+
+    def ballistic(self, values: dict, lights: np.ndarray) -> np.ndarray:
+        """T_b (the unscattered transmittance) of the tile with ``values`` for ``lights`` (indices), (len(lights),)."""
+        from sim.ballistic import ballistic_transmittance
+
+        return np.asarray(ballistic_transmittance(self._fabric(values).scene, self.measurement.lights[lights],
+                                                  self.settings.ballistic_rays))
+
+    def _fabric(self, values: dict):
+        """The draft with ``values``, prepared (tile and tracer scene; its default warnings silenced)."""
+        from sim.pipeline import prepare_fabric
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return prepare_fabric(calibrated_draft(self.draft, values), variant=self.variant)
+
+
+def peak_residuals(t_b: np.ndarray, measurement: Measurement, lights: np.ndarray,
+                   options: ObjectiveOptions) -> np.ndarray:
+    """log₁₀ residuals of the ballistic part alone at each light's straight-through points (those
+    where the ballistic weight is at least half its largest for that light): the geometry stage's.
+
+    The scattered light there is left out: on a screen's straight-through patch it is a few per
+    cent of the ballistic part's T_b / Λ, so this fits the openness and how it falls with incidence.
+    """
+    side = measurement.transmission
+    local = np.full(len(measurement.lights), -1)
+    local[lights] = np.arange(len(lights))
+    li = local[side.light_index]
+    top = np.zeros(len(measurement.lights))
+    np.maximum.at(top, side.light_index, side.ballistic_weight)
+    points = (li >= 0) & (side.ballistic_weight > 0) & (side.ballistic_weight >= 0.5 * top[side.light_index])
+    value = np.full(li.size, np.nan)
+    value[points] = side.ballistic_weight[points] * t_b[li[points]]
+    r = residuals(Prediction(value=value, stderr=np.zeros(li.size)), side, points, options)
+    return r / math.sqrt(max(r.size, 1))
+
+
+def residuals(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> np.ndarray:
+    """log₁₀ residuals, simulated against measured, at ``points`` (a mask of measured points with
+    a simulated value) above the measurement's noise floor.
+
+    Unweighted, as the log₁₀ RMS the calibration is judged by: weighting by the simulation's own
+    error would reward parameters whose simulation is noisier. A simulated value below its own
+    standard error counts as that error (one photon's worth of evidence, not zero: its log stays
+    finite). Censored measured points only count on their open side (:mod:`fit.objective`).
+    """
+    data = side.data
+    use = points & usable_points(data, options)
+    v = data.value[use]
+    m, e = prediction.value[use], np.nan_to_num(prediction.stderr[use])
+    floor = max(float(np.nanmax(prediction.value[points])) * 1e-9, 1e-300) if points.any() else 1e-300
+    r = log10_residual(np.maximum(np.maximum(m, e), floor), v)
+    r = np.where(data.clipped[use], np.minimum(r, 0.0), r)
+    if data.below_floor is not None:
+        r = np.where(data.below_floor[use], np.maximum(r, 0.0), r)
+    return r
+
+
+#: A parameter whose Jacobian column differs between two seeds by more than this fraction of its
+#: size has an effect below the Monte Carlo noise: not determined.
+NOISE_RATIO = 0.5
+#: Groups in :func:`objective_residuals` (the weights of each sum to 1).
+RESIDUAL_GROUPS = 3
+
+
+def objective_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
+                        options: ObjectiveOptions) -> np.ndarray:
+    """The calibration's residual vector on ``lights``: ½ Σ of its squares is the loss.
+
+    Three groups of equal weight, each divided by √(its size): the point residuals
+    (:func:`residuals`); those of the straight-through points alone (where the ballistic part
+    lands: the peak that pins the openness, a few points among the ~145 of each light); and,
+    for a Klems file, the log₁₀ ratio of simulated to measured hemispherical transmittance per
+    light (the energy). So the loss is ½ (mean square + peak mean square + energy mean square).
+    """
+    side = measurement.transmission
+    points = side.points_of(lights)
+    r = residuals(prediction, side, points, options)
+    parts = [r / math.sqrt(max(r.size, 1))]
+    peak = residuals(prediction, side, points & (side.ballistic_weight > 0), options)
+    if peak.size:
+        parts.append(peak / math.sqrt(peak.size))
+    measured = measurement.hemispherical(side.data.value)
+    if measured is not None:
+        simulated = measurement.hemispherical(np.nan_to_num(prediction.value))
+        m, s_ = measured[lights], simulated[lights]
+        ok = m > 0
+        parts.append(log10_residual(s_[ok], m[ok]) / math.sqrt(max(int(ok.sum()), 1)))
+    return np.concatenate(parts)
+
+
+def side_metrics(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> dict:
+    """:func:`fit.metrics.metrics` of the simulated values over ``points`` (log₁₀ RMS, ...)."""
+    if not points.any():
+        return {}
+    data = side.data.subset(points)
+    figures = metrics(np.maximum(prediction.value[points], 1e-300), data, options)
+    return {k: v for k, v in figures.items() if not isinstance(v, dict) or k.startswith("log10_rms_by")}
+
+
+@dataclass
+class Stage:
+    """One stage of the search and what it did."""
+
+    name: str
+    walks: int
+    evaluations: int = 0
+    best_loss: float = math.inf
+    best_x: list | None = None  # unit coordinates of the stage's best point
+    stopped: str = ""
+
+
+class TimeUp(Exception):
+    """The search reached its time limit (the best point so far stands)."""
+
+
+@dataclass
+class CalibrationResult:
+    """What :func:`calibrate` found; :meth:`report` is CALIBRATED.json's content."""
+
+    draft: Draft
+    values: dict
+    free: tuple
+    stderr: dict
+    stderr_jacobian: dict
+    identifiability: dict
+    metrics: dict
+    hemispherical: dict
+    seeds: dict
+    stages: list
+    trace: list
+    final: dict
+    seconds: float
+    stopped: str
+    settings: CalibrationSettings
+    measurement: Measurement
+    notes: list = field(default_factory=list)
+
+    def verdict(self) -> str:
+        """``"match"``, or ``"misfit: ..."`` with what is off (training log₁₀ RMS above
+        :data:`MATCH_LOG10_RMS`, hemispherical T off by more than :data:`MATCH_ENERGY` at a
+        training incidence)."""
+        problems = []
+        rms = self.metrics.get("train", {}).get("log10_rms")
+        if rms is None or not rms <= MATCH_LOG10_RMS:
+            problems.append(f"training log10 RMS {rms:.3f} > {MATCH_LOG10_RMS}" if rms is not None
+                            else "no training points")
+        off = [(abs(v["relative_difference"]), k) for k, v in self.hemispherical.get("T", {}).items()
+               if v["relative_difference"] is not None and float(k) <= self.settings.train_max_deg + 1e-9]
+        if off and max(off)[0] > MATCH_ENERGY:
+            value, inc = max(off)
+            ring = self.hemispherical["T"][inc]
+            problems.append(f"hemispherical T {ring['simulated']:.4f} against {ring['measured']:.4f} measured at "
+                            f"{inc}° ({value:.0%} off)")
+        return "match" if not problems else "misfit: " + "; ".join(problems) + (
+            ": this draft's weave and yarn parameters cannot reproduce the measurement within the bounds")
+
+    def determined(self, name: str) -> bool:
+        """Whether the data fix ``name`` (finite standard error, not in a weak combination)."""
+        err = self.stderr.get(name, math.inf)
+        p = PARAMETERS[name]
+        return (name not in self.identifiability.get("poorly_determined_parameters", [])
+                and math.isfinite(err) and err < 0.5 * (p.upper - p.lower))
+
+    def report(self) -> dict:
+        params = {}
+        for name, p in PARAMETERS.items():
+            free = name in self.free
+            known = not free or self.determined(name)
+            params[name] = {"value": self.values[name] if known else None, "value_written": self.values[name],
+                            "stderr": self.stderr.get(name) if free else None,
+                            "stderr_jacobian": self.stderr_jacobian.get(name) if free else None,
+                            "seed_std": (self.seeds.get("parameter_std") or {}).get(name) if free else None,
+                            "determined": self.determined(name) if free else None, "free": free,
+                            "unit": p.unit, "what": p.what, "bounds": [p.lower, p.upper]}
+        return _json_ready({
+            "measurement": self.measurement.source, "kind": self.measurement.kind, "draft": self.draft.source,
+            "verdict": self.verdict(), "parameters": params, "identifiability": self.identifiability,
+            "metrics": self.metrics, "hemispherical": self.hemispherical, "seeds": self.seeds,
+            "search": {"stages": [dataclasses.asdict(s) for s in self.stages], "trace": self.trace,
+                       "lights": _light_list(self.measurement, self.final["search_lights"])},
+            "evaluations": len(self.trace), "seconds": self.seconds, "stopped": self.stopped,
+            "settings": dataclasses.asdict(self.settings), "notes": self.notes, "simulated": self.final["table"]})
+
+
+def _json_ready(value):
+    """``value`` with numpy scalars and arrays as Python numbers and lists, and non-finite numbers
+    (an undetermined parameter's infinite standard error) as None: strict JSON."""
+    if isinstance(value, dict):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def _light_list(measurement: Measurement, lights) -> list:
+    v = measurement.lights[np.asarray(lights, dtype=int)]
+    return [{"incidence_deg": round(float(np.degrees(np.arccos(z))), 4),
+             "azimuth_deg": round(float(np.degrees(np.arctan2(y, x)) % 360.0), 4)} for x, y, z in v]
+
+
+def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettings | None = None,
+              variant: str | None = None, progress=None) -> CalibrationResult:
+    """Fit a draft's yarn parameters to a measured fabric (module docstring).
+
+    Parameters
+    ----------
+    measured : str, Path or Measurement
+        A Klems XML or sweep CSV (:func:`weave_sim.twin.measurement.load_measurement`).
+    draft : str, Path or weave.draft.Draft
+        The weave whose yarns are calibrated (its spacing is kept).
+    free : sequence of str
+        The parameters to fit (:data:`PARAMETERS`); the others keep the draft's values.
+    settings : CalibrationSettings, optional
+    variant : str, optional
+        Mitsuba variant.
+    progress : callable, optional
+        Called as ``progress(stage, evaluation, loss)`` after every evaluation.
+
+    Returns
+    -------
+    CalibrationResult
+
+    Raises
+    ------
+    InputError
+        An unknown parameter, a measurement without transmission or without training lights.
+    """
+    settings = settings or CalibrationSettings()
+    start = time.perf_counter()
+    free = tuple(free)
+    unknown = [n for n in free if n not in PARAMETERS]
+    if unknown or not free:
+        raise InputError(f"--free takes a comma-separated list of {', '.join(PARAMETERS)}, got {','.join(free)!r}",
+                         section="--free")
+    if not 0 < settings.train_max_deg <= settings.incidence_max_deg < 90:
+        raise InputError(f"need 0 < --train-max ({settings.train_max_deg}) <= --incidence-max "
+                         f"({settings.incidence_max_deg}) < 90", section="--train-max")
+    measurement = measured if isinstance(measured, Measurement) else load_measurement(
+        measured, settings.incidence_max_deg)
+    draft = draft if isinstance(draft, Draft) else read_wif(draft)
+    train = np.flatnonzero(measurement.incidence_deg <= settings.train_max_deg + 1e-9)
+    if train.size == 0:
+        raise InputError(f"no measured light within --train-max {settings.train_max_deg}°", file=measurement.source,
+                         section="--train-max")
+    lights = search_lights(measurement, settings.train_max_deg)
+    simulator = Simulator(draft, measurement, settings, variant)
+    options = ObjectiveOptions()  # the measurement's noise floor and censoring, as fit's
+    base = draft_values(draft)
+    params = [PARAMETERS[n] for n in free]
+    trace_log: list = []
+    stages: list = []
+
+    coords = Coordinates(params, base, draft)
+    values_of = coords.values
+
+    def loss_at(x, walks, seed, on_lights) -> float:
+        pred = simulator.simulate(values_of(x), on_lights, walks, seed)["T"]
+        return 0.5 * float(np.sum(objective_residuals(pred, measurement, on_lights, options) ** 2))
+
+    def geometry_loss(x) -> float:
+        t_b = simulator.ballistic({**values_of(x), "sigma_t": PARAMETERS["sigma_t"].upper}, lights)
+        return 0.5 * float(np.sum(peak_residuals(t_b, measurement, lights, options) ** 2))
+
+    best = {"x": coords.unit(base), "loss": math.inf}
+
+    def evaluate(stage: Stage, x, seed, loss_of=None) -> float:
+        if settings.max_seconds is not None and time.perf_counter() - start > settings.max_seconds:
+            raise TimeUp
+        loss = loss_of(x) if loss_of is not None else loss_at(x, stage.walks, seed, lights)
+        stage.evaluations += 1
+        if loss < stage.best_loss:
+            stage.best_loss, stage.best_x = loss, [float(u) for u in x]
+        trace_log.append({"evaluation": len(trace_log) + 1, "stage": stage.name, "walks": stage.walks,
+                          "loss": loss, "x": [float(v) for v in values_of(x).values()]})
+        if progress:
+            progress(stage.name, len(trace_log), loss)
+        return loss
+
+    stopped = ""
+    geometric = [k for k, p in enumerate(params) if p.name in GEOMETRY]
+    try:
+        geometries = [np.array(best["x"])]
+        ran = bool(geometric) and settings.geometry_evaluations > 0
+        if ran:
+            geometries = _geometry_stage(stages, evaluate, geometry_loss, geometries[0], geometric, settings,
+                                         next((k for k, p in enumerate(params) if p.name == "flattening"), None))
+        design = Stage("design", settings.walks[0])
+        stages.append(design)
+        optics = [k for k in range(len(params)) if k not in geometric]
+        # the fuzz and the coating extend the bare-yarn model: fitted after it, from its optimum (their own stage)
+        fuzz = [k for k in optics if params[k].name in SURFACE]
+        if len(fuzz) < len(optics):
+            optics = [k for k in optics if k not in fuzz]
+        else:
+            fuzz = []
+        held = settings.hold_geometry and bool(optics) and ran
+        if held:
+            # the design and the searches move the optics only, at each gap geometry the geometry stage
+            # carried on (the full loss chooses among them), the whole design at each: the optics have more
+            # than one basin (Mecho 6216: albedo 0.46 and 0.86), which half a design can miss
+            moving = optics
+            design_u = _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)
+            candidates = [x for g in geometries for x in [g] + [_with(g, moving, u) for u in design_u]]
+        else:  # the whole box, from the geometry stage's gaps and from the draft's own values
+            moving = [k for k in range(len(params)) if k not in fuzz]
+            candidates = geometries[:1] + ([best["x"]] if ran else []) + [
+                _with(geometries[0], moving, u)
+                for u in _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)]
+        losses = [evaluate(design, x, settings.seed) for x in candidates]
+        design.stopped = "design evaluated" + (f" (optics only, at the geometry stage's {len(geometries)} gap "
+                                               "geometries)" if held else "")
+        # the search from the best few design points (the loss may have more than one basin), the
+        # refinement from the best point the searches found
+        order = np.argsort(losses)[:max(1, settings.starts)]
+        found = []
+        for rank, k in enumerate(order):
+            stage = Stage(f"search {rank + 1}", settings.walks[1])
+            stages.append(stage)
+            x, loss, why = _bobyqa(lambda u, s=stage, x0=candidates[k]: evaluate(s, _with(x0, moving, u),
+                                                                                 settings.seed),
+                                   np.asarray(candidates[k])[moving],
+                                   max(2 * len(moving) + 2, settings.search_evaluations // len(order)), 0.15)
+            stage.stopped = why
+            found.append((loss, _with(candidates[k], moving, x)))
+        best["loss"], best["x"] = min(found, key=lambda item: item[0])
+        if fuzz:
+            stage = Stage("surface", settings.walks[1])
+            stages.append(stage)
+            u, loss, stage.stopped = _bobyqa(lambda u, x0=best["x"]: evaluate(stage, _with(x0, fuzz, u), settings.seed),
+                                             np.asarray(best["x"])[fuzz], settings.fuzz_evaluations, 0.15)
+            if loss < best["loss"]:
+                best["loss"], best["x"] = loss, _with(best["x"], fuzz, u)
+        stage = Stage("refine", settings.walks[2])
+        stages.append(stage)
+        best["x"], best["loss"], stage.stopped = _bobyqa(lambda x: evaluate(stage, x, settings.seed), best["x"],
+                                                         settings.refine_evaluations, 0.04)
+        stopped = f"refinement: {stage.stopped}"
+    except TimeUp:
+        stopped = "time limit"
+        stages[-1].stopped = "time limit"
+        if stages[-1].best_x is not None and stages[-1].name != "geometry":  # the best point of the stage cut short
+            best["x"] = np.array(stages[-1].best_x)
+    x_best = best["x"]
+    values = values_of(x_best)
+
+    # standard errors and identifiability: the residual Jacobian in the physical parameters, by forward
+    # differences (common random numbers) on every training light, with two seeds: a parameter whose
+    # effect differs between them by more than NOISE_RATIO of its size is not resolved above the noise
+    walks_j = settings.walks[2]
+
+    def jacobian(seed):
+        def train_residuals(v):
+            pred = simulator.simulate(v, train, walks_j, seed)["T"]
+            return objective_residuals(pred, measurement, train, options)
+
+        r = train_residuals(values)
+        jac = np.zeros((r.size, len(params)))
+        for k, p in enumerate(params):
+            h = p.step(values[p.name])  # 8 % of the box: smaller steps drown in the walks' decorrelation
+            jac[:, k] = (train_residuals({**values, p.name: values[p.name] + h}) - r) / h
+        return r, jac
+
+    r0, jac_a = jacobian(settings.seed)
+    _, jac_b = jacobian(settings.seed + 7)
+    jac = 0.5 * (jac_a + jac_b)
+    noise = np.linalg.norm(jac_a - jac_b, axis=0) / np.maximum(np.linalg.norm(jac, axis=0), 1e-300)
+    physical = [values[p.name] for p in params]
+    ident = analyse(jac, params, physical)
+    ident["noise_ratio"] = {p.name: float(q) for p, q in zip(params, noise)}
+    unresolved = [p.name for p, q in zip(params, noise) if q > NOISE_RATIO]
+    ident["below_noise"] = unresolved
+    ident["poorly_determined_parameters"] = sorted(set(ident["poorly_determined_parameters"]) | set(unresolved))
+    # the groups of the residual vector are weighted 1/√(size): scaled back so that the residual variance
+    # is per measured point (a single group would give the unweighted least-squares covariance)
+    _, err, s2 = covariance(jac, r0 * math.sqrt(r0.size / RESIDUAL_GROUPS))
+    stderr_jacobian = {p.name: float(e) for p, e in zip(params, err)}
+    ident["residual_variance"] = s2
+
+    seeds = _seed_spread(settings, params, x_best, coords, loss_at, lights, start)
+    # the standard error reported: the Jacobian's and the seed-to-seed spread of the optimum together
+    spread = seeds.get("parameter_std") or {}
+    stderr = {n: float(math.hypot(e, spread.get(n) or 0.0)) for n, e in stderr_jacobian.items()}
+
+    # final simulation: every light up to incidence_max, reflection too when measured
+    everything = np.arange(len(measurement.lights))
+    final = simulator.simulate(values, everything, settings.final_walks, settings.seed + 1, reflection=True)
+    held = np.flatnonzero(measurement.incidence_deg > settings.train_max_deg + 1e-9)
+    t_side = measurement.transmission
+    figures = {"train": side_metrics(final["T"], t_side, t_side.points_of(train), options),
+               "held_out": side_metrics(final["T"], t_side, t_side.points_of(held), options)}
+    if "R" in final:
+        figures["reflection"] = side_metrics(final["R"], measurement.reflection,
+                                             measurement.reflection.points_of(everything), options)
+    hemi = _hemispherical(measurement, final)
+    notes = [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
+             *(["the fuzz's albedo is the yarns' (one fibre material); its depth and height are in mean yarn "
+                "thicknesses"] if set(free) & set(FUZZ) else []),
+             f"while searching, {len(lights)} of the {train.size} training lights are simulated "
+             "(the normal and up to 4 azimuths per training ring: search.lights)",
+             "a patch's scattered value is the mean over a few directions across it "
+             "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
+             "T_b / projected solid angle" if measurement.kind == "klems"
+             else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
+    table = _table(measurement, final)
+    return CalibrationResult(draft=calibrated_draft(draft, values), values=values, free=free, stderr=stderr,
+                             stderr_jacobian=stderr_jacobian, identifiability=ident, metrics=figures,
+                             hemispherical=hemi, seeds=seeds,
+                             stages=stages, trace=trace_log, final={"search_lights": lights, "table": table,
+                                                                    "prediction": final},
+                             seconds=time.perf_counter() - start, stopped=stopped, settings=settings,
+                             measurement=measurement, notes=notes)
+
+
+#: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
+#: and a thick round one of the same width leave the same openness along the normal, a long curved
+#: valley a local search from a design point rarely follows to its end.
+GEOMETRY_FLATTENINGS = 8
+#: Gap geometries the geometry stage carries on to the design: its best point and the best of other
+#: profiled flattenings whose straight-through RMS (√(2 loss), log₁₀) is within
+#: :data:`GEOMETRY_TOLERANCE_LOG10` of the best. The training peaks often leave the flattening open
+#: (Satiné 5500: flattenings 3.6, 5.5 and 13 fit them to 0.011–0.013); the scattered light and the
+#: energy, which the full loss sees, choose.
+GEOMETRY_CARRIED = 3
+GEOMETRY_TOLERANCE_LOG10 = 0.01
+
+
+def _geometry_stage(stages: list, evaluate, geometry_loss, x0: np.ndarray, geometric: list,
+                    settings: CalibrationSettings, flattening: int | None = None) -> list:
+    """Fit the free parameters of the gaps (indices ``geometric`` of the unit coordinates) to the
+    straight-through points with the T_b of opaque yarns alone (:func:`peak_residuals`). With the
+    flattening free (its index ``flattening``) the loss is profiled over it: at each of
+    :data:`GEOMETRY_FLATTENINGS` values BOBYQA fits the other gap parameters, then BOBYQA over all
+    of them from the best; else a quasi-random design of their box, then BOBYQA from its best
+    point. The light scattered into the straight-through patch is left out, so where the yarns pass
+    much of it (thin, bright, forward-scattering yarns) the openness comes out too large and too
+    steep: the refinement frees the gaps again. Deterministic (lattice rays) and about a tenth of a
+    full evaluation.
+
+    Returns the gap geometries carried on: ``x0`` with those coordinates replaced by the stage's
+    best point, then (profiled) by up to :data:`GEOMETRY_CARRIED` − 1 profile points of other
+    flattenings that fit nearly as well (:data:`GEOMETRY_TOLERANCE_LOG10`)."""
+    stage = Stage("geometry", 0)
+    stages.append(stage)
+    budget = int(settings.geometry_evaluations)
+
+    def fit(fixed: dict, start: np.ndarray, evaluations: int):
+        """BOBYQA over the geometric coordinates not in ``fixed`` (index -> unit value): (stopping
+        reason, best loss, best point)."""
+        moving = [k for k in geometric if k not in fixed]
+
+        def point(u):
+            x = _with(start, moving, u)
+            for k, v in fixed.items():
+                x[k] = v
+            return x
+
+        if not moving:
+            return "evaluated", evaluate(stage, point([]), settings.seed, geometry_loss), point([])
+        u, loss, why = _bobyqa(lambda u: evaluate(stage, point(u), settings.seed, geometry_loss),
+                               np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)
+        return why, loss, point(u)
+
+    profile = []
+    if flattening is not None:
+        per_value = max(1, budget // GEOMETRY_FLATTENINGS)
+        for u in np.linspace(0.0, 1.0, GEOMETRY_FLATTENINGS):
+            stage.stopped, loss, x = fit({flattening: float(u)}, np.array(x0, dtype=float), per_value)
+            profile.append((loss, x))
+        stage.stopped = fit({}, np.asarray(stage.best_x), per_value)[0]
+    else:
+        points = [np.asarray(x0)[geometric]] + list(_halton(len(geometric), max(1, budget // 2), settings.seed + 1))
+        losses = [evaluate(stage, _with(x0, geometric, u), settings.seed, geometry_loss) for u in points]
+        stage.stopped = fit({}, _with(x0, geometric, points[int(np.argmin(losses))]), budget - len(points))[0]
+    carried = [_with(x0, geometric, np.asarray(stage.best_x)[geometric])]
+    limit = math.sqrt(2.0 * stage.best_loss) + GEOMETRY_TOLERANCE_LOG10
+    spacing = 0.5 / max(GEOMETRY_FLATTENINGS - 1, 1)
+    for loss, x in sorted(profile, key=lambda item: item[0]):
+        if len(carried) >= GEOMETRY_CARRIED or math.sqrt(2.0 * loss) > limit:
+            break
+        if all(abs(x[flattening] - c[flattening]) > spacing for c in carried):
+            carried.append(_with(x0, geometric, x[geometric]))
+    stage.stopped += f"; {len(carried)} gap geometr{'y' if len(carried) == 1 else 'ies'} carried on"
+    return carried
+
+
+def _with(x: np.ndarray, indices: list, u) -> np.ndarray:
+    """``x`` with the coordinates ``indices`` replaced by ``u`` (a copy)."""
+    out = np.array(x, dtype=float)
+    out[indices] = u
+    return out
+
+
+def _halton(dim: int, n: int, seed: int) -> np.ndarray:
+    """``n`` scrambled Halton points in [0, 1]^dim (a space-filling design of the box)."""
+    from scipy.stats import qmc
+
+    return qmc.Halton(d=dim, scramble=True, seed=seed).random(n)
+
+
+def _bobyqa(f, x0, max_evaluations: int, step: float):
+    """Minimise ``f`` over [0, 1]^k with nlopt's BOBYQA from ``x0``: (x, loss, stopping reason)."""
+    import nlopt
+
+    k = len(x0)
+    best = {"x": np.array(x0, dtype=float), "loss": math.inf}
+
+    def objective(x, grad):
+        loss = f(np.asarray(x))
+        if loss < best["loss"]:
+            best.update(x=np.array(x), loss=loss)
+        return loss
+
+    if k == 1:  # BOBYQA needs two or more dimensions
+        opt = nlopt.opt(nlopt.LN_NELDERMEAD, 1)
+    else:
+        opt = nlopt.opt(nlopt.LN_BOBYQA, k)
+    opt.set_lower_bounds(np.zeros(k))
+    opt.set_upper_bounds(np.ones(k))
+    opt.set_min_objective(objective)
+    opt.set_xtol_abs(2e-3)
+    opt.set_ftol_rel(1e-4)
+    opt.set_initial_step(np.full(k, step))
+    x0 = np.clip(np.asarray(x0, dtype=float), 1e-6, 1 - 1e-6)
+    # BOBYQA moves a start closer than its step to a bound onto the bound or a step inside it, never
+    # evaluating the start itself: evaluated here, so the result is never worse than the start
+    objective(x0, None)
+    opt.set_maxeval(max(1, int(max_evaluations) - 1))
+    try:
+        opt.optimize(x0)
+        code = opt.last_optimize_result()
+    except nlopt.RoundoffLimited:  # TimeUp from ``f`` passes through to the caller
+        code = nlopt.ROUNDOFF_LIMITED
+    reasons = {nlopt.MAXEVAL_REACHED: "evaluation limit", nlopt.XTOL_REACHED: "step below tolerance",
+               nlopt.FTOL_REACHED: "objective change below tolerance", nlopt.ROUNDOFF_LIMITED: "roundoff",
+               nlopt.SUCCESS: "converged"}
+    return best["x"], best["loss"], reasons.get(code, f"nlopt code {code}")
+
+
+def _seed_spread(settings, params, x_best, coords: Coordinates, loss_at, lights, start) -> dict:
+    """Short re-optimisations from the optimum with other seeds: the spread of loss and parameters."""
+    rows = []
+    for k in range(settings.seeds):
+        seed = settings.seed + 101 + k
+        if settings.max_seconds is not None and time.perf_counter() - start > 1.5 * settings.max_seconds:
+            break
+        x, loss, _ = _bobyqa(lambda x, s=seed: loss_at(x, settings.walks[2], s, lights), x_best,
+                             settings.seed_evaluations, 0.08)
+        found = coords.values(x)
+        rows.append({"seed": seed, "loss": loss, "values": {p.name: found[p.name] for p in params}})
+    if not rows:
+        return {"runs": []}
+    spread = {p.name: float(np.std([r["values"][p.name] for r in rows], ddof=1)) if len(rows) > 1 else None
+              for p in params}
+    losses = [r["loss"] for r in rows]
+    return {"runs": rows, "loss_mean": float(np.mean(losses)), "loss_std": float(np.std(losses, ddof=1))
+            if len(rows) > 1 else None, "parameter_std": spread, "at_optimum": coords.values(x_best)}
+
+
+def _hemispherical(measurement: Measurement, final: dict) -> dict:
+    """Hemispherical T (and R) per incidence ring, measured against simulated (Klems files)."""
+    out = {}
+    for side in ("T", "R"):
+        data = measurement.side(side)
+        if data is None or side not in final:
+            continue
+        measured = measurement.hemispherical(data.data.value, side)
+        simulated = measurement.hemispherical(final[side].value, side)
+        if measured is None:
+            continue
+        rings = {}
+        for inc in np.unique(np.round(measurement.incidence_deg, 6)):
+            sel = np.isclose(measurement.incidence_deg, inc)
+            mv, sv = float(np.nanmean(measured[sel])), float(np.nanmean(simulated[sel]))
+            rings[f"{inc:g}"] = {"measured": mv, "simulated": sv,
+                                 "relative_difference": sv / mv - 1 if mv > 0 else None}
+        out[side] = rings
+    return out
+
+
+def _table(measurement: Measurement, final: dict) -> dict:
+    """The final simulated values per side, point by point beside the measured ones."""
+    out = {}
+    for side, pred in final.items():
+        d = measurement.side(side).data
+        out[side] = {"light_incidence_deg": (90.0 - d.light_elevation_deg).round(4).tolist(),
+                     "light_azimuth_deg": d.light_azimuth_deg.round(4).tolist(),
+                     "camera_elevation_deg": d.camera_elevation_deg.round(4).tolist(),
+                     "camera_azimuth_deg": d.camera_azimuth_deg.round(4).tolist(),
+                     "measured": d.value.tolist(), "simulated": np.nan_to_num(pred.value).tolist(),
+                     "stderr": np.nan_to_num(pred.stderr).tolist()}
+    return out
