@@ -30,9 +30,12 @@ def load_sweep(path, side: str = "T", incidence_max_deg: float | None = None) ->
     if suffix == ".csv":
         return within_incidence(read_sweep_data(path, side=side), incidence_max_deg)
     if suffix == ".xml":
-        from fit.klems import read_klems_sweep
+        from fit.klems import read_klems, read_klems_sweep
+        from fit.klems_content import warn_if_model
 
-        return read_klems_sweep(path, side=side, incidence_max_deg=incidence_max_deg)
+        bsdf = read_klems(path)
+        warn_if_model(bsdf, side=side)
+        return read_klems_sweep(bsdf, side=side, incidence_max_deg=incidence_max_deg)
     raise InputError(f"unknown sweep format {suffix or '(no suffix)'!r}: expected .csv (sweep layout) "
                      "or .xml (LBNL Klems BSDF)", file=str(path))
 

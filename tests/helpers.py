@@ -16,6 +16,8 @@ SHARED_DATA = REPO.parent / "shared" / "data"
 """The public test data beside the checkout (tests reach it through the ``shared_data`` fixture)."""
 MECHO = "bsdf/mecho_6216_measured_klems_aniso_high.xml"
 """The measured Mecho shade fabric (Klems XML), relative to :data:`SHARED_DATA`."""
+SATINE = "bsdf/cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml"
+"""The CGDB Satiné 5500 screen (a database model: direct term plus uniform diffuse), relative to :data:`SHARED_DATA`."""
 
 
 def with_private(draft, **keys):

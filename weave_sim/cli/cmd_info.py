@@ -1,4 +1,5 @@
-"""``weave-sim info``: what a draft is (counts, repeat, weave class, yarns, cover, optics, drawdown).
+"""``weave-sim info``: what a draft is (counts, repeat, weave class, yarns, cover, optics, drawdown), or what a
+Klems BSDF file holds (its blocks, each angle-resolved or a uniform model: :mod:`fit.klems_content`).
 
 It also says what the file leaves unsaid and weave-sim assumes (thickness = spacing, default
 optics: :mod:`weave.defaults`) and what that implies (cover, optical depth): the ``optics``,
@@ -7,7 +8,9 @@ optics: :mod:`weave.defaults`) and what that implies (cover, optical depth): the
 
 from __future__ import annotations
 
+import argparse
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -26,14 +29,21 @@ def register(subparsers) -> None:
         description="Read a WIF draft and describe it. --json gives the full document, including the "
                     "drawdown (one string per pick from the first, one character per end from the first, "
                     "1 where the warp is on the face).",
-        epilog="Example: weave-sim info wif_samples/twill_2x2.wif --json",
+        epilog="Examples:\n  weave-sim info wif_samples/twill_2x2.wif --json\n  weave-sim info measured_fabric.xml",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("wif", metavar="FABRIC.wif", help="the draft (WIF 1.1)")
+    p.add_argument("wif", metavar="FABRIC.wif", help="the draft (WIF 1.1), or an LBNL Klems BSDF .xml file")
     p.add_argument("--json", action="store_true", help="print the description as JSON")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    if Path(args.wif).suffix.lower() == ".xml":
+        from fit.klems_content import describe, format_description
+
+        doc = describe(args.wif)
+        print(json.dumps(doc, indent=1) if args.json else format_description(doc))
+        return 0
     doc = info_document(read_wif(args.wif))
     text = json.dumps(doc, indent=1) if args.json else format_text(doc)
     print(text)
