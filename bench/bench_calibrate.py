@@ -56,6 +56,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
                    free: tuple = FREE) -> dict:
     """Calibrate one draft to one measured file with the settings ``budget`` changes and the parameters
     ``free``; write its report, draft and figure; the table row."""
+    from bench.results_io import stamp
     from weave_sim.twin.calibrate import CalibrationSettings, calibrate
     from weave_sim.twin.calibration_plot import plot_calibration
     from weave.wif_writer import save_wif
@@ -82,6 +83,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
            "worst_hemispherical_T": worst[0], "worst_at_deg": worst[1], "verdict": result.verdict(),
            **{k: result.values[k] for k in free},
            **{f"{k}_determined": result.determined(k) for k in free}}
+    row.update(stamp(row))  # the date and the machine, per row: --only keeps the other pairs' rows
     print(f"{name} ({draft}): train {row['train_log10_rms']:.3f}, held out {row['held_out_log10_rms']:.3f}, "
           f"reflection {row['reflection_log10_rms']}, hemispherical T worst {worst[0]:.1%} at {worst[1]}°, "
           f"{seconds:.0f} s ({row['evaluations']} evaluations, {result.stopped}); load {load:.1f}; "
@@ -91,15 +93,14 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
 
 def write_rows(path: Path, rows: list, order: list) -> None:
     """The table, keeping the rows of other pairs from an earlier run (--only)."""
+    from bench.results_io import write_records
+
     if path.is_file():
         done = {r["pair"] for r in rows}
         with open(path, newline="") as fh:
             rows = [r for r in csv.DictReader(fh) if r["pair"] not in done] + rows
         rows.sort(key=lambda r: order.index(r["pair"]) if r["pair"] in order else len(order))
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_records(path, rows)
     print(f"wrote {path}")
 
 

@@ -216,6 +216,9 @@ def plot(rows: list[dict], path: Path, machine: str) -> None:
 
 
 def main(argv=None) -> int:
+    from bench.results_io import machine as machine_name  # imported first: it notes the load at the start
+    from bench.results_io import write_records
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=REPO / "bench" / "results", help="output folder")
     parser.add_argument("--quick", action="store_true", help="fewer budgets, lights and cameras (under a minute)")
@@ -233,9 +236,6 @@ def main(argv=None) -> int:
                   f"{r['seconds_full_sweep']:8.1f} s full sweep   median rel. stderr {r['median_rel_stderr']:.4f}   "
                   f"RMS deviation {r['rms_rel_deviation']:.4f}", flush=True)
     import mitsuba as mi
-
-    from bench.results_io import machine as machine_name
-    from bench.results_io import write_records
 
     machine = f"{machine_name()}, {mi.variant()}"
     write_records(args.out / "speed_accuracy.csv", rows, machine=machine)

@@ -10,6 +10,9 @@ walks) in the same run, as the baseline of the speed-up.
 Usage::
 
     .venv/bin/python bench/bench_sweep.py [--fabric F.wif] [--rel-error 0.02] [--variant V] [--json OUT.json]
+        [--csv OUT.csv]
+
+``--csv``: one row per estimator (:func:`table_rows`), the table of ``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
@@ -78,6 +81,17 @@ def report(fig: dict) -> str:
     return "\n".join(lines)
 
 
+def table_rows(fig: dict, base: dict) -> list[dict]:
+    """The shared-light sweep and its separate-beam baseline, one row each, with the speed-up over the
+    baseline (same run)."""
+    return [{"lights": f["lights"], "rows": f["rows"], "rel_error_target": f["rel_error_target"],
+             "median_rel_error": f["median_rel_error"], "photons_per_light": f["photons_per_light"],
+             "batches": f["batches"], "wall_s": f["wall_s"],
+             **{f"{k}_s": v for k, v in f["breakdown_s"].items()},
+             "peak_memory_gb": f["peak_memory_gb"], "speedup": base["wall_s"] / f["wall_s"],
+             "variant": f["variant"], "machine": f["machine"]} for f in (fig, base)]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fabric", type=Path, default=REPO / "wif_samples" / "plain.wif")
@@ -85,6 +99,7 @@ def main(argv=None) -> int:
     parser.add_argument("--variant", default=None)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", type=Path, help="also write the figures here")
+    parser.add_argument("--csv", type=Path, help="also write the table (one row per estimator) here")
     args = parser.parse_args(argv)
     fig = run(args.fabric, args.rel_error, args.variant, args.seed)
     print(report(fig))
@@ -97,6 +112,10 @@ def main(argv=None) -> int:
 
         write_text(args.json, json.dumps({**fig, "baseline_separate_lights": base, "speedup": speedup}, indent=2)
                    + "\n")
+    if args.csv:
+        from bench.results_io import write_records
+
+        write_records(args.csv, table_rows(fig, base), float_format=".4g")
     return 0
 
 

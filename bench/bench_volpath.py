@@ -188,7 +188,7 @@ def write_csv(fig: dict, path: Path) -> None:
     write_rows(path, [*COLUMNS[:4], "f_ours", "stderr_ours", "f_volpath", "stderr_volpath", "z"],
                ([*p["light"][k], *p["camera"][k], p["f_ours"][k], p["stderr_ours"][k], p["f_volpath"][k],
                  p["stderr_volpath"][k], p["z"][k]] for k in range(len(p["z"]))))
-    summary = {k: v for k, v in fig.items() if k not in ("points", "slab")}
+    summary = {k: v for k, v in fig.items() if k not in ("points", "slab", "machine")}  # machine: a column
     slab = fig["slab"]
     summary.update({f"slab_z_polar_{polar:g}": zk for polar, zk in zip(slab["polar_deg"], slab["z"])})
     write_summary(path.with_name(path.stem + "_summary.csv"), summary)

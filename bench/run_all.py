@@ -22,7 +22,8 @@ def commands(out: Path, quick: bool) -> list:
     return [
         ("parse + geometry", ["bench_parse_geometry.py", "--out", str(out)]),
         ("tracer throughput and figure of merit", ["bench_tracer.py", "--csv", str(out / "bench_tracer.csv")]),
-        ("full OGM-3 sweep", ["bench_sweep.py", "--json", str(out / "bench_sweep.json")]),
+        ("full OGM-3 sweep", ["bench_sweep.py", "--json", str(out / "bench_sweep.json"),
+                              "--csv", str(out / "bench_sweep.csv")]),
         ("against Mitsuba volpath", ["bench_volpath.py", "--csv", str(out / "bench_volpath.csv")]),
         ("shadow rays per collision", ["bench_nee_subsets.py", "--csv", str(out / "bench_nee_subsets.csv")]),
         ("mesh tolerance against the sweep", ["bench_tolerance.py", "--csv", str(out / "bench_tolerance.csv")]),
