@@ -7,7 +7,7 @@ STAMP  := $(VENV)/.installed
 DEMO   := demo_out
 SAMPLE := wif_samples/plain.wif
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test bench bench-tables clean
 
 setup: $(STAMP)
 
@@ -24,6 +24,10 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py --out bench/results
+	$(BIN)/python bench/tables.py
+
+bench-tables:
+	python3 bench/tables.py
 
 clean:
 	rm -rf $(DEMO) .pytest_cache
