@@ -58,6 +58,7 @@ from weave.analysis import cover_factor, describe, minimal_repeat
 from weave.draft import Draft
 from weave.errors import InputError
 from weave.private_settings import WeaveSimSettings, YarnSettings, settings
+from weave.regions import weave_regions
 from weave.section import FILL
 from weave.wif_format import DEFAULT_SPACING_MM
 
@@ -206,10 +207,15 @@ def info_document(draft: Draft) -> dict:
     """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
     used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``), ``fuzz`` (the fibre fuzz's settings,
     only where it has any: :class:`weave.private_settings.FuzzSettings`), ``coating`` (``{"index", "gloss"}``,
-    only where the yarns are coated: :class:`weave.private_settings.CoatingSettings`) and ``defaults``
-    (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
+    only where the yarns are coated: :class:`weave.private_settings.CoatingSettings`), ``regions`` (the weave
+    regions, :func:`weave.regions.weave_regions`: ``name``, ``weave``, ``repeat`` [ends, picks], ``fraction`` of the
+    cloth and ``blocks`` [[end start, end stop, pick start, pick stop], ...], 0-based, stop exclusive) and
+    ``defaults`` (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
     ``[PRIVATE WEAVE-SIM]`` section is bad: ``simulate`` would refuse it)."""
     doc = describe(draft)
+    doc["regions"] = [{"name": r.name, "weave": r.weave, "repeat": list(r.size), "fraction": r.fraction,
+                       "blocks": [[e0, e1, p0, p1] for (e0, e1), (p0, p1) in r.cells]}
+                      for r in weave_regions(draft.interlacement())]
     try:
         config, problem = settings(draft), None
     except InputError as exc:  # info still describes the draft; the section's fault is reported

@@ -132,4 +132,19 @@ def format_text(doc: dict) -> str:
         f"  cover      warp {cover['warp']:.3f}, weft {cover['weft']:.3f}, total {cover['total']:.3f}; "
         f"open {100 * doc['openness']:.1f} % at normal incidence",
     ]
-    return "\n".join(lines + optics_lines(doc) + text_drawdown(doc))
+    return "\n".join(lines + region_lines(doc) + optics_lines(doc) + text_drawdown(doc))
+
+
+def region_lines(doc: dict) -> list:
+    """The ``region`` lines of a draft with several weave regions, each with its repeat, share and first blocks
+    (1-based thread numbers); none for one weave."""
+    regions = doc.get("regions") or []
+    if len(regions) <= 1:
+        return []
+    lines = []
+    for r in regions:
+        blocks = "; ".join(f"ends {e0 + 1}-{e1}, picks {p0 + 1}-{p1}" for e0, e1, p0, p1 in r["blocks"][:3])
+        more = f" and {len(r['blocks']) - 3} more blocks" if len(r["blocks"]) > 3 else ""
+        lines.append(f"  region     {r['name']}: {r['weave']}, repeat {r['repeat'][0]} × {r['repeat'][1]}, "
+                     f"{100 * r['fraction']:.0f} % of the cloth ({blocks}{more})")
+    return lines
