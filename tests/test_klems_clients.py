@@ -161,7 +161,10 @@ def bsdf_files(shared_data):
 
 
 def test_every_cgdb_file_pywincalc_reads_agrees_with_weave_sim(shared_data):
-    """pywincalc on each file it can read; weave-sim's reading gives its figures within 1 %.
+    """pywincalc on each file it can read; weave-sim's reading gives its figures to 1e-9.
+
+    Both sum the same matrices with the same Λ (they agree to 1e-13): a transposed block, a patch
+    of the wrong size or a block of the other face or band is off by far more.
 
     Files it cannot read (:func:`fit.klems.wincalc_problems`) are not handed to it: the
     measured Mecho file has an empty ``<Manufacturer>``, on which pywincalc's parser
@@ -186,17 +189,23 @@ def test_every_cgdb_file_pywincalc_reads_agrees_with_weave_sim(shared_data):
                 ours = {"T_dh": LAMBDA @ t[:, 0], "R_dh": LAMBDA @ r[:, 0], "T_dd": t[0, 0] * LAMBDA[0],
                         "T_diff": LAMBDA @ t @ LAMBDA / np.pi, "R_diff": LAMBDA @ r @ LAMBDA / np.pi}
                 for key, value in ours.items():
-                    assert value == pytest.approx(theirs[key], rel=0.01), (path.name, method, face, key)
+                    assert value == pytest.approx(theirs[key], rel=1e-9), (path.name, method, face, key)
         checked.append(path.name)
     assert any(name.startswith("cgdb") for name in checked)
 
 
 def test_cgdb_satine_figures(shared_data):
-    """The published Satiné 5500 values, as pywincalc computes them from the CGDB file."""
-    figures = wincalc(shared_data / "bsdf" / "cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml")
-    assert figures["PHOTOPIC_front"]["T_dh"] == pytest.approx(0.0959, abs=5e-4)
-    assert figures["PHOTOPIC_front"]["T_dd"] == pytest.approx(0.0493, abs=5e-4)
-    assert figures["SOLAR_front"]["T_dh"] == pytest.approx(0.1179, abs=5e-4)
+    """weave-sim's reading of the CGDB file gives the published Satiné 5500 figures (front, normal incidence).
+
+    The published figures have four decimals: within half a unit of the last (5e-5) and float
+    rounding. Fails for a 0.1 % bias in the matrices weave-sim reads (each figure moves by 5e-5 to
+    1.2e-4, and each already sits 1e-5 to 5e-5 from its rounded value).
+    """
+    bsdf = read_klems(shared_data / "bsdf" / "cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml")
+    visible, solar = bsdf.block("T", "front", "visible"), bsdf.block("T", "front", "solar")
+    assert LAMBDA @ visible[:, 0] == pytest.approx(0.0959, abs=6e-5)  # direct-hemispherical
+    assert visible[0, 0] * LAMBDA[0] == pytest.approx(0.0493, abs=6e-5)  # direct-direct (WINDOW: diagonal × Λ)
+    assert LAMBDA @ solar[:, 0] == pytest.approx(0.1179, abs=6e-5)
 
 
 def test_mecho_is_read_by_weave_sim_and_why_pywincalc_is_not_asked(shared_data):
