@@ -31,7 +31,7 @@ BALLISTIC = "0:0.3, 20:0.28, 40:0.18, 60:0.05, 80:0, 90:0"
 def main(argv=None) -> int:
     sys.path.insert(0, str(REPO))
     from bench.results_io import machine, write_records
-    from weave_sim.render.render_scene import render_fabric
+    from weave_sim.render.render_scene import RenderOptions, render_fabric
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--frames", type=int, default=4)
@@ -51,8 +51,8 @@ def main(argv=None) -> int:
                  (f"plugin animation, {args.frames} frames", {}, args.frames)]
         for name, extra, frames in cases:
             load = os.getloadavg()[0]
-            result = render_fabric(tmp / "c.png", t, r, BALLISTIC, spp=args.spp, frames=frames, variant=args.variant,
-                                   **extra)
+            options = RenderOptions(spp=args.spp, frames=frames, variant=args.variant)
+            result = render_fabric(tmp / "c.png", t, r, BALLISTIC, options, **extra)
             per_frame = result.seconds["frames"]
             rows.append({"case": name, "resolution": "640x480", "spp": args.spp, "frames": frames,
                          "total_s": result.seconds["total"], "first_frame_s": per_frame[0],

@@ -113,11 +113,12 @@ def errors(f, stderr, ref) -> tuple[float, float]:
 
 def sweep_run(scene, preset, photons: int, estimator: str, seed: int, lights: str = "shared"):
     """One sweep of ``photons`` per light in 4 batches: (scattered (L, C), stderr (L, C), seconds)."""
-    from sim.sweep import MIN_BATCHES, simulate_sweep
+    from sim.sweep import MIN_BATCHES, SweepOptions, simulate_sweep
 
     start = time.perf_counter()
-    sweep = simulate_sweep(scene, preset, photons=photons, batch_photons=max(photons // MIN_BATCHES, 2), seed=seed,
-                           estimator=estimator, progress=False, ballistic_rays=1024, lights=lights)
+    sweep = simulate_sweep(scene, preset, SweepOptions(photons=photons, batch_photons=max(photons // MIN_BATCHES, 2),
+                                                       seed=seed, estimator=estimator, ballistic_rays=1024,
+                                                       lights=lights))
     seconds = time.perf_counter() - start
     return sweep.side_block("bsstdf_scattered", "T"), sweep.side_block("stderr", "T"), seconds
 

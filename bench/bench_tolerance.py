@@ -37,6 +37,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -61,14 +62,14 @@ def ladder(fabric: Path, fractions, batches: int, photons: int, rel_error: float
     from sim.ballistic import ballistic_transmittance
     from sim.tracer import trace
     from sim.variant import set_variant
-    from weave.geometry import build_tile, draft_tile_arguments
+    from weave.geometry import build_tile, draft_tile_inputs
     from weave.private_settings import settings
     from weave.wif import read_wif
 
     set_variant()
     draft = read_wif(fabric)
-    args = draft_tile_arguments(draft)
-    thinnest = float(min(np.min(args["warp_thickness_mm"]), np.min(args["weft_thickness_mm"])))
+    repeat, options = draft_tile_inputs(draft)
+    thinnest = float(min(np.min(repeat.warp_thickness_mm), np.min(repeat.weft_thickness_mm)))
     optics = optics_from_settings(settings(draft))
     preset = load_preset("ogm3")
     lights, cams = preset.light_dirs, preset.camera_dirs("T")
@@ -76,7 +77,7 @@ def ladder(fabric: Path, fractions, batches: int, photons: int, rel_error: float
     runs = []
     for f in sorted(fractions):
         t0 = time.perf_counter()
-        tile = build_tile(**{**args, "tolerance_mm": f * thinnest})
+        tile = build_tile(*repeat, dataclasses.replace(options, tolerance_mm=f * thinnest))
         scene = build_scene(tile, optics)
         t_b = ballistic_transmittance(scene, lights)
         peak = instrument.ballistic_peak(t_b, lights, cams)

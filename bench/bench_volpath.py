@@ -99,7 +99,7 @@ def run(fabric: Path, rel_error: float, lights_text: str, spp: int, renders: int
     from weave_sim.render.yarn_level import build_volpath_scene
     from sim import prepare_fabric
     from sim.presets import load_preset
-    from sim.sweep import median_relative_error, simulate_sweep
+    from sim.sweep import SweepOptions, median_relative_error, simulate_sweep
 
     prepared = prepare_fabric(fabric, variant=variant)
     tile, optics, scene = prepared.tile, prepared.optics, prepared.scene
@@ -107,7 +107,7 @@ def run(fabric: Path, rel_error: float, lights_text: str, spp: int, renders: int
 
     preset = load_preset("ogm3")
     start = time.perf_counter()
-    sweep = simulate_sweep(scene, preset, rel_error=rel_error, seed=seed, progress=False)
+    sweep = simulate_sweep(scene, preset, SweepOptions(rel_error=rel_error, seed=seed))
     ours_s = time.perf_counter() - start
 
     rows = subset_index(preset, parse_lights(lights_text))

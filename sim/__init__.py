@@ -5,8 +5,9 @@ Importing the package does not start Mitsuba; :func:`simulate_draft` does, with 
 
 The library calls
 -----------------
-simulate_draft(draft_or_path, ...) -> SweepResult
-    A draft's sweep: WIF -> tile -> scene -> sweep (:mod:`sim.pipeline`).
+simulate_draft(draft_or_path, options=None, **sweep) -> SweepResult
+    A draft's sweep: WIF -> tile -> scene -> sweep (:mod:`sim.pipeline`); how it runs (side,
+    budget, seed, time limit, ...) in a :class:`SweepOptions` or as its fields' keywords.
 prepare_fabric(draft_or_path, ...) -> PreparedFabric
     Its first half (draft, optics, tile, scene), to trace one fabric more than once.
 SweepResult.write(path)
@@ -16,7 +17,8 @@ read_sweep(path) -> SweepFile
 """
 
 from sim.pipeline import PreparedFabric, prepare_fabric, simulate_draft
-from sim.sweep import SweepResult
+from sim.sweep import SweepOptions, SweepResult
 from sim.sweepfile import SweepFile, read_sweep
 
-__all__ = ["simulate_draft", "prepare_fabric", "PreparedFabric", "SweepResult", "SweepFile", "read_sweep"]
+__all__ = ["simulate_draft", "prepare_fabric", "PreparedFabric", "SweepOptions", "SweepResult", "SweepFile",
+           "read_sweep"]

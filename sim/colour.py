@@ -128,7 +128,7 @@ def channel_albedos(colours, white_albedo, g, *, linear: bool = False) -> np.nda
 def tile_channel_albedos(draft, tile, optics) -> dict:
     """Per-channel albedos of every thread of a draft's tile: ``{(system, thread): (3,) albedos}``.
 
-    The tile is the draft's minimal *weave* repeat (:func:`weave.geometry.draft_tile_arguments`),
+    The tile is the draft's minimal *weave* repeat (:func:`weave.geometry.draft_tile_inputs`),
     which may be shorter than its colour repeat: tile thread t stands for every thread
     t, t + n, t + 2n, ... of the draft (n the tile's threads of that system), so it gets the
     mean of their linear colours, and the sweep is the whole fabric's mean appearance (the

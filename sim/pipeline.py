@@ -20,11 +20,9 @@ import numpy as np
 from sim.budget import DEFAULT_MEMORY_BUDGET_GB
 from sim.budget import plan as memory_plan
 from sim.colour import CHANNELS, COLOUR_METHOD, tile_channel_albedos
-from sim.instrument import Instrument
 from sim.optics import YarnOptics, coating_from_settings, fuzz_from_settings, optics_from_settings
 from sim.presets import Preset, load_preset
-from sim.sweep import (DEFAULT_LIGHTS, DEFAULT_MAX_SECONDS, SweepInterrupted, SweepResult, check_budget,
-                       resumable_state, simulate_sweep, sweep_settings)
+from sim.sweep import SweepInterrupted, SweepOptions, SweepResult, resumable_state, simulate_sweep, sweep_settings
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_COLOUR, SIDECAR_FABRIC
 from weave.analysis import cover_factor
 from weave.defaults import DefaultWarning, describe_defaults
@@ -43,13 +41,10 @@ _LAST_SCENE = LastBuild()
 OPTICS_FIELDS = tuple(f.name for f in dataclasses.fields(YarnOptics))
 
 
-def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: float | None = None,
-                   photons: int | None = None, seed: int = 0, optics: Mapping | None = None,
-                   variant: str | None = None, progress: bool = False,
-                   batch_photons: int | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
-                   instrument: Instrument | None = None, resume_from=None,
-                   max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB,
-                   tolerance_mm: float | None = None, lights: str = DEFAULT_LIGHTS) -> SweepResult:
+def simulate_draft(draft_or_path, options: SweepOptions | None = None, *, preset="ogm3",
+                   optics: Mapping | None = None, variant: str | None = None, resume_from=None,
+                   max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB, tolerance_mm: float | None = None,
+                   **sweep) -> SweepResult:
     """Simulate the virtual gonioreflectometer's sweep of a weaving draft.
 
     Parameters
@@ -58,58 +53,33 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
         The draft, the WIF file to read it from, or a fabric already prepared by
         :func:`prepare_fabric` (its optics and variant are used; ``optics`` and ``variant``
         must then be None).
+    options : sim.sweep.SweepOptions, optional
+        Side, budget (``rel_error`` or ``photons``), seed, batches, instrument, time limit, progress
+        bar, light sharing. Its fields may also be given as keywords (``**sweep``: ``side="both",
+        rel_error=0.03, seed=2``, ...), which win over ``options``; default ``SweepOptions()``
+        (transmission, median relative error 0.02, seed 0, 600 s at most, no progress bar).
     preset : str, Path or sim.presets.Preset
         The sweep layout: a built-in name (``"ogm3"``, docs/formats.md), a preset JSON file or a
         loaded preset.
-    side : {"T", "R", "both"}
-        Transmission (cameras on the back), reflection (front) or both.
-    rel_error : float in (0, 1), optional
-        Add batches until the median relative standard error of the sweep is at most this
-        (:func:`sim.sweep.median_relative_error`); the default budget (0.02) when neither
-        ``rel_error`` nor ``photons`` is given.
-    photons : int, optional
-        Fixed budget instead: photons per light direction, all batches together.
-    seed : int >= 0
-        Same seed, same variant: the same numbers.
     optics : mapping, optional
         Overrides of the yarns' optics per yarn system (:func:`prepare_fabric`).
     variant : str, optional
         Mitsuba variant (``llvm_ad_mono`` by default, or ``$WEAVE_SIM_VARIANT``; the
         ``cuda_ad_*`` twins on a GPU).
-    progress : bool
-        A progress bar with the time left on stderr (when it is a terminal).
-    batch_photons : int, optional
-        Photons per light direction in one batch (default :data:`sim.sweep.BATCH_PHOTONS` of
-        ``lights``).
-    max_seconds : float or None
-        Time limit, seconds (default :data:`sim.sweep.DEFAULT_MAX_SECONDS`, 600; None: none).
-        A run estimated to need longer is refused with :class:`sim.sweep.BudgetExceeded` (an
-        InputError) after its first batches; one that reaches the limit anyway returns an
-        incomplete sweep (``converged=False``, ``stopped="time limit"``) that can be resumed.
-    instrument : sim.instrument.Instrument, optional
-        Camera aperture, source size and exposure emulation (default 1°, 1°, none).
     resume_from : str, Path, SweepResult or sim.sweep.SweepState, optional
-        Continue an incomplete sweep: the CSV of one written by :meth:`SweepResult.write`
-        (its ``.resume.npz`` beside it), or the result or state itself. The draft, optics,
-        variant, preset, side, seed, photons per batch and instrument must be those it was made
-        with (else InputError); the budget and the time limit may differ. Ends with the
-        numbers an uninterrupted run ending at the same batch count gives, bit for bit.
+        Continue an incomplete sweep (its CSV, with the ``.resume.npz`` beside it, or the result
+        or state itself) traced with this draft and these options but for the budget and time
+        limit (else InputError), to the numbers of an uninterrupted run, bit for bit.
     max_memory_gb, tolerance_mm : float, optional
         The memory budget and the mesh tolerance (:func:`prepare_fabric`; not used with a
         prepared fabric).
-    lights : {"shared", "separate"}
-        One walk serves every light direction (default) or each light traces its own photons
-        (:func:`sim.tracer.trace`); the same sweep in expectation, the shared walks 3-7x faster
-        at equal error (README, Benchmarks).
 
     Returns
     -------
     SweepResult
-        The sweep; ``meta`` holds the sidecar record of the fabric (``fabric``: file, title,
-        ends, picks, cover, optical depth), the ``parameters`` it was simulated with (optics,
-        settings, tile) and the ``variant``; ``timings`` the seconds spent on each stage
-        (``start``, ``read``, ``geometry``, ``scene``, then the sweep's own). Write it with
-        :meth:`SweepResult.write`.
+        The sweep; ``meta`` holds the fabric's sidecar record (:meth:`PreparedFabric.sidecar_record`),
+        ``timings`` the seconds of each stage (``start``, ``read``, ``geometry``, ``scene``, then the
+        sweep's own). Write it with :meth:`SweepResult.write`.
 
     Raises
     ------
@@ -127,13 +97,11 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     >>> sweep = simulate_draft("wif_samples/plain.wif", rel_error=0.05)    # doctest: +SKIP
     >>> sweep.write("out/plain.csv")                                      # doctest: +SKIP
     """
-    check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed, batch_photons=batch_photons,
-                 max_seconds=max_seconds, lights=lights)
+    options = dataclasses.replace(options, **sweep) if options is not None else SweepOptions(**sweep)
     layout = preset if isinstance(preset, Preset) else load_preset(preset)
     if resume_from is not None:  # the settings now (before the tile is built), the fabric in simulate_sweep
-        n_planned, _, settings_now = sweep_settings(layout, side, seed, photons, batch_photons, instrument,
-                                                    lights=lights)
-        resumable_state(resume_from, settings_now, n_planned=n_planned, photons=photons)
+        n_planned, _, settings_now = sweep_settings(layout, options)
+        resumable_state(resume_from, settings_now, n_planned=n_planned, photons=options.photons)
     if isinstance(draft_or_path, PreparedFabric):
         if optics is not None or variant is not None:
             raise InputError("a prepared fabric has its optics and variant already: give neither", section="optics")
@@ -141,22 +109,12 @@ def simulate_draft(draft_or_path, *, preset="ogm3", side: str = "T", rel_error: 
     else:
         fabric = prepare_fabric(draft_or_path, optics=optics, variant=variant, max_memory_gb=max_memory_gb,
                                 tolerance_mm=tolerance_mm)
-    fabric_id = fabric.fingerprint()  # simulate_sweep checks it against the state's
-
-    def described(result):
-        record = fabric.sidecar_record()
-        if SIDECAR_COLOUR in record:  # the sweep's colour record (per-channel R, T, A) and the fabric's, merged
-            record[SIDECAR_COLOUR] = {**result.meta.get(SIDECAR_COLOUR, {}), **record[SIDECAR_COLOUR]}
-        return dataclasses.replace(result, meta={**result.meta, **record},
-                                   timings={**result.timings, **fabric.timings})
-
     try:
-        result = simulate_sweep(fabric.scene, layout, side=side, photons=photons, rel_error=rel_error, seed=seed,
-                                batch_photons=batch_photons, instrument=instrument, max_seconds=max_seconds,
-                                progress=progress, resume_from=resume_from, fabric_id=fabric_id, lights=lights)
+        result = simulate_sweep(fabric.scene, layout, options, resume_from=resume_from,
+                                fabric_id=fabric.fingerprint())  # simulate_sweep checks it against the state's
     except SweepInterrupted as exc:
-        raise SweepInterrupted(described(exc.result)) from None
-    return described(result)
+        raise SweepInterrupted(fabric.described(exc.result)) from None
+    return fabric.described(result)
 
 
 @dataclass(frozen=True)
@@ -216,6 +174,15 @@ class PreparedFabric:
             h.update(memoryview(np.ascontiguousarray(yarn.mesh.vertices, dtype=np.float64)))
         return h.hexdigest()
 
+    def described(self, result: SweepResult) -> SweepResult:
+        """``result`` (a sweep of this fabric's scene) with the fabric's sidecar record in its ``meta``
+        (:meth:`sidecar_record`; a colour record merged with the sweep's) and its timings added."""
+        record = self.sidecar_record()
+        if SIDECAR_COLOUR in record:  # the sweep's colour record (per-channel R, T, A) and the fabric's, merged
+            record[SIDECAR_COLOUR] = {**result.meta.get(SIDECAR_COLOUR, {}), **record[SIDECAR_COLOUR]}
+        return dataclasses.replace(result, meta={**result.meta, **record},
+                                   timings={**result.timings, **self.timings})
+
     def sidecar_record(self) -> dict:
         """The sweep sidecar's ``fabric``, ``parameters`` and ``variant`` entries (:mod:`sim.sweepfile`)."""
         tile = self.tile
@@ -273,7 +240,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         before the scene is built.
     tolerance_mm : float, optional
         Geometric tolerance of the yarn meshes, mm (default: that of
-        :func:`weave.geometry.tile_from_draft`).
+        :class:`weave.geometry.TileOptions`: 2 % of the thinnest yarn).
     max_memory_gb : float or None
         Memory budget of the tile and the scene, GB (default
         :data:`sim.budget.DEFAULT_MEMORY_BUDGET_GB`; None: none). Estimated before the meshes
@@ -320,18 +287,19 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     timings["read"] = time.perf_counter() - t0
 
     from sim.scene import build_scene
-    from weave.geometry import build_tile, draft_tile_arguments
+    from weave.geometry import build_tile, draft_tile_inputs
 
     limits = {}
     if max_memory_gb is not None:
         memory = memory_plan(max_memory_gb)
         limits = dict(max_triangles=memory.max_triangles, max_crossings=memory.max_crossings,
                       limit_note=memory.note)
-    tile_arguments = draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **limits)
+    repeat, tile_options = draft_tile_inputs(draft, tolerance_mm=tolerance_mm, **limits)
     yarn_optics = optics_from_settings(config)
     fuzz, coating = fuzz_from_settings(config), coating_from_settings(config)
     colour = variant.endswith("_rgb")  # the variant is the setting: RGB variants trace the draft's colours
-    key = digest(tile_arguments, {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant,
+    key = digest(repeat._asdict(), dataclasses.asdict(tile_options),
+                 {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant,
                  *((draft.warp_colors, draft.weft_colors) if colour else ()),
                  *(() if fuzz is None else (dataclasses.asdict(fuzz),)),
                  *(() if coating is None else (dataclasses.asdict(coating),)))
@@ -341,7 +309,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         timings.update(geometry=0.0, scene=0.0)
     else:
         t0 = time.perf_counter()
-        tile = build_tile(**tile_arguments)
+        tile = build_tile(*repeat, tile_options)
         timings["geometry"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         channel_albedo = tile_channel_albedos(draft, tile, yarn_optics) if colour else None

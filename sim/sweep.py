@@ -96,6 +96,108 @@ CHANNEL_STDERR_FIELDS = {"f_channels": "f_channels_stderr"}
 STATE_FORMAT = "weave-sim sweep state 1"
 
 
+@dataclass(frozen=True)
+class SweepOptions:
+    """How :func:`simulate_sweep` runs a sweep: its side, budget, seed, batches, instrument and time limit.
+
+    Checked when made (InputError, one line; the section names the command-line option).
+
+    Attributes
+    ----------
+    side : {"T", "R", "both"}
+        Transmission (cameras on the back), reflection (front) or both.
+    photons : int > 0, optional
+        Fixed budget: photons per light direction over all batches (split into at least
+        :data:`SPLIT_BATCHES` equal batches).
+    rel_error : float in (0, 1), optional
+        Target of the error control: batches until the median relative standard error
+        (:func:`median_relative_error`) is at most this. :data:`DEFAULT_REL_ERROR` (0.02) when
+        neither budget is given; giving both is an error.
+    seed : int >= 0
+        Same seed, same variant: the same numbers (batch ``i`` traces with :func:`batch_seed`).
+    batch_photons : int >= 2, optional
+        Photons per light direction in one batch (default :data:`BATCH_PHOTONS` of ``lights``).
+    instrument : sim.instrument.Instrument
+        Camera aperture, source size and exposure emulation (default ``Instrument()``: 1°, 1°, none).
+    max_seconds : float >= 0 or None, seconds
+        Time limit of the sweep (ballistic part and batches, not the tile and scene built before
+        it; default :data:`DEFAULT_MAX_SECONDS`, 600; None: none). A run estimated to exceed it is
+        refused (:class:`BudgetExceeded`) as soon as the estimate exists; one that still runs into
+        it stops before the batch that would end past it and returns an incomplete sweep
+        (``converged=False``, ``stopped="time limit"``).
+    progress : bool
+        A tqdm bar on stderr with the time left (only when stderr is a terminal; default off).
+    estimator : str
+        Passed to the tracer (``"nee"``; the tracer may offer a bin-counting baseline).
+    lights : {"shared", "separate"}
+        One walk serves every light (default, :data:`DEFAULT_LIGHTS`; "photons per light" then
+        counts walks, each a weighted sample of every light) or each light its own photons
+        (:func:`sim.tracer.trace`); the same sweep in expectation, the shared walks 3-7x faster at
+        equal error (README, Benchmarks).
+    ballistic_rays : int
+        Rays per light direction of the exact ballistic transmittance.
+
+    Examples
+    --------
+    >>> SweepOptions(rel_error=0.05, seed=3).budget
+    (None, 0.05)
+    >>> SweepOptions().budget
+    (None, 0.02)
+    >>> SweepOptions(photons=1000, rel_error=0.05)
+    Traceback (most recent call last):
+    ...
+    weave.errors.InputError: [--photons/--rel-error]: give either a photon budget or a relative-error target, not both
+    """
+
+    side: str = "T"
+    photons: int | None = None
+    rel_error: float | None = None
+    seed: int = 0
+    batch_photons: int | None = None
+    instrument: Instrument = field(default_factory=Instrument)
+    max_seconds: float | None = DEFAULT_MAX_SECONDS
+    progress: bool = False
+    estimator: str = "nee"
+    lights: str = DEFAULT_LIGHTS
+    ballistic_rays: int = DEFAULT_BALLISTIC_RAYS
+
+    def __post_init__(self):
+        if self.instrument is None:
+            object.__setattr__(self, "instrument", Instrument())
+        if self.side not in SIDES:
+            raise InputError(f"side must be one of {', '.join(SIDES)}, not {self.side!r}", section="--side")
+        photons, rel_error = self.photons, self.rel_error
+        if photons is not None and rel_error is not None:
+            raise InputError("give either a photon budget or a relative-error target, not both",
+                             section="--photons/--rel-error")
+        if photons is not None and not (isinstance(photons, (int, np.integer)) and photons > 0):
+            raise InputError(f"photons must be a positive integer, not {photons!r}", section="--photons")
+        if rel_error is not None and not (0 < rel_error < 1):
+            raise InputError(f"the relative-error target must lie in (0, 1), not {rel_error!r}",
+                             section="--rel-error")
+        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+            raise InputError(f"seed must be a non-negative integer, not {self.seed!r}", section="--seed")
+        if self.lights not in BATCH_PHOTONS:
+            raise InputError(f"lights must be one of {', '.join(BATCH_PHOTONS)}, not {self.lights!r}",
+                             section="--lights")
+        batch = self.batch_photons
+        if batch is not None and not (isinstance(batch, (int, np.integer)) and batch >= 2):
+            raise InputError(f"batch_photons must be an integer >= 2, not {batch!r}", section="--batch-photons")
+        if self.max_seconds is not None and not self.max_seconds >= 0:
+            raise InputError(f"max_seconds must be >= 0, not {self.max_seconds!r}", section="--max-seconds")
+
+    @property
+    def budget(self) -> tuple:
+        """(photons, rel_error): the budget, ``rel_error`` :data:`DEFAULT_REL_ERROR` when neither is given."""
+        if self.photons is None and self.rel_error is None:
+            return None, DEFAULT_REL_ERROR
+        return self.photons, self.rel_error
+
+    def per_batch(self) -> tuple:
+        """(batches planned or None, photons per light direction in one batch) (:func:`plan_batches`)."""
+        return plan_batches(self.photons, self.batch_photons or BATCH_PHOTONS[self.lights])
+
+
 @dataclass
 class SweepResult:
     """A finished sweep.
@@ -469,15 +571,13 @@ def load_state(source) -> SweepState:
     return state
 
 
-def sweep_settings(preset: Preset, side: str, seed: int, photons: int | None, batch_photons: int | None,
-                   instrument: Instrument | None = None, estimator: str = "nee", lights: str = DEFAULT_LIGHTS,
-                   ballistic_rays: int = DEFAULT_BALLISTIC_RAYS) -> tuple:
+def sweep_settings(preset: Preset, options: SweepOptions) -> tuple:
     """(batches planned or None, photons per light per batch, :func:`run_settings`) of a run of
-    :func:`simulate_sweep` with these arguments (its defaults too; ``batch_photons`` None: that
-    of :data:`BATCH_PHOTONS` for ``lights``)."""
-    n_planned, per_batch = plan_batches(photons, batch_photons or BATCH_PHOTONS[lights])
-    return n_planned, per_batch, run_settings(preset, side, seed, per_batch, estimator, lights,
-                                              instrument or Instrument(), ballistic_rays)
+    :func:`simulate_sweep` with ``options``."""
+    n_planned, per_batch = options.per_batch()
+    o = options
+    return n_planned, per_batch, run_settings(preset, o.side, o.seed, per_batch, o.estimator, o.lights,
+                                              o.instrument, o.ballistic_rays)
 
 
 def resumable_state(resume_from, settings: dict, fabric_id=None, *, n_planned: int | None = None,
@@ -533,55 +633,14 @@ def median_relative_error(mean, stderr, fraction: float = SIGNAL_FRACTION) -> fl
     return float(np.median(stderr[keep] / mean[keep]))
 
 
-def check_budget(*, side: str = "T", photons=None, rel_error=None, seed: int = 0,
-                 batch_photons: int | None = None, max_seconds=None, lights: str = DEFAULT_LIGHTS) -> tuple:
-    """Validate the run settings of :func:`simulate_sweep` (the CLI calls it before any work).
-
-    Returns
-    -------
-    (photons, rel_error) : the budget, ``rel_error`` defaulting to :data:`DEFAULT_REL_ERROR`
-        when neither is given.
-
-    Raises
-    ------
-    InputError
-        Both budgets given, or a value out of range; the section names the CLI option.
-    """
-    if side not in SIDES:
-        raise InputError(f"side must be one of {', '.join(SIDES)}, not {side!r}", section="--side")
-    if photons is not None and rel_error is not None:
-        raise InputError("give either a photon budget or a relative-error target, not both",
-                         section="--photons/--rel-error")
-    if photons is None and rel_error is None:
-        rel_error = DEFAULT_REL_ERROR
-    if photons is not None and not (isinstance(photons, (int, np.integer)) and photons > 0):
-        raise InputError(f"photons must be a positive integer, not {photons!r}", section="--photons")
-    if rel_error is not None and not (0 < rel_error < 1):
-        raise InputError(f"the relative-error target must lie in (0, 1), not {rel_error!r}", section="--rel-error")
-    if not (isinstance(seed, (int, np.integer)) and seed >= 0):
-        raise InputError(f"seed must be a non-negative integer, not {seed!r}", section="--seed")
-    if lights not in BATCH_PHOTONS:
-        raise InputError(f"lights must be one of {', '.join(BATCH_PHOTONS)}, not {lights!r}", section="--lights")
-    if batch_photons is not None and not (isinstance(batch_photons, (int, np.integer)) and batch_photons >= 2):
-        raise InputError(f"batch_photons must be an integer >= 2, not {batch_photons!r}", section="--batch-photons")
-    if max_seconds is not None and not max_seconds >= 0:
-        raise InputError(f"max_seconds must be >= 0, not {max_seconds!r}", section="--max-seconds")
-    return photons, rel_error
-
-
 def _default_trace():
     from sim.tracer import trace
 
     return trace
 
 
-def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | None = None,
-                   rel_error: float | None = None, seed: int = 0, batch_photons: int | None = None,
-                   instrument: Instrument | None = None, max_seconds: float | None = DEFAULT_MAX_SECONDS,
-                   progress: bool = True, estimator: str = "nee", lights: str = DEFAULT_LIGHTS,
-                   ballistic_rays: int = DEFAULT_BALLISTIC_RAYS,
-                   resume_from=None, fabric_id: str | None = None,
-                   trace=None, ballistic=None, clock=None) -> SweepResult:
+def simulate_sweep(scene, preset: Preset, options: SweepOptions | None = None, *, resume_from=None,
+                   fabric_id: str | None = None, trace=None, ballistic=None, clock=None) -> SweepResult:
     """Run the sweep of ``preset`` on ``scene``.
 
     Parameters
@@ -589,35 +648,9 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
     scene : TracerScene
         From :func:`sim.scene.build_scene`.
     preset : Preset
-    side : {"T", "R", "both"}
-        Transmission (cameras on the back), reflection (front) or both.
-    photons : int, optional
-        Fixed budget: photons per light direction over all batches.
-    rel_error : float in (0, 1), optional
-        Target of the error control; default :data:`DEFAULT_REL_ERROR` when neither
-        budget is given. Giving both is an error.
-    seed : int >= 0
-    batch_photons : int, optional
-        Photons per light direction in one batch (``rel_error`` mode; default
-        :data:`BATCH_PHOTONS` for ``lights``).
-    instrument : Instrument, optional
-        Default ``Instrument()`` (1° aperture, 1° source, no exposure).
-    max_seconds : float or None
-        Time limit of this run's sweep (ballistic part and batches, not the tile and scene
-        built before it), seconds (default :data:`DEFAULT_MAX_SECONDS`; None: none).
-        A run estimated to exceed it is refused (:class:`BudgetExceeded`) as soon as the
-        estimate exists; one that still runs into it stops before the batch that would end
-        past it and returns an incomplete sweep (``converged=False``, ``stopped="time limit"``).
-    progress : bool
-        A tqdm bar on stderr with the time left (only when stderr is a terminal).
-    estimator : str
-        Passed to the tracer (``"nee"``; the tracer may offer a bin-counting baseline).
-    lights : {"shared", "separate"}
-        Passed to the tracer (:func:`sim.tracer.trace`): one walk serves every light (default,
-        :data:`DEFAULT_LIGHTS`; "photons per light" then counts walks, each a weighted sample
-        of every light) or each light its own photons.
-    ballistic_rays : int
-        Rays per light direction of the exact ballistic transmittance.
+    options : SweepOptions, optional
+        Side, budget, seed, batches, instrument, time limit (default ``SweepOptions()``: T, the
+        default error target, seed 0).
     resume_from : SweepState, SweepResult or path, optional
         Continue that sweep (:func:`load_state`: a path is the sweep CSV of an incomplete
         sweep). Its settings and fabric must be this run's; the budget may differ. The
@@ -646,15 +679,14 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
     SweepInterrupted
         Ctrl-C after at least one batch: ``.result`` is the incomplete sweep so far.
     """
-    photons, rel_error = check_budget(side=side, photons=photons, rel_error=rel_error, seed=seed,
-                                      batch_photons=batch_photons, max_seconds=max_seconds, lights=lights)
-    instrument = instrument or Instrument()
+    options = options or SweepOptions()
+    photons, rel_error = options.budget
+    side, seed, instrument, max_seconds = options.side, options.seed, options.instrument, options.max_seconds
     trace = trace or _default_trace()
     ballistic = ballistic or ballistic_transmittance
     clock = clock or time.perf_counter
     sides = SIDES[side]
-    n_planned, per_batch, settings = sweep_settings(preset, side, seed, photons, batch_photons, instrument,
-                                                    estimator, lights, ballistic_rays)
+    n_planned, per_batch, settings = sweep_settings(preset, options)
 
     if getattr(scene, "channels", 1) > 1 and instrument.exposure is not None:
         raise InputError("the exposure emulation (--dynamic-range-db) meters one monochrome exposure; a colour "
@@ -668,7 +700,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
         state = resumable_state(resume_from, settings, fabric_id, n_planned=n_planned, photons=photons).new_session()
         ballistic_s = 0.0
     else:
-        t_ballistic = np.asarray(ballistic(scene, light_dirs, rays_per_light=ballistic_rays), dtype=float)
+        t_ballistic = np.asarray(ballistic(scene, light_dirs, rays_per_light=options.ballistic_rays), dtype=float)
         ballistic_s = clock() - start
         state = SweepState.empty(settings, fabric_id, t_ballistic, ballistic_s).new_session()
     first_batch = state.batches  # this session's first batch (it compiles the kernels)
@@ -676,7 +708,7 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
 
     stopped = None
     estimate_checked = max_seconds is None
-    bar = _progress_bar(progress, n_planned or MIN_BATCHES,
+    bar = _progress_bar(options.progress, n_planned or MIN_BATCHES,
                         "photons" if photons is not None else f"rel-error {rel_error:g}")
     bar.update(state.batches)
     try:
@@ -715,7 +747,8 @@ def simulate_sweep(scene, preset: Preset, *, side: str = "T", photons: int | Non
                 break
             t0 = clock()
             tally = trace(scene, light_dirs, camera_dirs, per_batch, seed=batch_seed(seed, n),
-                          estimator=estimator, aperture_half_angle_deg=instrument.aperture_deg, lights=lights)
+                          estimator=options.estimator, aperture_half_angle_deg=instrument.aperture_deg,
+                          lights=options.lights)
             seconds = clock() - t0
             _check_tally(tally, (n_lights, n_cams))
             state = state.added(tally, seconds)  # one assignment: a Ctrl-C leaves whole batches only

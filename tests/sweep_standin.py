@@ -127,3 +127,27 @@ class StandInTracer:
                       truncated=np.full(n_l, self.truncated))
         self.tallies.append(tally)
         return tally
+
+
+def stand_in_sweep(scene, preset, *, trace=None, resume_from=None, fabric_id=None, clock=None, **options):
+    """:func:`sim.sweep.simulate_sweep` of ``preset`` with a :class:`StandInTracer` (default) and the
+    stand-in :func:`ballistic`, its :class:`sim.sweep.SweepOptions` given as keywords."""
+    from sim.sweep import SweepOptions, simulate_sweep
+
+    return simulate_sweep(scene, preset, SweepOptions(**options), resume_from=resume_from, fabric_id=fabric_id,
+                          trace=trace or StandInTracer(), ballistic=ballistic, clock=clock)
+
+
+def with_standin(monkeypatch, **tracer_kwargs) -> StandInTracer:
+    """Route :func:`sim.simulate_draft`'s sweeps (the CLI's) through a stand-in tracer and its fake clock."""
+    import sim.pipeline
+    from sim.sweep import simulate_sweep
+
+    clock = FakeClock()
+    tracer = StandInTracer(clock=clock, **tracer_kwargs)
+
+    def sweep(*args, **kwargs):
+        return simulate_sweep(*args, trace=tracer, clock=clock, **kwargs)
+
+    monkeypatch.setattr(sim.pipeline, "simulate_sweep", sweep)
+    return tracer

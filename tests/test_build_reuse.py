@@ -14,7 +14,7 @@ import numpy as np
 
 from helpers import SAMPLES
 from sim.pipeline import prepare_fabric
-from weave.geometry import build_tile_report
+from weave.geometry import TileOptions, build_tile_report
 from weave.last_build import reusing
 
 PLAIN = SAMPLES / "plain.wif"
@@ -22,7 +22,8 @@ WEAVE = np.array([[True, False], [False, True]])
 
 
 def _tile(thickness=0.3, tolerance=None):
-    return build_tile_report(WEAVE, [thickness] * 2, [0.5] * 2, [0.3] * 2, [0.5] * 2, tolerance_mm=tolerance)
+    return build_tile_report(WEAVE, [thickness] * 2, [0.5] * 2, [0.3] * 2, [0.5] * 2,
+                             TileOptions(tolerance_mm=tolerance))
 
 
 def test01_tiles_are_built_once_inside_a_block_and_afresh_outside():

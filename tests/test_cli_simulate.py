@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from helpers import SAMPLES
+from sweep_standin import with_standin
 from weave_sim.cli.main import main
 
 
@@ -96,23 +97,6 @@ def test_a_hopeless_target_is_refused_with_one_line(tmp_path, small, mi, capsys)
     assert "[--max-seconds]" in err and "estimated" in err and "over --max-seconds 600" in err
     assert "raise --max-seconds or loosen --rel-error" in err
     assert list(tmp_path.iterdir()) == [small]
-
-
-def with_standin(monkeypatch, **tracer_kwargs):
-    """Route the CLI's sweep through the stand-in tracer (and its fake clock)."""
-    import sim.pipeline
-    from sweep_standin import FakeClock, StandInTracer
-
-    from sim.sweep import simulate_sweep
-
-    clock = FakeClock()
-    tracer = StandInTracer(clock=clock, **tracer_kwargs)
-
-    def sweep(*args, **kwargs):
-        return simulate_sweep(*args, trace=tracer, clock=clock, **kwargs)
-
-    monkeypatch.setattr(sim.pipeline, "simulate_sweep", sweep)
-    return tracer
 
 
 def simulate(out, small, *extra):

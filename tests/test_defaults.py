@@ -120,9 +120,10 @@ def test06_info_prints_the_defaults(shared_data, capsys):
 
 
 def test07_run_prints_the_defaults(shared_data, capsys, tmp_path, monkeypatch):
-    from weave_sim.cli import cmd_run
+    from weave_sim.pipeline import runner
 
-    monkeypatch.setattr(cmd_run, "stage_arguments", lambda fabric, out, args: [])  # the info stage alone
+    plan = runner.plan
+    monkeypatch.setattr(runner, "plan", lambda settings: plan(settings)[:1])  # the info stage alone
     assert main(["run", str(shared_data / "wif" / NO_THICKNESS), "-o", str(tmp_path / "out")]) == 0
     out = capsys.readouterr().out
     assert "optics     σ_t 4/mm" in out and "yarns touching" in out and "defaults   warp thickness" in out

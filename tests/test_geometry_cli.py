@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from helpers import SAMPLES
-from weave.geometry import build_tile_report, draft_tile_arguments, tile_from_draft
+from weave.geometry import build_tile_report, draft_tile_inputs, tile_from_draft
 from weave.wif import read_wif
 from weave_sim.cli.main import main
 
@@ -43,8 +43,8 @@ def test02_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message)
 
 def test03_uneven_sample_takes_its_private_settings_and_overrides_win():
     draft = read_wif(SAMPLES / "plain_uneven.wif")
-    args = draft_tile_arguments(draft)
-    assert np.max(args["weft_cv"]) > 0.0
+    _, options = draft_tile_inputs(draft)
+    assert np.max(options.weft_cv) > 0.0
     even = tile_from_draft(draft, weft_cv=0.0, warp_cv=0.0)
     uneven = tile_from_draft(draft)
     ratio = np.array([u.mesh.volume / e.mesh.volume for u, e in zip(uneven.yarns, even.yarns) if u.system == "weft"])
@@ -60,7 +60,8 @@ def test04_no_crimp_no_flatten_gives_few_triangles(tmp_path):
 
 def test05_every_sample_builds_a_small_tile():
     for path in sorted(SAMPLES.glob("*.wif")):
-        tile, report = build_tile_report(**draft_tile_arguments(read_wif(path)))
+        repeat, options = draft_tile_inputs(read_wif(path))
+        tile, report = build_tile_report(*repeat, options)
         assert report.tolerance_reached_mm <= report.tolerance_mm, path.name
         assert tile.triangle_count <= 100_000, path.name
 
@@ -68,7 +69,8 @@ def test05_every_sample_builds_a_small_tile():
 def test06_weaveit_641_end_draft_geometry_is_fast(shared_data):
     draft = read_wif(shared_data / "wif" / "weaveit_multibyte_multitreadled_crlf.wif")
     start = time.perf_counter()
-    tile, report = build_tile_report(**draft_tile_arguments(draft))
+    repeat, options = draft_tile_inputs(draft)
+    tile, report = build_tile_report(*repeat, options)
     seconds = time.perf_counter() - start
     assert seconds < 20.0
     assert report.tolerance_reached_mm <= report.tolerance_mm

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from weave.geometry import build_tile, build_tile_report
+from weave.geometry import TileOptions, build_tile, build_tile_report
 
 PLAIN = np.array([[True, False], [False, True]])
 TWILL = np.array([[(i + j) % 4 < 2 for i in range(4)] for j in range(4)])
@@ -14,7 +14,7 @@ SATIN5 = np.array([[(2 * j - i) % 5 == 0 for i in range(5)] for j in range(5)])
 
 def _tile(inter, d=0.3, s=0.5, **kw):
     picks, ends = inter.shape
-    return build_tile(inter, [d] * ends, [s] * ends, [d * 1.1] * picks, [s * 1.2] * picks, **kw)
+    return build_tile(inter, [d] * ends, [s] * ends, [d * 1.1] * picks, [s * 1.2] * picks, TileOptions(**kw))
 
 
 CASES = {
@@ -121,7 +121,8 @@ def test06_tolerance_is_reached_and_drives_the_triangle_count(inter):
     counts = []
     n = inter.shape[0]
     for tol in (0.012, 0.003):
-        tile, report = build_tile_report(inter, [0.3] * n, [0.5] * n, [0.3] * n, [0.5] * n, tolerance_mm=tol)
+        tile, report = build_tile_report(inter, [0.3] * n, [0.5] * n, [0.3] * n, [0.5] * n,
+                                         TileOptions(tolerance_mm=tol))
         assert report.tolerance_reached_mm <= tol
         assert report.overlap_depth_mm < 0.0
         counts.append(tile.triangle_count)

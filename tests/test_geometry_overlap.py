@@ -8,7 +8,7 @@ import pytest
 import weave.geometry as geometry
 from weave.clearance import CrossingSamples, mesh_overlap_depth
 from weave.errors import InputError
-from weave.geometry import build_tile_report
+from weave.geometry import TileOptions, build_tile_report
 
 PLAIN = np.array([[True, False], [False, True]])
 
@@ -51,15 +51,15 @@ def test03_the_separation_is_the_least_that_keeps_the_yarns_apart():
     """Plain weave of even, thin yarns: at the crossing centre the sections just touch, so
     S equals the sum of the (clearance-grown) vertical semi-axes there, whatever the mesh tolerance."""
     for tol in (None, 0.006):
-        tile, report = build_tile_report(PLAIN, [0.3, 0.3], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5], flatten=False,
-                                         tolerance_mm=tol)
+        tile, report = build_tile_report(PLAIN, [0.3, 0.3], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5],
+                                         TileOptions(flatten=False, tolerance_mm=tol))
         assert report.clearance_mm == pytest.approx(0.003)
         assert report.separation_mm == pytest.approx(2 * (0.15 + report.clearance_mm), rel=1e-6)
 
 
 def test04_round_yarns_wider_than_their_spacing_are_refused():
     with pytest.raises(InputError, match="round warp yarns"):
-        build_tile_report(PLAIN, [0.6, 0.6], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5], flatten=False)
+        build_tile_report(PLAIN, [0.6, 0.6], [0.5, 0.5], [0.3, 0.3], [0.5, 0.5], TileOptions(flatten=False))
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -72,9 +72,10 @@ def test04_round_yarns_wider_than_their_spacing_are_refused():
 def test05_bad_arguments_raise_input_error(kwargs, match):
     args = dict(interlacement=PLAIN, warp_thickness_mm=[0.3, 0.3], warp_spacing_mm=[0.5, 0.5],
                 weft_thickness_mm=[0.3, 0.3], weft_spacing_mm=[0.5, 0.5])
+    options = {k: kwargs.pop(k) for k in list(kwargs) if k not in args}  # the rest: TileOptions, checked when made
     args.update(kwargs)
     with pytest.raises(InputError, match=match):
-        build_tile_report(**args)
+        build_tile_report(*args.values(), TileOptions(**options))
 
 
 def test06_random_weaves_build_closed_separate_tiles_within_tolerance():
@@ -93,7 +94,7 @@ def test06_random_weaves_build_closed_separate_tiles_within_tolerance():
                       crimp=bool(rng.random() < 0.8), flatten=bool(rng.random() < 0.8))
         try:
             tile, report = build_tile_report(inter, s_w * fill * rng.uniform(0.7, 1.3, ends), s_w,
-                                             s_f * fill * rng.uniform(0.7, 1.3, picks), s_f, **kwargs)
+                                             s_f * fill * rng.uniform(0.7, 1.3, picks), s_f, TileOptions(**kwargs))
         except InputError as exc:
             assert not kwargs["flatten"] and "round" in str(exc)
             continue

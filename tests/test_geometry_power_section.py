@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from weave.geometry import build_tile_report
+from weave.geometry import TileOptions, build_tile_report
 from weave.section import area_factor, half_height, outline, semi_axes
 
 PLAIN = np.array([[True, False], [False, True]])
@@ -47,14 +47,14 @@ def test03_crimped_power_sections_are_meshed_within_tolerance_and_kept_apart(wea
     ends, picks = weave.shape[1], weave.shape[0]
     d, p = 0.3, 0.4
     tile, report = build_tile_report(weave, [d] * ends, [p] * ends, [d] * picks, [p] * picks,
-                                     flattening=4.0, fill=0.9, section_exponent=n)
+                                     TileOptions(flattening=4.0, fill=0.9, section_exponent=n))
     assert report.tolerance_reached_mm <= report.tolerance_mm
     assert report.overlap_depth_mm <= 0.0
     for yarn in tile.yarns:
         length = tile.period[1] if yarn.system == "warp" else tile.period[0]
         assert yarn.mesh.volume == pytest.approx(np.pi * (d / 2) ** 2 * length, rel=2e-3)
     ellipse, _ = build_tile_report(weave, [d] * ends, [p] * ends, [d] * picks, [p] * picks,
-                                   flattening=4.0, fill=0.9)
+                                   TileOptions(flattening=4.0, fill=0.9))
     # the fuller shoulders need more room at the crossings: the cloth is thicker
     assert np.ptp(tile.z_range) > np.ptp(ellipse.z_range)
 
@@ -64,7 +64,7 @@ def test04_bad_exponent_is_refused():
 
     for n in (1.5, 25.0, float("nan")):
         with pytest.raises(InputError, match="section exponent"):
-            build_tile_report(PLAIN, [0.3] * 2, [0.5] * 2, [0.3] * 2, [0.5] * 2, section_exponent=n)
+            build_tile_report(PLAIN, [0.3] * 2, [0.5] * 2, [0.3] * 2, [0.5] * 2, TileOptions(section_exponent=n))
 
 
 @pytest.mark.parametrize("n", [2.0, 6.0])
@@ -79,8 +79,8 @@ def test05_straight_yarns_cast_the_analytic_shadow(mi, n):
     from sim.scene import build_scene
 
     d, p = 0.2, 0.5
-    tile, _ = build_tile_report(PLAIN, [d] * 2, [p] * 2, [d] * 2, [p] * 2, crimp=False, flatten=False,
-                                section_exponent=n, tolerance_mm=1e-4)
+    tile, _ = build_tile_report(PLAIN, [d] * 2, [p] * 2, [d] * 2, [p] * 2,
+                                TileOptions(crimp=False, flatten=False, section_exponent=n, tolerance_mm=1e-4))
     opaque = {s: YarnOptics(sigma_t_per_mm=400.0, albedo=0.5, g=0.0) for s in ("warp", "weft")}
     theta = np.radians([0.0, 20.0, 40.0, 55.0])
     lights = np.stack([np.sin(theta), np.zeros_like(theta), np.cos(theta)], axis=1)

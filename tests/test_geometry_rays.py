@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from weave.geometry import build_tile
+from weave.geometry import TileOptions, build_tile
 from weave.tile import Tile
 
 #: Rays per side of the jittered grid over one period (error of a fraction ~ 1 / RAYS).
@@ -106,7 +106,7 @@ def shared_depth_fraction(mi, tile: Tile, direction) -> float:
 def cylinders():
     """Round, uncrimped yarns: warp d/s = 0.4, weft d/s = 0.3 (different, so the planes differ)."""
     inter = np.array([[True, False], [False, True]])
-    return build_tile(inter, [0.4, 0.4], [1.0, 1.0], [0.36, 0.36], [1.2, 1.2], crimp=False, flatten=False)
+    return build_tile(inter, [0.4, 0.4], [1.0, 1.0], [0.36, 0.36], [1.2, 1.2], TileOptions(crimp=False, flatten=False))
 
 
 @pytest.mark.parametrize("theta_deg, plane", [(0.0, "x"), (45.0, "x"), (45.0, "y")])
@@ -134,7 +134,7 @@ def test02_warp_and_weft_meshes_share_no_space(mi, pattern):
     else:
         inter = np.array([[(i + j) % 4 < 2 for i in range(4)] for j in range(4)])
     n = inter.shape[0]
-    tile = build_tile(inter, [0.45] * n, [0.5] * n, [0.45] * n, [0.5] * n, weft_cv=0.15, seed=3)
+    tile = build_tile(inter, [0.45] * n, [0.5] * n, [0.45] * n, [0.5] * n, TileOptions(weft_cv=0.15, seed=3))
     for direction in ([0.0, 0.0, -1.0], [0.5, 0.3, -1.0]):
         assert shared_depth_fraction(mi, tile, direction) == 0.0
 

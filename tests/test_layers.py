@@ -1,5 +1,6 @@
-"""The packages depend one way: weave -> sim -> fit -> weave_sim.twin -> weave_sim.render -> weave_sim.catalogue ->
-weave_sim.cli, the import-linter "layers" contract in ``pyproject.toml`` (``[tool.importlinter]``)."""
+"""The packages depend one way: weave -> sim -> fit -> weave_sim.twin -> weave_sim.pipeline -> weave_sim.render ->
+weave_sim.catalogue -> weave_sim.cli, the import-linter "layers" contract in ``pyproject.toml``
+(``[tool.importlinter]``)."""
 
 from __future__ import annotations
 
@@ -21,10 +22,12 @@ def test02_the_contract_names_every_package(tmp_path):
     """Every top-level package the wheel installs is a layer, and the reversed order is broken: the contract is live."""
     config = tomllib.loads(PYPROJECT.read_text())
     layers = config["tool"]["importlinter"]["contracts"][0]["layers"]
-    assert layers == ["weave_sim.cli", "weave_sim.catalogue", "weave_sim.render", "weave_sim.twin", "fit", "sim", "weave"]
+    assert layers == ["weave_sim.cli", "weave_sim.catalogue", "weave_sim.render", "weave_sim.pipeline",
+                      "weave_sim.twin", "fit", "sim", "weave"]
     reversed_config = PYPROJECT.read_text().replace(
-        '"weave_sim.cli",\n    "weave_sim.catalogue",\n    "weave_sim.render",\n    "weave_sim.twin",\n    "fit",\n'
-        '    "sim",\n    "weave",', '"weave",\n    "sim",\n    "fit",\n    "weave_sim.twin",\n    "weave_sim.render",\n'
+        '"weave_sim.cli",\n    "weave_sim.catalogue",\n    "weave_sim.render",\n    "weave_sim.pipeline",\n'
+        '    "weave_sim.twin",\n    "fit",\n    "sim",\n    "weave",',
+        '"weave",\n    "sim",\n    "fit",\n    "weave_sim.twin",\n    "weave_sim.pipeline",\n    "weave_sim.render",\n'
         '    "weave_sim.catalogue",\n    "weave_sim.cli",')
     assert reversed_config != PYPROJECT.read_text()
     broken = tmp_path / "reversed.toml"

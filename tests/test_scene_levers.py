@@ -152,12 +152,12 @@ def test06_memory_estimate_is_within_a_factor_of_the_scene_built(mi):
     from sim.budget import SCENE_BYTES_PER_TRIANGLE
     from sim.optics import YarnOptics
     from sim.scene import build_scene
-    from weave.geometry import build_tile_report
+    from weave.geometry import TileOptions, build_tile_report
 
     inter = np.tile(np.array([[True, False], [False, True]]), (6, 6))
     n = inter.shape[0]
-    tile, report = build_tile_report(inter, [0.3] * n, [0.5] * n, [0.3] * n, [0.5] * n, tolerance_mm=0.0012,
-                                     max_triangles=10**8)
+    tile, report = build_tile_report(inter, [0.3] * n, [0.5] * n, [0.3] * n, [0.5] * n,
+                                     TileOptions(tolerance_mm=0.0012, max_triangles=10**8))
     assert report.triangles_predicted == tile.triangle_count > 500_000
     o = YarnOptics(6.0, 0.9, 0.7)
     before = _rss_bytes()
@@ -170,7 +170,7 @@ def test06_memory_estimate_is_within_a_factor_of_the_scene_built(mi):
 
 def test07_over_the_memory_budget_a_default_tolerance_coarsens_a_given_one_is_refused(mi):
     from sim.budget import plan
-    from weave.geometry import build_tile_report
+    from weave.geometry import TileOptions, build_tile_report
 
     inter = np.tile(np.array([[True, False], [False, True]]), (4, 4))
     n = inter.shape[0]
@@ -178,15 +178,15 @@ def test07_over_the_memory_budget_a_default_tolerance_coarsens_a_given_one_is_re
     free, _ = build_tile_report(*args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        tile, report = build_tile_report(*args, max_triangles=int(free.triangle_count / 1.7))
+        tile, report = build_tile_report(*args, TileOptions(max_triangles=int(free.triangle_count / 1.7)))
     assert tile.triangle_count <= free.triangle_count / 1.7
     assert tile.tolerance_mm > free.tolerance_mm == report.tolerance_coarsened_from_mm
     assert any("coarsened" in str(w.message) for w in caught)
     with pytest.raises(InputError, match="M triangles at a tolerance"):  # past the coarsest (4 %) allowed
-        build_tile_report(*args, max_triangles=free.triangle_count // 3)
+        build_tile_report(*args, TileOptions(max_triangles=free.triangle_count // 3))
     note = plan(4.0).note
     with pytest.raises(InputError, match="more than the .* M that fit the memory budget") as err:
-        build_tile_report(*args, tolerance_mm=1e-4, max_triangles=free.triangle_count, limit_note=note)
+        build_tile_report(*args, TileOptions(tolerance_mm=1e-4, max_triangles=free.triangle_count, limit_note=note))
     message = str(err.value)
     assert "\n" not in message and "--max-memory-gb" in message and "coarser --tolerance" in message
 

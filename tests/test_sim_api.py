@@ -44,7 +44,9 @@ def test_every_route_gives_the_same_numbers(mi, small_preset, plain_sweep, tmp_p
     from_draft = sim.simulate_draft(read_wif(PLAIN), preset=small_preset, side="both", **RUN)
     prepared = sim.prepare_fabric(PLAIN)
     from_prepared = sim.simulate_draft(prepared, preset=small_preset, side="both", **RUN)
-    for other in (from_draft, from_prepared):
+    options = sim.SweepOptions(side="both", **{**RUN, "seed": RUN["seed"] + 1})
+    from_options = sim.simulate_draft(PLAIN, options, preset=small_preset, seed=RUN["seed"])  # the keyword wins
+    for other in (from_draft, from_prepared, from_options):
         for name, column in plain_sweep.columns.items():
             np.testing.assert_array_equal(other.columns[name], column)
         np.testing.assert_array_equal(other.t_ballistic, plain_sweep.t_ballistic)
@@ -107,6 +109,11 @@ def test_optics_overrides_act_as_the_drafts_own_settings(mi, small_preset, tmp_p
 def test_bad_arguments_are_input_errors_before_tracing(kwargs, message):
     with pytest.raises(InputError, match=message):
         sim.simulate_draft(PLAIN, **kwargs)
+
+
+def test_an_unknown_keyword_is_a_type_error_naming_it():
+    with pytest.raises(TypeError, match="photon"):
+        sim.simulate_draft(PLAIN, photon=512)
 
 
 def test_missing_draft_and_prepared_fabric_with_overrides(mi, tmp_path):

@@ -121,14 +121,14 @@ def test02_plain_sweep_mirror_symmetry(plain):
     """f(φ_L, θ_L) = f(φ_L, 360° − θ_L) for cameras at azimuth 0, within the combined error bars
     of a real sweep; the same test tells azimuths 30° and 60° apart."""
     from sim.presets import Preset
-    from sim.sweep import simulate_sweep
+    from sim.sweep import SweepOptions, simulate_sweep
 
     _, scene = plain
     az = np.array([30.0, 60.0, 120.0, 240.0, 300.0, 330.0])
     preset = Preset("mirror", "plain mirror pairs", np.array([50.0]), az, CAMERAS, np.array([0.0]))
     # 16 batches: a z-score from few batches' spread has heavy (Student-t) tails
-    sweep = simulate_sweep(scene, preset, photons=16 * 1024, batch_photons=1024, seed=4, progress=False,
-                           ballistic_rays=1024)
+    sweep = simulate_sweep(scene, preset, SweepOptions(photons=16 * 1024, batch_photons=1024, seed=4,
+                                                       ballistic_rays=1024))
     f, e = sweep.side_block("bsstdf_scattered", "T"), sweep.side_block("stderr", "T")
     assert np.all(f > 0) and np.all(e > 0)
     col = {a: k for k, a in enumerate(az)}
@@ -151,12 +151,12 @@ def test03_straight_through_peak_where_spec_puts_it(plain):
     T_b K(0) / cos θ_o, K(0) = 1 / (π β²) for equal 1° aperture and source. θ_L = 0°: no peak."""
     from sim.instrument import Instrument
     from sim.presets import Preset
-    from sim.sweep import simulate_sweep
+    from sim.sweep import SweepOptions, simulate_sweep
 
     _, scene = plain
     cams = np.arange(10.0, 90.0, 2.0)  # the OGM-3 arc: 50° is on it
     preset = Preset("peak", "straight through", np.array([50.0]), np.array([0.0, 180.0]), cams, np.array([0.0]))
-    sweep = simulate_sweep(scene, preset, photons=4 * 256, seed=2, progress=False)
+    sweep = simulate_sweep(scene, preset, SweepOptions(photons=4 * 256, seed=2))
     total, scat = sweep.side_block("bsstdf", "T"), sweep.side_block("bsstdf_scattered", "T")
     peak = total - scat
     assert np.all(scat > 0) and np.all(peak >= 0)
@@ -221,17 +221,16 @@ def test04_reciprocity_in_transmission_and_reflection(mi, name):
 
 
 def rotated_twin(draft):
-    """Keyword arguments of build_tile for ``draft``'s repeat turned by +90° about z (module docstring)."""
-    from weave.geometry import draft_tile_arguments
+    """The repeat of ``draft``, that repeat turned by +90° about z (module docstring) and their tile options."""
+    from weave.geometry import TileInputs, draft_tile_inputs
 
-    args = draft_tile_arguments(draft, tolerance_mm=TOLERANCE_MM)
-    twin = dict(args)
-    twin["interlacement"] = ~np.asarray(args["interlacement"], dtype=bool)[::-1].T
-    twin["warp_thickness_mm"] = np.asarray(args["weft_thickness_mm"])[::-1]
-    twin["warp_spacing_mm"] = np.asarray(args["weft_spacing_mm"])[::-1]
-    twin["weft_thickness_mm"] = np.asarray(args["warp_thickness_mm"])
-    twin["weft_spacing_mm"] = np.asarray(args["warp_spacing_mm"])
-    return args, twin
+    repeat, options = draft_tile_inputs(draft, tolerance_mm=TOLERANCE_MM)
+    twin = TileInputs(interlacement=~np.asarray(repeat.interlacement, dtype=bool)[::-1].T,
+                      warp_thickness_mm=np.asarray(repeat.weft_thickness_mm)[::-1],
+                      warp_spacing_mm=np.asarray(repeat.weft_spacing_mm)[::-1],
+                      weft_thickness_mm=np.asarray(repeat.warp_thickness_mm),
+                      weft_spacing_mm=np.asarray(repeat.warp_spacing_mm))
+    return repeat, twin, options
 
 
 def test05_satin_differs_from_its_90_degree_rotated_twin(mi):
@@ -254,10 +253,10 @@ def test05_satin_differs_from_its_90_degree_rotated_twin(mi):
 
     draft = sample_draft("satin_5")
     optics = {s: dataclasses.replace(o, sigma_t_per_mm=20.0) for s, o in sample_optics(draft).items()}
-    args, twin_args = rotated_twin(draft)
-    tile, twin = build_tile(**args), build_tile(**twin_args)
-    assert np.mean(args["interlacement"]) == pytest.approx(0.8)  # warp-faced
-    assert np.mean(twin_args["interlacement"]) == pytest.approx(0.2)  # its twin shows weft floats along x
+    repeat, twin_repeat, options = rotated_twin(draft)
+    tile, twin = build_tile(*repeat, options), build_tile(*twin_repeat, options)
+    assert np.mean(repeat.interlacement) == pytest.approx(0.8)  # warp-faced
+    assert np.mean(twin_repeat.interlacement) == pytest.approx(0.2)  # its twin shows weft floats along x
     scene, twin_scene = build_scene(tile, optics), build_scene(twin, optics)
 
     # Geometry: the twin at (L - y, x) is the original at (x, y)

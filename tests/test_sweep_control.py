@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sweep_standin import FakeClock, StandInTracer, ballistic, lobe, nothing
+from sweep_standin import FakeClock, StandInTracer, lobe, nothing, stand_in_sweep
 
 import sim.sweepfile as sweepfile
 from sim.instrument import Exposure, Instrument
 from sim.presets import load_preset
-from sim.sweep import (MIN_BATCHES, SPLIT_BATCHES, BudgetExceeded, SweepInterrupted, batch_seed,
-                       median_relative_error, simulate_sweep)
+from sim.sweep import MIN_BATCHES, SPLIT_BATCHES, BudgetExceeded, SweepInterrupted, batch_seed, median_relative_error
 from weave.errors import InputError
 from weave.frame import direction, straight_through
 
@@ -21,8 +20,7 @@ def ogm3():
 
 
 def sweep(preset, tracer=None, **kwargs):
-    kwargs.setdefault("progress", False)
-    return simulate_sweep(None, preset, trace=tracer or StandInTracer(), ballistic=ballistic, **kwargs)
+    return stand_in_sweep(None, preset, trace=tracer, **kwargs)
 
 
 def test_rows_in_spec_order(ogm3):

@@ -6,21 +6,19 @@ import dataclasses
 
 import numpy as np
 import pytest
-from sweep_standin import StandInTracer, ballistic
+from sweep_standin import stand_in_sweep
 
 import sim.sweepfile as sweepfile
 from sim.instrument import Exposure, Instrument
 from sim.presets import load_preset
-from sim.sweep import simulate_sweep
 from sim.sweepfile import COLUMNS
 from weave.errors import InputError
 
 
 @pytest.fixture(scope="module")
 def result():
-    return simulate_sweep(None, load_preset("ogm3"), photons=400, batch_photons=100, side="both",
-                          instrument=Instrument(exposure=Exposure(40.0)), trace=StandInTracer(),
-                          ballistic=ballistic, progress=False)
+    return stand_in_sweep(None, load_preset("ogm3"), photons=400, batch_photons=100, side="both",
+                          instrument=Instrument(exposure=Exposure(40.0)))
 
 
 def test_round_trip(tmp_path, result):

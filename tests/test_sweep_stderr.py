@@ -21,12 +21,12 @@ import pytest
 import sim
 from helpers import SAMPLES
 from sim.presets import load_preset
-from sim.sweep import SIGNAL_FRACTION, SPLIT_BATCHES, simulate_sweep
+from sim.sweep import SIGNAL_FRACTION, SPLIT_BATCHES, SweepOptions, simulate_sweep
 
 LAYOUT = {"name": "z-check", "light_elevation_deg": [40, 50, 60, 70],
           "light_azimuth_deg": {"start": 0, "stop": 330, "step": 30},
           "camera_elevation_deg": {"start": 10, "stop": 82, "step": 8}, "camera_azimuth_deg": [0]}
-RUN = dict(side="both", ballistic_rays=1024, progress=False)
+RUN = dict(side="both", ballistic_rays=1024)
 BUDGETS = {"separate": dict(photons=512, batch_photons=128), "shared": dict(photons=8192, batch_photons=2048)}
 
 
@@ -50,7 +50,7 @@ def z_scores(a, b) -> np.ndarray:
 @pytest.mark.parametrize("sample", ["plain", "satin_5"])
 def test_seed_to_seed_z_scores_follow_the_unit_normal(mi, layout, sample):
     scene = sim.prepare_fabric(SAMPLES / f"{sample}.wif").scene
-    a, b = (simulate_sweep(scene, layout, seed=seed, lights="separate", **RUN, **BUDGETS["separate"])
+    a, b = (simulate_sweep(scene, layout, SweepOptions(seed=seed, lights="separate", **RUN, **BUDGETS["separate"]))
             for seed in (11, 12))
     assert a.batches == b.batches == SPLIT_BATCHES
     z = z_scores(a, b)
@@ -69,7 +69,7 @@ def test_shared_light_z_scores_follow_the_unit_normal_over_seed_pairs(mi, layout
     fraction within 2, 0.91-0.99 measured): the check pools 6 independent pairs (measured
     0.935-0.969 within 2, RMS 0.95-1.07)."""
     scene = sim.prepare_fabric(SAMPLES / f"{sample}.wif").scene
-    pairs = [[simulate_sweep(scene, layout, seed=seed, lights="shared", **RUN, **BUDGETS["shared"])
+    pairs = [[simulate_sweep(scene, layout, SweepOptions(seed=seed, lights="shared", **RUN, **BUDGETS["shared"]))
               for seed in (21 + 2 * k, 22 + 2 * k)] for k in range(6)]
     z = np.concatenate([z_scores(a, b) for a, b in pairs])
     within = float(np.mean(np.abs(z) < 2))

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sim.presets import load_preset
-from sim.sweep import simulate_sweep
+from sim.sweep import SweepOptions, simulate_sweep
 
 
 @pytest.fixture(scope="module")
@@ -42,9 +42,9 @@ class Recorder:
 def test_slab_sweep_ballistic_and_honest_errors(setup):
     scene, preset = setup
     rec = Recorder()
-    kw = dict(photons=8 * 256, batch_photons=256, side="both", progress=False)
-    a = simulate_sweep(scene, preset, seed=1, trace=rec, **kw)
-    b = simulate_sweep(scene, preset, seed=2, **kw)
+    kw = dict(photons=8 * 256, batch_photons=256, side="both")
+    a = simulate_sweep(scene, preset, SweepOptions(seed=1, **kw), trace=rec)
+    b = simulate_sweep(scene, preset, SweepOptions(seed=2, **kw))
     # exact ballistic part of a slab of optical depth 1 at elevation 50°: exp(-1 / sin 50°)
     elevation = np.radians(preset.light_angles[:, 0])
     np.testing.assert_allclose(a.t_ballistic, np.exp(-1 / np.sin(elevation)), rtol=1e-3)
@@ -61,7 +61,7 @@ def test_slab_sweep_ballistic_and_honest_errors(setup):
     by_batches = np.concatenate([a.side_block("stderr", s) for s in ("T", "R")], axis=1)
     assert np.median(by_batches / per_photon) == pytest.approx(1.0, abs=0.25)
     # same seed, same numbers
-    c = simulate_sweep(scene, preset, seed=1, **kw)
+    c = simulate_sweep(scene, preset, SweepOptions(seed=1, **kw))
     np.testing.assert_array_equal(a.columns["bsstdf"], c.columns["bsstdf"])
     print(f"mean z^2 {np.mean(z**2):.3f}, |z|<3 {np.mean(np.abs(z) < 3):.3f}, "
           f"batch/photon stderr {np.median(by_batches / per_photon):.3f}")

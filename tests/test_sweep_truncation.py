@@ -7,17 +7,16 @@ import json
 import warnings
 
 import pytest
-from sweep_standin import StandInTracer, ballistic
+from sweep_standin import StandInTracer, stand_in_sweep
 
 from sim.presets import load_preset
-from sim.sweep import simulate_sweep
 from sim.truncation import TruncationWarning
 from weave.errors import InputError
 
 
 def sweep(truncated, **kwargs):
-    return simulate_sweep(None, load_preset("ogm3"), trace=StandInTracer(truncated=truncated), ballistic=ballistic,
-                          photons=400, batch_photons=100, **kwargs)
+    return stand_in_sweep(None, load_preset("ogm3"), trace=StandInTracer(truncated=truncated), photons=400,
+                          batch_photons=100, **kwargs)
 
 
 def test01_carried_into_result_and_sidecar(tmp_path):

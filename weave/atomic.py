@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -118,3 +119,14 @@ def write_bytes(path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         Path(tmp).write_bytes(data)
+
+
+def link_or_copy(source, target) -> None:
+    """Hard-link ``source`` as ``target`` (for files that are never changed afterwards: a catalogue's
+    store, a sweep published beside its fit), else copy it; an existing ``target`` is an error."""
+    try:
+        os.link(source, target)
+    except FileExistsError:
+        raise
+    except OSError:
+        shutil.copyfile(source, target)

@@ -1,7 +1,8 @@
 """The periodic yarn tile of a weave: centrelines, sections, separation, meshes, PLY output.
 
 ``build_tile`` turns one repeat of an interlacement plus per-thread thickness and
-spacing into a :class:`weave.tile.Tile` (frame and contract in :mod:`weave.tile`):
+spacing (:class:`TileInputs`), built as its :class:`TileOptions` say, into a
+:class:`weave.tile.Tile` (frame and contract in :mod:`weave.tile`):
 
 1. Threads sit in cells of their spacing (:func:`weave.centerline.thread_centres`):
    warp end ``i`` at ``x_i``, pick ``j`` at ``y_j``; the tile is ``Lx = sum(warp
@@ -34,6 +35,7 @@ import copy
 import dataclasses
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
@@ -61,10 +63,6 @@ CLEARANCE_FRACTION = 0.01
 #: Coarsest tolerance (fraction of the thinnest yarn) a memory budget may coarsen a default one to
 #: (ibid.: beyond it the sweep of dense cloth moves by several standard errors).
 MAX_TOLERANCE_FRACTION = 0.04
-#: Keywords of build_tile that tile_from_draft accepts as overrides.
-_OVERRIDABLE = ("warp_cv", "weft_cv", "correlation_length_mm", "fill", "flattening", "section_exponent", "seed",
-                "crimp", "flatten",
-                "max_triangles", "max_crossings", "limit_note")
 #: How often the crimp may be raised when the mesh check finds an overlap the samples missed: yarns
 #: that nearly fill their room (fill near 1) or are flat need up to 8 (each raise moves the deepest
 #: point elsewhere along the crimp), round yarns at the default fill none or one.
@@ -127,10 +125,122 @@ class GeometryReport:
     reused: bool = False
 
 
-def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
-               tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, fill=FILL,
-               flattening=FLATTENING, section_exponent=SECTION_EXPONENT, seed=0, crimp=True, flatten=True,
-               max_triangles=None, max_crossings=None, limit_note: str = "") -> Tile:
+class TileInputs(NamedTuple):
+    """The repeat a tile is built from: its weave and every thread's size (the required inputs of :func:`build_tile`).
+
+    Attributes
+    ----------
+    interlacement : (picks, ends) bool
+        One repeat; True where the warp end lies on the face (+z).
+    warp_thickness_mm, warp_spacing_mm : (ends,) float, mm
+        Diameter and centre-to-centre spacing of each end.
+    weft_thickness_mm, weft_spacing_mm : (picks,) float, mm
+        The same for each pick.
+    """
+
+    interlacement: np.ndarray
+    warp_thickness_mm: np.ndarray
+    warp_spacing_mm: np.ndarray
+    weft_thickness_mm: np.ndarray
+    weft_spacing_mm: np.ndarray
+
+
+@dataclass(frozen=True)
+class TileOptions:
+    """How :func:`build_tile` builds a tile: everything but the repeat itself (:class:`TileInputs`).
+
+    Checked when made (InputError, one line naming the field). Where a field takes a pair, it
+    is ``(warp, weft)``; a single value stands for both. Sequences are kept as tuples.
+
+    Attributes
+    ----------
+    tolerance_mm : float or None, mm
+        Bound on the distance between mesh and ideal surface; None: :data:`DEFAULT_TOLERANCE_FRACTION`
+        (2 %) of the thinnest yarn.
+    warp_cv, weft_cv : float or sequence of float, default 0
+        Coefficient of variation of the radius along each yarn, in [0, 1) (one value, or one per
+        thread of the repeat).
+    correlation_length_mm : float or (2,) float, mm, default 1.0
+        Correlation length of that variation, > 0.
+    fill : float or (2,) float, default :data:`weave.section.FILL`
+        Fraction of the room between neighbouring centres a flattened yarn may fill, in (0, 1).
+    flattening : float or (2,) float, default :data:`weave.section.FLATTENING`
+        Width-to-height ratio of a flattened yarn's free span, >= 1 (1 = round: a spun yarn; a flat
+        filament or tape yarn is several times wider than high).
+    section_exponent : float or (2,) float, default :data:`weave.section.SECTION_EXPONENT`
+        Power-ellipse exponent of the sections, in [2, :data:`weave.section.MAX_SECTION_EXPONENT`]
+        (2 = ellipse; larger = squarer shoulders, whose openness falls sooner with incidence).
+    seed : int, default 0
+        Seed of the unevenness.
+    crimp, flatten : bool, default True
+        ``False, False`` gives straight round cylinders, warp above weft.
+    max_triangles : int or None
+        Most triangles the tile may have (a memory budget): the count is predicted before
+        meshing (:func:`weave.mesh.predict_triangles`); over it, a default tolerance is
+        coarsened (up to :data:`MAX_TOLERANCE_FRACTION` of the thinnest yarn, with a warning)
+        and a given one refused.
+    max_crossings : int or None
+        Most crossings (ends × picks of the repeat) the tile may have: what building a tile
+        costs before its meshes grows with them.
+    limit_note : str
+        Appended to the message of a refusal by either limit (what raises it).
+
+    Examples
+    --------
+    >>> TileOptions(fill=(0.8, 0.7)).fill
+    (0.8, 0.7)
+    >>> TileOptions(fill=1.2)
+    Traceback (most recent call last):
+    ...
+    weave.errors.InputError: fill must lie in (0, 1), got 1.2
+    """
+
+    tolerance_mm: float | None = None
+    warp_cv: float | tuple = 0.0
+    weft_cv: float | tuple = 0.0
+    correlation_length_mm: float | tuple = 1.0
+    fill: float | tuple = FILL
+    flattening: float | tuple = FLATTENING
+    section_exponent: float | tuple = SECTION_EXPONENT
+    seed: int = 0
+    crimp: bool = True
+    flatten: bool = True
+    max_triangles: int | None = None
+    max_crossings: int | None = None
+    limit_note: str = ""
+
+    def __post_init__(self):
+        for name in ("warp_cv", "weft_cv", "correlation_length_mm", "fill", "flattening", "section_exponent"):
+            value = getattr(self, name)
+            if np.ndim(value):  # hashable and comparable, the same numbers
+                object.__setattr__(self, name, tuple(float(v) for v in np.ravel(value)))
+        for name, label in (("warp_cv", "warp CV"), ("weft_cv", "weft CV")):
+            a = np.asarray(getattr(self, name), dtype=float)
+            if not (np.isfinite(a).all() and (a >= 0).all() and (a < 1).all()):
+                raise InputError(f"{label} must lie in [0, 1), got {np.unique(a)[:3]}")
+        fill = self.pair("fill")
+        if not (np.isfinite(fill).all() and 0 < min(fill) and max(fill) < 1):
+            raise InputError(f"fill must lie in (0, 1), got {self.fill}")
+        flat = self.pair("flattening")
+        if not (np.isfinite(flat).all() and min(flat) >= 1):
+            raise InputError(f"flattening must be a width-to-height ratio >= 1, got {self.flattening}")
+        power = self.pair("section_exponent")
+        if not (np.isfinite(power).all() and 2 <= min(power) and max(power) <= MAX_SECTION_EXPONENT):
+            raise InputError(f"section exponent must lie in [2, {MAX_SECTION_EXPONENT:g}] (2 = ellipse), "
+                             f"got {self.section_exponent}")
+        ell = self.pair("correlation_length_mm")
+        if not (np.isfinite(ell).all() and min(ell) > 0):
+            raise InputError(f"correlation length must be positive, got {self.correlation_length_mm}")
+        if self.tolerance_mm is not None and not (np.isfinite(self.tolerance_mm) and self.tolerance_mm > 0):
+            raise InputError(f"tolerance must be a positive length in mm, got {self.tolerance_mm}")
+
+    def pair(self, name: str) -> np.ndarray:
+        """Field ``name`` (one of the per-system ones) as its (warp, weft) values, (2,) float."""
+        return np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (2,))
+
+
+def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm,
+               options: TileOptions | None = None) -> Tile:
     """The periodic yarn tile of one repeat (module docstring); see :func:`build_tile_report`.
 
     Examples
@@ -142,58 +252,20 @@ def build_tile(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness
     ([1.0, 1.0], 4)
     """
     return build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm,
-                             weft_spacing_mm, tolerance_mm=tolerance_mm, warp_cv=warp_cv, weft_cv=weft_cv,
-                             correlation_length_mm=correlation_length_mm, fill=fill, flattening=flattening,
-                             section_exponent=section_exponent, seed=seed, crimp=crimp,
-                             flatten=flatten, max_triangles=max_triangles, max_crossings=max_crossings,
-                             limit_note=limit_note)[0]
+                             weft_spacing_mm, options)[0]
 
 
-def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, *,
-                      tolerance_mm=None, warp_cv=0.0, weft_cv=0.0, correlation_length_mm=1.0, fill=FILL,
-                      flattening=FLATTENING, section_exponent=SECTION_EXPONENT, seed=0, crimp=True, flatten=True,
-                      max_triangles=None, max_crossings=None, limit_note: str = "") -> tuple[Tile, GeometryReport]:
+def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm,
+                      options: TileOptions | None = None) -> tuple[Tile, GeometryReport]:
     """Build the tile and say what it took.
 
     Parameters
     ----------
-    interlacement : (picks, ends) bool
-        One repeat; True where the warp end lies on the face (+z).
-    warp_thickness_mm, warp_spacing_mm : (ends,) float, mm
-        Diameter and centre-to-centre spacing of each end.
-    weft_thickness_mm, weft_spacing_mm : (picks,) float, mm
-        The same for each pick.
-    tolerance_mm : float, optional
-        Bound on the distance between mesh and ideal surface; default 2 % of the
-        thinnest yarn.
-    warp_cv, weft_cv : float or array, default 0
-        Coefficient of variation of the radius along each yarn (scalar or per thread).
-    correlation_length_mm : float or (2,) float, default 1.0
-        Correlation length of that variation; a pair gives (warp, weft).
-    fill : float or (2,) float, default :data:`weave.section.FILL`
-        Fraction of the room between neighbouring centres a flattened yarn may fill, in
-        (0, 1); a pair gives (warp, weft).
-    flattening : float or (2,) float, default :data:`weave.section.FLATTENING`
-        Width-to-height ratio of a flattened yarn's free span, >= 1 (1 = round: a spun yarn;
-        a flat filament or tape yarn is several times wider than high); a pair gives (warp, weft).
-    section_exponent : float or (2,) float, default :data:`weave.section.SECTION_EXPONENT`
-        Power-ellipse exponent of the sections, in [2, :data:`weave.section.MAX_SECTION_EXPONENT`]
-        (2 = ellipse; larger = squarer shoulders, whose openness falls sooner with incidence);
-        a pair gives (warp, weft).
-    seed : int, default 0
-        Seed of the unevenness.
-    crimp, flatten : bool, default True
-        ``False, False`` gives straight round cylinders, warp above weft.
-    max_triangles : int, optional
-        Most triangles the tile may have (a memory budget): the count is predicted before
-        meshing (:func:`weave.mesh.predict_triangles`); over it, a default tolerance is
-        coarsened (up to :data:`MAX_TOLERANCE_FRACTION` of the thinnest yarn, with a warning)
-        and a given one refused.
-    max_crossings : int, optional
-        Most crossings (ends × picks of the repeat) the tile may have: what building a tile
-        costs before its meshes grows with them.
-    limit_note : str
-        Appended to the message of a refusal by either limit (what raises it).
+    interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm
+        The repeat: its weave, (picks, ends) bool, and every end's and pick's diameter and spacing, mm
+        (:class:`TileInputs`; ``build_tile_report(*repeat, options)``).
+    options : TileOptions, optional
+        Tolerance, unevenness, sections, crimp and the limits (default ``TileOptions()``).
 
     Returns
     -------
@@ -205,6 +277,7 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
         For inconsistent sizes, non-positive lengths, yarns that cannot be kept apart, or a
         tile over ``max_crossings`` or ``max_triangles``.
     """
+    o = options or TileOptions()
     clock = time.perf_counter()
     report = GeometryReport()
     inter = np.asarray(interlacement)
@@ -212,33 +285,22 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
         raise InputError(f"interlacement must be a non-empty (picks, ends) array, got shape {inter.shape}")
     inter = inter.astype(bool)
     picks, ends = inter.shape
-    if max_crossings is not None and ends * picks > max_crossings:
+    if o.max_crossings is not None and ends * picks > o.max_crossings:
         raise InputError(f"the repeat of {ends} × {picks} threads has {ends * picks:,} crossings: building its "
-                         f"tile would take more memory than the budget allows, which fits {int(max_crossings):,}"
-                         f"{limit_note}", section="geometry")
+                         f"tile would take more memory than the budget allows, which fits {int(o.max_crossings):,}"
+                         f"{o.limit_note}", section="geometry")
     warp_d = _lengths(warp_thickness_mm, ends, "warp thickness")
     warp_s = _lengths(warp_spacing_mm, ends, "warp spacing")
     weft_d = _lengths(weft_thickness_mm, picks, "weft thickness")
     weft_s = _lengths(weft_spacing_mm, picks, "weft spacing")
-    cv_w = _fractions(warp_cv, ends, "warp CV")
-    cv_f = _fractions(weft_cv, picks, "weft CV")
-    ell_w, ell_f = np.broadcast_to(np.asarray(correlation_length_mm, dtype=float), (2,))
-    fill_w, fill_f = np.broadcast_to(np.asarray(fill, dtype=float), (2,))
-    if not (np.isfinite([fill_w, fill_f]).all() and 0 < min(fill_w, fill_f) and max(fill_w, fill_f) < 1):
-        raise InputError(f"fill must lie in (0, 1), got {fill}")
-    flat_w, flat_f = np.broadcast_to(np.asarray(flattening, dtype=float), (2,))
-    if not (np.isfinite([flat_w, flat_f]).all() and min(flat_w, flat_f) >= 1):
-        raise InputError(f"flattening must be a width-to-height ratio >= 1, got {flattening}")
-    power_w, power_f = np.broadcast_to(np.asarray(section_exponent, dtype=float), (2,))
-    if not (np.isfinite([power_w, power_f]).all() and 2 <= min(power_w, power_f)
-            and max(power_w, power_f) <= MAX_SECTION_EXPONENT):
-        raise InputError(f"section exponent must lie in [2, {MAX_SECTION_EXPONENT:g}] (2 = ellipse), "
-                         f"got {section_exponent}")
-    if not (np.isfinite([ell_w, ell_f]).all() and min(ell_w, ell_f) > 0):
-        raise InputError(f"correlation length must be positive, got {correlation_length_mm}")
-    tol = DEFAULT_TOLERANCE_FRACTION * min(warp_d.min(), weft_d.min()) if tolerance_mm is None else float(tolerance_mm)
-    if not (np.isfinite(tol) and tol > 0):
-        raise InputError(f"tolerance must be a positive length in mm, got {tolerance_mm}")
+    cv_w, cv_f = _per_thread(o.warp_cv, ends), _per_thread(o.weft_cv, picks)
+    ell_w, ell_f = o.pair("correlation_length_mm")
+    fill_w, fill_f = o.pair("fill")
+    flat_w, flat_f = o.pair("flattening")
+    power_w, power_f = o.pair("section_exponent")
+    thinnest = min(warp_d.min(), weft_d.min())
+    tol = DEFAULT_TOLERANCE_FRACTION * thinnest if o.tolerance_mm is None else float(o.tolerance_mm)
+    seed, crimp, flatten = o.seed, o.crimp, o.flatten
 
     warp = _system("warp", warp_d, warp_s, cv_w, ell_w, weft_s, seed, flatten, fill_w, flat_w, power_w)
     weft = _system("weft", weft_d, weft_s, cv_f, ell_f, warp_s, seed, flatten, fill_f, flat_f, power_f)
@@ -248,14 +310,13 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
 
     hw, hf = warp.max_half_height().max(), weft.max_half_height().max()
     alpha = hf / (hw + hf)
-    thinnest = min(warp_d.min(), weft_d.min())
     clearance = CLEARANCE_FRACTION * thinnest
     separation = CrossingSamples(warp, weft, inflate_mm=clearance).separation(alpha)
     warp.amplitude, weft.amplitude = alpha * separation, (1.0 - alpha) * separation
-    if max_triangles is not None:
-        tol = _fit_triangle_budget(warp, weft, tol, int(max_triangles),
-                                   MAX_TOLERANCE_FRACTION * thinnest if tolerance_mm is None else tol,
-                                   limit_note, report)
+    if o.max_triangles is not None:
+        tol = _fit_triangle_budget(warp, weft, tol, int(o.max_triangles),
+                                   MAX_TOLERANCE_FRACTION * thinnest if o.tolerance_mm is None else tol,
+                                   o.limit_note, report)
     report.seconds["sections and crimp"] = time.perf_counter() - clock
 
     key = digest(inter, warp_d, warp_s, weft_d, weft_s, cv_w, cv_f,
@@ -323,40 +384,46 @@ def _fit_triangle_budget(warp, weft, tol, max_triangles, coarsest, note, report)
     return tol
 
 
-def draft_tile_arguments(draft, *, tolerance_mm=None, **overrides) -> dict:
-    """Keyword arguments of :func:`build_tile` for the minimal repeat of ``draft``.
+def draft_tile_inputs(draft, **overrides) -> tuple[TileInputs, TileOptions]:
+    """The repeat and the options of :func:`build_tile` for the minimal repeat of ``draft``.
 
     The repeat is :func:`weave.analysis.minimal_repeat`; unevenness (CV and correlation
-    length per system, seed) comes from the draft's ``[PRIVATE WEAVE-SIM]`` section
-    (:func:`weave.private_settings.settings`). ``overrides`` (any keyword of :func:`build_tile`
-    other than the arrays) win over both.
+    length per system, seed), fill, flattening and section exponent come from the draft's
+    ``[PRIVATE WEAVE-SIM]`` section (:func:`weave.private_settings.settings`). ``overrides``
+    (any field of :class:`TileOptions`) win over both.
+
+    Examples
+    --------
+    >>> from weave.wif import read_wif                          # doctest: +SKIP
+    >>> repeat, options = draft_tile_inputs(read_wif("wif_samples/plain.wif"), crimp=False)  # doctest: +SKIP
+    >>> tile = build_tile(*repeat, options)                      # doctest: +SKIP
     """
     from weave.analysis import minimal_repeat
     from weave.private_settings import settings
 
-    unknown = set(overrides) - set(_OVERRIDABLE)
+    unknown = set(overrides) - {f.name for f in dataclasses.fields(TileOptions)}
     if unknown:
-        raise TypeError(f"unknown override(s) {sorted(unknown)}; allowed: {', '.join(_OVERRIDABLE)}")
+        raise TypeError(f"unknown override(s) {sorted(unknown)}; allowed: the fields of TileOptions")
     weave = draft.interlacement()
     ends, picks = minimal_repeat(draft, weave)
     private = settings(draft)
-    args = dict(
-        interlacement=weave[:picks, :ends],
-        warp_thickness_mm=draft.warp_thickness_mm[:ends], warp_spacing_mm=draft.warp_spacing_mm[:ends],
-        weft_thickness_mm=draft.weft_thickness_mm[:picks], weft_spacing_mm=draft.weft_spacing_mm[:picks],
-        tolerance_mm=tolerance_mm, warp_cv=private.warp.thickness_cv, weft_cv=private.weft.thickness_cv,
+    repeat = TileInputs(interlacement=weave[:picks, :ends],
+                        warp_thickness_mm=draft.warp_thickness_mm[:ends], warp_spacing_mm=draft.warp_spacing_mm[:ends],
+                        weft_thickness_mm=draft.weft_thickness_mm[:picks],
+                        weft_spacing_mm=draft.weft_spacing_mm[:picks])
+    fields = dict(
+        warp_cv=private.warp.thickness_cv, weft_cv=private.weft.thickness_cv,
         correlation_length_mm=(private.warp.correlation_length_mm, private.weft.correlation_length_mm),
         fill=(private.warp.fill, private.weft.fill), flattening=(private.warp.flattening, private.weft.flattening),
-        section_exponent=(private.warp.section_exponent, private.weft.section_exponent),
-        seed=private.seed, crimp=True, flatten=True,
+        section_exponent=(private.warp.section_exponent, private.weft.section_exponent), seed=private.seed,
     )
-    args.update(overrides)
-    return args
+    return repeat, TileOptions(**{**fields, **overrides})
 
 
-def tile_from_draft(draft, *, tolerance_mm=None, **overrides) -> Tile:
-    """The tile of the minimal repeat of ``draft`` (see :func:`draft_tile_arguments`)."""
-    return build_tile(**draft_tile_arguments(draft, tolerance_mm=tolerance_mm, **overrides))
+def tile_from_draft(draft, **overrides) -> Tile:
+    """The tile of the minimal repeat of ``draft`` (see :func:`draft_tile_inputs`)."""
+    repeat, options = draft_tile_inputs(draft, **overrides)
+    return build_tile(*repeat, options)
 
 
 def _mesh_yarns(systems, tol: float, report: GeometryReport) -> list:
@@ -387,12 +454,9 @@ def _lengths(values, n: int, name: str) -> np.ndarray:
     return a
 
 
-def _fractions(values, n: int, name: str) -> np.ndarray:
-    """Validated (n,) array of coefficients of variation in [0, 1)."""
-    a = np.broadcast_to(np.asarray(values, dtype=float), (n,))
-    if not (np.isfinite(a).all() and (a >= 0).all() and (a < 1).all()):
-        raise InputError(f"{name} must lie in [0, 1), got {np.unique(a)[:3]}")
-    return np.array(a)
+def _per_thread(values, n: int) -> np.ndarray:
+    """(n,) array of one value per thread (a single value for all; checked by :class:`TileOptions`)."""
+    return np.array(np.broadcast_to(np.asarray(values, dtype=float), (n,)))
 
 
 def _system(name, thickness, spacing, cv, ell, crossing_spacing, seed, flatten, fill, flattening,

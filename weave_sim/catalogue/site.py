@@ -26,8 +26,8 @@ from importlib import resources
 from pathlib import Path
 
 from weave_sim.catalogue.stages import STAGES
-from weave_sim.catalogue.store import SUMMARY, link_or_copy, weave_sim_version
-from weave.atomic import write_text
+from weave_sim.catalogue.store import SUMMARY, weave_sim_version
+from weave.atomic import link_or_copy, write_text
 
 #: Files of each stage, in the order the fabric page lists them for download.
 DOWNLOADS = ("params.json", "params.md", "klems.xml", "bsdf.xml", "sweep.csv", "sweep.json", "sweep.exr",

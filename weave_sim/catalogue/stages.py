@@ -2,7 +2,9 @@
 
 A stage reads the draft (and the folders of the stages it depends on) and writes its files
 into an empty folder; it returns a small JSON-able summary that the index page shows. The
-stages are the library calls ``weave-sim run`` and ``render`` make:
+stages are those of ``weave-sim run`` (:mod:`weave_sim.pipeline.stages`, with the catalogue's
+:meth:`Settings.pipeline`: files that name each other by name, one fit process per worker)
+and the render stage (:func:`weave_sim.render.stage.render_stage`):
 
 =========  ==========  ===========================================================================
 stage      needs       writes
@@ -23,11 +25,11 @@ one process), so a stage run twice, on any worker, writes the same bytes.
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from weave_sim.catalogue.store import link_or_copy
+from weave_sim.pipeline import (PipelineSettings, drawdown_stage, export_stage, fit_stage, geometry_stage, info_stage,
+                                klems_stage, simulate_stage)
 
 #: Stage name -> the stages it needs (in the order they run within a fabric).
 NEEDS = {"draft": (), "tile": ("draft",), "sweep": ("draft",), "fit": ("sweep",), "klems": ("fit",),
@@ -74,16 +76,25 @@ class Settings:
 
     def check(self) -> None:
         """InputError for settings out of range (before any work: a render's would fail on a worker late)."""
-        from fit.models import MODEL_NAMES
-        from weave_sim.render.render_scene import check_render_options
-        from weave.errors import InputError
+        self.pipeline()
+        self.render_options()
 
-        if not 0 < self.rel_error < 1:
-            raise InputError(f"--rel-error must lie in (0, 1), not {self.rel_error}", section="--rel-error")
-        if self.model != "auto" and self.model not in MODEL_NAMES:
-            raise InputError(f"unknown model {self.model!r}; choose auto or one of {', '.join(MODEL_NAMES)}",
-                             section="--model")
-        check_render_options(self.resolution, self.spp, self.frames, self.fps)
+    def pipeline(self) -> PipelineSettings:
+        """The settings of the pipeline's stages: ``weave-sim run``'s but for a catalogue's files (each stage
+        in a folder of its own that names the others' files by name, the Mitsuba fragment beside the
+        Klems file, no tile mesh, a 100 dpi drawdown, figures titled by the draft's name) and one fit
+        process (a stage runs in one Dask worker)."""
+        return PipelineSettings(rel_error=self.rel_error, seed=self.seed, preset=self.preset, model=self.model,
+                                variant=self.variant, workers=1, drawdown_dpi=100, tile_mesh=False,
+                                sweep_title="{fabric}", fit_title="{fabric}: {model}, log10 RMS {log10_rms:.3f}",
+                                portable=True, mitsuba=True)
+
+    def render_options(self):
+        """The :class:`weave_sim.render.render_scene.RenderOptions` of the curtain renders."""
+        from weave_sim.render.render_scene import RenderOptions
+
+        return RenderOptions(resolution=self.resolution, spp=self.spp, frames=self.frames, fps=self.fps,
+                             variant=self.render_variant, seed=self.seed)
 
     def relevant(self, stage: str) -> dict:
         """The settings that shape ``stage``'s output (what its content address hashes)."""
@@ -103,95 +114,35 @@ def run_stage(stage: str, fabric: Path, folder: Path, inputs: dict, settings: Se
 
 
 def _draft(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    from weave.defaults import info_document
-    from weave.drawdown_plot import render_drawdown
-    from weave.wif import read_wif
-
-    draft = read_wif(fabric)
-    doc = info_document(draft)
-    (folder / "info.json").write_text(json.dumps(doc, indent=1) + "\n")
-    render_drawdown(draft, folder / "drawdown.png", dpi=100)
-    return {"title": doc.get("title") or fabric.stem, "weave": doc.get("weave", ""),
-            "cover": doc["cover"]["total"], "openness": doc.get("openness"),
-            "repeat": doc.get("repeat"), "ends": doc.get("ends"), "picks": doc.get("picks"),
-            "threads_per_cm": doc.get("threads_per_cm"),
-            "colors": [c["rgb"] for side in ("warp", "weft") for c in doc["colors"][side]][:6]}
+    pipeline = settings.pipeline()
+    summary = info_stage(fabric, folder, pipeline).summary
+    drawdown_stage(fabric, folder, pipeline)
+    return summary
 
 
 def _tile(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    from weave.geometry import build_tile_report, draft_tile_arguments
-    from weave.preview import render_tile
-    from weave.wif import read_wif
-
-    draft = read_wif(fabric)
-    tile, report = build_tile_report(**draft_tile_arguments(draft))
-    ends, picks = tile.interlacement.shape[1], tile.interlacement.shape[0]
-    render_tile(tile, folder / "tile.png", warp_colors=draft.warp_colors[:ends], weft_colors=draft.weft_colors[:picks])
-    return {"triangles": int(tile.triangle_count), "period_mm": [float(v) for v in tile.period],
-            "thickness_mm": float(tile.z_range[1] - tile.z_range[0]),
-            "tolerance_mm": float(report.tolerance_reached_mm)}
+    return geometry_stage(fabric, folder, settings.pipeline()).summary
 
 
 def _sweep(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    from sim import simulate_draft
-    from sim.sweep_plot import plot_sweep
-
-    result = simulate_draft(fabric, preset=settings.preset, rel_error=settings.rel_error, seed=settings.seed,
-                            variant=settings.variant)
-    result.write(folder / "sweep.csv")
-    plot_sweep(result.columns, folder / "sweep.png", title=fabric.name)
-    return {"median_rel_error": float(result.median_rel_error), "photons": int(result.photons),
-            "converged": bool(result.converged)}
+    return simulate_stage(fabric, folder, settings.pipeline()).summary
 
 
 def _fit(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    import numpy as np
-
-    import fit
-    from fit.export import export_text, load_records
-    from fit.plot_fit import plot_fit
-    from fit.sources import load_sweep
-
-    sweep = inputs["sweep"] / "sweep.csv"
-    result = fit.fit_sweep(sweep, model=settings.model, workers=1)  # one process: the same bytes on any worker
-    params = folder / "params.json"
-    # The PARAMS.json names its sweep as "sweep.csv", beside it (with its sidecar): the same bytes
-    # in every site, and a download that keeps working where it is saved.
-    result.write(params, source_file="sweep.csv")
-    for name in ("sweep.csv", "sweep.json"):
-        link_or_copy(inputs["sweep"] / name, folder / name)
-    data = load_sweep(sweep, side="T")
-    plot_fit(data, result.predict(data), folder / "fit.png", title=f"{fabric.name}: {result.name}, log10 RMS {result.metrics['log10_rms']:.3f}")
-    (folder / "params.md").write_text(export_text(load_records([params]), "md"))
-    return {"model": result.name, "why": result.selection.get("reason", ""), "log10_rms": float(result.metrics["log10_rms"]),
-            "t_scattered_normal": float(np.clip(result.hemispherical(np.array([[0.0, 0.0, 1.0]]))[0], 0, 1))}
+    pipeline = settings.pipeline()
+    summary = fit_stage(fabric, folder, pipeline, sweep=inputs["sweep"]).summary
+    export_stage(fabric, folder, pipeline, fit=folder)  # params.md beside its PARAMS.json
+    return summary
 
 
 def _klems(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    from fit.export import export_klems, klems_source, load_records, mitsuba_snippet
-    from weave_sim.twin.klems_fabric import fabric_for_export
-
-    params = inputs["fit"] / "params.json"
-    records = load_records([params])
-    facts = fabric_for_export(*klems_source(records), wif=fabric, variant=settings.variant)
-    # named as the download beside it, not by its place in this site's store
-    export_klems([dataclasses.replace(r, path="params.json") for r in records], folder / "klems.xml", facts=facts)
-    (folder / "bsdf.xml").write_text(mitsuba_snippet(records, base=inputs["fit"]))
-    return {"openness": float(facts.openness) if facts.openness is not None else None}
+    return klems_stage(fabric, folder, settings.pipeline(), fit=inputs["fit"]).summary
 
 
 def _render(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
-    from weave_sim.render.model_terms import is_colour_fit
-    from weave_sim.render.render_scene import render_fabric
-    from weave_sim.twin.klems_fabric import ballistic_table
+    from weave_sim.render.stage import render_stage
 
-    params = inputs["fit"] / "params.json"
-    ballistic = ballistic_table(params, variant=settings.render_variant, wif=fabric)
-    colour = is_colour_fit(params)  # a colour sweep's fit: the drawdown as texture
-    result = render_fabric(folder / "curtain.png", params, None, ballistic, resolution=settings.resolution,
-                           spp=settings.spp, frames=settings.frames, fps=settings.fps,
-                           variant=settings.render_variant, seed=settings.seed, fabric=fabric if colour else None)
-    return {"files": sorted(Path(f).name for f in result.files)}
+    return render_stage(fabric, folder, settings.render_options(), fit=inputs["fit"]).summary
 
 
 _STAGE_FUNCTIONS = {"draft": _draft, "tile": _tile, "sweep": _sweep, "fit": _fit, "klems": _klems,

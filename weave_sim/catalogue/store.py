@@ -50,16 +50,6 @@ def stage_address(stage: str, draft_sha256: str, settings: dict, needs: dict) ->
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()
 
 
-def link_or_copy(source, target) -> None:
-    """Hard-link ``source`` as ``target`` (the store's files are never changed), else copy it."""
-    try:
-        os.link(source, target)
-    except FileExistsError:
-        raise
-    except OSError:
-        shutil.copyfile(source, target)
-
-
 class Store:
     """Finished stages under ``root`` (``SITE/.store``)."""
 

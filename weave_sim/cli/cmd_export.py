@@ -67,15 +67,7 @@ def run(args) -> int:
         facts = fabric_for_export(*klems_source(records), wif=args.fabric)
         bsdf, facts = export_klems(records, args.output, reflection_back=back, solar=solar, facts=facts,
                                    name=args.name, manufacturer=args.manufacturer)
-        for warning in facts.warnings:
-            print(f"weave-sim: warning: {warning}", file=sys.stderr)
-        if not any(side == "R" for side, _, _ in bsdf.blocks):
-            print("weave-sim: warning: no reflection fit given: the file holds transmission only "
-                  "(Radiance reads it; pywincalc, WINDOW and EnergyPlus need reflection too: fit --side R and "
-                  "pass it)", file=sys.stderr)
-        blocks = ", ".join(f"{s} {f}" for s, f, band in bsdf.blocks if band == "visible")
-        openness = f", openness {facts.openness:.4f}" if facts.openness is not None else ""
-        print(f"{len(bsdf.blocks)} Klems blocks (visible and solar: {blocks}{openness}) -> {args.output}")
+        report_klems(bsdf, facts, args.output)
         return 0
     text = export_text(records, args.format)
     if args.output:
@@ -84,3 +76,17 @@ def run(args) -> int:
     else:
         sys.stdout.write(text)
     return 0
+
+
+def report_klems(bsdf, facts, output) -> None:
+    """Print what a Klems file written to ``output`` holds (its blocks and openness) and, on stderr, what it
+    lacks (:attr:`fit.klems_fabric.ExportFabric.warnings`, a missing reflection fit)."""
+    for warning in facts.warnings:
+        print(f"weave-sim: warning: {warning}", file=sys.stderr)
+    if not any(side == "R" for side, _, _ in bsdf.blocks):
+        print("weave-sim: warning: no reflection fit given: the file holds transmission only "
+              "(Radiance reads it; pywincalc, WINDOW and EnergyPlus need reflection too: fit --side R and "
+              "pass it)", file=sys.stderr)
+    blocks = ", ".join(f"{s} {f}" for s, f, band in bsdf.blocks if band == "visible")
+    openness = f", openness {facts.openness:.4f}" if facts.openness is not None else ""
+    print(f"{len(bsdf.blocks)} Klems blocks (visible and solar: {blocks}{openness}) -> {output}")

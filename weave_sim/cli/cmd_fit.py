@@ -64,11 +64,18 @@ def run(args) -> int:
         data = load_sweep(args.sweep, side=args.side, incidence_max_deg=args.incidence_max)  # read again to draw
         plot_fit(data, result.predict(data), args.plot,
                  title=f"{Path(args.sweep).name}: {result.name}, log10 RMS {result.metrics['log10_rms']:.3f}")
+    print("\n".join(report_lines(result, args.output)))
+    return 0
+
+
+def report_lines(result, output) -> list:
+    """What ``fit`` prints of a fit written to ``output``: the model, its error and values, and the
+    parameters the data leave weakly determined."""
     m = result.metrics
-    print(f"{result.name}: log10 RMS {m['log10_rms']:.4f} over {m['points']} points, "
-          f"{', '.join(f'{k} = {v:.4g}' for k, v in result.values.items())} -> {args.output}")
+    lines = [f"{result.name}: log10 RMS {m['log10_rms']:.4f} over {m['points']} points, "
+             f"{', '.join(f'{k} = {v:.4g}' for k, v in result.values.items())} -> {output}"]
     poorly = result.identifiability.get("poorly_determined_parameters")
     if poorly:
-        print(f"  weakly determined (only in combination with other parameters): {', '.join(poorly)} "
-              f"(see identifiability in {args.output})")
-    return 0
+        lines.append(f"  weakly determined (only in combination with other parameters): {', '.join(poorly)} "
+                     f"(see identifiability in {output})")
+    return lines

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from weave.atomic import check_writable
 from weave.errors import InputError
-from weave.geometry import build_tile_report, draft_tile_arguments, save_ply
+from weave.geometry import build_tile_report, draft_tile_inputs, save_ply
 from weave.wif import read_wif
 
 
@@ -43,25 +43,32 @@ def run(args) -> int:
     check_writable(args.output, section="-o")
     if args.preview:
         check_writable(args.preview, section="--preview")
-    overrides = {"crimp": not args.no_crimp, "flatten": not args.no_flatten}
+    overrides = {"crimp": not args.no_crimp, "flatten": not args.no_flatten, "tolerance_mm": args.tolerance}
     for key in ("warp_cv", "weft_cv", "seed"):
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     draft = read_wif(args.wif)
-    kwargs = draft_tile_arguments(draft, tolerance_mm=args.tolerance, **overrides)
-    tile, report = build_tile_report(**kwargs)
+    repeat, options = draft_tile_inputs(draft, **overrides)
+    tile, report = build_tile_report(*repeat, options)
     save_ply(tile, args.output)
-    ends, picks = tile.interlacement.shape[1], tile.interlacement.shape[0]
-    print(f"tile: {ends} ends × {picks} picks, period {tile.period[0]:.4g} × {tile.period[1]:.4g} mm, "
-          f"thickness {tile.z_range[1] - tile.z_range[0]:.4g} mm (z {tile.z_range[0]:.4g} to {tile.z_range[1]:.4g})")
-    print(f"triangles: {tile.triangle_count} (warp {report.triangles['warp']}, weft {report.triangles['weft']}; "
-          f"{report.segments_around['warp']}/{report.segments_around['weft']} around each section)")
-    print(f"tolerance: {report.tolerance_reached_mm:.4g} mm reached (asked {report.tolerance_mm:.4g} mm); "
-          f"warp-weft separation {report.separation_mm:.4g} mm, no overlap")
+    print("\n".join(report_lines(tile, report)))
     print(f"wrote {args.output}")
     if args.preview:
         from weave.preview import render_tile
 
+        ends, picks = tile.interlacement.shape[1], tile.interlacement.shape[0]
         render_tile(tile, args.preview, warp_colors=draft.warp_colors[:ends], weft_colors=draft.weft_colors[:picks])
         print(f"wrote {args.preview}")
     return 0
+
+
+def report_lines(tile, report) -> list:
+    """What ``geometry`` prints of a tile: its size and thickness, triangles, the tolerance reached and the
+    warp-weft separation (:class:`weave.geometry.GeometryReport`)."""
+    ends, picks = tile.interlacement.shape[1], tile.interlacement.shape[0]
+    return [f"tile: {ends} ends × {picks} picks, period {tile.period[0]:.4g} × {tile.period[1]:.4g} mm, "
+            f"thickness {tile.z_range[1] - tile.z_range[0]:.4g} mm (z {tile.z_range[0]:.4g} to {tile.z_range[1]:.4g})",
+            f"triangles: {tile.triangle_count} (warp {report.triangles['warp']}, weft {report.triangles['weft']}; "
+            f"{report.segments_around['warp']}/{report.segments_around['weft']} around each section)",
+            f"tolerance: {report.tolerance_reached_mm:.4g} mm reached (asked {report.tolerance_mm:.4g} mm); "
+            f"warp-weft separation {report.separation_mm:.4g} mm, no overlap"]

@@ -99,7 +99,7 @@ def _fabric(option, transmission, needed: bool, what: str):
 
 def run(args) -> int:
     from weave_sim.render.model_terms import is_colour_fit
-    from weave_sim.render.render_scene import render_fabric
+    from weave_sim.render.render_scene import RenderOptions, render_fabric
     from weave_sim.render.scenes import Sun
 
     from weave_sim.cli.checks import parse_resolution
@@ -108,6 +108,9 @@ def run(args) -> int:
     sides = _sides(args.params)
     if args.scene == "swatch":
         return _swatch(args, sides, (width, height))
+    options = RenderOptions(resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
+                            frames=args.frames, fps=args.fps, variant=args.variant, seed=args.seed,
+                            progress=not args.no_progress)  # checked before the ballistic table's work
     ballistic = args.ballistic
     if ballistic is None and "T" in sides:
         from weave_sim.twin.klems_fabric import ballistic_table
@@ -118,11 +121,7 @@ def run(args) -> int:
         ballistic = ""
     fabric, _ = _fabric(args.fabric, sides.get("T"), needed=is_colour_fit(sides.get("T")),
                         what="drawdown pattern")
-    result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "",
-                           resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
-                           frames=args.frames,
-                           fps=args.fps, variant=args.variant, seed=args.seed, progress=not args.no_progress,
-                           fabric=fabric)
+    result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "", options, fabric=fabric)
     frames = result.seconds["frames"]
     per_frame = f", {sum(frames) / len(frames):.1f} s per frame" if len(frames) > 1 else ""
     print(f"rendered {width}x{height} at {args.spp} spp in {result.seconds['total']:.1f} s{per_frame} -> "

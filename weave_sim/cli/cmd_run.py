@@ -1,17 +1,18 @@
 """``weave-sim run``: the whole pipeline on one draft, with sensible defaults.
 
-Stages, each the same code as its own subcommand (so they cannot drift apart):
+The stages of :func:`weave_sim.pipeline.run_pipeline`, in order (each prints the subcommand that
+does the same on its own):
 
-1. ``info --json``         -> ``DIR/info.json`` (its optics and defaults printed: what the draft
+1. ``info``      -> ``DIR/info.json`` (its optics and defaults printed: what the draft
    left unsaid and weave-sim assumed, :mod:`weave.defaults`; the simulate stage warns where
    such a default drives the answer)
-2. ``drawdown``            -> ``DIR/drawdown.png``
-3. ``geometry``            -> ``DIR/tile.ply`` and ``DIR/tile.png``
-4. ``simulate``            -> ``DIR/sweep.csv`` (+ ``.json``, ``.exr``) and ``DIR/sweep.png``
-5. ``fit --model auto``    -> ``DIR/params.json`` and ``DIR/fit.png`` (transmission); with ``--side R``
+2. ``drawdown``  -> ``DIR/drawdown.png``
+3. ``geometry``  -> ``DIR/tile.ply`` and ``DIR/tile.png``
+4. ``simulate``  -> ``DIR/sweep.csv`` (+ ``.json``, ``.exr``) and ``DIR/sweep.png``
+5. ``fit``       -> ``DIR/params.json`` and ``DIR/fit.png`` (transmission, ``--model auto``); with ``--side R``
    or ``both`` also ``DIR/params.R.json`` and ``DIR/fit.R.png`` (reflection)
-6. ``export --format md``  -> ``DIR/params.md``
-7. ``export --format klems`` -> ``DIR/klems.xml``: the LBNL BSDF file for WINDOW/pywincalc, Radiance
+6. ``export``    -> ``DIR/params.md``
+7. ``klems``     -> ``DIR/klems.xml``: the LBNL BSDF file for WINDOW/pywincalc, Radiance
    and EnergyPlus (with ``--side both`` all four blocks; with ``T`` transmission only; none for ``R``)
 
 The stages run in one process and build the draft's tile and tracer scene once
@@ -24,15 +25,7 @@ output folder is made.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
-import json
-import time
 from pathlib import Path
-
-from weave.atomic import check_writable, write_text
-from weave.errors import InputError
-from weave.last_build import reusing
 
 EPILOG = """examples:
   weave-sim run wif_samples/plain.wif -o out/plain
@@ -59,83 +52,87 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def stage_arguments(fabric: Path, out: Path, args) -> list:
-    """The subcommand lines of the pipeline, in order: list of (name, argv)."""
-    side = getattr(args, "side", "T")
-    simulate = ["simulate", str(fabric), "-o", str(out / "sweep.csv"), "--rel-error", str(args.rel_error),
-                "--seed", str(args.seed), "--plot", str(out / "sweep.png"), "--side", side]
-    if args.variant:
-        simulate += ["--variant", args.variant]
-    if args.no_progress:
-        simulate.append("--no-progress")
-    fits, params = [], []
-    from fit.selection import MACHINE_WORKERS
-
-    workers = ["--workers", str(MACHINE_WORKERS)]
-    if side in ("T", "both"):
-        fits.append(("fit", ["fit", str(out / "sweep.csv"), "-o", str(out / "params.json"), "--model", args.model,
-                             "--plot", str(out / "fit.png"), *workers]))
-        params.append(str(out / "params.json"))
-    if side in ("R", "both"):
-        model = args.model if args.model in ("auto", "reflect-lobe") else "auto"  # a T model cannot fit R
-        fits.append(("fit R", ["fit", str(out / "sweep.csv"), "-o", str(out / "params.R.json"), "--side", "R",
-                               "--model", model, "--plot", str(out / "fit.R.png"), *workers]))
-        params.append(str(out / "params.R.json"))
-    stages = [
-        ("drawdown", ["drawdown", str(fabric), "-o", str(out / "drawdown.png")]),
-        ("geometry", ["geometry", str(fabric), "-o", str(out / "tile.ply"), "--preview", str(out / "tile.png")]),
-        ("simulate", simulate),
-        *fits,
-        ("export", ["export", *params, "--format", "md", "-o", str(out / "params.md")]),
-    ]
-    if side in ("T", "both"):  # a Klems file needs the transmission fit
-        stages.append(("klems", ["export", *params, "--format", "klems", "-o", str(out / "klems.xml"),
-                                 "--fabric", str(fabric)]))
-    return stages
-
-
 def run(args) -> int:
-    from weave_sim.cli.cmd_info import optics_lines
-    from weave_sim.cli.main import build_parser
+    from weave_sim.pipeline import PipelineSettings, StageInterrupted, run_pipeline
 
+    settings = PipelineSettings(rel_error=args.rel_error, seed=args.seed, side=args.side, model=args.model,
+                                variant=args.variant, progress=not args.no_progress)
     fabric = Path(args.fabric)
-    if not fabric.is_file():
-        raise InputError("no such WIF file", file=str(fabric))
-    if not 0 < args.rel_error < 1:
-        raise InputError(f"--rel-error must lie in (0, 1), not {args.rel_error}", section="--rel-error")
     out = Path(args.output) if args.output else Path("out") / fabric.stem
-    check_writable(out, folder=True, section="-o")
-
-    parser = build_parser()
-    info = parser.parse_args(["info", str(fabric), "--json"])
-    buffer = io.StringIO()
-    with contextlib.redirect_stdout(buffer):
-        status = info.func(info)  # reads the draft: a malformed one stops here, before the folder exists
-    if status:
-        return status
-    doc = json.loads(buffer.getvalue())
-    problem = doc["defaults"].get("settings_error")  # info only notes it; every later stage would stop on it
-    if problem:
-        raise InputError(problem)  # so it stops here too, before the folder exists
-    out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "info.json", buffer.getvalue())
-    stages = stage_arguments(fabric, out, args)
-    total = len(stages) + 1
-    print(f"[1/{total}] info      -> {out / 'info.json'}")
-    for line in optics_lines(doc):  # what the file left unsaid and was assumed
-        print(f"        {line}")
-
-    with reusing():  # the tile and scene built once, shared by geometry, simulate and the Klems export
-        for number, (name, argv) in enumerate(stages, start=2):
-            t0 = time.perf_counter()
-            print(f"[{number}/{total}] {name:<9} weave-sim {' '.join(argv)}", flush=True)
-            stage = parser.parse_args(argv)
-            status = stage.func(stage)
-            if status:
-                return status
-            print(f"          ({time.perf_counter() - t0:.1f} s)", flush=True)
-    klems = ("; klems.xml: the BSDF for WINDOW/pywincalc, Radiance, EnergyPlus"
-             if any(name == "klems" for name, _ in stages) else "")
+    lines = _Lines(fabric, out, settings)
+    try:
+        done = run_pipeline(fabric, out, settings=settings, before=lines.before, after=lines.after)
+    except StageInterrupted as exc:  # the sweep so far is written: say so, exit 1
+        return _sweep_report(exc.result, fabric)
+    klems = "; klems.xml: the BSDF for WINDOW/pywincalc, Radiance, EnergyPlus" if "klems" in done.stages else ""
     print(f"run: all outputs in {out}/ (sweep.png: the sweep; fit.png: the fitted model; params.md: the table"
           f"{klems})")
     return 0
+
+
+class _Lines:
+    """What ``run`` prints as the stages of :func:`weave_sim.pipeline.run_pipeline` start and end: a header
+    with the subcommand that does the same, the subcommand's own lines, the stage's time."""
+
+    def __init__(self, fabric: Path, out: Path, settings):
+        self.fabric, self.out, self.settings = fabric, out, settings
+        self.total = 0
+
+    def before(self, stage, number: int, total: int) -> None:
+        self.total = total
+        if stage.name != "info":  # its line follows its document
+            print(f"[{number}/{total}] {stage.name:<9} weave-sim {self.command(stage.name)}", flush=True)
+
+    def after(self, stage, result, seconds: float) -> None:
+        from weave_sim.cli import cmd_export, cmd_fit, cmd_geometry
+        from weave_sim.cli.cmd_info import optics_lines
+
+        if stage.name == "info":
+            print(f"[1/{self.total}] info      -> {result.files['json']}")
+            for line in optics_lines(result.value):  # what the file left unsaid and was assumed
+                print(f"        {line}")
+            return
+        if stage.name == "geometry":
+            print("\n".join(cmd_geometry.report_lines(*result.value)))
+        elif stage.name == "simulate":
+            _sweep_report(result, self.fabric)
+        elif stage.name.startswith("fit"):
+            print("\n".join(cmd_fit.report_lines(result.value, result.files["params"])))
+        elif stage.name == "export":
+            print(f"{len(result.value)} rows (md) -> {result.files['md']}")
+        elif stage.name == "klems":
+            cmd_export.report_klems(*result.value, result.files["xml"])
+        if stage.name in ("drawdown", "geometry"):
+            print("\n".join(f"wrote {path}" for path in result.files.values()))
+        print(f"          ({seconds:.1f} s)", flush=True)
+
+    def command(self, name: str) -> str:
+        """The subcommand line that does what stage ``name`` does (shown, so that a stage can be rerun alone)."""
+        from weave_sim.pipeline import params_name
+
+        s, fabric, out = self.settings, self.fabric, self.out
+        params = " ".join(str(out / params_name(side)) for side in s.fit_sides)
+        if name == "drawdown":
+            return f"drawdown {fabric} -o {out / 'drawdown.png'}"
+        if name == "geometry":
+            return f"geometry {fabric} -o {out / 'tile.ply'} --preview {out / 'tile.png'}"
+        if name == "simulate":
+            return (f"simulate {fabric} -o {out / 'sweep.csv'} --rel-error {s.rel_error} --seed {s.seed} "
+                    f"--plot {out / 'sweep.png'} --side {s.side}" + (f" --variant {s.variant}" if s.variant else "")
+                    + ("" if s.progress else " --no-progress"))
+        if name.startswith("fit"):
+            side = "R" if name == "fit R" else "T"
+            png = out / ("fit.png" if side == "T" else "fit.R.png")
+            return (f"fit {out / 'sweep.csv'} -o {out / params_name(side)}" + (" --side R" if side == "R" else "")
+                    + f" --model {s.model_for(side)} --plot {png} --workers {s.fit_workers}")
+        if name == "export":
+            return f"export {params} --format md -o {out / 'params.md'}"
+        return f"export {params} --format klems -o {out / 'klems.xml'} --fabric {fabric}"
+
+
+def _sweep_report(result, fabric: Path) -> int:
+    """The simulate stage's lines (``weave-sim simulate``'s); 1 after Ctrl-C, else 0."""
+    from weave_sim.cli.cmd_simulate import report
+
+    sweep = result.value
+    return report(sweep, result.files, result.seconds["writing"], fabric.name, sweep.meta["budget"]["max_seconds"])

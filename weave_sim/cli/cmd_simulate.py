@@ -88,7 +88,13 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     result, paths, seconds_writing = execute(args)
-    print(summary(result, paths, seconds_writing, Path(args.fabric).name))
+    return report(result, paths, seconds_writing, Path(args.fabric).name, args.max_seconds)
+
+
+def report(result, paths, seconds_writing: float, fabric: str, max_seconds: float) -> int:
+    """Print the :func:`summary` of a written sweep and, for an incomplete one, why (a line on stderr
+    after Ctrl-C, a warning after the time limit); the exit status (1 after Ctrl-C, else 0)."""
+    print(summary(result, paths, seconds_writing, fabric))
     if result.stopped == "interrupted":
         print(f"weave-sim: interrupted: {paths['csv']} holds the {result.batches} batches traced so far "
               f"(incomplete, median rel. error {result.median_rel_error:.4f}); rerun with --resume to continue",
@@ -96,7 +102,7 @@ def run(args) -> int:
         return 1
     if not result.converged:
         goal = "the target" if result.meta["budget"]["rel_error"] is not None else "its photon budget"
-        warnings.warn(f"--max-seconds {args.max_seconds:g} reached before {goal}: {paths['csv']} is incomplete "
+        warnings.warn(f"--max-seconds {max_seconds:g} reached before {goal}: {paths['csv']} is incomplete "
                       f"(median rel. error {result.median_rel_error:.4f} after {result.batches} batches); "
                       "rerun with --resume to continue")
     return 0
@@ -116,7 +122,7 @@ def execute(args):
     """
     from sim import simulate_draft
     from sim.instrument import Exposure, Instrument
-    from sim.sweep import SweepInterrupted
+    from sim.sweep import SweepInterrupted, SweepOptions
 
     # ---- every check before any work (simulate_draft checks the rest before tracing)
     output = Path(args.output)
@@ -132,14 +138,13 @@ def execute(args):
     optics = {system: {f: v[i] for f, v in per_system.items() if v} for i, system in enumerate(("warp", "weft"))}
 
     max_seconds = None if args.max_seconds == float("inf") else args.max_seconds
+    options = SweepOptions(side=args.side, photons=args.photons, rel_error=args.rel_error, seed=args.seed,
+                           batch_photons=args.batch_photons, instrument=instrument, max_seconds=max_seconds,
+                           progress=not args.no_progress, lights=args.lights)
     try:
-        result = simulate_draft(args.fabric, preset=args.preset, side=args.side, rel_error=args.rel_error,
-                                photons=args.photons, seed=args.seed, optics=optics, variant=args.variant,
-                                progress=not args.no_progress, batch_photons=args.batch_photons,
-                                max_seconds=max_seconds, instrument=instrument,
-                                resume_from=output if args.resume else None,
-                                max_memory_gb=args.max_memory_gb, tolerance_mm=args.tolerance,
-                                lights=args.lights)
+        result = simulate_draft(args.fabric, options, preset=args.preset, optics=optics, variant=args.variant,
+                                resume_from=output if args.resume else None, max_memory_gb=args.max_memory_gb,
+                                tolerance_mm=args.tolerance)
     except SweepInterrupted as exc:
         result = exc.result
     t0 = time.perf_counter()

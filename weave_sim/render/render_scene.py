@@ -59,10 +59,51 @@ def check_render_options(resolution, spp: int, frames: int, fps: float) -> tuple
     return width, height
 
 
-def render_fabric(output, transmission=None, reflection=None, ballistic: str = "", *, resolution=(640, 480),
-                  spp: int = 64, sun: Sun = Sun(), frames: int = 1, fps: float = 12.0,
-                  sun_sweep_deg: float = 30.0, variant: str | None = None, seed: int = 0,
-                  progress: bool = False, bsdf: dict | None = None, fabric=None) -> RenderResult:
+@dataclass(frozen=True)
+class RenderOptions:
+    """How :func:`render_fabric` renders the curtain room: size, samples, sun, animation, variant, seed.
+
+    Checked when made (InputError, one line naming the options out of range).
+
+    Attributes
+    ----------
+    resolution : (width, height) int, pixels
+        Each side at least 8 (default 640 × 480).
+    spp : int >= 1
+        Samples per pixel (default 64).
+    sun : Sun
+        Elevation and azimuth, degrees (default ``Sun()``: 35°, 20°); with ``frames`` the azimuth
+        sweeps ±``sun_sweep_deg``/2 about it.
+    frames : int >= 1
+        Frames of the animation (1: a still).
+    fps : float > 0
+        Frames per second of the MP4 and WebP.
+    sun_sweep_deg : float, degrees
+        Azimuth the sun moves across over the animation (default 30).
+    variant : str or None
+        Mitsuba variant (None: :data:`DEFAULT_VARIANT`, ``llvm_ad_rgb``; ``cuda_ad_rgb`` on a GPU).
+    seed : int
+        Seed of the first frame (frame k uses seeds from (seed + k) · spp on: :func:`render_passes`).
+    progress : bool
+        A progress bar over the frames of an animation.
+    """
+
+    resolution: tuple = (640, 480)
+    spp: int = 64
+    sun: Sun = Sun()
+    frames: int = 1
+    fps: float = 12.0
+    sun_sweep_deg: float = 30.0
+    variant: str | None = None
+    seed: int = 0
+    progress: bool = False
+
+    def __post_init__(self):
+        object.__setattr__(self, "resolution", check_render_options(self.resolution, self.spp, self.frames, self.fps))
+
+
+def render_fabric(output, transmission=None, reflection=None, ballistic: str = "",
+                  options: RenderOptions | None = None, *, bsdf: dict | None = None, fabric=None) -> RenderResult:
     """Render the curtain room lit through the fabric.
 
     Parameters
@@ -74,17 +115,8 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
         PARAMS.json of ``fit --side T`` and ``--side R`` (at least one).
     ballistic : str
         The unscattered part as the plugin's ``"ϑ:T_b, ..."`` table (:func:`weave_sim.render.bsdf.parse_ballistic`).
-    resolution : (width, height)
-    spp : int
-        Samples per pixel.
-    sun : Sun
-        Elevation and azimuth (degrees); with frames the azimuth sweeps ±``sun_sweep_deg``/2 about it.
-    frames, fps
-        An animation of ``frames`` frames at ``fps`` per second (1: a still).
-    variant : str, optional
-        Mitsuba variant (default ``llvm_ad_rgb``; ``cuda_ad_rgb`` on a GPU).
-    seed : int
-        Seed of the first frame (frame k uses seeds from (seed + k) · spp on: :func:`render_passes`).
+    options : RenderOptions, optional
+        Resolution, samples, sun, animation, variant and seed (default ``RenderOptions()``).
     bsdf : dict, optional
         A ``mi.load_dict`` BSDF to hang instead of the plugin (a baseline: e.g. the stock
         approximation of ``export --format mitsuba``); the PARAMS.json files are then not read.
@@ -98,9 +130,10 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     if output.suffix.lower() != ".png":
         raise InputError("the render is written as PNG (with EXR, MP4 and WebP beside it): name it *.png",
                          file=str(output), section="-o")
-    width, height = check_render_options(resolution, spp, frames, fps)
+    o = options or RenderOptions()
+    (width, height), spp, sun, frames = o.resolution, o.spp, o.sun, o.frames
     clock = time.perf_counter()
-    mi = set_variant(variant or DEFAULT_VARIANT)
+    mi = set_variant(o.variant or DEFAULT_VARIANT)
     from weave_sim.render.bsdf import register
 
     register()
@@ -118,13 +151,13 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     result.seconds["load"] = time.perf_counter() - clock
     params = mi.traverse(scene)
     pixels, first = [], None
-    bar = _progress(frames, progress)
+    bar = _progress(frames, o.progress)
     for k in range(frames):
         t0 = time.perf_counter()
         if frames > 1:
             phase = k / frames
             sway = math.sin(2.0 * math.pi * phase)
-            azimuth = sun.azimuth_deg + sun_sweep_deg * (phase - 0.5)
+            azimuth = sun.azimuth_deg + o.sun_sweep_deg * (phase - 0.5)
             positions, _, faces = curtain_vertices(sway=sway)
             for key, value in curtain_shape_buffers(mi, positions, faces, prefix="curtain.").items():
                 params[key] = value
@@ -132,7 +165,7 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
             params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
                                                                      up=[0, 0, 1])
             params.update()
-        image = render_passes(mi, scene, params, (seed + k) * spp, spp)
+        image = render_passes(mi, scene, params, (o.seed + k) * spp, spp)
         if first is None:
             first = image
         pixels.append(to_srgb8(image, EXPOSURE))
@@ -145,8 +178,8 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     write_png(output, pixels[0])
     result.files += [str(output), str(sibling(output, ".exr"))]
     if frames > 1:
-        write_mp4(sibling(output, ".mp4"), pixels, fps)
-        write_webp(sibling(output, ".webp"), pixels, fps)
+        write_mp4(sibling(output, ".mp4"), pixels, o.fps)
+        write_webp(sibling(output, ".webp"), pixels, o.fps)
         result.files += [str(sibling(output, ".mp4")), str(sibling(output, ".webp"))]
     result.seconds["total"] = time.perf_counter() - clock
     return result

@@ -206,13 +206,13 @@ def render_swatch(output, transmission=None, reflection=None, *, fabric=None,
     result = SwatchResult(footprint_mm=footprint_mm(distance_m, width))
     tile_mm = None
     if fabric is not None:
-        from weave.geometry import draft_tile_arguments
+        from weave.geometry import draft_tile_inputs
         from weave.wif import read_wif
 
         fabric = read_wif(fabric) if isinstance(fabric, (str, Path)) else fabric
         # the tile's period (the minimal repeat's spacings) without building it: the model path needs no yarns
-        repeat = draft_tile_arguments(fabric)
-        tile_mm = float(max(np.sum(repeat["warp_spacing_mm"]), np.sum(repeat["weft_spacing_mm"])))
+        repeat, _ = draft_tile_inputs(fabric)
+        tile_mm = float(max(np.sum(repeat.warp_spacing_mm), np.sum(repeat.weft_spacing_mm)))
         result.tiles_per_pixel = result.footprint_mm / tile_mm
     result.level, result.reason = choose_level(result.footprint_mm, tile_mm, close_up)
     light, camera = direction(elevation, azimuth), direction(*SWATCH_CAMERA, back=True)

@@ -1,0 +1,32 @@
+"""The pipeline's render stage: the curtain room through a fitted fabric, as a stage of
+:mod:`weave_sim.pipeline` (it lives here, where the renderer is importable)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from weave_sim.pipeline.stages import StageResult, params_name
+from weave_sim.render.render_scene import DEFAULT_VARIANT, RenderOptions, render_fabric
+
+
+def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
+    """``curtain.png`` (+ ``.exr``; with ``options.frames > 1`` also ``.mp4`` and ``.webp``): the curtain
+    room lit through the transmission fit in the folder ``fit`` (:func:`weave_sim.render.render_scene.render_fabric`).
+
+    The ballistic part comes from the draft's tile (:func:`weave_sim.twin.klems_fabric.ballistic_table`);
+    a colour sweep's fit shows the draft's drawdown as the curtain's texture. Called like the stages
+    of :mod:`weave_sim.pipeline.stages`, with :class:`RenderOptions` as its settings. Summary: the
+    names of the files written; ``value`` the RenderResult.
+    """
+    from weave_sim.render.model_terms import is_colour_fit
+    from weave_sim.twin.klems_fabric import ballistic_table
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    params = Path(fit) / params_name("T")
+    ballistic = ballistic_table(params, variant=options.variant or DEFAULT_VARIANT, wif=fabric)
+    colour = is_colour_fit(params)  # a colour sweep's fit: the drawdown as texture
+    result = render_fabric(folder / "curtain.png", params, None, ballistic, options,
+                           fabric=fabric if colour else None)
+    files = {Path(f).suffix.lstrip("."): Path(f) for f in result.files}
+    return StageResult(files, {"files": sorted(Path(f).name for f in result.files)}, result)
