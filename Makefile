@@ -1,13 +1,14 @@
-# weave-sim: the two commands of the README.
-#   make demo   install everything, then run the furthest pipeline stage on a sample
-#   make test   install everything, then run the test suite
+# weave-sim: the commands of the README.
+#   make demo      install everything, then run the furthest pipeline stage on a sample
+#   make test      install everything, then run the fast tier of the tests (every command and module)
+#   make validate  install everything, then run the heavy physics validation (tests marked validate)
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEMO   := demo_out
 SAMPLE := wif_samples/plain.wif
 
-.PHONY: setup demo test bench bench-tables clean
+.PHONY: setup demo test validate bench bench-tables clean
 
 setup: $(STAMP)
 
@@ -20,7 +21,10 @@ demo: $(STAMP)
 	$(BIN)/weave-sim run $(SAMPLE) -o $(DEMO)/plain
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not validate" --durations=15
+
+validate: $(STAMP)
+	$(BIN)/python -m pytest -q -m validate --durations=15
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py --out bench/results

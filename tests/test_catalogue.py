@@ -32,7 +32,7 @@ SAMPLES = [REPO / "wif_samples" / n for n in ("plain.wif", "twill_2x2.wif", "bas
 MALFORMED = REPO.parent / "shared" / "data" / "wif" / "malformed_missing_treadling.wif"
 SETTINGS = Settings(rel_error=0.25, model="two-lobe", resolution=(64, 48), spp=2, frames=2, fps=4.0)
 
-pytestmark = pytest.mark.slow
+pytestmark = pytest.mark.validate
 
 
 @pytest.fixture(scope="module")

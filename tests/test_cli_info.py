@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -70,14 +69,11 @@ def test_info_missing_file(capsys, tmp_path):
     assert code == 2 and out == "" and "cannot read" in err
 
 
-def test_info_on_the_641_end_draft_is_fast(capsys, shared_data):
+def test_info_on_the_641_end_draft(capsys, shared_data):
+    """The 641-end draft's repeat (its parse and analysis times: bench/bench_parse_geometry.py)."""
     path = shared_data / "wif" / "weaveit_multibyte_multitreadled_crlf.wif"
-    run(capsys, "--help")  # import every subcommand first: the time below is info's own work
-    start = time.perf_counter()
     code, out, _ = run(capsys, "info", path, "--json")
-    seconds = time.perf_counter() - start
     assert code == 0 and json.loads(out)["repeat"] == [32, 32]
-    assert seconds < 2.0, f"info took {seconds:.2f} s"
 
 
 def test_drawdown_picture(capsys, tmp_path):

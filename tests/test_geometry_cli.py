@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import trimesh
@@ -66,12 +64,11 @@ def test05_every_sample_builds_a_small_tile():
         assert tile.triangle_count <= 100_000, path.name
 
 
-def test06_weaveit_641_end_draft_geometry_is_fast(shared_data):
+def test06_weaveit_641_end_draft_geometry_is_its_32_x_32_repeat(shared_data):
+    """The 641-end draft builds the tile of its repeat (its time: bench/bench_parse_geometry.py)."""
     draft = read_wif(shared_data / "wif" / "weaveit_multibyte_multitreadled_crlf.wif")
-    start = time.perf_counter()
     repeat, options = draft_tile_inputs(draft)
+    assert np.shape(repeat.interlacement) == (32, 32)  # not the 641 ends of the whole draft
     tile, report = build_tile_report(*repeat, options)
-    seconds = time.perf_counter() - start
-    assert seconds < 20.0
     assert report.tolerance_reached_mm <= report.tolerance_mm
     assert tile.triangle_count < 2_000_000
