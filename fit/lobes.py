@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fit.hemisphere import HEMISPHERE_NODES, hemisphere_sum, unit_gauss_legendre
-from fit.hg import hg_derivatives, hg_inverse_cdf
+from sim.hg import hg_derivatives, hg_inverse_cdf
 
 
 def lobe_frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 
 Conventions (docs/formats.md): ``incident`` (n, 3) are unit vectors towards the light (z > 0),
 ``outgoing`` (n, 3) towards the camera (z < 0 in transmission). s = −incident is the
-straight-through direction, μ = ω_o · s, p(μ; g) the HG function (:mod:`fit.hg`);
+straight-through direction, μ = ω_o · s, p(μ; g) the HG function (:mod:`sim.hg`);
 ϑ_i and ϑ_o are the light's and the camera's polar angles from the normal (θ is the formats doc's
 azimuth). Every model returns the BSSTDF in sr⁻¹.
 

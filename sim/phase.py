@@ -1,15 +1,19 @@
-"""Henyey–Greenstein phase function in Dr.Jit: evaluation and sampling.
+"""The Henyey–Greenstein phase function in Dr.Jit: evaluation and sampling, in single precision.
 
-Convention: ``mu = dot(d_in, d_out)``, the cosine of the scattering angle between the
-propagation directions before and after scattering, so g > 0 scatters forwards.
+The formula, its conventions (μ the cosine from the lobe's axis, g > 0 forwards) and its
+numerics (the cancellation-free denominator :func:`sim.hg.hg_base`, the inverse CDF's small-g
+form below :data:`sim.hg.G_SMALL`, the gloss lobe of a coating) are :mod:`sim.hg`'s, the numpy form;
+``tests/test_phase.py`` holds the two together. Here they are written for Mitsuba's JIT arrays
+(the tracer's kernels, the render plugin's lobes), with ``g`` a per-lane ``mi.Float`` or a
+Python float. μ is not clipped (the floor :data:`sim.hg.BASE_FLOOR` guards d instead).
 
-p(μ; g) = (1 − g²) / (4π (1 + g² − 2 g μ)^{3/2}), in sr⁻¹, normalised over the sphere.
-
-The *gloss lobe* of a coating's surface event (:class:`sim.optics.Coating`) is HG(g) about the
-mirror direction m = d − 2 (d·n) n, folded onto the side the photon came from (``n``, the surface
-normal on that side, d·n < 0): a direction drawn on the far side is mirrored about the surface.
-The fold maps m onto d, so its density is p(o·m) + p(o·d) for o·n > 0, 0 for o·n <= 0,
-normalised over that hemisphere; as g → 1 it is the mirror.
+Rounding: sweeps and renders are pinned bit for bit, and the tracer and the render plugin
+have always rounded differently. By default the quotients are taken as reciprocals
+(``dr.rcp``), the tracer's rounding; ``divisions=True`` takes them as divisions and d^{−3/2}
+as rsqrt(d) / d, the render plugin's. Both agree with :mod:`sim.hg` to float32 precision.
+The evaluations also take numpy arrays, where the tracer combines its per-photon outputs
+afterwards: the same operations then, in float64 (they round unlike :func:`sim.hg.hg`'s
+(1 − g)(1 + g) / (4π d √d) in the last bit).
 """
 
 from __future__ import annotations
@@ -22,35 +26,56 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
-#: Below this |g| the phase function is sampled as isotropic: the inverse-CDF
-#: formula divides by 2g and loses all precision as g → 0.
-G_ISOTROPIC = 1e-3
+from sim.hg import BASE_FLOOR, FOUR_PI, G_SMALL, gloss_lobe, hg_base, inverse_cdf_small_g
+
+INV_FOUR_PI = 1.0 / FOUR_PI
+
+#: (where, square, sqrt, maximum, rcp) of numpy and of Dr.Jit, for the evaluations' two array kinds
+_NUMPY_OPS = (np.where, np.square, np.sqrt, np.maximum, np.reciprocal)
+_DRJIT_OPS = (dr.select, dr.square, dr.sqrt, dr.maximum, dr.rcp)
+
+
+def _ops(x):
+    return _NUMPY_OPS if isinstance(x, np.ndarray) else _DRJIT_OPS
+
+
+def hg_from_distances(one_minus_mu, one_plus_mu, g, divisions: bool = False):
+    """HG p(μ; g), sr⁻¹, from 1 − μ and 1 + μ (a caller that has them from squared distances
+    never forms them by subtraction near the peak). Dr.Jit or numpy arrays; ``divisions``: the
+    rounding (module docstring; Dr.Jit only)."""
+    where, square, sqrt, maximum, rcp = _ops(one_minus_mu)
+    d = maximum(hg_base(one_minus_mu, one_plus_mu, g, where=where, square=square), BASE_FLOOR)
+    if divisions:
+        return (1.0 - g * g) * INV_FOUR_PI * dr.rsqrt(d) / d
+    return (1.0 - g * g) * rcp(FOUR_PI * d * sqrt(d))
 
 
 def hg_eval(mu, g):
-    """HG phase function value (sr⁻¹) for scattering-angle cosine ``mu`` and asymmetry ``g``.
+    """HG phase function value (sr⁻¹) for the cosine ``mu`` (:func:`sim.hg.hg`; Dr.Jit or numpy
+    arrays, module docstring)."""
+    return hg_from_distances(1.0 - mu, 1.0 + mu, g)
 
-    Dr.Jit arrays in the kernels; numpy arrays (broadcast) where the tracer combines its
-    per-photon outputs afterwards.
-    """
-    xp = np if isinstance(mu, np.ndarray) else dr
-    # 1 + g² − 2gμ written as (1 − g)² + 2g(1 − μ): no cancellation near the forward peak as g → 1
-    denom = xp.maximum(xp.square(1.0 - g) + 2.0 * g * (1.0 - mu), 1e-12)
-    norm = 4.0 * np.pi * denom * xp.sqrt(denom)
-    return (1.0 - g * g) * (dr.rcp(norm) if xp is dr else 1.0 / norm)
+
+def hg_inverse_cdf(u, g, divisions: bool = False):
+    """μ with cumulative probability ``u`` under HG(g): −1 at u = 0, 1 at u = 1
+    (:func:`sim.hg.hg_inverse_cdf`, clipped to [−1, 1] against rounding as |g| → 1; the small-g
+    form below :data:`sim.hg.G_SMALL`). ``divisions``: the rounding (module docstring)."""
+    small = dr.abs(g) < G_SMALL
+    gs = dr.select(small, 0.5, g)  # the usual form away from 0 only (0.5: no 0/0)
+    quotient = (lambda a, b: a / b) if divisions else (lambda a, b: a * dr.rcp(b))
+    t = quotient(1.0 - gs * gs, 1.0 - gs + 2.0 * gs * u)
+    mu = quotient(1.0 + gs * gs - t * t, 2.0 * gs)
+    return dr.clip(dr.select(small, inverse_cdf_small_g(u, g), mu), -1.0, 1.0)
 
 
 def hg_sample(d_in, g, u1, u2):
     """Sample an outgoing direction around ``d_in`` (unit Vector3f) from HG(g).
 
-    Uses the exact inverse CDF
-    μ = (1 + g² − ((1 − g²) / (1 + g − 2 g u))²) / (2 g) for the scattering-angle cosine,
-    which gives μ = 1 at u = 0 and −1 at u = 1 for every g in (−1, 1), clamped to [−1, 1]
-    against rounding as |g| → 1; the azimuth about ``d_in`` is uniform.
+    The scattering cosine is −:func:`hg_inverse_cdf` (u1, −g): HG(μ; g) = HG(−μ; −g), so that is
+    μ distributed as HG(g), with u1 = 0 the forward peak (the tracer's map from u1 to μ, exactly:
+    negation is exact); the azimuth about ``d_in`` is uniform in u2.
     """
-    sq = (1.0 - g * g) * dr.rcp(1.0 + g - 2.0 * g * u1)
-    cos_hg = (1.0 + g * g - sq * sq) * dr.rcp(2.0 * g)
-    mu = dr.clip(dr.select(dr.abs(g) < G_ISOTROPIC, 1.0 - 2.0 * u1, cos_hg), -1.0, 1.0)
+    mu = -hg_inverse_cdf(u1, -g)
     sin_scatter = dr.safe_sqrt(1.0 - mu * mu)
     sin_az, cos_az = dr.sincos(2.0 * dr.pi * u2)  # azimuth about d_in
     local = mi.Vector3f(sin_scatter * cos_az, sin_scatter * sin_az, mu)
@@ -58,16 +83,14 @@ def hg_sample(d_in, g, u1, u2):
 
 
 def gloss_lobe_eval(cos_od, cos_on, cos_dn, g):
-    """Gloss-lobe density (sr⁻¹, module docstring) towards o from the cosines o·d, o·n and d·n
-    (numpy or Dr.Jit arrays, like :func:`hg_eval`)."""
-    xp = np if isinstance(cos_od, np.ndarray) else dr
-    value = hg_eval(cos_od - 2.0 * cos_dn * cos_on, g) + hg_eval(cos_od, g)
-    return np.where(cos_on > 0, value, 0.0) if xp is np else dr.select(cos_on > 0, value, 0.0)
+    """Gloss-lobe density (sr⁻¹, :func:`sim.hg.gloss_lobe`) towards o from the cosines o·d, o·n
+    and d·n (Dr.Jit or numpy arrays, like :func:`hg_eval`)."""
+    return gloss_lobe(cos_od, cos_on, cos_dn, g, phase=hg_eval, where=_ops(cos_od)[0])
 
 
 def gloss_lobe_sample(d_in, n, g, u1, u2):
     """Sample a direction from the gloss lobe of a photon arriving along ``d_in`` at a surface of
-    normal ``n`` on its side (unit Vector3f; module docstring)."""
+    normal ``n`` on its side (unit Vector3f; :func:`sim.hg.gloss_lobe`)."""
     m = d_in - 2.0 * dr.dot(d_in, n) * n
     out = hg_sample(m, g, u1, u2)
     return dr.select(dr.dot(out, n) < 0, out - 2.0 * dr.dot(out, n) * n, out)

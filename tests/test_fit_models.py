@@ -7,7 +7,7 @@ import warnings
 import numpy as np
 import pytest
 
-from fit.hg import hg, hg_derivatives, hg_inverse_cdf
+from sim.hg import hg, hg_derivatives, hg_inverse_cdf
 from fit.lobes import lobe
 from fit.models import MODEL_NAMES, get_model
 from fit_helpers import sphere_grid

@@ -52,7 +52,7 @@ def test_peak_quadrature_integrates_a_narrow_lobe_over_the_cap(g):
     """Ring rule on the polar cap against the 1-D integral 2π ∫ p(μ) μ dμ of an HG lobe about the normal."""
     from scipy.integrate import quad
 
-    from fit.hg import hg
+    from sim.hg import hg
 
     theta, _, weights = FULL.peak_quadrature(16)
     mu_min = np.cos(np.radians(5.0))

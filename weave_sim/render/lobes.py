@@ -1,13 +1,14 @@
 """The fitted models' building blocks in Dr.Jit: HG lobes (isotropic or stretched) and yarn streaks.
 
-The same functions as :mod:`fit.lobes`, :mod:`fit.hg` and :mod:`fit.streaks` (which are the
+The same functions as :mod:`fit.lobes`, :mod:`sim.hg` and :mod:`fit.streaks` (which are the
 reference: ``tests/test_render_bsdf.py`` holds these to them at 1e-5 relative), written for
 Mitsuba's single-precision JIT arrays, and each with an exact sampler whose density is the
 function itself (every lobe and streak integrates to 1 over the sphere).
 
 Single precision is kept accurate near the peaks by never forming 1 − μ by subtraction:
-the HG denominator is d = (1 − g)² + 2g(1 − μ) for g ≥ 0 and (1 + g)² − 2g(1 + μ) for
-g < 0, with 1 ∓ μ from squared distances (isotropic) or the stretched frame's components.
+the HG function and its sampler are :mod:`sim.phase`'s (the cancellation-free denominator of
+:func:`sim.hg.hg_base`), fed 1 ∓ μ from squared distances (isotropic) or the stretched frame's
+components.
 Directions are unit ``mi.Vector3f`` in the sheet's frame: x along the weft (the mesh's u),
 y along the warp, z the front normal.
 """
@@ -19,21 +20,10 @@ import math
 import drjit as dr
 import mitsuba as mi
 
-INV_FOUR_PI = 1.0 / (4.0 * math.pi)
+from sim.phase import hg_from_distances, hg_inverse_cdf
+
 INV_TWO_PI = 1.0 / (2.0 * math.pi)
 SQRT_2PI = math.sqrt(2.0 * math.pi)
-#: |g| below this samples the sphere uniformly (the HG inverse CDF divides by g).
-G_ISOTROPIC = 1e-4
-
-
-def hg_from_distances(x, y, g: float):
-    """HG p(μ; g), sr⁻¹, from x = 1 − μ and y = 1 + μ (both ≥ 0)."""
-    if g >= 0.0:
-        d = (1.0 - g) ** 2 + 2.0 * g * x
-    else:
-        d = (1.0 + g) ** 2 - 2.0 * g * y
-    d = dr.maximum(d, 1e-30)
-    return (1.0 - g * g) * INV_FOUR_PI * dr.rsqrt(d) / d
 
 
 def lobe_frame(axis):
@@ -49,7 +39,7 @@ def lobe(w, axis, g: float, eta: float | None = None):
     e^{∓η} along e₁/e₂ times the Jacobian q^{−3/2} (:mod:`fit.lobes`). Integrates to 1."""
     if eta is None or eta == 0.0:
         diff, summ = w - axis, w + axis
-        return hg_from_distances(0.5 * dr.squared_norm(diff), 0.5 * dr.squared_norm(summ), g)
+        return hg_from_distances(0.5 * dr.squared_norm(diff), 0.5 * dr.squared_norm(summ), g, divisions=True)
     e1, e2 = lobe_frame(axis)
     a, b, c = dr.dot(w, e1), dr.dot(w, e2), dr.dot(w, axis)
     side = a * a * math.exp(-2.0 * eta) + b * b * math.exp(2.0 * eta)
@@ -59,20 +49,12 @@ def lobe(w, axis, g: float, eta: float | None = None):
     # 1 - μ' and 1 + μ' without cancellation: one of them is side / (√q (√q ± c))
     x = dr.select(c >= 0, side / (root * (root + c)), 1.0 - ratio)
     y = dr.select(c < 0, side / (root * dr.maximum(root - c, 1e-30)), 1.0 + ratio)
-    return hg_from_distances(x, y, g) * dr.rsqrt(q) / q
-
-
-def sample_hg_cosine(u, g: float):
-    """μ distributed as HG(g) from a uniform u in [0, 1)."""
-    if abs(g) < G_ISOTROPIC:
-        return 1.0 - 2.0 * u
-    t = (1.0 - g * g) / (1.0 - g + 2.0 * g * u)
-    return dr.clip((1.0 + g * g - t * t) / (2.0 * g), -1.0, 1.0)
+    return hg_from_distances(x, y, g, divisions=True) * dr.rsqrt(q) / q
 
 
 def sample_lobe(sample, axis, g: float, eta: float | None = None):
     """A direction drawn from :func:`lobe` (its density) from ``sample`` (Point2f)."""
-    mu = sample_hg_cosine(sample.x, g)
+    mu = hg_inverse_cdf(sample.x, g, divisions=True)
     sin_t = dr.safe_sqrt(1.0 - mu * mu)
     s, c = dr.sincos(2.0 * math.pi * sample.y)
     e1, e2 = lobe_frame(axis)
