@@ -337,6 +337,21 @@ def _plugin_class():
         def eval_null_transmission(self, si, active=True):
             return mi.Spectrum(dr.select(mi.Bool(active), self.t_ballistic(dr.abs(si.wi.z)), 0.0))
 
+        def eval_diffuse_reflectance(self, si, active=True):
+            """The surface's colour for the ``aov`` integrator's ``albedo`` (a denoiser's guide,
+            :mod:`weave_sim.render.denoise`): what the sheet scatters of light from ``si.wi``, R + T
+            (the sides' azimuth-mean directional albedo at |cos ϑ_i|, energy-capped), each side times
+            its colour; clipped to [0, 1]. Without it Mitsuba's default gives 0, and a curtain seen
+            from the room, lit only by what it transmits, would be black in the albedo buffer."""
+            cos_abs = dr.clip(dr.abs(si.wi.z), 1e-6, 1.0)
+            side_z = dr.select(si.wi.z >= 0, 1.0, -1.0)
+            towards = {"T": mi.Vector3f(0.0, 0.0, -side_z), "R": mi.Vector3f(0.0, 0.0, side_z)}
+            value = mi.Spectrum(0.0)
+            for side, table in self._albedo.items():
+                value += self._table(table, cos_abs) * self.colour(si, towards[side], active)
+            value = dr.clip(value * self.energy_cap(cos_abs), 0.0, 1.0)
+            return dr.select(mi.Bool(active), value, 0.0)
+
         def _enabled(self, ctx, u, wo):
             opposite = u.z * wo.z < 0
             t_on = ctx.is_enabled(Flags.DiffuseTransmission, T_COMPONENT)
