@@ -1,10 +1,10 @@
 """fit: macroscopic BSSTDF models and their fitting (nlopt) to simulated or measured sweeps.
 
 Reads sweep files (docs/formats.md CSV layout) and LBNL Klems BSDF XML. Of ``sim`` it uses only the
-numpy-only pieces that both stages must share: the instrument's peak kernel (``sim.instrument``),
-the sweep presets (``sim.presets``, to put Klems data on the OGM-3 layout) and the sweep-file
-module (``sim.sweepfile``: the CSV, its sidecar and the sidecar's key names); it never starts
-Mitsuba. What needs the tile again (a Klems export's ballistic part) is in :mod:`weave_sim.twin`, above
+numpy-only pieces that both stages must share: the Henyey–Greenstein phase function (``sim.hg``),
+the instrument's peak kernel (``sim.instrument``), the sweep presets (``sim.presets``, to put
+Klems data on the OGM-3 layout) and the sweep-file module (``sim.sweepfile``: the CSV, its sidecar
+and the sidecar's key names); it never starts Mitsuba. What needs the tile again (a Klems export's ballistic part) is in :mod:`weave_sim.twin`, above
 both, and reaches :func:`fit.export.export_klems` as data.
 
 The public entry point::
