@@ -21,10 +21,14 @@ EXPECTED = {
     "twill_3x1.wif": ("twill 3/1 Z", (4, 4)),
     "satin_5.wif": ("satin 5/2 warp-faced", (5, 5)),
     "satin_8.wif": ("satin 8/3 weft-faced", (8, 8)),
+    # coloured drafts: the weave's repeat, whatever the colour repeat
+    "gingham.wif": ("plain", (2, 2)),
+    "twill_stripe.wif": ("twill 2/2 Z", (4, 4)),
+    "satin_colour.wif": ("satin 5/2 warp-faced", (5, 5)),
 }
 
 
-def test_the_seven_samples_are_there():
+def test_the_samples_are_there():
     assert sorted(p.name for p in SAMPLES.glob("*.wif")) == sorted(EXPECTED)
 
 
