@@ -20,10 +20,10 @@ by one sweep (its Jacobian has rank 4 of 6); ``two-lobe-path`` keeps the paper's
 diffuse (e^{−τ}) and directional (1 − e^{−τ}) but lets τ grow with the path through the
 cloth, which the light elevations separate.
 
-Each parameter has physical bounds and a smooth internal coordinate for the optimiser:
-``log`` (value = eˣ) for amplitudes and depths, ``tanh`` (g = G_MAX · tanh x) for
-asymmetries, ``linear`` for the stretches η and the mask exponent κ; the internal box
-is finite, so every start evaluates to finite numbers.
+Each parameter (:class:`fit.parameters.Parameter`) has physical bounds and a smooth internal
+coordinate for the optimiser: ``log`` (value = eˣ) for amplitudes and depths, ``tanh``
+(g = G_MAX · tanh x) for asymmetries, ``linear`` for the stretches η and the mask exponent κ;
+the internal box is finite, so every start evaluates to finite numbers.
 
 A parameter vector ``params`` (p,) holds physical values in :attr:`Model.param_names`
 order; :attr:`Model.param_index`, :meth:`Model.unpack` and :meth:`Model.pack` convert
@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -42,74 +41,8 @@ import numpy as np
 from fit.direction_pairs import DirectionPairs
 from fit.hemisphere import HEMISPHERE_NODES
 from fit.lobes import hemispherical_lobe, lobe_in_frame
+from fit.parameters import Parameter
 from fit.streaks import YARN_AXES, hemispherical_streak, streak
-
-G_MAX = 0.9995
-"""Asymmetry scale of the tanh coordinate; physical g bounds stay inside ±0.999."""
-
-
-@dataclass(frozen=True)
-class Parameter:
-    """One model parameter.
-
-    Attributes
-    ----------
-    name : str
-    lower, upper : float
-        Physical bounds.
-    transform : {"log", "tanh", "linear"}
-        Internal coordinate (see module docstring).
-    start : (float, float)
-        Physical range multi-start points are drawn from. For ``amplitude`` parameters it
-        is relative to the data's scale (4π × median value, sr⁻¹·sr).
-    amplitude : bool
-        True when the parameter scales the BSSTDF (its start range scales with the data).
-    description : str
-    """
-
-    name: str
-    lower: float
-    upper: float
-    transform: str
-    start: tuple[float, float]
-    amplitude: bool = False
-    description: str = ""
-
-    def to_internal(self, value):
-        """Physical value(s) -> internal coordinate."""
-        value = np.asarray(value, dtype=float)
-        if self.transform == "log":
-            return np.log(value)
-        if self.transform == "tanh":
-            return np.arctanh(value / G_MAX)
-        return value
-
-    def to_physical(self, x):
-        """Internal coordinate(s) -> physical value."""
-        x = np.asarray(x, dtype=float)
-        if self.transform == "log":
-            return np.exp(x)
-        if self.transform == "tanh":
-            return G_MAX * np.tanh(x)
-        return x
-
-    def dphysical(self, x):
-        """d(physical)/d(internal) at ``x``."""
-        x = np.asarray(x, dtype=float)
-        if self.transform == "log":
-            return np.exp(x)
-        if self.transform == "tanh":
-            return G_MAX / np.cosh(x) ** 2
-        return np.ones_like(x)
-
-    def at_bound(self, value, tol: float = 1e-3) -> bool:
-        """True where a physical value lies within ``tol`` of a bound (an optimiser may stall there)."""
-        return bool(min(abs(value - self.lower), abs(value - self.upper)) < tol)
-
-    @property
-    def internal_bounds(self) -> tuple[float, float]:
-        return float(self.to_internal(self.lower)), float(self.to_internal(self.upper))
-
 
 def _amplitude(name, description):
     return Parameter(name, 1e-10, 1e4, "log", (1e-3, 3.0), True, description)

@@ -11,8 +11,13 @@ LD_SLSQP needs fewer evaluations but stops short from many starts
 Global stages (``global_``): ``"multistart"`` and ``"none"`` are the project's own
 (:mod:`fit.fitting`); any other name is an nlopt global algorithm.
 
+Derivative-free searches in a box (the calibration's, :mod:`weave_sim.twin.calibrate`) go through
+:func:`minimize`: an algorithm by name, an evaluation budget, tolerances, an initial step, the start
+evaluated as given, the same run loop. Parameters and their coordinates: :mod:`fit.parameters`.
+
 An optimiser run ends with an :class:`OptimizerRun` whose ``status`` is a word
-(:data:`STATUS_MESSAGES`), never nlopt's integer result code.
+(:data:`STATUS_MESSAGES`), never nlopt's integer result code; ``reason`` says it in a few words
+(:data:`STOP_REASONS`).
 """
 
 from __future__ import annotations
@@ -58,6 +63,21 @@ STATUS_MESSAGES = {
     "forced_stop": "the optimiser was stopped from outside",
 }
 """Status word -> what it means, as a sentence fragment."""
+
+STOP_REASONS = {
+    "converged": "converged",
+    "stopval_reached": "stopping value reached",
+    "ftol_reached": "objective change below tolerance",
+    "xtol_reached": "step below tolerance",
+    "maxeval_reached": "evaluation limit",
+    "maxtime_reached": "nlopt time limit",
+    "roundoff_limited": "roundoff",
+    "failure": "failure",
+    "invalid_args": "invalid arguments",
+    "out_of_memory": "out of memory",
+    "forced_stop": "forced stop",
+}
+"""Status word -> how a search's stage reports it (a few words)."""
 
 CONVERGED_STATUSES = frozenset({"converged", "stopval_reached", "ftol_reached", "xtol_reached", "roundoff_limited"})
 """Statuses that count as converged (a round-off stop included: the loss cannot be lowered further)."""
@@ -107,16 +127,24 @@ class OptimizerRun:
         The objective there.
     status : str
         How the run stopped: a key of :data:`STATUS_MESSAGES`.
+    evaluations : int
+        Objective evaluations of the run (the start's included, where :func:`minimize` evaluated it).
     """
 
     x: np.ndarray
     loss: float
     status: str
+    evaluations: int = 0
 
     @property
     def converged(self) -> bool:
         """True when the run stopped at a tolerance (or at round-off), not at a cap or by failure."""
         return self.status in CONVERGED_STATUSES
+
+    @property
+    def reason(self) -> str:
+        """The stopping reason in a few words (:data:`STOP_REASONS`)."""
+        return STOP_REASONS.get(self.status, self.status)
 
 
 def status_message(status: str, success: bool) -> str:
@@ -148,15 +176,29 @@ def nlopt_algorithm(name: str, kind: str):
 
 
 class TrackedObjective:
-    """The objective as nlopt calls it, remembering the best point seen (nlopt may stop by exception)."""
+    """The objective as nlopt calls it, remembering the best point seen (nlopt may stop by exception).
 
-    def __init__(self, objective: Objective):
+    ``objective`` is a :class:`fit.objective.Objective` (its ``loss(x, grad)``) or any callable
+    ``f(x) -> float`` of a derivative-free search. A non-finite loss counts as 1e300 (zero
+    gradient). An exception raised by the objective is kept (:attr:`error`): the run passes it on
+    instead of retrying, since it is the caller's (a time limit, bad input), not nlopt's.
+    """
+
+    def __init__(self, objective):
         self.objective = objective
+        self._loss = objective.loss if isinstance(objective, Objective) else (lambda x, grad: objective(x))
         self.best_f = np.inf
         self.best_x = None
+        self.evaluations = 0
+        self.error: BaseException | None = None
 
     def __call__(self, x, grad):
-        f = self.objective.loss(x, grad)
+        try:
+            f = self._loss(x, grad)
+        except BaseException as err:
+            self.error = err
+            raise
+        self.evaluations += 1
         if not np.isfinite(f):
             f = 1e300
             if grad.size:
@@ -166,15 +208,38 @@ class TrackedObjective:
         return f
 
 
-def local_optimizer(settings: FitSettings, lower, upper) -> nlopt.opt:
-    """The local nlopt optimiser of ``settings`` inside the internal box [lower, upper]."""
-    opt = nlopt.opt(nlopt_algorithm(settings.local, "local"), len(lower))
+def make_optimizer(algorithm: str, lower, upper, *, max_evaluations: int, ftol_rel: float | None = None,
+                   xtol_rel: float | None = None, xtol_abs: float | None = None,
+                   initial_step: float | None = None) -> nlopt.opt:
+    """The local nlopt optimiser ``algorithm`` (:data:`LOCAL_ALGORITHMS`) inside [lower, upper].
+
+    Tolerances and the initial step (one for every coordinate) are set where given, else
+    nlopt's defaults stand. ``LN_BOBYQA`` needs two or more dimensions: in one it is
+    ``LN_NELDERMEAD``.
+    """
+    k = len(lower)
+    code = nlopt_algorithm(algorithm, "local")
+    if code == nlopt.LN_BOBYQA and k == 1:
+        code = nlopt.LN_NELDERMEAD
+    opt = nlopt.opt(code, k)
     opt.set_lower_bounds(lower)
     opt.set_upper_bounds(upper)
-    opt.set_ftol_rel(settings.ftol_rel)
-    opt.set_xtol_rel(settings.xtol_rel)
-    opt.set_maxeval(settings.local_max_eval)
+    if ftol_rel is not None:
+        opt.set_ftol_rel(ftol_rel)
+    if xtol_rel is not None:
+        opt.set_xtol_rel(xtol_rel)
+    if xtol_abs is not None:
+        opt.set_xtol_abs(xtol_abs)
+    if initial_step is not None:
+        opt.set_initial_step(np.full(k, float(initial_step)))
+    opt.set_maxeval(int(max_evaluations))
     return opt
+
+
+def local_optimizer(settings: FitSettings, lower, upper) -> nlopt.opt:
+    """The local nlopt optimiser of ``settings`` inside the internal box [lower, upper]."""
+    return make_optimizer(settings.local, lower, upper, max_evaluations=settings.local_max_eval,
+                          ftol_rel=settings.ftol_rel, xtol_rel=settings.xtol_rel)
 
 
 def global_optimizer(settings: FitSettings, lower, upper, local: nlopt.opt) -> nlopt.opt:
@@ -194,7 +259,8 @@ def run_optimizer(opt: nlopt.opt, tracked: TrackedObjective, x0, retries: int = 
     A generic failure (LD_LBFGS's line search now and then gives up) restarts the same
     algorithm from the best point seen, up to ``retries`` times; a round-off stop keeps
     that point as converged (the loss cannot be lowered at working precision). The run
-    ends at the best point seen, whatever nlopt returned.
+    ends at the best point seen, whatever nlopt returned. An exception the objective raised
+    passes through.
     """
     opt.set_min_objective(tracked)
     start = np.asarray(x0, dtype=float)
@@ -206,11 +272,39 @@ def run_optimizer(opt: nlopt.opt, tracked: TrackedObjective, x0, retries: int = 
         except nlopt.RoundoffLimited:
             code, x, f = nlopt.ROUNDOFF_LIMITED, tracked.best_x, tracked.best_f
             break
-        except (nlopt.runtime_error, RuntimeError, ValueError):
+        except (nlopt.runtime_error, RuntimeError, ValueError) as err:
+            if tracked.error is err:
+                raise
             code, x, f = nlopt.FAILURE, tracked.best_x, tracked.best_f
             if x is None:
                 break
             start = x
     if x is None or tracked.best_f < f:
         x, f = tracked.best_x, tracked.best_f
-    return OptimizerRun(np.asarray(x, dtype=float), float(f), _STATUS.get(int(code), "failure"))
+    return OptimizerRun(np.asarray(x, dtype=float), float(f), _STATUS.get(int(code), "failure"), tracked.evaluations)
+
+
+def minimize(f, x0, lower, upper, *, algorithm: str = "LN_BOBYQA", max_evaluations: int,
+             ftol_rel: float | None = None, xtol_rel: float | None = None, xtol_abs: float | None = None,
+             initial_step: float | None = None, evaluate_start: bool = False, retries: int = 2) -> OptimizerRun:
+    """Minimise ``f(x) -> float`` over the box [lower, upper] from ``x0`` with the local nlopt
+    ``algorithm`` (:func:`make_optimizer`), in at most ``max_evaluations`` evaluations.
+
+    With ``evaluate_start`` the start, pulled 10⁻⁶ of the box inside it, is evaluated first and
+    counts against the budget: BOBYQA moves a start closer than its step to a bound onto the
+    bound or a step inside it, never evaluating the start itself, so the run would otherwise
+    not be sure to end at least as low as its start. The run ends at the best point seen
+    (:func:`run_optimizer`, with ``retries``); an exception ``f`` raises passes through.
+    """
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    tracked = TrackedObjective(f)
+    start = np.asarray(x0, dtype=float)
+    budget = int(max_evaluations)
+    if evaluate_start:
+        margin = 1e-6 * (upper - lower)
+        start = np.clip(start, lower + margin, upper - margin)
+        tracked(start, np.empty(0))
+        budget = max(1, budget - 1)
+    opt = make_optimizer(algorithm, lower, upper, max_evaluations=budget, ftol_rel=ftol_rel, xtol_rel=xtol_rel,
+                         xtol_abs=xtol_abs, initial_step=initial_step)
+    return run_optimizer(opt, tracked, start, retries)
