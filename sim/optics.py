@@ -15,30 +15,35 @@ is reflected off it (:func:`film_reflectance`), into a gloss lobe about the mirr
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from weave.errors import InputError
+from weave.yarn_schema import check_fields, quantities
 
+_FUZZ, _COATING = quantities("fuzz"), quantities("coating")
 #: Largest gloss-lobe asymmetry of a coating (HG's float32 sampling stays exact below it).
-MAX_GLOSS = 0.999
+MAX_GLOSS = _COATING["gloss"].upper
 
 
 @dataclass(frozen=True)
 class YarnOptics:
-    """The medium inside one yarn.
+    """The medium inside one yarn: the ``yarn`` quantities ``sigma_t_per_mm``, ``albedo`` and ``g`` of
+    :data:`weave.yarn_schema.QUANTITIES`, checked against their ranges there.
 
     Parameters
     ----------
     sigma_t_per_mm : float
-        Extinction coefficient σ_t, 1/mm; finite and >= 0 (0 = transparent yarn).
+        Extinction coefficient σ_t, 1/mm (0 = transparent yarn).
     albedo : float
-        Single-scattering albedo in [0, 1].
+        Single-scattering albedo.
     g : float
-        Henyey–Greenstein asymmetry in the open interval (-1, 1); 0 is isotropic,
-        g > 0 scatters forwards.
+        Henyey–Greenstein asymmetry; 0 is isotropic, g > 0 scatters forwards.
+
+    Raises
+    ------
+    weave.errors.InputError
+        A value out of its range (``[optics]: Yarn Albedo=1.5 must be in [0, 1]``).
     """
 
     sigma_t_per_mm: float
@@ -46,13 +51,7 @@ class YarnOptics:
     g: float
 
     def __post_init__(self):
-        if not (math.isfinite(self.sigma_t_per_mm) and self.sigma_t_per_mm >= 0.0):
-            raise InputError(f"sigma_t_per_mm must be finite and >= 0, got {self.sigma_t_per_mm!r}",
-                             section="optics")
-        if not (0.0 <= self.albedo <= 1.0):
-            raise InputError(f"albedo must lie in [0, 1], got {self.albedo!r}", section="optics")
-        if not (-1.0 < self.g < 1.0):
-            raise InputError(f"g must lie in the open interval (-1, 1), got {self.g!r}", section="optics")
+        check_fields(self, "yarn", section="optics")
 
 
 @dataclass(frozen=True)
@@ -71,24 +70,25 @@ class Fuzz:
     Parameters
     ----------
     sigma_t_per_mm : float
-        Extinction coefficient, 1/mm, finite and >= 0 (0: no fuzz; the height is then ignored).
+        Extinction coefficient, 1/mm (0: no fuzz; the height is then ignored).
     height_mm : float
-        Height of the layer beyond the yarns on each face, mm, finite and >= 0.
+        Height of the layer beyond the yarns on each face, mm.
     albedo : float
-        Single-scattering albedo in [0, 1].
+        Single-scattering albedo.
     g : float
-        Henyey–Greenstein asymmetry in (-1, 1).
+        Henyey–Greenstein asymmetry.
+
+    The ``fuzz`` quantities of :data:`weave.yarn_schema.QUANTITIES` (ranges and defaults there);
+    a value out of range is an :class:`weave.errors.InputError`.
     """
 
-    sigma_t_per_mm: float = 0.0
-    height_mm: float = 0.0
-    albedo: float = 0.9
-    g: float = 0.0
+    sigma_t_per_mm: float = _FUZZ["sigma_t_per_mm"].default
+    height_mm: float = _FUZZ["height_mm"].default
+    albedo: float = _FUZZ["albedo"].default
+    g: float = _FUZZ["g"].default
 
     def __post_init__(self):
-        YarnOptics(self.sigma_t_per_mm, self.albedo, self.g)  # the same checks as a yarn's medium
-        if not (math.isfinite(self.height_mm) and self.height_mm >= 0.0):
-            raise InputError(f"fuzz height must be finite and >= 0 (mm), got {self.height_mm!r}", section="optics")
+        check_fields(self, "fuzz", section="optics")
 
     @property
     def present(self) -> bool:
@@ -115,21 +115,20 @@ class Coating:
     Parameters
     ----------
     index : float
-        Refractive index of the film, in [1, 3] (1: no coating; PVC about 1.54).
+        Refractive index of the film (1: no coating; PVC about 1.54).
     gloss : float
-        Asymmetry of the gloss lobe, in [0, 0.999]: 0 spreads the reflected light over the
-        hemisphere (as HG(0) folded: uniformly), towards 1 a mirror.
+        Asymmetry of the gloss lobe, up to :data:`MAX_GLOSS`: 0 spreads the reflected light over
+        the hemisphere (as HG(0) folded: uniformly), towards 1 a mirror.
+
+    The ``coating`` quantities of :data:`weave.yarn_schema.QUANTITIES` (ranges and defaults
+    there); a value out of range is an :class:`weave.errors.InputError`.
     """
 
-    index: float = 1.0
-    gloss: float = 0.9
+    index: float = _COATING["index"].default
+    gloss: float = _COATING["gloss"].default
 
     def __post_init__(self):
-        if not (math.isfinite(self.index) and 1.0 <= self.index <= 3.0):
-            raise InputError(f"coating index must lie in [1, 3] (1 = no coating), got {self.index!r}",
-                             section="optics")
-        if not (math.isfinite(self.gloss) and 0.0 <= self.gloss <= MAX_GLOSS):
-            raise InputError(f"coating gloss must lie in [0, {MAX_GLOSS}], got {self.gloss!r}", section="optics")
+        check_fields(self, "coating", section="optics")
 
     @property
     def present(self) -> bool:

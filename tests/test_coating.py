@@ -38,10 +38,10 @@ def test01_the_film_reflects_fresnel_summed_over_its_internal_reflections(mi):
         assert film_reflectance(0.0, n) == pytest.approx(1.0)
     assert not Coating().present and Coating(1.5).present
     for bad in (0.9, 3.5, math.nan):
-        with pytest.raises(InputError, match="coating index"):
+        with pytest.raises(InputError, match="Coating Index"):
             Coating(bad)
     for bad in (-0.1, 1.0):
-        with pytest.raises(InputError, match="coating gloss"):
+        with pytest.raises(InputError, match="Coating Gloss"):
             Coating(1.5, bad)
 
 

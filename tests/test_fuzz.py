@@ -61,7 +61,7 @@ def test02_a_cloth_without_fuzz_is_the_scene_it_was(mi):
     again = fuzzy.with_optics(optics, fuzz=Fuzz(3.0, 0.1, 0.7, 0.2))
     assert np.allclose(again.z_range, tile.z_range + np.array([-0.1, 0.1]))
     assert np.allclose(fuzzy.with_optics(optics).z_range, tile.z_range)
-    with pytest.raises(InputError, match="fuzz height"):
+    with pytest.raises(InputError, match="Fuzz Height"):
         Fuzz(1.0, -0.1)
 
 

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 
 import pytest
 
-from helpers import SAMPLES
+from helpers import REPO, SAMPLES
 from weave.errors import InputError
 from weave.private_settings import WeaveSimSettings, YarnSettings, override, settings, validated
 from weave.wif import parse_wif, read_wif, write_wif
+from weave.yarn_schema import QUANTITIES
 
 DRAFT = """[WEAVING]
 Shafts=2
@@ -51,7 +54,7 @@ def test_keys_in_any_case_with_comments():
 
 
 @pytest.mark.parametrize("line,allowed", [
-    ("Warp Sigma_t=0", "> 0"), ("Weft Albedo=1.5", "[0, 1]"), ("Warp G=1", "(-1, 1)"),
+    ("Warp Sigma_t=-1", ">= 0"), ("Weft Albedo=1.5", "[0, 1]"), ("Warp G=1", "(-1, 1)"),
     ("Weft Thickness CV=-0.1", "[0, 1)"), ("Warp Correlation Length=0", "> 0"),
     ("Seed=-3", "[0, 4294967296)"), ("Seed=1.5", "integer"), ("Warp G=strong", "not a number"),
     ("Weft Flattening=0.5", "[1, 20]"), ("Warp Fill=1", "(0, 1)"),
@@ -84,3 +87,57 @@ def test_the_section_survives_a_rewrite():
     assert "Weft Thickness CV=0.15" in text
     assert settings(parse_wif(text)) == settings(draft)
 
+
+
+def _outside(q):
+    """Values just outside each bound of quantity ``q`` (an open bound itself, a closed one's next step out)."""
+    out = [q.lower if q.lower_open else q.lower - 0.5, math.nan]
+    if math.isfinite(q.upper):
+        out.append(q.upper if q.upper_open else q.upper + 0.5)
+    else:
+        out.append(math.inf)
+    return out
+
+
+@pytest.mark.parametrize("q", QUANTITIES, ids=lambda q: q.wif_key("warp"))
+def test_the_draft_and_the_tracer_refuse_the_same_values_with_one_message(q):
+    """One table, one validation: a value outside a quantity's range stops the draft reader on its
+    line and the tracer's media (:mod:`sim.optics`, where it has the quantity; NaN and infinity
+    too) with the same words; a closed bound itself passes both."""
+    from sim.optics import Coating, Fuzz, YarnOptics
+
+    medium = {"yarn": lambda v: YarnOptics(**{"sigma_t_per_mm": 1.0, "albedo": 0.5, "g": 0.0, q.field: v}),
+              "fuzz": lambda v: Fuzz(**{q.field: v}), "coating": lambda v: Coating(**{q.field: v})}[q.group]
+    traced = q.group != "yarn" or q.field in ("sigma_t_per_mm", "albedo", "g")
+    for value in _outside(q):
+        if math.isfinite(value):  # the reader takes "nan" and "inf" for no number at all
+            with pytest.raises(InputError) as err:
+                settings(private(f"{q.wif_key('weft')}={value!r}"))
+            assert (err.value.section, err.value.line) == ("PRIVATE WEAVE-SIM", FIRST_KEY_LINE)
+            assert err.value.message == f"{q.wif_key('weft')}={value!r} must be {q.allowed()}"
+        if traced:
+            with pytest.raises(InputError) as err:
+                medium(value)
+            assert err.value.section == "optics" and err.value.message.endswith(f"must be {q.allowed()}")
+    for value in [b for b, open_ in ((q.lower, q.lower_open), (q.upper, q.upper_open)) if not open_ and b < math.inf]:
+        assert getattr(getattr(settings(private(f"{q.wif_key('weft')}={value!r}")), "weft" if q.group == "yarn"
+                               else q.group), q.field) == value
+        if traced:
+            assert getattr(medium(value), q.field) == value
+
+
+def test_the_formats_doc_lists_the_schema_ranges_and_defaults():
+    """docs/formats.md's [PRIVATE WEAVE-SIM] table gives every quantity's range and default as the schema does."""
+    rows = {}
+    for line in (REPO / "docs" / "formats.md").read_text().splitlines():
+        cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip().strip("|"))]  # not at an escaped \|
+        if len(cells) == 4 and cells[0].startswith("`"):
+            keys = re.findall(r"`([^`]+)`", cells[0])
+            ranges, defaults = cells[2].split(" / "), cells[3].split(" / ")
+            for i, key in enumerate(keys):
+                rows[key] = (ranges[min(i, len(ranges) - 1)], defaults[min(i, len(defaults) - 1)])
+    for q in QUANTITIES:
+        for key in {q.wif_key("warp"), q.wif_key("weft")}:
+            written, default = rows[key]
+            assert written.replace("−", "-").replace("≥", ">=") == q.range_text(), key
+            assert float(default) == q.default, key

@@ -61,10 +61,12 @@ from weave.private_settings import WeaveSimSettings, YarnSettings, settings
 from weave.regions import weave_regions
 from weave.section import FILL
 from weave.wif_format import DEFAULT_SPACING_MM
+from weave.yarn_schema import quantity
 
 SYSTEMS = ("warp", "weft")
-#: The optics fields of :class:`weave.private_settings.YarnSettings` and their ``[PRIVATE WEAVE-SIM]`` keys.
-OPTICS_KEYS = {"sigma_t_per_mm": "Sigma_t", "albedo": "Albedo", "g": "G"}
+#: The optics fields of :class:`weave.private_settings.YarnSettings` and their ``[PRIVATE WEAVE-SIM]`` keys
+#: (after the system's name; :data:`weave.yarn_schema.QUANTITIES`).
+OPTICS_KEYS = {field: quantity("yarn", field).key for field in ("sigma_t_per_mm", "albedo", "g")}
 #: How the messages name the optics fields.
 LABELS = {"sigma_t_per_mm": "σ_t", "albedo": "albedo", "g": "g"}
 #: A system's cover (:func:`weave.analysis.cover_factor`) at or above which its yarns touch.

@@ -1,41 +1,12 @@
 """The ``[PRIVATE WEAVE-SIM]`` WIF section: what a sample needs that WIF cannot say.
 
 Other weaving programs ignore PRIVATE sections, so a draft stays a valid WIF file.
-Keys are case-insensitive, ``;`` starts a comment, every key is optional:
-
-============================  =====================================================  =======
-key                           meaning                                                default
-============================  =====================================================  =======
-``Warp Sigma_t``              yarn extinction coefficient σ_t, 1/mm (> 0)            4.0
-``Warp Albedo``               single-scattering albedo, [0, 1]                       0.9
-``Warp G``                    Henyey–Greenstein asymmetry g, (-1, 1)                 0.7
-``Warp Thickness CV``         coefficient of variation of the yarn radius along      0
-                              each yarn, [0, 1) (0 = uniform)
-``Warp Correlation Length``   correlation length of that variation, mm (> 0)         1.0
-``Warp Fill``                 fraction of the room between neighbouring yarn         0.85
-                              centres a flattened yarn may fill, (0, 1): what
-                              leaves the openness of a dense cloth
-``Warp Flattening``           width-to-height ratio of a yarn's free span, [1, 20]:  1
-                              1 = round (spun yarn); a flat filament or tape yarn
-                              is several times wider than high
-``Warp Section Exponent``     power-ellipse exponent n of the yarn's section,        2
-                              [2, 20]: 2 = ellipse; larger squares its shoulders
-                              (coated, heat-set screen yarns)
-``Weft ...``                  the same eight for the weft
-``Fuzz Sigma_t``              extinction coefficient of the cloth's fibre fuzz       0
-                              (hairiness: loose fibres between the yarns and over
-                              both faces), 1/mm (>= 0; 0 = no fuzz)
-``Fuzz Height``               how far the fuzz layer reaches beyond the yarns on     0
-                              each face, mm (>= 0)
-``Fuzz Albedo``               the fuzz's single-scattering albedo, [0, 1]            0.9
-``Fuzz G``                    the fuzz's Henyey–Greenstein asymmetry, (-1, 1)        0
-``Coating Index``             refractive index of a thin clear film over the         1
-                              yarns (a PVC-coated screen's), [1, 3]: it reflects
-                              light off the yarn surfaces (1 = no coating)
-``Coating Gloss``             asymmetry of its gloss lobe about the mirror           0.9
-                              direction, [0, 0.999] (towards 1 a mirror)
-``Seed``                      seed of the unevenness model, integer in [0, 2³²)      0
-============================  =====================================================  =======
+Keys are case-insensitive, ``;`` starts a comment, every key is optional. The keys of the yarns
+(``Warp ...`` and ``Weft ...``: Sigma_t, Albedo, G, Thickness CV, Correlation Length, Fill, Flattening,
+Section Exponent), of the fibre fuzz (``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo``, ``Fuzz G``) and
+of the coating (``Coating Index``, ``Coating Gloss``), with their meaning, unit, range and default, are
+the table :data:`weave.yarn_schema.QUANTITIES` (and docs/formats.md); ``Seed``, the seed of the
+unevenness model, is an integer in [0, 2³²) (default 0).
 
 Example::
 
@@ -51,94 +22,76 @@ command-line overrides go through :func:`override` (or :func:`dataclasses.replac
 from __future__ import annotations
 
 import dataclasses
-import math
 import re
 import warnings
 from dataclasses import dataclass
 
 from weave.draft import Draft
 from weave.errors import InputError
-from weave.section import FILL, FLATTENING, MAX_SECTION_EXPONENT, SECTION_EXPONENT
 from weave.wif_format import NUMBER, PRIVATE_SECTION
+from weave.yarn_schema import check_fields, quantities
 
+_YARN, _FUZZ, _COATING = (quantities(group) for group in ("yarn", "fuzz", "coating"))
 
 
 @dataclass(frozen=True)
 class YarnSettings:
-    """Optical and unevenness settings of one yarn system.
+    """Optical, unevenness and section settings of one yarn system: the ``yarn`` quantities of
+    :data:`weave.yarn_schema.QUANTITIES` (meaning, unit, range and default there).
 
     Attributes
     ----------
-    sigma_t_per_mm : float
-        Extinction coefficient σ_t of the yarn material, 1/mm, > 0.
-    albedo : float
-        Single-scattering albedo, in [0, 1].
-    g : float
-        Henyey–Greenstein asymmetry parameter, in (-1, 1).
-    thickness_cv : float
-        Coefficient of variation of the yarn radius along each yarn, in [0, 1); 0 = uniform.
-    correlation_length_mm : float
-        Correlation length of the radius variation along the yarn, mm, > 0.
-    fill : float
-        Fraction of the room between neighbouring yarn centres that a flattened yarn may
-        fill, in (0, 1) (:data:`weave.section.FILL` by default): the gaps of a cloth whose
-        yarns are as thick as their spacing or thicker.
-    flattening : float
-        Width-to-height ratio of a flattened yarn's free span, in [1, 20] (:data:`weave.section.FLATTENING`).
-    section_exponent : float
-        Power-ellipse exponent of the yarn's section, in [2, 20] (:data:`weave.section.SECTION_EXPONENT`:
-        2 = ellipse; larger = squarer).
+    sigma_t_per_mm, albedo, g : float
+        The yarn material's medium (1/mm; :class:`sim.optics.YarnOptics`).
+    thickness_cv, correlation_length_mm : float
+        The radius variation along each yarn (0 = uniform) and its correlation length (mm).
+    fill, flattening, section_exponent : float
+        The section (:mod:`weave.section`): how much of the room between yarn centres a flattened
+        yarn may fill, its width-to-height ratio, its power-ellipse exponent.
     """
 
-    sigma_t_per_mm: float = 4.0
-    albedo: float = 0.9
-    g: float = 0.7
-    thickness_cv: float = 0.0
-    correlation_length_mm: float = 1.0
-    fill: float = FILL
-    flattening: float = FLATTENING
-    section_exponent: float = SECTION_EXPONENT
+    sigma_t_per_mm: float = _YARN["sigma_t_per_mm"].default
+    albedo: float = _YARN["albedo"].default
+    g: float = _YARN["g"].default
+    thickness_cv: float = _YARN["thickness_cv"].default
+    correlation_length_mm: float = _YARN["correlation_length_mm"].default
+    fill: float = _YARN["fill"].default
+    flattening: float = _YARN["flattening"].default
+    section_exponent: float = _YARN["section_exponent"].default
 
 
 @dataclass(frozen=True)
 class FuzzSettings:
     """The cloth's fibre fuzz (hairiness): a dilute medium of loose fibres that fills the space
     between the yarns and reaches ``height_mm`` beyond the yarns' envelope on each face
-    (:class:`sim.optics.Fuzz`).
+    (:class:`sim.optics.Fuzz`); the ``fuzz`` quantities of :data:`weave.yarn_schema.QUANTITIES`.
 
     Attributes
     ----------
-    sigma_t_per_mm : float
-        Extinction coefficient, 1/mm, >= 0 (0, the default: no fuzz, the gaps are empty).
-    height_mm : float
-        Height of the layer over each face beyond the yarns, mm, >= 0.
-    albedo : float
-        Single-scattering albedo, in [0, 1].
-    g : float
-        Henyey–Greenstein asymmetry, in (-1, 1).
+    sigma_t_per_mm, height_mm, albedo, g : float
+        Extinction coefficient (1/mm; 0, the default: no fuzz), the layer's height (mm), albedo, g.
     """
 
-    sigma_t_per_mm: float = 0.0
-    height_mm: float = 0.0
-    albedo: float = 0.9
-    g: float = 0.0
+    sigma_t_per_mm: float = _FUZZ["sigma_t_per_mm"].default
+    height_mm: float = _FUZZ["height_mm"].default
+    albedo: float = _FUZZ["albedo"].default
+    g: float = _FUZZ["g"].default
 
 
 @dataclass(frozen=True)
 class CoatingSettings:
     """A thin clear film over every yarn (the coating of a PVC-coated screen yarn), which reflects
-    part of the light reaching a yarn surface (:class:`sim.optics.Coating`).
+    part of the light reaching a yarn surface (:class:`sim.optics.Coating`); the ``coating``
+    quantities of :data:`weave.yarn_schema.QUANTITIES`.
 
     Attributes
     ----------
-    index : float
-        The film's refractive index, in [1, 3] (1, the default: no coating, index-matched yarns).
-    gloss : float
-        Asymmetry of the reflection's lobe about the mirror direction, in [0, 0.999].
+    index, gloss : float
+        The film's refractive index (1, the default: no coating) and its reflection lobe's asymmetry.
     """
 
-    index: float = 1.0
-    gloss: float = 0.9
+    index: float = _COATING["index"].default
+    gloss: float = _COATING["gloss"].default
 
 
 @dataclass(frozen=True)
@@ -153,46 +106,23 @@ class WeaveSimSettings:
     coating: CoatingSettings = CoatingSettings()
 
 
-#: YarnSettings field -> (key suffix as written, test, allowed range in words).
-_YARN_FIELDS = {
-    "sigma_t_per_mm": ("Sigma_t", lambda v: 0 < v < math.inf, "> 0 (1/mm)"),
-    "albedo": ("Albedo", lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "g": ("G", lambda v: -1 < v < 1, "in (-1, 1)"),
-    "thickness_cv": ("Thickness CV", lambda v: 0 <= v < 1, "in [0, 1)"),
-    "correlation_length_mm": ("Correlation Length", lambda v: 0 < v < math.inf, "> 0 (mm)"),
-    "fill": ("Fill", lambda v: 0 < v < 1, "in (0, 1)"),
-    "flattening": ("Flattening", lambda v: 1 <= v <= 20, "in [1, 20] (width / height)"),
-    "section_exponent": ("Section Exponent", lambda v: 2 <= v <= MAX_SECTION_EXPONENT,
-                         f"in [2, {MAX_SECTION_EXPONENT:g}] (2 = ellipse)"),
-}
-#: FuzzSettings field -> (key suffix as written, test, allowed range in words).
-_FUZZ_FIELDS = {
-    "sigma_t_per_mm": ("Sigma_t", lambda v: 0 <= v < math.inf, ">= 0 (1/mm; 0 = no fuzz)"),
-    "height_mm": ("Height", lambda v: 0 <= v < math.inf, ">= 0 (mm)"),
-    "albedo": ("Albedo", lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "g": ("G", lambda v: -1 < v < 1, "in (-1, 1)"),
-}
-#: CoatingSettings field -> (key suffix as written, test, allowed range in words).
-_COATING_FIELDS = {"index": ("Index", lambda v: 1 <= v <= 3, "in [1, 3] (1 = no coating)"),
-                   "gloss": ("Gloss", lambda v: 0 <= v <= 0.999, "in [0, 0.999] (towards 1 a mirror)")}
-#: The sections' groups of keys: group -> its fields (the seed stands alone).
-_GROUPS = {"warp": _YARN_FIELDS, "weft": _YARN_FIELDS, "fuzz": _FUZZ_FIELDS, "coating": _COATING_FIELDS}
+#: The settings' groups of fields: attribute of WeaveSimSettings -> (schema group, system or None).
+_GROUPS = {"warp": ("yarn", "warp"), "weft": ("yarn", "weft"), "fuzz": ("fuzz", None), "coating": ("coating", None)}
 _SEED_MAX = 2 ** 32
 
-#: lower-cased key -> (group or None, field) for every key the section knows.
-_KEYS = {f"{group} {suffix.lower()}": (group, name)
-         for group, fields in _GROUPS.items() for name, (suffix, _, _) in fields.items()}
+#: lower-cased key -> (attribute of WeaveSimSettings or None, field) for every key the section knows.
+_KEYS = {quantity.wif_key(system).lower(): (part, quantity.field)
+         for part, (group, system) in _GROUPS.items() for quantity in quantities(group).values()}
 _KEYS["seed"] = (None, "seed")
+#: lower-cased key -> the key as written.
+_DISPLAY = {quantity.wif_key(system).lower(): quantity.wif_key(system)
+            for group, system in _GROUPS.values() for quantity in quantities(group).values()}
+_DISPLAY["seed"] = "Seed"
 
 
 def display_key(key: str) -> str:
     """How the writer spells a known lower-cased key (``"warp g" -> "Warp G"``); others as given."""
-    if key == "seed":
-        return "Seed"
-    if key in _KEYS:
-        group, name = _KEYS[key]
-        return f"{group.capitalize()} {_GROUPS[group][name][0]}"
-    return key
+    return _DISPLAY.get(key, key)
 
 
 def settings(draft: Draft) -> WeaveSimSettings:
@@ -228,14 +158,8 @@ def validated(value: WeaveSimSettings, file: str | None = None, lines: dict | No
     ``lines`` maps lower-cased keys to the line they came from, for the message.
     """
     lines = lines or {}
-    for group, fields in _GROUPS.items():
-        part = getattr(value, group)
-        for name, (suffix, ok, allowed) in fields.items():
-            number = getattr(part, name)
-            if not ok(number):
-                key = f"{group} {suffix.lower()}"
-                raise InputError(f"{display_key(key)}={number!r} must be {allowed}", file=file,
-                                 section=PRIVATE_SECTION if key in lines else None, line=lines.get(key))
+    for part, (group, system) in _GROUPS.items():
+        check_fields(getattr(value, part), group, system=system, file=file, section=PRIVATE_SECTION, lines=lines)
     if not (isinstance(value.seed, int) and 0 <= value.seed < _SEED_MAX):
         raise InputError(f"Seed={value.seed!r} must be an integer in [0, {_SEED_MAX})", file=file,
                          section=PRIVATE_SECTION if "seed" in lines else None, line=lines.get("seed"))

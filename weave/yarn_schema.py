@@ -1,0 +1,167 @@
+"""The quantities a draft's ``[PRIVATE WEAVE-SIM]`` section gives its yarns, fibre fuzz and coating: one table.
+
+:data:`QUANTITIES` holds, for each, its group (``yarn``: each of warp and weft; ``fuzz``;
+``coating``), field name (the attribute of :class:`weave.private_settings.YarnSettings` and
+:class:`sim.optics.YarnOptics` alike), WIF key, unit, range (lower and upper bound, each open or
+closed), default and meaning. The draft reader (:mod:`weave.private_settings`), the tracer's media
+(:mod:`sim.optics`) and the calibration's parameter boxes (:mod:`weave_sim.twin.calibrate`) read
+it, and :func:`check_fields` is their one validation: a value out of range is one line naming the
+file, the section and line, the key, the value and the allowed range. ``docs/formats.md`` lists
+the same keys for users (a test holds it to this table).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from weave.errors import InputError
+from weave.section import FILL, FLATTENING, MAX_SECTION_EXPONENT, SECTION_EXPONENT
+
+#: How a group's keys begin: the yarn system's name for the yarns ("Warp Sigma_t"), else the group's.
+PREFIX = {"fuzz": "Fuzz", "coating": "Coating"}
+#: The yarns' prefix where no system is meant (the tracer's media, :class:`sim.optics.YarnOptics`).
+YARN_PREFIX = "Yarn"
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One settable quantity.
+
+    Attributes
+    ----------
+    group : {"yarn", "fuzz", "coating"}
+    field : str
+        Attribute name in the settings and optics classes.
+    key : str
+        WIF key after the group's prefix, as written (``"Sigma_t"``: ``Warp Sigma_t``, ``Fuzz Sigma_t``).
+    unit : str
+        ``"1/mm"``, ``"mm"`` or ``""``.
+    lower, upper : float
+        The range's bounds (``math.inf`` for none).
+    lower_open, upper_open : bool
+        Whether a bound itself is excluded.
+    default : float
+    meaning : str
+    note : str
+        What a special value means, said with the range (``"0 = no fuzz"``).
+    """
+
+    group: str
+    field: str
+    key: str
+    unit: str
+    lower: float
+    upper: float
+    lower_open: bool
+    upper_open: bool
+    default: float
+    meaning: str
+    note: str = ""
+
+    def contains(self, value) -> bool:
+        """Whether ``value`` lies in the range (NaN never does)."""
+        above = value > self.lower if self.lower_open else value >= self.lower
+        below = value < self.upper if self.upper_open else value <= self.upper
+        return bool(above and below)
+
+    def range_text(self) -> str:
+        """The range as written in messages and docs: ``"[0, 1]"``, ``"(-1, 1)"``, ``">= 0"``, ``"> 0"``."""
+        if self.upper == math.inf:
+            return f"{'>' if self.lower_open else '>='} {self.lower:g}"
+        return f"{'(' if self.lower_open else '['}{self.lower:g}, {self.upper:g}{')' if self.upper_open else ']'}"
+
+    def allowed(self) -> str:
+        """What an error says is allowed: the range with its unit and note (``">= 0 (1/mm; 0 = no fuzz)"``)."""
+        text = self.range_text()
+        text = text if self.upper == math.inf else f"in {text}"
+        extra = "; ".join(part for part in (self.unit, self.note) if part)
+        return f"{text} ({extra})" if extra else text
+
+    def wif_key(self, system: str | None = None) -> str:
+        """The key as written: ``"Warp Sigma_t"`` (``system`` for the yarns), ``"Fuzz Height"``; a yarn
+        quantity without a system is ``"Yarn ..."``."""
+        prefix = PREFIX.get(self.group) or (system.capitalize() if system else YARN_PREFIX)
+        return f"{prefix} {self.key}"
+
+
+def _q(group, field, key, unit, lower, upper, brackets, default, meaning, note=""):
+    """A :class:`Quantity` with its range written as ``brackets``: ``"[]"``, ``"()"``, ``"[)"`` or ``"(]"``."""
+    return Quantity(group, field, key, unit, float(lower), float(upper), brackets[0] == "(", brackets[1] == ")",
+                    float(default), meaning, note)
+
+
+INF = math.inf
+#: Every quantity, in the order the settings classes declare their fields.
+QUANTITIES = (
+    _q("yarn", "sigma_t_per_mm", "Sigma_t", "1/mm", 0, INF, "[)", 4.0, "yarn extinction coefficient σ_t",
+       "0 = transparent"),
+    _q("yarn", "albedo", "Albedo", "", 0, 1, "[]", 0.9, "single-scattering albedo"),
+    _q("yarn", "g", "G", "", -1, 1, "()", 0.7, "Henyey–Greenstein asymmetry g"),
+    _q("yarn", "thickness_cv", "Thickness CV", "", 0, 1, "[)", 0.0,
+       "coefficient of variation of the yarn radius along each yarn (0 = uniform)"),
+    _q("yarn", "correlation_length_mm", "Correlation Length", "mm", 0, INF, "()", 1.0,
+       "correlation length of that variation"),
+    _q("yarn", "fill", "Fill", "", 0, 1, "()", FILL,
+       "fraction of the room between neighbouring yarn centres a flattened yarn may fill: the gaps of a dense cloth"),
+    _q("yarn", "flattening", "Flattening", "", 1, 20, "[]", FLATTENING,
+       "width-to-height ratio of a yarn's free span (1 = round, a spun yarn; a flat filament or tape yarn is "
+       "several times wider than high)", "width / height"),
+    _q("yarn", "section_exponent", "Section Exponent", "", 2, MAX_SECTION_EXPONENT, "[]", SECTION_EXPONENT,
+       "power-ellipse exponent n of the yarn's section (2 = ellipse; larger squares its shoulders, as on coated, "
+       "heat-set screen yarns)", "2 = ellipse"),
+    _q("fuzz", "sigma_t_per_mm", "Sigma_t", "1/mm", 0, INF, "[)", 0.0,
+       "extinction coefficient of the cloth's fibre fuzz (hairiness: loose fibres between the yarns and over "
+       "both faces)", "0 = no fuzz"),
+    _q("fuzz", "height_mm", "Height", "mm", 0, INF, "[)", 0.0,
+       "how far the fuzz layer reaches beyond the yarns on each face"),
+    _q("fuzz", "albedo", "Albedo", "", 0, 1, "[]", 0.9, "the fuzz's single-scattering albedo"),
+    _q("fuzz", "g", "G", "", -1, 1, "()", 0.0, "the fuzz's Henyey–Greenstein asymmetry"),
+    _q("coating", "index", "Index", "", 1, 3, "[]", 1.0,
+       "refractive index of a thin clear film over the yarns (a PVC-coated screen's): it reflects light off "
+       "the yarn surfaces", "1 = no coating"),
+    _q("coating", "gloss", "Gloss", "", 0, 0.999, "[]", 0.9,
+       "asymmetry of the film's reflection lobe about the mirror direction", "towards 1 a mirror"),
+)
+GROUPS = ("yarn", "fuzz", "coating")
+
+
+def quantities(group: str) -> dict:
+    """``{field: Quantity}`` of one group, in declaration order."""
+    return {q.field: q for q in QUANTITIES if q.group == group}
+
+
+def quantity(group: str, field: str) -> Quantity:
+    """The quantity ``field`` of ``group`` (KeyError for an unknown one)."""
+    return quantities(group)[field]
+
+
+def check_fields(value, group: str, *, system: str | None = None, file: str | None = None,
+                 section: str | None = None, lines: dict | None = None) -> None:
+    """Raise :class:`weave.errors.InputError` for the first field of ``value`` (an object with the
+    group's fields) out of its range: ``"Warp Albedo=2.0 must be in [0, 1]"``, naming ``file``, and
+    ``section`` and line where known.
+
+    Parameters
+    ----------
+    value : object
+        Has an attribute per quantity of ``group`` (:func:`quantities`); those it lacks are skipped.
+    system : str, optional
+        ``"warp"`` or ``"weft"`` for the yarns' keys (else ``Yarn ...``).
+    lines : dict, optional
+        Lower-cased key -> the line it was read from. Where given, a key not in it (a value set
+        elsewhere, on the command line) names no section and no line; without it every message
+        names ``section``.
+    """
+    for q in quantities(group).values():
+        if not hasattr(value, q.field):
+            continue
+        number = getattr(value, q.field)
+        if q.contains(number):
+            continue
+        key = q.wif_key(system)
+        if lines is None:
+            where = {"section": section}
+        else:
+            where = {"section": section if key.lower() in lines else None, "line": lines.get(key.lower())}
+        raise InputError(f"{key}={number!r} must be {q.allowed()}", file=file, **where)
