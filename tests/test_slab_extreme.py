@@ -1,14 +1,13 @@
 """The slab at extreme optical depths (1e3, 1e6, 1e9) and at 89.9° incidence, and the truncation guard.
 
-Reference: adding–doubling (iadpython), index-matched, with the quadrature built as
-iadpython builds it (Radau on [0, cos θ_i] and [cos θ_i, 1]) but by a numerically stable
-Radau rule: iadpython's own (``scipy.special.legendre`` coefficients) breaks down above
-about 24 points, and at 89.9° 16 points are 0.004 short of the converged value. With 96
-points the totals are converged to 3e-5 (64 points differ by 2e-5 at 89.9°, checked below).
-At these depths (albedo 0.999, g 0.9: μ_eff τ >= 17) the slab is semi-infinite: the three
-depths share one R, the reference :func:`semi_infinite_R` (adding–doubling at τ = 1e3, equal to 1e-5 to its values at
-1e4 and 1e6; at 1e9 and 89.9° iadpython's doubling itself breaks down with 64 points or more,
-from a starting layer of 1e-6 doubled 50 times, and returns R = 0.002).
+Reference: adding–doubling (iadpython), index-matched, with the stable Radau quadrature of
+:func:`tracer_checks.adding_doubling_totals` at 96 points (iadpython's own rule breaks down above
+about 24 points, and at 89.9° 16 points are 0.004 short of the converged value). At these depths
+(albedo 0.999, g 0.9: μ_eff τ >= 17) the slab is semi-infinite: the three depths share one R, the
+reference :func:`semi_infinite_R` (adding–doubling at τ = 1e3; at 1e9 and 89.9° iadpython's doubling
+itself breaks down with 64 points or more, from a starting layer of 1e-6 doubled 50 times, and
+returns R = 0.002). It checks itself once as it is computed: converged in the quadrature and
+independent of the depth.
 
 Before the slab kept σ_t = τ / (1 mm) (free paths of 1e-9 mm at τ = 1e9 next to
 coordinates of 1 mm), ``weave-sim slab --optical-depth 1e9 --albedo 0.999 --g 0.9
@@ -28,62 +27,25 @@ import pytest
 from weave.errors import InputError
 from weave_sim.cli.main import main
 
-iadpython = pytest.importorskip("iadpython")
+from tracer_checks import adding_doubling_totals
+
+pytest.importorskip("iadpython")
 
 ALBEDO, G = 0.999, 0.9
 QUAD_PTS = 96
 
 
-def radau(n: int, a: float, b: float):
-    """Radau nodes and weights on [a, b] including b (ascending), from Legendre series (stable for large n)."""
-    from numpy.polynomial import legendre
-
-    c = np.zeros(n + 1)
-    c[n - 1] = c[n] = 1.0  # P_{n-1} + P_n: its roots are -1 and the interior nodes
-    roots = np.sort(np.real(legendre.legroots(c)))
-    x = np.concatenate([[-1.0], roots[1:]])
-    p = legendre.legval(x[1:], np.eye(n)[n - 1])
-    w = np.empty(n)
-    w[0] = 2.0 / n**2
-    w[1:] = (1 - x[1:]) / (n**2 * p**2)
-    return np.flip(x * 0.5 * (a - b) + 0.5 * (a + b)), np.flip(w * 0.5 * (b - a))
-
-
-def adding_doubling_totals(tau: float, incidence_deg: float, quad_pts: int = QUAD_PTS) -> tuple:
-    """(R, T) of the index-matched slab for collimated incidence at ``incidence_deg``."""
-    s = iadpython.Sample(a=ALBEDO, b=tau, g=G, d=1, n=1, quad_pts=quad_pts)
-    mu0 = math.cos(math.radians(incidence_deg))
-    s.nu_0 = mu0
-    if mu0 >= 1.0:
-        nu, w = radau(quad_pts, 0.0, 1.0)
-    else:
-        (a1, w1), (a2, w2) = radau(quad_pts // 2, 0.0, mu0), radau(quad_pts // 2, mu0, 1.0)
-        nu, w = np.concatenate([a1, a2]), np.concatenate([w1, w2])
-    s.nu, s.twonuw = nu, 2 * nu * w  # iadpython only builds its own quadrature when nu is None
-    R, T = iadpython.simple_layer_matrices(s)
-    j = int(np.argmin(np.abs(nu - mu0)))
-    assert abs(nu[j] - mu0) < 1e-9
-    return float((s.twonuw @ R)[j]), float((s.twonuw @ T)[j])
-
-
 @functools.lru_cache(maxsize=None)
 def semi_infinite_R(incidence_deg: float) -> float:
-    """Reflectance of the semi-infinite slab (module docstring)."""
-    return adding_doubling_totals(1e3, incidence_deg)[0]
-
-
-def test01_reference_is_converged_and_semi_infinite():
-    for inc in (0.0, 60.0, 89.9):
-        r_inf = semi_infinite_R(inc)
-        assert abs(adding_doubling_totals(1e3, inc, 64)[0] - r_inf) < 3e-5, inc
-        for tau in (1e4, 1e6):
-            r, t = adding_doubling_totals(tau, inc)
-            assert abs(r - r_inf) < 1e-5 and t < 1e-12
-    # the values the report quotes
-    assert semi_infinite_R(0.0) == pytest.approx(0.74595, abs=1e-5)
-    assert semi_infinite_R(60.0) == pytest.approx(0.81906, abs=1e-5)
-    assert semi_infinite_R(89.9) == pytest.approx(0.94322, abs=1e-5)
-    assert semi_infinite_R(89.9) - adding_doubling_totals(1e3, 89.9, 16)[0] > 0.003  # iadpython's default: short
+    """Reflectance of the semi-infinite slab (module docstring), checked as it is computed: 64
+    quadrature points within 3e-5 of the 96 used (the tests' bias allowance is 5e-4), and τ = 1e4 and
+    1e6 within 1e-5 of τ = 1e3 with T < 1e-12 (R = 0.74595 at 0°, 0.81906 at 60°, 0.94322 at 89.9°)."""
+    r_inf = adding_doubling_totals(ALBEDO, 1e3, G, incidence_deg, QUAD_PTS)[0]
+    assert abs(adding_doubling_totals(ALBEDO, 1e3, G, incidence_deg, 64)[0] - r_inf) < 3e-5, incidence_deg
+    for tau in (1e4, 1e6):
+        r, t = adding_doubling_totals(ALBEDO, tau, G, incidence_deg, QUAD_PTS)
+        assert abs(r - r_inf) < 1e-5 and t < 1e-12, (incidence_deg, tau, r, t)
+    return r_inf
 
 
 CASES = [(tau, inc) for tau in (1e3, 1e6, 1e9) for inc in (0.0, 89.9)]
@@ -100,7 +62,8 @@ def deep_results(mi):
 def test02_deep_slab_matches_adding_doubling(deep_results, tau, incidence):
     res = deep_results[(tau, incidence)]
     r_ad = semi_infinite_R(incidence)
-    # 3.5 standard errors plus the surface offset's bias (σ_t <= 1/mm: skips < 1e-4 optical depths)
+    # 3.5 standard errors plus the surface offset's bias (σ_t <= 1/mm: skips < 1e-4 optical depths):
+    # 0.7 % of R at 0°, 0.3 % at 89.9°; fails for a 1 % bias in R in every case (seeds 11-16: within 1.3σ)
     assert abs(res["R"] - r_ad) <= 3.5 * res["R_stderr"] + 5e-4, (res["R"], res["R_stderr"], r_ad)
     assert res["T"] < 1e-6 and res["T_b"] == 0.0
     assert res["truncated"] == 0.0

@@ -56,3 +56,45 @@ def adding_doubling(albedo, tau, g, incidence_deg):
     j = int(np.argmin(np.abs(s.nu - mu0)))
     assert abs(s.nu[j] - mu0) < 1e-9
     return s.nu, j, R, T, float((s.twonuw @ R)[j]), float((s.twonuw @ T)[j])
+
+
+def radau(n: int, a: float, b: float):
+    """Radau nodes and weights on [a, b] including b (ascending), from Legendre series (stable for large n).
+
+    iadpython's own rule (``scipy.special.legendre`` coefficients) breaks down above about 24 points:
+    at 32 points it puts the slab's T 0.5 % (g = 0.99) and R 2 % (g = −0.99) off the converged values.
+    """
+    from numpy.polynomial import legendre
+
+    c = np.zeros(n + 1)
+    c[n - 1] = c[n] = 1.0  # P_{n-1} + P_n: its roots are -1 and the interior nodes
+    roots = np.sort(np.real(legendre.legroots(c)))
+    x = np.concatenate([[-1.0], roots[1:]])
+    p = legendre.legval(x[1:], np.eye(n)[n - 1])
+    w = np.empty(n)
+    w[0] = 2.0 / n**2
+    w[1:] = (1 - x[1:]) / (n**2 * p**2)
+    return np.flip(x * 0.5 * (a - b) + 0.5 * (a + b)), np.flip(w * 0.5 * (b - a))
+
+
+def adding_doubling_totals(albedo: float, tau: float, g: float, incidence_deg: float, quad_pts: int) -> tuple:
+    """(R, T) of the index-matched slab for collimated incidence at ``incidence_deg`` by adding-doubling
+    (iadpython), with the quadrature built as iadpython builds it (Radau on [0, cos θ_i] and
+    [cos θ_i, 1]) but by the stable :func:`radau`, so that ``quad_pts`` can be large (64, 96)."""
+    import math
+
+    import iadpython
+
+    s = iadpython.Sample(a=albedo, b=tau, g=g, d=1, n=1, quad_pts=quad_pts)
+    mu0 = math.cos(math.radians(incidence_deg))
+    s.nu_0 = mu0
+    if mu0 >= 1.0:
+        nu, w = radau(quad_pts, 0.0, 1.0)
+    else:
+        (a1, w1), (a2, w2) = radau(quad_pts // 2, 0.0, mu0), radau(quad_pts // 2, mu0, 1.0)
+        nu, w = np.concatenate([a1, a2]), np.concatenate([w1, w2])
+    s.nu, s.twonuw = nu, 2 * nu * w  # iadpython only builds its own quadrature when nu is None
+    R, T = iadpython.simple_layer_matrices(s)
+    j = int(np.argmin(np.abs(nu - mu0)))
+    assert abs(nu[j] - mu0) < 1e-9
+    return float((s.twonuw @ R)[j]), float((s.twonuw @ T)[j])
