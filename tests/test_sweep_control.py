@@ -23,6 +23,16 @@ def sweep(preset, tracer=None, **kwargs):
     return stand_in_sweep(None, preset, trace=tracer, **kwargs)
 
 
+def assert_is_the_truth(values, truth, photons):
+    """A sweep's values are the stand-in's truth with its known noise (a relative standard error of
+    1/√photons per point, exact): each point within 5.0 of them (Šidák: 1920 points, 1e-3 overall),
+    and their mean within 4 standard errors of the mean (at 400 photons: fails for a 0.7 % bias)."""
+    rel = np.ravel(values) / np.ravel(truth) - 1
+    se = 1 / np.sqrt(photons)
+    assert np.max(np.abs(rel)) < 5.0 * se, np.max(np.abs(rel)) / se
+    assert abs(np.mean(rel)) < 4 * se / np.sqrt(rel.size), np.mean(rel) / se * np.sqrt(rel.size)
+
+
 def test_rows_in_spec_order(ogm3):
     res = sweep(ogm3, photons=400, batch_photons=100)
     c = res.columns
@@ -35,8 +45,7 @@ def test_rows_in_spec_order(ogm3):
     np.testing.assert_array_equal(order, np.arange(1920))
     assert np.all(c["side"] == "T")
     # row k is light k // 40, camera k % 40: the value is the tracer's f for that pair
-    truth = lobe(ogm3.light_dirs, ogm3.camera_dirs("T")).ravel()
-    assert np.median(np.abs(c["bsstdf_scattered"] / truth - 1)) < 0.1
+    assert_is_the_truth(c["bsstdf_scattered"], lobe(ogm3.light_dirs, ogm3.camera_dirs("T")), 400)
 
 
 def test_straight_through_peak_lands_where_spec_puts_it(ogm3):
@@ -267,8 +276,7 @@ def test_both_sides(ogm3):
     # reflection sees no ballistic peak: total equals scattered there
     np.testing.assert_array_equal(c["bsstdf"][1920:], c["bsstdf_scattered"][1920:])
     assert np.any(c["bsstdf"][:1920] > c["bsstdf_scattered"][:1920])
-    truth_r = lobe(ogm3.light_dirs, ogm3.camera_dirs("R"))
-    np.testing.assert_allclose(res.side_block("bsstdf_scattered", "R"), truth_r, rtol=0.5)
+    assert_is_the_truth(res.side_block("bsstdf_scattered", "R"), lobe(ogm3.light_dirs, ogm3.camera_dirs("R")), 400)
 
 
 def test_exposure_flags_the_saturated_peak(ogm3):
