@@ -83,7 +83,7 @@ from fit.sweep_data import SweepData
 from fit.hemisphere import KLEMS_CLOSURE_NODES
 from fit.klems_basis import FULL, FULL_NAME, KlemsBasis
 from weave.errors import InputError
-from weave.frame import angles
+from weave.frame import angles, polar_deg
 
 SIDES = {"Transmission": "T", "Reflection": "R"}
 FACES = ("front", "back")
@@ -141,7 +141,7 @@ def vector_patches(basis: KlemsBasis, vectors, role: str, turned: bool = False) 
     r = np.asarray(vectors, dtype=float) * _frame_flip(turned)
     if role == "incident":
         r = r * np.array([-1.0, -1.0, 1.0])
-    polar = np.degrees(np.arccos(np.clip(np.abs(r[..., 2]), 0.0, 1.0)))
+    polar = polar_deg(r)
     phi = np.degrees(np.arctan2(r[..., 1], r[..., 0]))
     return basis.patch_index(polar, phi)
 

@@ -100,6 +100,12 @@ class KlemsBasis:
         bounds = np.radians(np.asarray(self.polar_bounds_deg, dtype=float))
         return bounds[self.band], bounds[self.band + 1], np.asarray(self.n_phi, dtype=float)[self.band]
 
+    @staticmethod
+    def _sin2_grid(lo, hi, t) -> np.ndarray:
+        """sin² ϑ at the fractions ``t`` of each band's projected solid angle, which is linear in
+        sin² ϑ (Λ ∝ sin² ϑ_hi − sin² ϑ_lo), (bands, len(t))."""
+        return np.sin(lo)[:, None] ** 2 + (np.sin(hi) ** 2 - np.sin(lo) ** 2)[:, None] * t[None, :]
+
     @property
     def solid_angle(self) -> np.ndarray:
         lo, hi, n = self._edges()
@@ -143,7 +149,7 @@ class KlemsBasis:
         lo, hi, n = self._edges()
         t = (np.arange(n_polar) + 0.5) / n_polar
         p = (np.arange(n_phi) + 0.5) / n_phi - 0.5
-        s2 = np.sin(lo)[:, None] ** 2 + (np.sin(hi) ** 2 - np.sin(lo) ** 2)[:, None] * t[None, :]
+        s2 = self._sin2_grid(lo, hi, t)
         polar = np.arcsin(np.sqrt(s2))
         phi = np.radians(self.phi_deg)[:, None] + 2.0 * np.pi / n[:, None] * p[None, :]
         polar = np.repeat(polar, n_phi, axis=1)
@@ -186,7 +192,7 @@ class KlemsBasis:
         polar_c, phi_c = np.radians(self.polar_deg), np.radians(self.phi_deg)
         # sub-grid of equal projected solid angle: angular distance of each cell to the centre
         t = (np.arange(grid) + 0.5) / grid
-        s2 = np.sin(lo)[:, None] ** 2 + (np.sin(hi) ** 2 - np.sin(lo) ** 2)[:, None] * t[None, :]
+        s2 = self._sin2_grid(lo, hi, t)
         st, ct = np.sqrt(s2), np.sqrt(1.0 - s2)
         dphi = 2.0 * np.pi / n_phi[:, None] * (t[None, :] - 0.5)
         cos_d = (ct[:, :, None] * centre[:, 2, None, None]

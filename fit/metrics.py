@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fit.objective import ObjectiveOptions, censored_points, log10_residual, usable_points
+from fit.objective import ObjectiveOptions, censored_points, log10_residual, log10_rms, usable_points
 from fit.sweep_data import SweepData
 
 
@@ -33,9 +33,9 @@ def metrics(prediction, data: SweepData, options: ObjectiveOptions) -> dict:
     by_elev = {}
     for e in np.unique(data.light_elevation_deg[use]):
         sel = data.light_elevation_deg[use] == e
-        by_elev[f"{e:g}"] = float(np.sqrt(np.mean(d[sel] ** 2)))
+        by_elev[f"{e:g}"] = log10_rms(m[sel], v[sel])
     return {
-        "log10_rms": float(np.sqrt(np.mean(d ** 2))),
+        "log10_rms": log10_rms(m, v),
         "rel_rms": float(np.sqrt(np.mean(((m - v) / v) ** 2))),
         "max_abs_log10": float(np.max(np.abs(d))),
         "points": int(use.sum()),

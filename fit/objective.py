@@ -41,6 +41,11 @@ def log10_residual(prediction, value) -> np.ndarray:
     return np.log10(np.maximum(prediction, TINY)) - np.log10(value)
 
 
+def log10_rms(prediction, value) -> float:
+    """RMS of :func:`log10_residual` over the points given (the fits' and baselines' figure)."""
+    return float(np.sqrt(np.mean(log10_residual(prediction, value) ** 2)))
+
+
 @dataclass
 class ObjectiveOptions:
     """Settings of the objective (defaults carry their reasons).

@@ -41,6 +41,13 @@ def angles(v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return elev, az, v[..., 2] < 0
 
 
+def polar_deg(v) -> np.ndarray:
+    """Angle (deg) of unit vector(s) ``v`` from the normal, on either side: 0 along ±z, 90 in
+    the sample plane (90° − the elevation of :func:`angles`; the Klems polar angle)."""
+    v = np.asarray(v, dtype=float)
+    return np.degrees(np.arccos(np.clip(np.abs(v[..., 2]), 0.0, 1.0)))
+
+
 def straight_through(light_elevation_deg, light_azimuth_deg) -> np.ndarray:
     """Unit vector(s) of the straight-through direction s on the back side (docs/formats.md).
 

@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import PolyCollection  # noqa: E402
 
 from weave.atomic import atomic_path  # noqa: E402
+from weave.frame import direction  # noqa: E402
 from weave.tile import Tile  # noqa: E402
 
 DEFAULT_COLORS = {"warp": (0.27, 0.43, 0.67), "weft": (0.78, 0.55, 0.24)}
@@ -25,8 +26,7 @@ LIGHT = np.array([-0.4, -0.5, 1.0]) / np.linalg.norm([-0.4, -0.5, 1.0])
 
 def _view_basis(elevation_deg: float, azimuth_deg: float) -> np.ndarray:
     """Rows: screen right, screen up, towards the viewer, for a viewer at (elevation, azimuth)."""
-    el, az = np.radians(elevation_deg), np.radians(azimuth_deg)
-    toward = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+    toward = direction(elevation_deg, azimuth_deg)
     up_hint = np.array([0.0, 1.0, 0.0]) if elevation_deg > 89.0 else np.array([0.0, 0.0, 1.0])
     right = np.cross(up_hint, toward)
     right /= np.linalg.norm(right)

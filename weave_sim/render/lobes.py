@@ -20,6 +20,7 @@ import math
 import drjit as dr
 import mitsuba as mi
 
+from sim.hg import hg_base
 from sim.phase import hg_from_distances, hg_inverse_cdf
 
 INV_TWO_PI = 1.0 / (2.0 * math.pi)
@@ -86,14 +87,12 @@ def streak(w, straight, k: int, width: float, forward: float):
     t0 = dr.clip(t0, -1.0, 1.0)
     z = _phi((1.0 - t0) / width) - _phi((-1.0 - t0) / width)
     u = (t - t0) / width
-    # 1 + r² - 2r cos Δψ as (1 - r)² + 2r(1 - cos) for r ≥ 0, (1 + r)² - 2r(1 + cos) for r < 0: no
-    # cancellation, with 1 ∓ cos from the unit projections' distances
+    # 1 + r² - 2r cos Δψ, the HG denominator's form in r and cos Δψ (sim.hg.hg_base: no cancellation),
+    # with 1 ∓ cos from the unit projections' distances
     pw_hat, ps_hat = dr.normalize(pw), dr.normalize(ps)
     r = forward
-    if r >= 0:
-        d = (1.0 - r) ** 2 + r * dr.squared_norm(pw_hat - ps_hat)
-    else:
-        d = (1.0 + r) ** 2 - r * dr.squared_norm(pw_hat + ps_hat)
+    d = hg_base(0.5 * dr.squared_norm(pw_hat - ps_hat), 0.5 * dr.squared_norm(pw_hat + ps_hat), r,
+                where=dr.select, square=dr.square)
     azimuth = (1.0 - r * r) / d
     value = dr.exp(-0.5 * u * u) / SQRT_2PI * azimuth * INV_TWO_PI / (width * z)
     return dr.select(dr.norm(pw) * dr.norm(ps) > 1e-12, value, 0.0)

@@ -31,7 +31,7 @@ import numpy as np
 
 from fit.klems import read_klems, read_klems_sweep
 from fit.metrics import metrics
-from fit.objective import ObjectiveOptions, log10_residual, usable_points
+from fit.objective import ObjectiveOptions, log10_rms, usable_points
 from weave.errors import InputError
 from weave_sim.twin.measurement import Measurement
 
@@ -100,7 +100,7 @@ def _log_rms(values, measurement: Measurement, side: str, mask, options: Objecti
     use = mask & usable_points(data, options)
     if not use.any():
         return 0.0
-    return float(np.sqrt(np.mean(log10_residual(np.maximum(values[use], 1e-300), data.value[use]) ** 2)))
+    return log10_rms(np.maximum(values[use], 1e-300), data.value[use])
 
 
 def _sides(measurement: Measurement) -> tuple:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from weave.frame import polar_deg
 from weave_sim.twin.calibrate import CalibrationResult
 
 
@@ -21,7 +22,7 @@ def _profile(result: CalibrationResult, light: int):
     out = side.data.outgoing[sel]
     incident = result.measurement.lights[light]
     straight = -incident
-    polar = np.degrees(np.arccos(np.clip(np.abs(out[:, 2]), 0.0, 1.0)))
+    polar = polar_deg(out)
     az_s = np.arctan2(straight[1], straight[0]) if np.hypot(straight[0], straight[1]) > 1e-9 else 0.0
     az = np.arctan2(out[:, 1], out[:, 0])
     delta = np.degrees(np.angle(np.exp(1j * (az - az_s))))
