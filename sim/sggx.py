@@ -99,7 +99,7 @@ QUADRATIC_FLOOR = 1e-18
 #: only a flake seen exactly edge-on reflects): :func:`specular_eval` gives 0 there.
 HALF_VECTOR_FLOOR = 1e-12
 
-#: Tolerance of the numpy constructors' checks (a unit axis, orthonormal eigenvectors).
+#: Tolerance of :func:`matrix_from_eigen`'s check that the eigenvectors are orthonormal.
 UNIT_TOLERANCE = 1e-6
 
 
@@ -130,22 +130,23 @@ def _numpy_matrix(*entries):
     return np.stack(np.broadcast_arrays(*entries), axis=-1).reshape(np.broadcast(*entries).shape + (3, 3))
 
 
-def _numpy_entries(shape_name: str, size: int):
-    """Reader of a numpy ``(..., size)`` vector or ``(..., size, size)`` matrix, checking its shape."""
-    def read(a):
-        a = np.asarray(a, dtype=float)
-        if a.ndim < 1 or a.shape[-1] != size or (shape_name == "matrix" and a.shape[-2:] != (size, size)):
-            wanted = "(..., 3, 3)" if shape_name == "matrix" else "(..., 3)"
-            raise InputError(f"a {shape_name} must have shape {wanted}, got {a.shape}", section="sim.sggx")
-        if shape_name == "matrix":
-            return tuple(tuple(a[..., r, c] for c in range(3)) for r in range(3))
-        return tuple(a[..., i] for i in range(3))
-    return read
+def _numpy_vector_entries(v):
+    v = np.asarray(v, dtype=float)
+    if v.ndim < 1 or v.shape[-1] != 3:
+        raise InputError(f"a direction must have shape (..., 3), got {v.shape}", section="sim.sggx")
+    return v[..., 0], v[..., 1], v[..., 2]
+
+
+def _numpy_matrix_entries(m):
+    m = np.asarray(m, dtype=float)
+    if m.ndim < 2 or m.shape[-2:] != (3, 3):
+        raise InputError(f"a matrix must have shape (..., 3, 3), got {m.shape}", section="sim.sggx")
+    return tuple(tuple(m[..., r, c] for c in range(3)) for r in range(3))
 
 
 NUMPY = _ArrayKind(select=np.where, sqrt=np.sqrt, rsqrt=lambda x: 1.0 / np.sqrt(x), maximum=np.maximum,
                    copysign=np.copysign, sincos=lambda x: (np.sin(x), np.cos(x)),
-                   vector_entries=_numpy_entries("vector", 3), matrix_entries=_numpy_entries("matrix", 3),
+                   vector_entries=_numpy_vector_entries, matrix_entries=_numpy_matrix_entries,
                    vector=_numpy_vector, matrix=_numpy_matrix)
 
 

@@ -40,17 +40,25 @@ WI = tuple(float(x) for x in _unit([0.3, -0.5, 0.8]))
 def float32_tolerance(roughness: float) -> float:
     """Relative agreement of a float32 (Dr.Jit) and a float64 (numpy) result: the rounding of S's
     entries, ε = 2⁻²⁴, amplified by S's condition number 1/r² (S⁻¹ in D, its square root in the
-    visible-normal map); 32 ε / r², where at most 8 ε / r² was seen over these cases."""
+    visible-normal map); 32 ε / r², where at most 10 ε / r² was seen over these cases."""
     return 32.0 * EPS32 / roughness**2
 
 
 def random_pairs(n: int, seed: int = SEED):
-    """n random unit (wi, wo) pairs and four rows of uniforms, all exact in float32."""
+    """n random (wi, wo) pairs, unit to float32 rounding, and four rows of uniforms, all exact in
+    float32 (the Dr.Jit and numpy forms see the same numbers)."""
     rng = np.random.default_rng(seed)
     wi = _unit(rng.normal(size=(n, 3))).astype(np.float32).astype(float)
     wo = _unit(rng.normal(size=(n, 3))).astype(np.float32).astype(float)
     u = rng.random((4, n)).astype(np.float32).astype(float)
     return wi, wo, u
+
+
+def perpendiculars(axis):
+    """Two unit vectors that make an orthonormal frame with the unit ``axis``."""
+    helper = np.eye(3)[np.argmin(np.abs(axis))]
+    e1 = _unit(np.cross(axis, helper))
+    return e1, np.cross(axis, e1)
 
 
 def fibre_sphere_nodes(axis, roughness, n_polar=128, n_azimuth=256):
@@ -61,7 +69,7 @@ def fibre_sphere_nodes(axis, roughness, n_polar=128, n_azimuth=256):
     ∫ D dm; second order for integrands with a kink (⟨ω, m⟩⁺): 1.2e-4 relative at 128 × 256.
     """
     a = _unit(axis)
-    e1, e2 = (np.asarray(t) for t in sggx._tangents(sggx.NUMPY, tuple(a)))
+    e1, e2 = perpendiculars(a)
     x, wx = np.polynomial.legendre.leggauss(n_polar)
     k = 1.0 / roughness**2 - 1.0
     if k > 0.0:
@@ -154,7 +162,7 @@ def test02_mitsuba_directions_point_away(mi):
 def test03_fibre_matrix(name, roughness):
     a = np.asarray(AXES[name])
     S = sggx.fibre_matrix(a, roughness)
-    across = np.asarray(sggx._tangents(sggx.NUMPY, tuple(a)))
+    across = np.asarray(perpendiculars(a))
     assert np.allclose(S @ a, roughness**2 * a, atol=1e-15)
     assert np.allclose(across @ S, across, atol=1e-15)
     assert sggx.projected_area(S, a) == pytest.approx(roughness, rel=1e-14)
