@@ -143,7 +143,9 @@ def test08_the_default_drives_the_answer(mi, shared_data):
     assert len(messages) == 2 and "yarns touching" in messages[0] and "8.48" in messages[1]
     assert fabric.defaults["cover"] == 1.0
     t_b = ballistic_transmittance(fabric.scene, [[0.0, 0.0, 1.0]], rays_per_light=16384)[0]
-    assert 0.015 < t_b < 0.06  # open area 0 by the draft's cover, a few per cent by the geometry
+    # open area 0 by the draft's cover, 3.26 % by the geometry. Deterministic (a lattice of rays): 16384
+    # rays are within 5e-5 of 65536 and 262144 rays' value; fails for a 0.5 % change in T_b
+    assert t_b == pytest.approx(0.03262, abs=1e-4)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         prepare_fabric(path, optics={s: {"sigma_t_per_mm": 2.0, "albedo": 0.8, "g": 0.5} for s in ("warp", "weft")})
