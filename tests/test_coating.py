@@ -139,7 +139,10 @@ def test04_an_absorbing_coated_slab_reflects_and_transmits_the_geometric_series(
     assert abs(tally.R[0] - expected_r) <= 3 * err, (tally.R[0], expected_r)
     assert abs(total_t - expected_t) <= 3 * err, (total_t, expected_t)
     assert abs(tally.t_ballistic_sampled[0] - t_b) <= 3 * err  # the sampled straight path is the exact one
-    assert tally.T[0] > 0  # twice reflected inside, out through the back: scattered light, not T_b
+    # twice reflected inside, out through the back: scattered light, not T_b, of T − T_b; within 3 of
+    # its binomial standard errors (25-90 photons): fails for a 40 % bias at 0°, and for none at all
+    scattered = expected_t - (1 - r) ** 2 * math.sqrt(q)
+    assert abs(tally.T[0] - scattered) <= 3 * math.sqrt(scattered * (1 - scattered) / photons), (tally.T[0], scattered)
 
 
 def test05_a_coated_scattering_slab_matches_adding_doubling_between_slides(mi):
