@@ -55,7 +55,9 @@ def test_recovers_known_parameters_within_3_standard_errors(name, noise):
     # the 12 low-discrepancy starts reach the same optimum
     assert result.fit_info["starts"] == 12
     assert result.fit_info["starts_at_best"] >= MIN_STARTS_AT_BEST.get(name, 12)
-    assert result.metrics["log10_rms"] == pytest.approx(noise / np.log(10), rel=0.15)
+    # the residuals are the noise: its RMS over 1920 points within 4 of its standard errors (1/√(2·1920),
+    # 6.5 %); fails for a systematic misfit of 0.4 of the noise on top (in quadrature)
+    assert result.metrics["log10_rms"] == pytest.approx(noise / np.log(10), rel=4 / np.sqrt(2 * 1920))
     # the fitted model creates no energy (60° incidence)
     assert result.model.hemispherical(result.params, direction(60.0, 0.0)[None])[0] < 1.0
 
