@@ -42,7 +42,7 @@ def test02_cli_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, message)
 def test03_uneven_sample_takes_its_private_settings_and_overrides_win():
     draft = read_wif(SAMPLES / "plain_uneven.wif")
     _, options = draft_tile_inputs(draft)
-    assert np.max(options.weft_cv) > 0.0
+    assert (np.max(options.weft_cv), np.max(options.warp_cv)) == (0.15, 0.0)  # the file's Weft Thickness CV
     even = tile_from_draft(draft, weft_cv=0.0, warp_cv=0.0)
     uneven = tile_from_draft(draft)
     ratio = np.array([u.mesh.volume / e.mesh.volume for u, e in zip(uneven.yarns, even.yarns) if u.system == "weft"])
