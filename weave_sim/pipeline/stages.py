@@ -197,8 +197,8 @@ def fit_stage(fabric, folder, settings: PipelineSettings, *, sweep, side: str = 
     files = {"params": params}
     if settings.portable:  # the PARAMS.json names its sweep as "sweep.csv", beside it with its sidecar
         result.write(params, source_file="sweep.csv")
-        for role, name in (("csv", "sweep.csv"), ("json", "sweep.json")):
-            if folder.resolve() != csv.parent.resolve():
+        if folder.resolve() != csv.parent.resolve():
+            for role, name in (("csv", "sweep.csv"), ("json", "sweep.json")):
                 link_or_copy(csv.parent / name, folder / name)
                 files[role] = folder / name
     else:
