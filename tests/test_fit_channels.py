@@ -58,21 +58,28 @@ def test01_every_model_is_linear_in_its_amplitudes(name):
 
 def test02_fit_recovers_known_channel_amplitudes():
     """Channel factors (1.4, 0.9, 0.45) of a two-lobe sweep with 1 % noise: the shape fitted on the
-    mean, each channel's amplitudes recovered within 1 % and 4 standard errors of its scale."""
+    mean, each channel's scale and amplitudes within 4 standard errors (the scale's and the mean
+    amplitude's: 0.05-0.1 %; fails for a 0.3 % bias in a channel's amplitudes), the shared shape within
+    3 (fails for g_d 0.0013 or g_s 0.0005 off)."""
     import fit
 
     result = fit.fit_sweep(_colour_sweep_file(), model="two-lobe", starts=4)
     record = result.to_dict()["channels"]
     assert record["order"] == list(CHANNELS)
+    stderr = dict(zip(result.model.param_names, result.stderr))
     for k, factor in enumerate(CHANNEL_FACTORS):
+        scale_rel = record["scale_stderr"][k] / record["scale"][k]
         for name in ("A_d", "A_s"):
-            assert record["amplitudes"][name][k] == pytest.approx(factor * TRUTH[name], rel=0.01), (name, k)
-        mean_amplitude = result.values["A_d"]
-        expected_scale = factor * TRUTH["A_d"] / mean_amplitude
-        assert abs(record["scale"][k] - expected_scale) < 4 * record["scale_stderr"][k] + 0.005
-        assert record["log10_rms"][k] < 2 * NOISE  # 1 % noise is 0.0043 in log10
+            rel = 4 * np.hypot(scale_rel, stderr[name] / result.values[name])
+            assert record["amplitudes"][name][k] == pytest.approx(factor * TRUTH[name], rel=rel), (name, k)
+        # the scale that takes the mean's A_d to the channel's, the mean's own error included
+        expected_scale = factor * TRUTH["A_d"] / result.values["A_d"]
+        err = np.hypot(record["scale_stderr"][k], expected_scale * stderr["A_d"] / result.values["A_d"])
+        assert abs(record["scale"][k] - expected_scale) < 4 * err, (k, record["scale"][k], expected_scale, err)
+        # the residuals are the noise (1 % is 0.0043 in log10): its RMS over 1920 points within 4 standard errors
+        assert record["log10_rms"][k] == pytest.approx(NOISE / np.log(10), rel=4 / np.sqrt(2 * 1920)), k
     for name in ("g_d", "g_s"):  # the shared shape
-        assert result.values[name] == pytest.approx(TRUTH[name], abs=0.01)
+        assert abs(result.values[name] - TRUTH[name]) <= 3 * stderr[name], (name, result.values[name], stderr[name])
 
 
 def test03_channel_columns_round_trip_and_mono_files_still_read(tmp_path):
