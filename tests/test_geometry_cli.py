@@ -8,6 +8,7 @@ import trimesh
 
 from helpers import SAMPLES
 from weave.geometry import build_tile_report, draft_tile_inputs, tile_from_draft
+from weave.regions import region_draft, weave_regions
 from weave.wif import read_wif
 from weave_sim.cli.main import main
 
@@ -57,11 +58,15 @@ def test04_no_crimp_no_flatten_gives_few_triangles(tmp_path):
 
 
 def test05_every_sample_builds_a_small_tile():
+    """Every sample, a sampler region by region (each region's repeat alone, as it is simulated)."""
     for path in sorted(SAMPLES.glob("*.wif")):
-        repeat, options = draft_tile_inputs(read_wif(path))
-        tile, report = build_tile_report(*repeat, options)
-        assert report.tolerance_reached_mm <= report.tolerance_mm, path.name
-        assert tile.triangle_count <= 100_000, path.name
+        draft = read_wif(path)
+        regions = weave_regions(draft.interlacement())
+        for one in [draft] if len(regions) == 1 else [region_draft(draft, r) for r in regions]:
+            repeat, options = draft_tile_inputs(one)
+            tile, report = build_tile_report(*repeat, options)
+            assert report.tolerance_reached_mm <= report.tolerance_mm, one.source
+            assert tile.triangle_count <= 100_000, one.source
 
 
 def test06_weaveit_641_end_draft_geometry_is_its_32_x_32_repeat(shared_data):

@@ -41,7 +41,7 @@ def wif_files(shared_data):
 
 def test_parse_write_parse_is_exact(shared_data):
     files = wif_files(shared_data)
-    assert len(files) == 17 + 10  # the public files and the project's samples
+    assert len(files) == 17 + 11  # the public files and the project's samples
     for path in files:
         first = read_wif(path)
         text = write_wif(first)

@@ -25,6 +25,8 @@ EXPECTED = {
     "gingham.wif": ("plain", (2, 2)),
     "twill_stripe.wif": ("twill 2/2 Z", (4, 4)),
     "satin_colour.wif": ("satin 5/2 warp-faced", (5, 5)),
+    # a sampler: two weaves in one repeat (weave.regions), simulated region by region
+    "sampler_twill_plain.wif": ("other", (364, 171)),
 }
 
 
