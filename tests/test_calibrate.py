@@ -26,6 +26,14 @@ SMALL = dict(train_max_deg=30.0, incidence_max_deg=40.0, geometry_evaluations=24
 TRUTH = {"cover_warp": 0.45, "cover_weft": 0.45, "sigma_t": 10.0, "albedo": 0.8, "g": 0.5, "fill": 0.85}
 NOISE_LOG10 = 0.03
 MEASURED = SHARED_DATA / MECHO
+#: The largest standard error a recovery test accepts, so that its 3σ window is bounded (σ_t as a
+#: fraction of the truth): what the ``recovered`` budget gives (σ_t 26 %, albedo 0.044, g 0.055) with
+#: 15 % room. Wide, because the reported errors are: about √(points / 3) ≈ 47 times what the training
+#: residuals and the Jacobian alone imply (the residuals are scaled back to per-point size for the
+#: variance, the Jacobian is not).
+SMALL_STDERR = {"sigma_t": 0.3, "albedo": 0.05, "g": 0.06}
+#: Klems full basis: patches in the rings at 0-30° (trained) and at 40° (held out); outgoing patches.
+TRAIN_LIGHTS, HELD_OUT_LIGHTS, PATCHES = 1 + 8 + 16 + 20, 24, 145
 
 
 def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
@@ -60,27 +68,37 @@ def recovered(mi):
 
 
 def test01_known_parameters_are_recovered_within_3_standard_errors(recovered):
-    """σ_t, albedo and g of yarns of known size. (With the cover free as well, T up to 30° leaves a
-    long shallow valley, cover against σ_t and albedo, whose far end fits as well as the truth within
-    1 %: bench/bench_calibrate.py reports the covers with that caveat.)"""
+    """σ_t, albedo and g of yarns of known size, each within 3 of its standard errors, which must be
+    small (:data:`SMALL_STDERR`). Fails for an albedo 0.14 off (17 %), a g 0.19 off (37 %), a σ_t
+    90 % off. (With the cover free as well, T up to 30° leaves a long shallow valley, cover against
+    σ_t and albedo, whose far end fits as well as the truth within 1 %: bench/bench_calibrate.py
+    reports the covers with that caveat.)"""
     for name in ("sigma_t", "albedo", "g"):
         value, err = recovered.values[name], recovered.stderr[name]
         assert recovered.determined(name), (name, recovered.identifiability["noise_ratio"], recovered.stderr)
+        assert err <= SMALL_STDERR[name] * (TRUTH[name] if name == "sigma_t" else 1.0), (name, err)
         assert abs(value - TRUTH[name]) <= 3 * err, f"{name}: {value:.4g} ± {err:.2g}, truth {TRUTH[name]}"
-    assert recovered.metrics["train"]["log10_rms"] < 3 * NOISE_LOG10
+    # as good a fit as the noise allows: 0.03 of it and ~0.019 of the simulation's own (8192 walks) make
+    # 0.035; fails for a systematic 4.5 % (0.019 in log10) on top
+    assert recovered.metrics["train"]["log10_rms"] < 0.04
     assert recovered.verdict() == "match"
-    assert recovered.metrics["held_out"]["points"] > 0  # 30° held out, predicted
+    assert recovered.metrics["train"]["points"] == TRAIN_LIGHTS * PATCHES
+    assert recovered.metrics["held_out"]["points"] == HELD_OUT_LIGHTS * PATCHES  # 40° held out, predicted
 
 
 def test02_a_parameter_the_data_cannot_fix_is_flagged_and_given_no_value(recovered):
-    # at cover 0.45 the yarns stay round, far from the fill limit: the fill changes nothing
+    """At cover 0.45 the yarns stay round, far from the fill limit: the fill changes nothing, its
+    Jacobian column is Monte Carlo noise (the two seeds' columns differ by more than their mean: a
+    pure-noise column gives about 2), and it alone is flagged."""
+    from weave_sim.twin.calibrate import NOISE_RATIO
+
     assert not recovered.determined("fill")
+    ident = recovered.identifiability
+    assert ident["below_noise"] == ["fill"] and ident["poorly_determined_parameters"] == ["fill"]
+    assert ident["noise_ratio"]["fill"] > 2 * NOISE_RATIO, ident["noise_ratio"]
     report = recovered.report()
     assert report["parameters"]["fill"]["value"] is None and report["parameters"]["fill"]["determined"] is False
     assert report["parameters"]["fill"]["value_written"] is not None
-    assert any("fill" in c for c in report["identifiability"]["weakly_determined"]
-               + report["identifiability"]["undetermined"]) or "fill" in \
-        report["identifiability"]["poorly_determined_parameters"] or not np.isfinite(recovered.stderr_jacobian["fill"])
 
 
 def test03_the_report_and_the_written_draft_hold_the_calibrated_values(recovered, tmp_path):
@@ -90,7 +108,7 @@ def test03_the_report_and_the_written_draft_hold_the_calibrated_values(recovered
 
     report = json.loads(json.dumps(recovered.report(), default=float))
     assert report["evaluations"] == len(recovered.trace) > 0
-    assert report["stopped"] == "time limit" or report["stopped"].startswith("refinement: ")
+    assert report["stopped"].startswith("refinement: ")  # no time limit (max_seconds=None)
     assert {"train", "held_out"} <= set(report["metrics"]) and "T" in report["hemispherical"]
     assert len(report["seeds"]["runs"]) == SMALL["seeds"]
     assert len(report["simulated"]["T"]["measured"]) == len(report["simulated"]["T"]["simulated"])
@@ -205,7 +223,9 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     """A cloth with fibre fuzz between its yarns (optical depth 0.4 across a mean yarn), calibrated
     from a fuzz-free draft with the albedo and the fuzz free: the design and the searches fit the
     bare yarns (the fuzz held at the draft's none), the fuzz stage then moves the fuzz alone from
-    their best point, and the fuzz is found within 3 standard errors."""
+    their best point, and the fuzz is found within 3 standard errors, which must be under 0.07 (what
+    this budget gives, 0.058, with 20 % room): fails for a fuzz 0.26 off either way (65 %), and if
+    the fuzz stage finds none or half of it."""
     from weave_sim.twin.calibrate import CalibrationSettings, calibrate
 
     truth = {**TRUTH, "fuzz_depth": 0.4}
@@ -222,5 +242,5 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     fuzz = [t for t in result.trace if t["stage"] == "surface"]
     assert len({t["x"][albedo] for t in fuzz}) == 1 and len({t["x"][depth] for t in fuzz}) > 3
     assert result.determined("fuzz_depth")
+    assert result.stderr["fuzz_depth"] < 0.07
     assert abs(result.values["fuzz_depth"] - 0.4) <= 3 * result.stderr["fuzz_depth"]
-    assert result.stderr["fuzz_depth"] < 0.2
