@@ -21,7 +21,8 @@ def register(subparsers) -> None:
                               description="A room with a window, the sun and the sky; a pleated curtain of the "
                                           "fitted fabric (its PARAMS.json: a transmission fit, and a reflection "
                                           "fit if given) hangs in the window, with the unscattered part from the "
-                                          "sweep's tile. Writes OUT.png and OUT.exr; with --frames also OUT.mp4 "
+                                          "sweep's tile. Writes OUT.png and OUT.exr (denoised; OUT.noisy.exr "
+                                          "before denoising); with --frames also OUT.mp4 "
                                           "and OUT.webp (the curtain sways, the sun moves). --scene swatch: a flat "
                                           "piece held against the sun, seen from behind at --distance; with "
                                           "--close-up its yarns (volumetric, from the draft's tile) where the "
@@ -52,6 +53,9 @@ def register(subparsers) -> None:
                         "(default: the one the fit's sweep records)")
     p.add_argument("--variant", help="Mitsuba variant (default llvm_ad_rgb; cuda_ad_rgb on a GPU)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first frame (default 0)")
+    p.add_argument("--no-denoise", action="store_true",
+                   help="curtain: the frames as rendered (default: denoised with albedo and normal buffers, "
+                        "OUT.noisy.exr the linear frame before denoising)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -110,7 +114,7 @@ def run(args) -> int:
         return _swatch(args, sides, (width, height))
     options = RenderOptions(resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
                             frames=args.frames, fps=args.fps, variant=args.variant, seed=args.seed,
-                            progress=not args.no_progress)  # checked before the ballistic table's work
+                            progress=not args.no_progress, denoise=not args.no_denoise)  # checked before the ballistic table's work
     ballistic = args.ballistic
     if ballistic is None and "T" in sides:
         from weave_sim.twin.klems_fabric import ballistic_table

@@ -2,7 +2,9 @@
 
 :func:`render_fabric` is what ``weave-sim render`` runs: it builds the scene of
 :mod:`weave_sim.render.scenes` with the ``weave_bsstdf`` plugin, renders it with Mitsuba's path tracer
-and writes OUT.png and OUT.exr; with ``frames > 1`` the curtain sways and the sun moves across
+and writes OUT.png and OUT.exr, denoised by default (:mod:`weave_sim.render.denoise`: the scene
+rendered with albedo and normal buffers, OUT.noisy.exr the linear frame before denoising; the raw
+frame is the same bytes as without denoising); with ``frames > 1`` the curtain sways and the sun moves across
 ``sun_sweep_deg`` of azimuth, each frame changing the loaded scene in place (``mi.traverse``
 and ``update()``: the kernels compiled for the first frame are reused), written as OUT.mp4 and
 OUT.webp beside the first frame's OUT.png.
@@ -86,6 +88,10 @@ class RenderOptions:
         Seed of the first frame (frame k uses seeds from (seed + k) · spp on: :func:`render_passes`).
     progress : bool
         A progress bar over the frames of an animation.
+    denoise : bool
+        Render the albedo and normal buffers with the frame and denoise it (OIDN; an RGB variant),
+        every frame of an animation; OUT.noisy.exr keeps the first frame before denoising. False:
+        the frame as rendered (the same bytes as the raw frame).
     """
 
     resolution: tuple = (640, 480)
@@ -97,6 +103,7 @@ class RenderOptions:
     variant: str | None = None
     seed: int = 0
     progress: bool = False
+    denoise: bool = True
 
     def __post_init__(self):
         object.__setattr__(self, "resolution", check_render_options(self.resolution, self.spp, self.frames, self.fps))
@@ -109,7 +116,8 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     Parameters
     ----------
     output : str or Path
-        ``*.png``: the still (or the first frame), with ``*.exr`` beside it (linear radiance);
+        ``*.png``: the still (or the first frame), with ``*.exr`` beside it (linear radiance; denoised,
+        and ``*.noisy.exr`` the frame before, unless ``options.denoise`` is False);
         ``*.mp4`` and ``*.webp`` beside it with ``frames > 1``.
     transmission, reflection : path, optional
         PARAMS.json of ``fit --side T`` and ``--side R`` (at least one).
@@ -146,7 +154,15 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
 
         draft = fabric if isinstance(fabric, Draft) else read_wif(fabric)
         spec.update(drawdown_textures(draft, curtain_extent_mm()) or {})
-    scene = mi.load_dict(curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun))
+    scene_dict = curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun)
+    if o.denoise:
+        from weave_sim.render.denoise import with_buffers
+
+        if mi.is_monochromatic:
+            raise InputError(f"denoising needs an RGB variant (llvm_ad_rgb, cuda_ad_rgb), not {mi.variant()}: "
+                             "give --no-denoise", section="--variant")
+        scene_dict = with_buffers(scene_dict)
+    scene = mi.load_dict(scene_dict)
     result = RenderResult(frames=frames)
     result.seconds["load"] = time.perf_counter() - clock
     params = mi.traverse(scene)
@@ -165,24 +181,43 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
             params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
                                                                      up=[0, 0, 1])
             params.update()
-        image = render_passes(mi, scene, params, (o.seed + k) * spp, spp)
+        image, clean = render_frame(mi, scene, params, (o.seed + k) * spp, spp, o.denoise)
         if first is None:
-            first = image
-        pixels.append(to_srgb8(image, EXPOSURE))
+            first = image, clean
+        pixels.append(to_srgb8(image if clean is None else clean, EXPOSURE))
         result.seconds.setdefault("frames", []).append(time.perf_counter() - t0)
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
-    write_exr(sibling(output, ".exr"), first)
+    if first[1] is None:
+        write_exr(sibling(output, ".exr"), first[0])
+        exrs = [str(sibling(output, ".exr"))]
+    else:
+        from weave_sim.render.denoise import write_exr_pair
+
+        raw_exr, clean_exr = write_exr_pair(sibling(output, ".exr"), *first)
+        exrs = [str(clean_exr), str(raw_exr)]
     write_png(output, pixels[0])
-    result.files += [str(output), str(sibling(output, ".exr"))]
+    result.files += [str(output), *exrs]
     if frames > 1:
         write_mp4(sibling(output, ".mp4"), pixels, o.fps)
         write_webp(sibling(output, ".webp"), pixels, o.fps)
         result.files += [str(sibling(output, ".mp4")), str(sibling(output, ".webp"))]
     result.seconds["total"] = time.perf_counter() - clock
     return result
+
+
+def render_frame(mi, scene, params, first_seed: int, spp: int, clean: bool) -> tuple:
+    """``(raw, denoised)``: the frame of :func:`render_passes` and, where ``clean`` (a scene loaded
+    from :func:`weave_sim.render.denoise.with_buffers`), it denoised with its albedo and normal
+    buffers (:func:`weave_sim.render.denoise.denoise_keeping_raw`; the raw frame is the same bytes
+    as ``render_passes``'); else ``(raw, None)``."""
+    if not clean:
+        return render_passes(mi, scene, params, first_seed, spp), None
+    from weave_sim.render.denoise import denoise_keeping_raw, render_with_buffers
+
+    return denoise_keeping_raw(render_with_buffers(scene, spp, first_seed))
 
 
 def render_passes(mi, scene, params, first_seed: int, spp: int) -> np.ndarray:

@@ -10,7 +10,7 @@ from weave_sim.render.render_scene import DEFAULT_VARIANT, RenderOptions, render
 
 
 def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
-    """``curtain.png`` (+ ``.exr``; with ``options.frames > 1`` also ``.mp4`` and ``.webp``): the curtain
+    """``curtain.png`` (+ ``.exr``, denoised, and ``.noisy.exr`` unless ``options.denoise`` is False; with ``options.frames > 1`` also ``.mp4`` and ``.webp``): the curtain
     room lit through the transmission fit in the folder ``fit`` (:func:`weave_sim.render.render_scene.render_fabric`).
 
     The ballistic part comes from the draft's tile (:func:`weave_sim.twin.klems_fabric.ballistic_table`);
@@ -28,5 +28,6 @@ def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
     colour = is_colour_fit(params)  # a colour sweep's fit: the drawdown as texture
     result = render_fabric(folder / "curtain.png", params, None, ballistic, options,
                            fabric=fabric if colour else None)
-    files = {Path(f).suffix.lstrip("."): Path(f) for f in result.files}
+    # keyed by what follows "curtain.": png, exr, noisy.exr, mp4, webp
+    files = {Path(f).name.split(".", 1)[1]: Path(f) for f in result.files}
     return StageResult(files, {"files": sorted(Path(f).name for f in result.files)}, result)
