@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEMO   := demo_out
-SAMPLE := wif_samples/plain.wif
+SAMPLE := wif_samples/gingham.wif
 
 .PHONY: setup demo test validate bench bench-tables clean
 
@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml scripts/setup.sh
 
 demo: $(STAMP)
 	$(BIN)/weave-sim info $(SAMPLE)
-	$(BIN)/weave-sim run $(SAMPLE) -o $(DEMO)/plain
+	$(BIN)/weave-sim run $(SAMPLE) -o $(DEMO)/gingham   # coloured: the sweep runs in llvm_ad_rgb
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not validate" --durations=15

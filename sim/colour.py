@@ -53,6 +53,26 @@ def srgb_to_linear(c) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
+#: Linear sRGB (Rec. 709 primaries) -> CIE XYZ, and the D65 white point (Y = 1).
+_SRGB_TO_XYZ = np.array([[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]])
+_D65 = np.array([0.95047, 1.0, 1.08883])
+
+
+def linear_to_lab(linear) -> np.ndarray:
+    """Linear sRGB values (..., 3) -> CIELAB (L*, a*, b*) under D65 (CIE 15: the cube root above
+    (6/29)³, its linear continuation below)."""
+    xyz = np.asarray(linear, dtype=float) @ _SRGB_TO_XYZ.T / _D65
+    e = (6.0 / 29.0) ** 3
+    f = np.where(xyz > e, np.cbrt(np.maximum(xyz, e)), xyz / (3.0 * (6.0 / 29.0) ** 2) + 4.0 / 29.0)
+    return np.stack([116.0 * f[..., 1] - 16.0, 500.0 * (f[..., 0] - f[..., 1]), 200.0 * (f[..., 1] - f[..., 2])],
+                    axis=-1)
+
+
+def srgb_to_lab(c) -> np.ndarray:
+    """sRGB display values in [0, 1] (..., 3) -> CIELAB (:func:`linear_to_lab`)."""
+    return linear_to_lab(srgb_to_linear(c))
+
+
 def thick_layer_reflectance(albedo, g) -> np.ndarray:
     """Spherical albedo R∞ of a semi-infinite index-matched HG medium (module docstring).
 

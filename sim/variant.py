@@ -12,6 +12,7 @@ from __future__ import annotations
 import glob
 import os
 import re
+from typing import NamedTuple
 
 DEFAULT_VARIANT = "llvm_ad_mono"
 KNOWN_VARIANTS = ("llvm_ad_mono", "llvm_ad_rgb", "cuda_ad_mono", "cuda_ad_rgb",
@@ -41,6 +42,69 @@ def prepare_llvm() -> None:
 def default_variant() -> str:
     """The variant used when none is given: ``$WEAVE_SIM_VARIANT`` or :data:`DEFAULT_VARIANT`."""
     return os.environ.get("WEAVE_SIM_VARIANT") or DEFAULT_VARIANT
+
+
+#: The variant a draft of more than one thread colour runs in when none is asked for.
+COLOUR_VARIANT = "llvm_ad_rgb"
+
+
+class VariantChoice(NamedTuple):
+    """What :func:`variant_for_draft` decided: the variant and, where the draft's colours chose it,
+    the one line that says so (None otherwise)."""
+
+    variant: str
+    note: str | None = None
+
+
+#: Thread colours closer than this in CIELAB (ΔE*ab, CIE 1976) count as one colour: the off-white
+#: warp and weft of wif_samples/plain.wif differ by 7.4 and run grey; a tan against a cream (16.7)
+#: or a slate grey against it (51.6) is a second colour.
+SAME_COLOUR_DELTA_E = 10.0
+
+
+def thread_colours(draft) -> int:
+    """How many colours the draft's threads (warp and weft together) have, colours within
+    :data:`SAME_COLOUR_DELTA_E` of one already counted (in order of first use) counting as it."""
+    import numpy as np
+
+    from sim.colour import srgb_to_lab
+
+    colours = np.concatenate([np.asarray(draft.warp_colors, dtype=float).reshape(-1, 3),
+                              np.asarray(draft.weft_colors, dtype=float).reshape(-1, 3)])
+    _, first = np.unique(colours, axis=0, return_index=True)
+    kept = []
+    for lab in srgb_to_lab(colours[np.sort(first)]):
+        if all(np.linalg.norm(lab - other) > SAME_COLOUR_DELTA_E for other in kept):
+            kept.append(lab)
+    return len(kept)
+
+
+def variant_for_draft(draft, asked: str | None = None) -> VariantChoice:
+    """The variant a sweep of ``draft`` runs in: ``asked`` (``--variant``) when given, else
+    ``$WEAVE_SIM_VARIANT`` when set, else :data:`COLOUR_VARIANT` (RGB: the draft's colours traced
+    per channel) for a draft whose threads are not all one colour (:func:`thread_colours`), else
+    :data:`DEFAULT_VARIANT`. A draft of one colour, even a strong one, stays monochrome.
+
+    Parameters
+    ----------
+    draft : weave.draft.Draft, str or Path
+        The draft, or its WIF file.
+    asked : str, optional
+        The variant the user gave.
+    """
+    if asked:
+        return VariantChoice(asked)
+    if os.environ.get("WEAVE_SIM_VARIANT"):
+        return VariantChoice(os.environ["WEAVE_SIM_VARIANT"])
+    if isinstance(draft, (str, os.PathLike)):
+        from weave.wif import read_wif
+
+        draft = read_wif(draft)
+    n = thread_colours(draft)
+    if n <= 1:
+        return VariantChoice(DEFAULT_VARIANT)
+    return VariantChoice(COLOUR_VARIANT, f"colour: the draft has {n} thread colours, so the sweep runs in "
+                                         f"{COLOUR_VARIANT} (--variant {DEFAULT_VARIANT} for grey)")
 
 
 def set_variant(variant: str | None = None):

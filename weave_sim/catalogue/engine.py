@@ -37,6 +37,9 @@ class FabricEntry:
     sha256: str = ""
     addresses: dict = field(default_factory=dict)
     results: dict = field(default_factory=dict)
+    #: The catalogue's settings with this draft's variant (:meth:`Settings.for_fabric`) and why.
+    settings: Settings | None = None
+    variant_note: str | None = None
 
     @property
     def failure(self) -> dict | None:
@@ -133,7 +136,7 @@ def plan(paths, settings: Settings) -> list:
         entry = FabricEntry(Path(path), slug)
         try:
             entry.sha256 = file_sha256(path)
-            read_wif(path)  # a malformed draft fails here, in milliseconds, not on a worker
+            draft = read_wif(path)  # a malformed draft fails here, in milliseconds, not on a worker
         except (OSError, InputError) as exc:
             error = (str(exc).splitlines()[0] if isinstance(exc, InputError)
                      else f"{path}: cannot read the draft ({exc.strerror or exc})")
@@ -141,9 +144,10 @@ def plan(paths, settings: Settings) -> list:
         if entry.failure is not None:
             entries.append(entry)
             continue
+        entry.settings, entry.variant_note = settings.for_fabric(draft)
         for stage in STAGES:
             needs = {n: entry.addresses[n] for n in NEEDS[stage]}
-            entry.addresses[stage] = stage_address(stage, entry.sha256, settings.relevant(stage), needs)
+            entry.addresses[stage] = stage_address(stage, entry.sha256, entry.settings.relevant(stage), needs)
         entries.append(entry)
     return entries
 
@@ -225,7 +229,7 @@ def _run_tasks(todo, store: Store, settings: Settings, scheduler, workers, bar) 
             if future is None:
                 needed = [futures.get((entry.slug, n)) or entry.results[n] for n in NEEDS[stage]]
                 future = client.submit(execute_stage, stage, str(entry.path.resolve()), str(store.root.resolve()),
-                                       address, settings, *needed, key=f"{stage}-{entry.slug}-{address[:12]}",
+                                       address, entry.settings, *needed, key=f"{stage}-{entry.slug}-{address[:12]}",
                                        pure=False)
                 by_address[address] = future
             futures[(entry.slug, stage)] = future

@@ -118,7 +118,7 @@ def _head(title: str, assets: str) -> str:
 def _settings_line(settings) -> str:
     width, height = settings.resolution
     return (f"weave-sim {escape(weave_sim_version())}; sweep at median relative error {settings.rel_error:g}, "
-            f"seed {settings.seed}, preset {escape(settings.preset)}, {escape(settings.variant)}; curtain "
+            f"seed {settings.seed}, preset {escape(settings.preset)}, {escape(settings.variant or "each draft's variant by its colours")}; curtain "
             f"{width}×{height} at {settings.spp} spp, {settings.frames} frames at {settings.fps:g} fps")
 
 

@@ -45,8 +45,9 @@ class Settings:
     seed : seed of the sweep and of the renders (frame k: seed + k)
     preset : the sweep layout (``"ogm3"``, docs/formats.md)
     model : the macroscopic model fitted (``"auto"``: chosen by cross-validation, :func:`fit.select_model`)
-    variant : Mitsuba variant of the tracer (None: ``$WEAVE_SIM_VARIANT`` or ``llvm_ad_mono``,
-        resolved when the catalogue is planned, so that it is part of every stage's address); an RGB
+    variant : Mitsuba variant of the tracer (None: ``$WEAVE_SIM_VARIANT``, else each draft's by its
+        colours, :func:`sim.variant.variant_for_draft`; resolved per fabric when the catalogue is
+        planned, :meth:`for_fabric`, so that it is part of every stage's address); an RGB
         variant traces the draft's colours and the curtain then shows its drawdown (README: Colour)
     render_variant : Mitsuba variant of the curtain renders (None: ``llvm_ad_rgb``)
     resolution : (width, height) of the curtain render, pixels
@@ -66,13 +67,21 @@ class Settings:
     fps: float = 12.0
 
     def resolved(self) -> Settings:
-        """These settings with the variants made explicit (they enter the content addresses)."""
-        from weave_sim.render.render_scene import DEFAULT_VARIANT
-        from sim.variant import default_variant
+        """These settings with the render variant and ``$WEAVE_SIM_VARIANT`` made explicit (the sweep's
+        variant, if still None, is each draft's: :meth:`for_fabric`)."""
+        import os
 
-        return dataclasses.replace(self, variant=self.variant or default_variant(),
+        from weave_sim.render.render_scene import DEFAULT_VARIANT
+
+        return dataclasses.replace(self, variant=self.variant or os.environ.get("WEAVE_SIM_VARIANT") or None,
                                    render_variant=self.render_variant or DEFAULT_VARIANT,
                                    resolution=tuple(int(v) for v in self.resolution))
+
+    def for_fabric(self, draft) -> tuple:
+        """``(settings, note)``: these settings with the variant ``draft`` runs in and the line saying why
+        (:meth:`weave_sim.pipeline.PipelineSettings.for_draft`: the one decision)."""
+        pipeline, note = self.pipeline().for_draft(draft)
+        return dataclasses.replace(self, variant=pipeline.variant), note
 
     def check(self) -> None:
         """InputError for settings out of range (before any work: a render's would fail on a worker late)."""

@@ -43,7 +43,8 @@ def register(subparsers) -> None:
     p.add_argument("--fps", type=float, default=12.0, help="frames per second (default 12)")
     p.add_argument("--resolution", default="320x240", metavar="WxH", help="curtain render size (default 320x240)")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel of the renders (default 16)")
-    p.add_argument("--variant", help="Mitsuba variant of the sweeps (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
+    p.add_argument("--variant", help="Mitsuba variant of the sweeps (default $WEAVE_SIM_VARIANT, else each draft's: "
+                                     "llvm_ad_rgb for more than one thread colour, else llvm_ad_mono)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -79,6 +80,13 @@ def run(args) -> int:
     settings.check()  # the options before -o is probed, as every command checks them
     check_workers(args.workers)
     check_writable(args.output, folder=True, section="-o")
+    for path in fabrics:  # each draft's variant, said before the sweeps (a draft that cannot be read fails later)
+        try:
+            note = settings.resolved().for_fabric(path)[1]
+        except InputError:
+            continue
+        if note:
+            print(f"{path.name}: {note}")
     result = build_catalogue(fabrics, args.output, settings=settings, scheduler=args.scheduler,
                              workers=args.workers, progress=not args.no_progress)
     for entry in result.failed:

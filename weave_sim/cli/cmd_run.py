@@ -43,7 +43,8 @@ def register(subparsers) -> None:
     p.add_argument("--rel-error", type=float, default=0.03, metavar="E",
                    help="median relative standard error the sweep stops at (default 0.03)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
+    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT, else llvm_ad_rgb for a draft "
+                                     "of more than one thread colour, else llvm_ad_mono)")
     p.add_argument("--model", default="auto", help="macroscopic model to fit (default auto)")
     p.add_argument("--side", default="T", choices=("T", "R", "both"),
                    help="simulate and fit transmission (T, default), reflection (R) or both; both gives a "
@@ -58,6 +59,13 @@ def run(args) -> int:
     settings = PipelineSettings(rel_error=args.rel_error, seed=args.seed, side=args.side, model=args.model,
                                 variant=args.variant, progress=not args.no_progress)
     fabric = Path(args.fabric)
+    if not fabric.is_file():
+        from weave.errors import InputError
+
+        raise InputError("no such WIF file", file=str(fabric))
+    settings, note = settings.for_draft(fabric)  # the variant the draft runs in, shown in the stage lines
+    if note:
+        print(note)
     out = Path(args.output) if args.output else Path("out") / fabric.stem
     lines = _Lines(fabric, out, settings)
     try:

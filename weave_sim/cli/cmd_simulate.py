@@ -70,7 +70,8 @@ def register(subparsers) -> None:
     p.add_argument("--tolerance", type=float, metavar="MM",
                    help="largest distance between mesh and ideal yarn surface, mm (default 2%% of the thinnest "
                         "yarn, coarsened up to 4%% where the memory budget needs it)")
-    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono); an RGB variant "
+    p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT, else llvm_ad_rgb for a draft of "
+                                     "more than one thread colour, else llvm_ad_mono); an RGB variant "
                                      "(llvm_ad_rgb, cuda_ad_rgb) traces the draft's colours, one channel each")
     p.add_argument("--side", default="T", help="T (transmission), R (reflection) or both (default T)")
     for name, unit in (("sigma-t", "extinction, 1/mm"), ("albedo", "single-scattering albedo"),
@@ -141,8 +142,16 @@ def execute(args):
     options = SweepOptions(side=args.side, photons=args.photons, rel_error=args.rel_error, seed=args.seed,
                            batch_photons=args.batch_photons, instrument=instrument, max_seconds=max_seconds,
                            progress=not args.no_progress, lights=args.lights)
+    from sim.variant import variant_for_draft
+
     try:
-        result = simulate_draft(args.fabric, options, preset=args.preset, optics=optics, variant=args.variant,
+        variant = variant_for_draft(args.fabric, args.variant)  # --variant, else by the draft's colours
+    except InputError:  # a draft that cannot be read: simulate_draft says so, after the options
+        variant = (args.variant, None)
+    if variant[1]:
+        print(variant[1], flush=True)
+    try:
+        result = simulate_draft(args.fabric, options, preset=args.preset, optics=optics, variant=variant[0],
                                 resume_from=output if args.resume else None, max_memory_gb=args.max_memory_gb,
                                 tolerance_mm=args.tolerance)
     except SweepInterrupted as exc:

@@ -68,7 +68,8 @@ def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
     out_dir : str or Path
         The output folder (made if missing; the files of :mod:`weave_sim.pipeline.stages`).
     settings : PipelineSettings, optional
-        Sweep error, seed, side, model, variant, ... (default ``PipelineSettings()``).
+        Sweep error, seed, side, model, variant, ... (default ``PipelineSettings()``; a variant of None
+        is decided by the draft's colours, :meth:`PipelineSettings.for_draft`).
     before, after : callable, optional
         ``before(stage, number, total)`` as each :class:`Stage` starts (numbered from 1) and
         ``after(stage, result, seconds)`` with its :class:`StageResult` and wall time as it ends
@@ -96,6 +97,7 @@ def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
     fabric, out = Path(fabric), Path(out_dir)
     if not fabric.is_file():
         raise InputError("no such WIF file", file=str(fabric))
+    settings, _ = settings.for_draft(fabric)  # the variant: --variant, else by the draft's colours
     check_writable(out, folder=True, section="-o")
     stages = plan(settings)
     results = {}

@@ -34,8 +34,9 @@ class PipelineSettings:
         The macroscopic model fitted (``"auto"``: chosen by cross-validation, :func:`fit.select_model`);
         the reflection fit takes ``auto`` where ``model`` cannot fit a reflection.
     variant : str or None
-        Mitsuba variant of the tracer and of the Klems file's ballistic part (None: ``$WEAVE_SIM_VARIANT``
-        or ``llvm_ad_mono``); an RGB variant traces the draft's colours.
+        Mitsuba variant of the tracer and of the Klems file's ballistic part (None: decided by the
+        draft, :meth:`for_draft`: ``$WEAVE_SIM_VARIANT``, else ``llvm_ad_rgb`` for a draft of more
+        than one thread colour, else ``llvm_ad_mono``); an RGB variant traces the draft's colours.
     progress : bool
         A progress bar of the sweep on stderr (on a terminal).
     workers : int >= 1 or None
@@ -113,6 +114,17 @@ class PipelineSettings:
         from fit.selection import MACHINE_WORKERS
 
         return MACHINE_WORKERS if self.workers is None else self.workers
+
+    def for_draft(self, draft) -> tuple:
+        """``(settings, note)``: these settings with the variant the draft runs in
+        (:func:`sim.variant.variant_for_draft`: :attr:`variant` when given) and the line that says
+        why, where the draft's colours chose it (else None)."""
+        import dataclasses
+
+        from sim.variant import variant_for_draft
+
+        choice = variant_for_draft(draft, self.variant)
+        return dataclasses.replace(self, variant=choice.variant), choice.note
 
     def model_for(self, side: str) -> str:
         """The model fitted to ``side`` (:attr:`model`, or ``auto`` for a reflection it cannot fit)."""
