@@ -102,14 +102,16 @@ def test_the_export_has_what_pywincalc_needs(export):
 
 
 def test_pywincalc_front_transmittance_is_the_model_at_normal_incidence(export, export_wincalc):
-    """Visible direct-hemispherical T (front and back), R: the model's analytic values within 1 %."""
+    """Visible direct-hemispherical T (front and back), R: the model's analytic values within 0.3 %
+    and 0.1 % (deterministic: the patch averages of the peaked lobe put T 0.17 % low, R 0.02 %);
+    fails for a 0.5 % bias in the exported T or R."""
     _, _, t_b = export
     t_model = get_model("two-lobe").hemispherical(TWO_LOBE, NORMAL)[0] + ballistic(NORMAL)[0]
     r_model = get_model("reflect-lobe").hemispherical(REFLECT, NORMAL)[0]
     for face in ("front", "back"):
         visible = export_wincalc[f"PHOTOPIC_{face}"]
-        assert visible["T_dh"] == pytest.approx(t_model, rel=0.01), face
-        assert visible["R_dh"] == pytest.approx(r_model, rel=0.01), face
+        assert visible["T_dh"] == pytest.approx(t_model, rel=3e-3), face
+        assert visible["R_dh"] == pytest.approx(r_model, rel=1e-3), face
         # the simulation is grey: the solar band is the visible one
         assert export_wincalc[f"SOLAR_{face}"] == pytest.approx(visible, rel=1e-9)
 
@@ -119,7 +121,7 @@ def test_pywincalc_direct_direct_is_the_ballistic_openness(export, export_wincal
     _, _, t_b = export
     scattered_share = scattered_diagonal(None)
     direct = export_wincalc["PHOTOPIC_front"]["T_dd"]
-    assert direct - scattered_share == pytest.approx(t_b[0], rel=0.005)
+    assert direct - scattered_share == pytest.approx(t_b[0], rel=1e-6)  # they agree to 3e-8
     assert t_b[0] == pytest.approx(OPENNESS, rel=3e-3)  # the patch average of the openness at normal incidence
     assert direct == pytest.approx(OPENNESS, abs=scattered_share + 0.005 * OPENNESS)
     assert export_wincalc["openness"] == pytest.approx(t_b[0], rel=1e-5)
@@ -134,7 +136,8 @@ def test_pywincalc_reads_the_material_block(export_wincalc, export):
 
 
 def test_pywincalc_diffuse_diffuse_is_the_model(export_wincalc):
-    assert export_wincalc["PHOTOPIC_front"]["T_diff"] == pytest.approx(model_diffuse_diffuse(), rel=0.01)
+    """Within 0.1 % (deterministic: the Klems patches put it 0.03 % high); fails for a 0.2 % bias."""
+    assert export_wincalc["PHOTOPIC_front"]["T_diff"] == pytest.approx(model_diffuse_diffuse(), rel=1e-3)
 
 
 def test_rtrace_skylit_window_transmits_what_the_model_predicts(export):
