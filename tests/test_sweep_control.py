@@ -80,8 +80,9 @@ def test_error_control_stops_exactly_when_the_criterion_holds(ogm3):
                   batch_photons=batch)
     assert fewer.batches == res.batches - 1 and fewer.median_rel_error > target
     # known noise: rel. error of the mean = 1 / sqrt(photons) -> (1 / 0.02)² = 2500 photons = 25 batches.
-    # The faint points (30x noisier) would need 900x more if they steered the criterion.
-    assert 18 <= res.batches <= 35
+    # The faint points (30x noisier) would need 900x more if they steered the criterion. The median of
+    # the 1920 points' noisy errors moves it by one (seeds 0-5: 25 or 26); fails for a criterion 5 % off.
+    assert 25 <= res.batches <= 27
     assert res.photons == res.batches * batch
 
 
