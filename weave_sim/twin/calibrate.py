@@ -16,30 +16,35 @@ how the openness falls with incidence, and the fibre fuzz (:class:`sim.optics.Fu
 depth and layer height in mean yarn thicknesses, its g; its albedo is the yarns') and the coating
 (:class:`sim.optics.Coating`: the index and the gloss of a thin film that reflects light off the
 yarns). The scattered part of a Klems patch is the mean over a few directions across it
-(:data:`weave_sim.twin.measurement.CAMERA_QUADRATURE`), as the measured patch average is. The BSSTDF is unchanged when every length is
-scaled by s and σ_t by 1/s, so the spacing and σ_t are not separately determined: the
-draft's spacing is kept and σ_t is relative to it (the report says so).
+(:data:`weave_sim.twin.measurement.CAMERA_QUADRATURE`), as the measured patch average is. The
+BSSTDF is unchanged when every length is scaled by s and σ_t by 1/s, so the spacing and σ_t are
+not separately determined: the draft's spacing is kept and σ_t is relative to it (the report
+says so).
 
 The objective is stochastic. Every evaluation of one stage uses the same seed (common random
 numbers, so the optimiser sees a function, not noise), and the photon budget rises as the
 search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage`: the gap
 parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
-quasi-random design of the optics at each gap geometry it carried on, then BOBYQA over the
-optics from each of the design's best few points (the loss can have more than one basin), with the
-fuzz or the coating free BOBYQA over them alone from the best of them (the surface stage: the bare
-yarns first, which they extend), then BOBYQA over every free parameter from the best point, with
-more walks and a smaller step
-(:attr:`CalibrationSettings.hold_geometry`). While searching, only a subset of the training
-lights is simulated (the normal and four azimuths per training ring: :func:`search_lights`).
-σ_t moves as the optical depth across a mean yarn (:data:`OPTICAL_DEPTH_BOX`), which keeps it
-from trading with the covers. At the optimum: the residual Jacobian (forward differences,
-common random numbers) gives the
-standard errors and the identifiability (:mod:`fit.identifiability`); short re-optimisations
+quasi-random design of the optics at each gap geometry it carried on (:func:`_design_stage`), then
+BOBYQA over the optics from each of the design's best few points (:func:`_local_searches`: the
+loss can have more than one basin), with the fuzz or the coating free BOBYQA over them alone from
+the best of them (:func:`_surface_stage`: the bare yarns first, which they extend), then BOBYQA
+over every free parameter from the best point, with more walks and a smaller step
+(:func:`_refinement`; :attr:`CalibrationSettings.hold_geometry`). While searching, only a subset
+of the training lights is simulated (the normal and four azimuths per training ring:
+:func:`search_lights`). σ_t moves as the optical depth across a mean yarn
+(:data:`OPTICAL_DEPTH_BOX`), which keeps it from trading with the covers. At the optimum
+(:func:`_uncertainty`): the residual Jacobian (forward differences, common random numbers) gives
+the standard errors and the identifiability (:mod:`fit.identifiability`); short re-optimisations
 with other seeds show how far the objective and the parameters move (the reported standard
 error combines both); a parameter the data do not determine is flagged and given no value in
-the report (the written draft keeps the value the search ended at); and one final
-simulation of every light up to ``incidence_max_deg`` (and the reflection, if the file has
-it) gives the training and held-out figures.
+the report (the written draft keeps the value the search ended at); and one final simulation
+of every light up to ``incidence_max_deg`` (and the reflection, if the file has it) gives the
+training and held-out figures (:func:`_final_simulation`). Each stage is a function of the
+:class:`CalibrationContext` (the simulator, the measurement, the coordinates, the settings and
+the evaluation log), which :func:`calibrate` drives. The searches are :func:`fit.optimizer.minimize`,
+the parameters :class:`fit.parameters.Parameter`, their boxes the ranges of
+:data:`weave.yarn_schema.QUANTITIES` (narrowed where :data:`NARROWED` says why).
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ import dataclasses
 import math
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,75 +61,79 @@ import numpy as np
 from fit.identifiability import analyse, covariance
 from fit.metrics import metrics
 from fit.objective import ObjectiveOptions, log10_residual, usable_points
+from fit.optimizer import OptimizerRun, minimize
+from fit.parameters import Parameter
 from weave_sim.twin.measurement import Measurement, SideData, load_measurement
 from weave.draft import Draft
 from weave.errors import InputError
 from weave.private_settings import settings as draft_settings
 from weave.wif import read_wif
+from weave.yarn_schema import quantity
 
 
-@dataclass(frozen=True)
-class Parameter:
-    """One calibrated quantity: its box and the coordinate the optimiser moves it in."""
+#: Calibrated parameter -> the schema quantity it sets (:data:`weave.yarn_schema.QUANTITIES`: its unit and
+#: range), the yarns' shared by warp and weft.
+SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "g": ("yarn", "g"),
+          "fill": ("yarn", "fill"), "flattening": ("yarn", "flattening"),
+          "section_exponent": ("yarn", "section_exponent"), "fuzz_g": ("fuzz", "g"),
+          "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss")}
+#: Where the search's box is narrower than the schema's range: parameter -> (lower, upper, why).
+NARROWED = {
+    "sigma_t": (0.05, 400.0, "a log box needs a lower bound above 0; the upper is the opaque yarn of the geometry "
+                "stage (σ_t moves as the optical depth, OPTICAL_DEPTH_BOX, and is clipped into this box)"),
+    "albedo": (0.02, 0.995, "fibres that absorb all or nothing are left out"),
+    "g": (-0.5, 0.95, "fibre media scatter forwards: strong back-scattering and near-delta lobes are left out"),
+    "fuzz_g": (-0.5, 0.95, "as g"),
+    "fill": (0.6, 0.985, "a loose cloth's gaps are the covers' to open, not the fill's; above it the gaps close"),
+    "coating_index": (1.0, 2.0, "clear polymer films (PVC about 1.54) lie well inside it"),
+    "coating_gloss": (0.0, 0.99, "a sharper lobe is narrower than a measured patch: a mirror to the loss"),
+}
+#: The fuzz in lengths of the mean yarn thickness (so that it scales with the cloth): parameter -> (the schema
+#: quantity it is made from, the upper bound; the lower is the quantity's, 0: none).
+RELATIVE = {"fuzz_depth": (("fuzz", "sigma_t_per_mm"), 2.0), "fuzz_height": (("fuzz", "height_mm"), 1.0)}
 
-    name: str
-    lower: float
-    upper: float
-    transform: str  # "log" (σ_t: per e-fold) or "linear"
-    unit: str
-    what: str
 
-    def to_unit(self, value: float) -> float:
-        """Physical value -> [0, 1] (clipped into the box)."""
-        v = min(max(float(value), self.lower), self.upper)
-        if self.transform == "log":
-            return math.log(v / self.lower) / math.log(self.upper / self.lower)
-        return (v - self.lower) / (self.upper - self.lower)
-
-    def from_unit(self, u: float) -> float:
-        u = min(max(float(u), 0.0), 1.0)
-        if self.transform == "log":
-            return self.lower * (self.upper / self.lower) ** u
-        return self.lower + u * (self.upper - self.lower)
-
-    def step(self, value: float, fraction: float = 0.08) -> float:
-        """A finite-difference step from ``value`` (``fraction`` of the box, per e-fold for log),
-        pointing inwards near the upper bound."""
-        if self.transform == "log":
-            h = value * (math.exp(fraction * math.log(self.upper / self.lower)) - 1.0)
-        else:
-            h = fraction * (self.upper - self.lower)
-        return -h if value + h > self.upper else h
+def _parameter(name: str, transform: str, description: str) -> Parameter:
+    """The calibrated parameter ``name`` with its box: the schema's range of its quantity, or that range
+    narrowed (:data:`NARROWED`); a fuzz length's from :data:`RELATIVE`."""
+    if name in RELATIVE:
+        (group, field), upper = RELATIVE[name]
+        return Parameter(name, quantity(group, field).lower, upper, transform, description=description)
+    q = quantity(*SCHEMA[name])
+    lower, upper = NARROWED.get(name, (q.lower, q.upper))[:2]
+    if not (q.contains(lower) and q.contains(upper)):
+        raise ValueError(f"the box of {name} [{lower}, {upper}] lies outside {q.wif_key()}'s range {q.range_text()}")
+    return Parameter(name, lower, upper, transform, unit=q.unit, description=description)
 
 
 PARAMETERS = {p.name: p for p in (
-    # above 1 the yarns, held within their fill of the cell, flatten and grow taller (the area is kept)
-    Parameter("cover_warp", 0.3, 1.6, "linear", "", "warp thickness / warp spacing"),
-    Parameter("cover_weft", 0.3, 1.6, "linear", "", "weft thickness / weft spacing"),
-    Parameter("sigma_t", 0.05, 400.0, "log", "1/mm", "yarn extinction coefficient (both systems)"),
-    Parameter("albedo", 0.02, 0.995, "linear", "", "single-scattering albedo (both systems)"),
-    Parameter("g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry (both systems)"),
-    Parameter("fill", 0.6, 0.985, "linear", "", "fraction of the room between yarn centres a flattened yarn may "
-              "fill (both systems): the gaps of a dense cloth"),
-    Parameter("flattening", 1.0, 20.0, "log", "", "width-to-height ratio of a yarn's free span (both systems): "
-              "how deep the gaps are for their width, so how the openness falls with incidence"),
+    # above 1 the yarns, held within their fill of the cell, flatten and grow taller (the area is kept);
+    # the thickness is no [PRIVATE WEAVE-SIM] quantity: this box is the calibration's own
+    Parameter("cover_warp", 0.3, 1.6, "linear", description="warp thickness / warp spacing"),
+    Parameter("cover_weft", 0.3, 1.6, "linear", description="weft thickness / weft spacing"),
+    _parameter("sigma_t", "log", "yarn extinction coefficient (both systems)"),
+    _parameter("albedo", "linear", "single-scattering albedo (both systems)"),
+    _parameter("g", "linear", "Henyey-Greenstein asymmetry (both systems)"),
+    _parameter("fill", "linear", "fraction of the room between yarn centres a flattened yarn may fill (both "
+               "systems): the gaps of a dense cloth"),
+    _parameter("flattening", "log", "width-to-height ratio of a yarn's free span (both systems): how deep the gaps "
+               "are for their width, so how the openness falls with incidence"),
     # an elliptical edge blocks a tilted sight-line by a width growing as θ² at first, a square one as tan θ
-    Parameter("section_exponent", 2.0, 20.0, "log", "", "power-ellipse exponent of the yarn sections (both "
-              "systems; 2 = ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
-    # the fuzz (sim.optics.Fuzz) in lengths of the mean yarn thickness, so that it scales with the cloth
-    Parameter("fuzz_depth", 0.0, 2.0, "linear", "", "optical depth of the fibre fuzz across a mean yarn thickness "
-              "(fuzz sigma_t x mean yarn thickness; 0 = none): light it scatters out of the gaps' straight path and "
-              "into grazing exits"),
-    Parameter("fuzz_height", 0.0, 1.0, "linear", "", "height of the fuzz layer beyond the yarns on each face, in "
-              "mean yarn thicknesses"),
-    Parameter("fuzz_g", -0.5, 0.95, "linear", "", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the "
-              "yarns')"),
+    _parameter("section_exponent", "log", "power-ellipse exponent of the yarn sections (both systems; 2 = "
+               "ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
+    # the fuzz (sim.optics.Fuzz)
+    _parameter("fuzz_depth", "linear", "optical depth of the fibre fuzz across a mean yarn thickness (fuzz sigma_t x "
+               "mean yarn thickness; 0 = none): light it scatters out of the gaps' straight path and into grazing "
+               "exits"),
+    _parameter("fuzz_height", "linear", "height of the fuzz layer beyond the yarns on each face, in mean yarn "
+               "thicknesses"),
+    _parameter("fuzz_g", "linear", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the yarns')"),
     # the coating (sim.optics.Coating): a thin film that reflects light off the yarn surfaces
-    Parameter("coating_index", 1.0, 2.0, "linear", "", "refractive index of a thin clear film over the yarns "
-              "(1 = none): it reflects light off the gap walls, so that the gaps pass more at oblique incidence, "
-              "around the straight-through direction"),
-    Parameter("coating_gloss", 0.0, 0.99, "linear", "", "asymmetry of the coating's reflection lobe about the "
-              "mirror direction (towards 1 a mirror)"),
+    _parameter("coating_index", "linear", "refractive index of a thin clear film over the yarns (1 = none): it "
+               "reflects light off the gap walls, so that the gaps pass more at oblique incidence, around the "
+               "straight-through direction"),
+    _parameter("coating_gloss", "linear", "asymmetry of the coating's reflection lobe about the mirror direction "
+               "(towards 1 a mirror)"),
 )}
 #: Free unless told otherwise (``fill``, ``flattening`` and ``section_exponent`` join with ``--free``: for
 #: cloths denser than the default 85 % fill, for flat yarns, whose openness holds at oblique incidence, and
@@ -132,9 +142,8 @@ PARAMETERS = {p.name: p for p in (
 #: for coated screen yarns, whose gaps pass light off their walls at oblique incidence).
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
-#: (calibrated value -> key suffix).
-PRIVATE_KEYS = {"sigma_t": "sigma_t", "albedo": "albedo", "g": "g", "fill": "fill", "flattening": "flattening",
-                "section_exponent": "section exponent"}
+#: (calibrated value -> lower-cased key after the system's name).
+PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items() if group == "yarn"}
 #: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
 FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
 #: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
@@ -277,14 +286,21 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
     thickness = mean_thickness(values, _mean_spacing(draft))
     # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
     _write_or_drop(private, values["fuzz_depth"] > 0,
-                   {"fuzz sigma_t": values["fuzz_depth"] / thickness, "fuzz height": values["fuzz_height"] * thickness,
-                    "fuzz albedo": values["albedo"], "fuzz g": values["fuzz_g"]})
+                   {_key("fuzz", "sigma_t_per_mm"): values["fuzz_depth"] / thickness,
+                    _key("fuzz", "height_mm"): values["fuzz_height"] * thickness,
+                    _key("fuzz", "albedo"): values["albedo"], _key("fuzz", "g"): values["fuzz_g"]})
     _write_or_drop(private, values["coating_index"] > 1,
-                   {"coating index": values["coating_index"], "coating gloss": values["coating_gloss"]})
+                   {_key("coating", "index"): values["coating_index"],
+                    _key("coating", "gloss"): values["coating_gloss"]})
     defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
                                weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
                                private=private, meta={**draft.meta, "defaults": defaults})
+
+
+def _key(group: str, field: str) -> str:
+    """The lower-cased ``[PRIVATE WEAVE-SIM]`` key of a fuzz or coating quantity (``"fuzz sigma_t"``)."""
+    return quantity(group, field).wif_key().lower()
 
 
 def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
@@ -303,7 +319,7 @@ class Coordinates:
     def __init__(self, params: list, base: dict, draft: Draft):
         self.params, self.base = params, base
         self.spacing = _mean_spacing(draft)
-        self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", "", "σ_t × mean yarn thickness")
+        self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", description="σ_t × mean yarn thickness")
 
     def thickness(self, values: dict) -> float:
         return mean_thickness(values, self.spacing)
@@ -546,7 +562,7 @@ class CalibrationResult:
                             "stderr_jacobian": self.stderr_jacobian.get(name) if free else None,
                             "seed_std": (self.seeds.get("parameter_std") or {}).get(name) if free else None,
                             "determined": self.determined(name) if free else None, "free": free,
-                            "unit": p.unit, "what": p.what, "bounds": [p.lower, p.upper]}
+                            "unit": p.unit, "what": p.description, "bounds": [p.lower, p.upper]}
         return _json_ready({
             "measurement": self.measurement.source, "kind": self.measurement.kind, "draft": self.draft.source,
             "verdict": self.verdict(), "parameters": params, "identifiability": self.identifiability,
@@ -583,6 +599,11 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
               variant: str | None = None, progress=None) -> CalibrationResult:
     """Fit a draft's yarn parameters to a measured fabric (module docstring).
 
+    A driver over the stages: the search (:func:`_search_stages`: geometry, design, local
+    searches, surface, refinement), the uncertainty at its optimum (:func:`_uncertainty`), the
+    final simulation (:func:`_final_simulation`) and the result (:func:`_result`), each given the
+    :class:`CalibrationContext`.
+
     Parameters
     ----------
     measured : str, Path or Measurement
@@ -607,7 +628,19 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
         An unknown parameter, a measurement without transmission or without training lights.
     """
     settings = settings or CalibrationSettings()
-    start = time.perf_counter()
+    started = time.perf_counter()
+    free = _checked_free(free, settings)
+    ctx = CalibrationContext.prepare(measured, draft, free, settings, variant, progress, started)
+    x_best, stopped = _search_stages(ctx)
+    values = ctx.coords.values(x_best)
+    errors = _uncertainty(ctx, values, x_best)
+    final = _final_simulation(ctx, values)
+    return _result(ctx, values, errors, final, stopped)
+
+
+def _checked_free(free, settings: CalibrationSettings) -> tuple:
+    """``free`` as a tuple, refused (:class:`InputError`) if it names no or an unknown parameter, as are
+    training and held-out limits out of order."""
     free = tuple(free)
     unknown = [n for n in free if n not in PARAMETERS]
     if unknown or not free:
@@ -616,137 +649,259 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     if not 0 < settings.train_max_deg <= settings.incidence_max_deg < 90:
         raise InputError(f"need 0 < --train-max ({settings.train_max_deg}) <= --incidence-max "
                          f"({settings.incidence_max_deg}) < 90", section="--train-max")
-    measurement = measured if isinstance(measured, Measurement) else load_measurement(
-        measured, settings.incidence_max_deg)
-    draft = draft if isinstance(draft, Draft) else read_wif(draft)
-    train = np.flatnonzero(measurement.incidence_deg <= settings.train_max_deg + 1e-9)
-    if train.size == 0:
-        raise InputError(f"no measured light within --train-max {settings.train_max_deg}°", file=measurement.source,
-                         section="--train-max")
-    lights = search_lights(measurement, settings.train_max_deg)
-    simulator = Simulator(draft, measurement, settings, variant)
-    options = ObjectiveOptions()  # the measurement's noise floor and censoring, as fit's
-    base = draft_values(draft)
-    params = [PARAMETERS[n] for n in free]
-    trace_log: list = []
-    stages: list = []
+    return free
 
-    coords = Coordinates(params, base, draft)
-    values_of = coords.values
 
-    def loss_at(x, walks, seed, on_lights) -> float:
-        pred = simulator.simulate(values_of(x), on_lights, walks, seed)["T"]
-        return 0.5 * float(np.sum(objective_residuals(pred, measurement, on_lights, options) ** 2))
+@dataclass
+class CalibrationContext:
+    """What the stages of one calibration share: the request, the simulator, the coordinates and
+    the evaluation log (:attr:`trace`, :attr:`stages`), which :meth:`evaluate` alone writes.
 
-    def geometry_loss(x) -> float:
-        t_b = simulator.ballistic({**values_of(x), "sigma_t": PARAMETERS["sigma_t"].upper}, lights)
-        return 0.5 * float(np.sum(peak_residuals(t_b, measurement, lights, options) ** 2))
+    Attributes
+    ----------
+    settings : CalibrationSettings
+    measurement : Measurement
+    draft : Draft
+    free : tuple of str
+    simulator : Simulator
+    coords : Coordinates
+        The unit box of the free parameters (:attr:`Coordinates.params`, in ``free`` order).
+    train, lights : (n,) int
+        The training lights, and those simulated while searching (:func:`search_lights`).
+    started : float
+        :func:`time.perf_counter` at the start (the time limit counts from it).
+    progress : callable or None
+    options : ObjectiveOptions
+        The measurement's noise floor and censoring, as fit's.
+    trace, stages : list
+        One entry per evaluation; one :class:`Stage` per stage, in order.
+    """
 
-    best = {"x": coords.unit(base), "loss": math.inf}
+    settings: CalibrationSettings
+    measurement: Measurement
+    draft: Draft
+    free: tuple
+    simulator: Simulator
+    coords: Coordinates
+    train: np.ndarray
+    lights: np.ndarray
+    started: float
+    progress: Callable[[str, int, float], None] | None = None
+    options: ObjectiveOptions = field(default_factory=ObjectiveOptions)
+    trace: list = field(default_factory=list)
+    stages: list = field(default_factory=list)
 
-    def evaluate(stage: Stage, x, seed, loss_of=None) -> float:
-        if settings.max_seconds is not None and time.perf_counter() - start > settings.max_seconds:
+    @classmethod
+    def prepare(cls, measured, draft, free: tuple, settings: CalibrationSettings, variant: str | None, progress,
+                started: float) -> "CalibrationContext":
+        """Read the measurement and the draft (paths, or as given) and set up the calibration of ``free``.
+
+        Raises
+        ------
+        InputError
+            A measurement without training lights (or one :func:`load_measurement` refuses).
+        """
+        measurement = measured if isinstance(measured, Measurement) else load_measurement(
+            measured, settings.incidence_max_deg)
+        draft = draft if isinstance(draft, Draft) else read_wif(draft)
+        train = np.flatnonzero(measurement.incidence_deg <= settings.train_max_deg + 1e-9)
+        if train.size == 0:
+            raise InputError(f"no measured light within --train-max {settings.train_max_deg}°",
+                             file=measurement.source, section="--train-max")
+        lights = search_lights(measurement, settings.train_max_deg)
+        coords = Coordinates([PARAMETERS[n] for n in free], draft_values(draft), draft)
+        return cls(settings, measurement, draft, free, Simulator(draft, measurement, settings, variant), coords,
+                   train, lights, started, progress)
+
+    @property
+    def params(self) -> list:
+        return self.coords.params
+
+    def indices(self, names) -> list:
+        """Positions in the unit coordinates of the free parameters among ``names``."""
+        return [k for k, p in enumerate(self.params) if p.name in names]
+
+    def loss(self, x, walks: int, seed: int, lights: np.ndarray) -> float:
+        """The loss at the unit point ``x``: ½ Σ :func:`objective_residuals` ² on ``lights``."""
+        pred = self.simulator.simulate(self.coords.values(x), lights, walks, seed)["T"]
+        return 0.5 * float(np.sum(objective_residuals(pred, self.measurement, lights, self.options) ** 2))
+
+    def geometry_loss(self, x) -> float:
+        """The geometry stage's loss at ``x``: the ballistic part of opaque yarns (σ_t at its upper
+        bound) at the straight-through points (:func:`peak_residuals`)."""
+        t_b = self.simulator.ballistic({**self.coords.values(x), "sigma_t": PARAMETERS["sigma_t"].upper},
+                                       self.lights)
+        return 0.5 * float(np.sum(peak_residuals(t_b, self.measurement, self.lights, self.options) ** 2))
+
+    def new_stage(self, name: str, walks: int) -> Stage:
+        stage = Stage(name, walks)
+        self.stages.append(stage)
+        return stage
+
+    def evaluate(self, stage: Stage, x, seed: int, geometry: bool = False) -> float:
+        """One evaluation of ``stage`` at ``x`` (the :meth:`geometry_loss` if ``geometry``, else the
+        :meth:`loss` on the search lights with the stage's walks), logged.
+
+        Raises
+        ------
+        TimeUp
+            Past :attr:`CalibrationSettings.max_seconds`.
+        """
+        limit = self.settings.max_seconds
+        if limit is not None and time.perf_counter() - self.started > limit:
             raise TimeUp
-        loss = loss_of(x) if loss_of is not None else loss_at(x, stage.walks, seed, lights)
+        loss = self.geometry_loss(x) if geometry else self.loss(x, stage.walks, seed, self.lights)
         stage.evaluations += 1
         if loss < stage.best_loss:
             stage.best_loss, stage.best_x = loss, [float(u) for u in x]
-        trace_log.append({"evaluation": len(trace_log) + 1, "stage": stage.name, "walks": stage.walks,
-                          "loss": loss, "x": [float(v) for v in values_of(x).values()]})
-        if progress:
-            progress(stage.name, len(trace_log), loss)
+        self.trace.append({"evaluation": len(self.trace) + 1, "stage": stage.name, "walks": stage.walks,
+                           "loss": loss, "x": [float(v) for v in self.coords.values(x).values()]})
+        if self.progress:
+            self.progress(stage.name, len(self.trace), loss)
         return loss
 
-    stopped = ""
-    geometric = [k for k, p in enumerate(params) if p.name in GEOMETRY]
+    def search(self, stage: Stage, x0: np.ndarray, moving: list, evaluations: int, step: float,
+               geometry: bool = False) -> tuple[OptimizerRun, np.ndarray]:
+        """BOBYQA over the coordinates ``moving`` of ``x0`` (the others held), every evaluation one of
+        ``stage`` (:meth:`evaluate`, the settings' seed): the run and its best point in full."""
+        seed = self.settings.seed
+        run = _search(lambda u: self.evaluate(stage, _with(x0, moving, u), seed, geometry), np.asarray(x0)[moving],
+                      evaluations, step)
+        return run, _with(x0, moving, run.x)
+
+
+def _search_stages(ctx: CalibrationContext) -> tuple[np.ndarray, str]:
+    """The search from the draft's values: the geometry stage (where gap parameters are free), the
+    design, the local searches from its best points, the surface stage (where the fuzz or the
+    coating extends the bare yarns) and the refinement. Returns the unit point found and how the
+    search stopped; at the time limit, the best point of the stage cut short (the point before it
+    where that stage had none, or was the geometry stage's)."""
+    settings = ctx.settings
+    best = ctx.coords.unit(ctx.coords.base)
+    geometric = _partition(ctx.params)[0]
     try:
-        geometries = [np.array(best["x"])]
+        geometries = [np.array(best)]
         ran = bool(geometric) and settings.geometry_evaluations > 0
         if ran:
-            geometries = _geometry_stage(stages, evaluate, geometry_loss, geometries[0], geometric, settings,
-                                         next((k for k, p in enumerate(params) if p.name == "flattening"), None))
-        design = Stage("design", settings.walks[0])
-        stages.append(design)
-        optics = [k for k in range(len(params)) if k not in geometric]
-        # the fuzz and the coating extend the bare-yarn model: fitted after it, from its optimum (their own stage)
-        fuzz = [k for k in optics if params[k].name in SURFACE]
-        if len(fuzz) < len(optics):
-            optics = [k for k in optics if k not in fuzz]
-        else:
-            fuzz = []
-        held = settings.hold_geometry and bool(optics) and ran
-        if held:
-            # the design and the searches move the optics only, at each gap geometry the geometry stage
-            # carried on (the full loss chooses among them), the whole design at each: the optics have more
-            # than one basin (Mecho 6216: albedo 0.46 and 0.86), which half a design can miss
-            moving = optics
-            design_u = _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)
-            candidates = [x for g in geometries for x in [g] + [_with(g, moving, u) for u in design_u]]
-        else:  # the whole box, from the geometry stage's gaps and from the draft's own values
-            moving = [k for k in range(len(params)) if k not in fuzz]
-            candidates = geometries[:1] + ([best["x"]] if ran else []) + [
-                _with(geometries[0], moving, u)
-                for u in _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)]
-        losses = [evaluate(design, x, settings.seed) for x in candidates]
-        design.stopped = "design evaluated" + (f" (optics only, at the geometry stage's {len(geometries)} gap "
-                                               "geometries)" if held else "")
-        # the search from the best few design points (the loss may have more than one basin), the
-        # refinement from the best point the searches found
-        order = np.argsort(losses)[:max(1, settings.starts)]
-        found = []
-        for rank, k in enumerate(order):
-            stage = Stage(f"search {rank + 1}", settings.walks[1])
-            stages.append(stage)
-            x, loss, why = _bobyqa(lambda u, s=stage, x0=candidates[k]: evaluate(s, _with(x0, moving, u),
-                                                                                 settings.seed),
-                                   np.asarray(candidates[k])[moving],
-                                   max(2 * len(moving) + 2, settings.search_evaluations // len(order)), 0.15)
-            stage.stopped = why
-            found.append((loss, _with(candidates[k], moving, x)))
-        best["loss"], best["x"] = min(found, key=lambda item: item[0])
-        if fuzz:
-            stage = Stage("surface", settings.walks[1])
-            stages.append(stage)
-            u, loss, stage.stopped = _bobyqa(lambda u, x0=best["x"]: evaluate(stage, _with(x0, fuzz, u), settings.seed),
-                                             np.asarray(best["x"])[fuzz], settings.fuzz_evaluations, 0.15)
-            if loss < best["loss"]:
-                best["loss"], best["x"] = loss, _with(best["x"], fuzz, u)
-        stage = Stage("refine", settings.walks[2])
-        stages.append(stage)
-        best["x"], best["loss"], stage.stopped = _bobyqa(lambda x: evaluate(stage, x, settings.seed), best["x"],
-                                                         settings.refine_evaluations, 0.04)
-        stopped = f"refinement: {stage.stopped}"
+            geometries = _geometry_stage(ctx, geometries[0], geometric)
+        candidates, losses, moving = _design_stage(ctx, geometries, best if ran else None)
+        loss, best = _local_searches(ctx, candidates, losses, moving)
+        loss, best = _surface_stage(ctx, loss, best)
+        return _refinement(ctx, best)
     except TimeUp:
-        stopped = "time limit"
-        stages[-1].stopped = "time limit"
-        if stages[-1].best_x is not None and stages[-1].name != "geometry":  # the best point of the stage cut short
-            best["x"] = np.array(stages[-1].best_x)
-    x_best = best["x"]
-    values = values_of(x_best)
+        last = ctx.stages[-1]
+        last.stopped = "time limit"
+        if last.best_x is not None and last.name != "geometry":
+            best = np.array(last.best_x)
+        return best, "time limit"
 
-    # standard errors and identifiability: the residual Jacobian in the physical parameters, by forward
-    # differences (common random numbers) on every training light, with two seeds: a parameter whose
-    # effect differs between them by more than NOISE_RATIO of its size is not resolved above the noise
-    walks_j = settings.walks[2]
 
-    def jacobian(seed):
-        def train_residuals(v):
-            pred = simulator.simulate(v, train, walks_j, seed)["T"]
-            return objective_residuals(pred, measurement, train, options)
+def _partition(params: list) -> tuple[list, list, list]:
+    """Positions of the free parameters by role: (gaps, optics, surface). The gaps are :data:`GEOMETRY`;
+    the surface (:data:`SURFACE`: the fuzz, the coating) extends the bare yarns and has a stage of
+    its own, unless it is all the optics there are."""
+    geometric = [k for k, p in enumerate(params) if p.name in GEOMETRY]
+    optics = [k for k in range(len(params)) if k not in geometric]
+    surface = [k for k in optics if params[k].name in SURFACE]
+    if len(surface) < len(optics):
+        return geometric, [k for k in optics if k not in surface], surface
+    return geometric, optics, []
 
-        r = train_residuals(values)
-        jac = np.zeros((r.size, len(params)))
-        for k, p in enumerate(params):
-            h = p.step(values[p.name])  # 8 % of the box: smaller steps drown in the walks' decorrelation
-            jac[:, k] = (train_residuals({**values, p.name: values[p.name] + h}) - r) / h
-        return r, jac
 
-    r0, jac_a = jacobian(settings.seed)
-    _, jac_b = jacobian(settings.seed + 7)
+def _design_stage(ctx: CalibrationContext, geometries: list, draft_x: np.ndarray | None) -> tuple[list, list, list]:
+    """The quasi-random design: (its points, their losses, the coordinates it moved).
+
+    Held (:attr:`CalibrationSettings.hold_geometry`, after a geometry stage), it moves the optics
+    only, the whole design at each gap geometry carried on (the full loss chooses among them; the
+    optics have more than one basin, Mecho 6216: albedo 0.46 and 0.86, which half a design can
+    miss); else the whole box but the surface, from the geometry stage's gaps, also evaluating the
+    draft's own values (``draft_x``, where a geometry stage ran)."""
+    settings = ctx.settings
+    stage = ctx.new_stage("design", settings.walks[0])
+    geometric, optics, surface = _partition(ctx.params)
+    held = settings.hold_geometry and bool(optics) and draft_x is not None
+    if held:
+        moving = optics
+        design_u = _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)
+        candidates = [x for g in geometries for x in [g] + [_with(g, moving, u) for u in design_u]]
+    else:
+        moving = [k for k in range(len(ctx.params)) if k not in surface]
+        candidates = geometries[:1] + ([draft_x] if draft_x is not None else []) + [
+            _with(geometries[0], moving, u)
+            for u in _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)]
+    losses = [ctx.evaluate(stage, x, settings.seed) for x in candidates]
+    stage.stopped = "design evaluated" + (f" (optics only, at the geometry stage's {len(geometries)} gap "
+                                          "geometries)" if held else "")
+    return candidates, losses, moving
+
+
+def _local_searches(ctx: CalibrationContext, candidates: list, losses: list, moving: list) -> tuple[float, np.ndarray]:
+    """BOBYQA over the design's coordinates from each of its best :attr:`CalibrationSettings.starts`
+    points (the loss may have more than one basin), sharing the search evaluations: the lowest
+    (loss, unit point) found."""
+    settings = ctx.settings
+    order = np.argsort(losses)[:max(1, settings.starts)]
+    found = []
+    for rank, k in enumerate(order):
+        stage = ctx.new_stage(f"search {rank + 1}", settings.walks[1])
+        run, x = ctx.search(stage, candidates[k], moving,
+                            max(2 * len(moving) + 2, settings.search_evaluations // len(order)), 0.15)
+        stage.stopped = run.reason
+        found.append((run.loss, x))
+    return min(found, key=lambda item: item[0])
+
+
+def _surface_stage(ctx: CalibrationContext, loss: float, x: np.ndarray) -> tuple[float, np.ndarray]:
+    """BOBYQA over the surface parameters alone (the fuzz, the coating: :func:`_partition`) from the
+    bare yarns' optimum ``x``, which they extend: the better (loss, unit point) of it and ``x``."""
+    surface = _partition(ctx.params)[2]
+    if not surface:
+        return loss, x
+    stage = ctx.new_stage("surface", ctx.settings.walks[1])
+    run, found = ctx.search(stage, x, surface, ctx.settings.fuzz_evaluations, 0.15)
+    stage.stopped = run.reason
+    return (run.loss, found) if run.loss < loss else (loss, x)
+
+
+def _refinement(ctx: CalibrationContext, x: np.ndarray) -> tuple[np.ndarray, str]:
+    """BOBYQA over every free parameter from ``x``, with more walks and a smaller step: (unit point,
+    how the search stopped)."""
+    stage = ctx.new_stage("refine", ctx.settings.walks[2])
+    run, found = ctx.search(stage, x, list(range(len(ctx.params))), ctx.settings.refine_evaluations, 0.04)
+    stage.stopped = run.reason
+    return found, f"refinement: {stage.stopped}"
+
+
+def _jacobian(ctx: CalibrationContext, values: dict, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The training residuals at ``values`` and their Jacobian in the physical parameters, by forward
+    differences with common random numbers (``seed``) on every training light."""
+    walks = ctx.settings.walks[2]
+
+    def train_residuals(v):
+        pred = ctx.simulator.simulate(v, ctx.train, walks, seed)["T"]
+        return objective_residuals(pred, ctx.measurement, ctx.train, ctx.options)
+
+    r = train_residuals(values)
+    jac = np.zeros((r.size, len(ctx.params)))
+    for k, p in enumerate(ctx.params):
+        h = p.step(values[p.name])  # 8 % of the box: smaller steps drown in the walks' decorrelation
+        jac[:, k] = (train_residuals({**values, p.name: values[p.name] + h}) - r) / h
+    return r, jac
+
+
+def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> dict:
+    """Standard errors and identifiability at the optimum: ``stderr``, ``stderr_jacobian``,
+    ``identifiability`` and ``seeds`` (:func:`_seed_spread`).
+
+    The Jacobian (:func:`_jacobian`) with two seeds: a parameter whose effect differs between them
+    by more than :data:`NOISE_RATIO` of its size is not resolved above the noise. The standard error
+    reported combines the Jacobian's and the seed-to-seed spread of the optimum."""
+    params, seed = ctx.params, ctx.settings.seed
+    r0, jac_a = _jacobian(ctx, values, seed)
+    _, jac_b = _jacobian(ctx, values, seed + 7)
     jac = 0.5 * (jac_a + jac_b)
     noise = np.linalg.norm(jac_a - jac_b, axis=0) / np.maximum(np.linalg.norm(jac, axis=0), 1e-300)
-    physical = [values[p.name] for p in params]
-    ident = analyse(jac, params, physical)
+    ident = analyse(jac, params, [values[p.name] for p in params])
     ident["noise_ratio"] = {p.name: float(q) for p, q in zip(params, noise)}
     unresolved = [p.name for p, q in zip(params, noise) if q > NOISE_RATIO]
     ident["below_noise"] = unresolved
@@ -756,40 +911,52 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     _, err, s2 = covariance(jac, r0 * math.sqrt(r0.size / RESIDUAL_GROUPS))
     stderr_jacobian = {p.name: float(e) for p, e in zip(params, err)}
     ident["residual_variance"] = s2
-
-    seeds = _seed_spread(settings, params, x_best, coords, loss_at, lights, start)
-    # the standard error reported: the Jacobian's and the seed-to-seed spread of the optimum together
+    seeds = _seed_spread(ctx, x_best)
     spread = seeds.get("parameter_std") or {}
     stderr = {n: float(math.hypot(e, spread.get(n) or 0.0)) for n, e in stderr_jacobian.items()}
+    return {"stderr": stderr, "stderr_jacobian": stderr_jacobian, "identifiability": ident, "seeds": seeds}
 
-    # final simulation: every light up to incidence_max, reflection too when measured
-    everything = np.arange(len(measurement.lights))
-    final = simulator.simulate(values, everything, settings.final_walks, settings.seed + 1, reflection=True)
-    held = np.flatnonzero(measurement.incidence_deg > settings.train_max_deg + 1e-9)
-    t_side = measurement.transmission
-    figures = {"train": side_metrics(final["T"], t_side, t_side.points_of(train), options),
+
+def _final_simulation(ctx: CalibrationContext, values: dict) -> dict:
+    """Every light up to ``incidence_max_deg``, the reflection too where measured: ``prediction``,
+    the ``metrics`` on the training and held-out lights (and the reflection), the ``hemispherical``
+    T and R per ring and the ``table`` of simulated against measured values."""
+    m, settings, options = ctx.measurement, ctx.settings, ctx.options
+    everything = np.arange(len(m.lights))
+    final = ctx.simulator.simulate(values, everything, settings.final_walks, settings.seed + 1, reflection=True)
+    held = np.flatnonzero(m.incidence_deg > settings.train_max_deg + 1e-9)
+    t_side = m.transmission
+    figures = {"train": side_metrics(final["T"], t_side, t_side.points_of(ctx.train), options),
                "held_out": side_metrics(final["T"], t_side, t_side.points_of(held), options)}
     if "R" in final:
-        figures["reflection"] = side_metrics(final["R"], measurement.reflection,
-                                             measurement.reflection.points_of(everything), options)
-    hemi = _hemispherical(measurement, final)
-    notes = [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
-             *(["the fuzz's albedo is the yarns' (one fibre material); its depth and height are in mean yarn "
-                "thicknesses"] if set(free) & set(FUZZ) else []),
-             f"while searching, {len(lights)} of the {train.size} training lights are simulated "
-             "(the normal and up to 4 azimuths per training ring: search.lights)",
-             "a patch's scattered value is the mean over a few directions across it "
-             "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
-             "T_b / projected solid angle" if measurement.kind == "klems"
-             else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
-    table = _table(measurement, final)
-    return CalibrationResult(draft=calibrated_draft(draft, values), values=values, free=free, stderr=stderr,
-                             stderr_jacobian=stderr_jacobian, identifiability=ident, metrics=figures,
-                             hemispherical=hemi, seeds=seeds,
-                             stages=stages, trace=trace_log, final={"search_lights": lights, "table": table,
-                                                                    "prediction": final},
-                             seconds=time.perf_counter() - start, stopped=stopped, settings=settings,
-                             measurement=measurement, notes=notes)
+        figures["reflection"] = side_metrics(final["R"], m.reflection, m.reflection.points_of(everything), options)
+    return {"prediction": final, "metrics": figures, "hemispherical": _hemispherical(m, final),
+            "table": _table(m, final)}
+
+
+def _notes(ctx: CalibrationContext) -> list:
+    """What the report says about the model and the search."""
+    return [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
+            *(["the fuzz's albedo is the yarns' (one fibre material); its depth and height are in mean yarn "
+               "thicknesses"] if set(ctx.free) & set(FUZZ) else []),
+            f"while searching, {len(ctx.lights)} of the {ctx.train.size} training lights are simulated "
+            "(the normal and up to 4 azimuths per training ring: search.lights)",
+            "a patch's scattered value is the mean over a few directions across it "
+            "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
+            "T_b / projected solid angle" if ctx.measurement.kind == "klems"
+            else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
+
+
+def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, stopped: str) -> CalibrationResult:
+    """The :class:`CalibrationResult` of the stages' outcomes (the report's notes with it)."""
+    return CalibrationResult(draft=calibrated_draft(ctx.draft, values), values=values, free=ctx.free,
+                             stderr=errors["stderr"], stderr_jacobian=errors["stderr_jacobian"],
+                             identifiability=errors["identifiability"], metrics=final["metrics"],
+                             hemispherical=final["hemispherical"], seeds=errors["seeds"], stages=ctx.stages,
+                             trace=ctx.trace, final={"search_lights": ctx.lights, "table": final["table"],
+                                                     "prediction": final["prediction"]},
+                             seconds=time.perf_counter() - ctx.started, stopped=stopped, settings=ctx.settings,
+                             measurement=ctx.measurement, notes=_notes(ctx))
 
 
 #: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
@@ -805,53 +972,58 @@ GEOMETRY_CARRIED = 3
 GEOMETRY_TOLERANCE_LOG10 = 0.01
 
 
-def _geometry_stage(stages: list, evaluate, geometry_loss, x0: np.ndarray, geometric: list,
-                    settings: CalibrationSettings, flattening: int | None = None) -> list:
+def _geometry_stage(ctx: CalibrationContext, x0: np.ndarray, geometric: list) -> list:
     """Fit the free parameters of the gaps (indices ``geometric`` of the unit coordinates) to the
     straight-through points with the T_b of opaque yarns alone (:func:`peak_residuals`). With the
-    flattening free (its index ``flattening``) the loss is profiled over it: at each of
-    :data:`GEOMETRY_FLATTENINGS` values BOBYQA fits the other gap parameters, then BOBYQA over all
-    of them from the best; else a quasi-random design of their box, then BOBYQA from its best
-    point. The light scattered into the straight-through patch is left out, so where the yarns pass
-    much of it (thin, bright, forward-scattering yarns) the openness comes out too large and too
-    steep: the refinement frees the gaps again. Deterministic (lattice rays) and about a tenth of a
-    full evaluation.
+    flattening free the loss is profiled over it: at each of :data:`GEOMETRY_FLATTENINGS` values
+    BOBYQA fits the other gap parameters, then BOBYQA over all of them from the best; else a
+    quasi-random design of their box, then BOBYQA from its best point. The light scattered into
+    the straight-through patch is left out, so where the yarns pass much of it (thin, bright,
+    forward-scattering yarns) the openness comes out too large and too steep: the refinement frees
+    the gaps again. Deterministic (lattice rays) and about a tenth of a full evaluation.
 
-    Returns the gap geometries carried on: ``x0`` with those coordinates replaced by the stage's
-    best point, then (profiled) by up to :data:`GEOMETRY_CARRIED` − 1 profile points of other
-    flattenings that fit nearly as well (:data:`GEOMETRY_TOLERANCE_LOG10`)."""
-    stage = Stage("geometry", 0)
-    stages.append(stage)
+    Returns the gap geometries carried on (:func:`_carried_geometries`)."""
+    settings = ctx.settings
+    stage = ctx.new_stage("geometry", 0)
     budget = int(settings.geometry_evaluations)
-
-    def fit(fixed: dict, start: np.ndarray, evaluations: int):
-        """BOBYQA over the geometric coordinates not in ``fixed`` (index -> unit value): (stopping
-        reason, best loss, best point)."""
-        moving = [k for k in geometric if k not in fixed]
-
-        def point(u):
-            x = _with(start, moving, u)
-            for k, v in fixed.items():
-                x[k] = v
-            return x
-
-        if not moving:
-            return "evaluated", evaluate(stage, point([]), settings.seed, geometry_loss), point([])
-        u, loss, why = _bobyqa(lambda u: evaluate(stage, point(u), settings.seed, geometry_loss),
-                               np.asarray(start)[moving], max(2 * len(moving) + 2, evaluations), 0.1)
-        return why, loss, point(u)
-
+    flattening = next(iter(ctx.indices(("flattening",))), None)
     profile = []
     if flattening is not None:
         per_value = max(1, budget // GEOMETRY_FLATTENINGS)
         for u in np.linspace(0.0, 1.0, GEOMETRY_FLATTENINGS):
-            stage.stopped, loss, x = fit({flattening: float(u)}, np.array(x0, dtype=float), per_value)
+            stage.stopped, loss, x = _geometry_fit(ctx, stage, geometric, {flattening: float(u)},
+                                                   np.array(x0, dtype=float), per_value)
             profile.append((loss, x))
-        stage.stopped = fit({}, np.asarray(stage.best_x), per_value)[0]
+        stage.stopped = _geometry_fit(ctx, stage, geometric, {}, np.asarray(stage.best_x), per_value)[0]
     else:
         points = [np.asarray(x0)[geometric]] + list(_halton(len(geometric), max(1, budget // 2), settings.seed + 1))
-        losses = [evaluate(stage, _with(x0, geometric, u), settings.seed, geometry_loss) for u in points]
-        stage.stopped = fit({}, _with(x0, geometric, points[int(np.argmin(losses))]), budget - len(points))[0]
+        losses = [ctx.evaluate(stage, _with(x0, geometric, u), settings.seed, geometry=True) for u in points]
+        start = _with(x0, geometric, points[int(np.argmin(losses))])
+        stage.stopped = _geometry_fit(ctx, stage, geometric, {}, start, budget - len(points))[0]
+    carried = _carried_geometries(stage, x0, geometric, profile, flattening)
+    stage.stopped += f"; {len(carried)} gap geometr{'y' if len(carried) == 1 else 'ies'} carried on"
+    return carried
+
+
+def _geometry_fit(ctx: CalibrationContext, stage: Stage, geometric: list, fixed: dict, start: np.ndarray,
+                  evaluations: int) -> tuple[str, float, np.ndarray]:
+    """BOBYQA over the gap coordinates ``geometric`` not in ``fixed`` (index -> unit value) from
+    ``start``, on the geometry loss: (stopping reason, best loss, best point)."""
+    moving = [k for k in geometric if k not in fixed]
+    x0 = np.array(start, dtype=float)
+    for k, v in fixed.items():
+        x0[k] = v
+    if not moving:
+        return "evaluated", ctx.evaluate(stage, x0, ctx.settings.seed, geometry=True), x0
+    run, x = ctx.search(stage, x0, moving, max(2 * len(moving) + 2, evaluations), 0.1, geometry=True)
+    return run.reason, run.loss, x
+
+
+def _carried_geometries(stage: Stage, x0: np.ndarray, geometric: list, profile: list, flattening: int | None) -> list:
+    """The gap geometries the geometry ``stage`` carries on: ``x0`` with the gap coordinates replaced
+    by the stage's best point, then (profiled) by up to :data:`GEOMETRY_CARRIED` − 1 profile points
+    (``profile``: (loss, point) per flattening) of other flattenings that fit nearly as well
+    (:data:`GEOMETRY_TOLERANCE_LOG10`)."""
     carried = [_with(x0, geometric, np.asarray(stage.best_x)[geometric])]
     limit = math.sqrt(2.0 * stage.best_loss) + GEOMETRY_TOLERANCE_LOG10
     spacing = 0.5 / max(GEOMETRY_FLATTENINGS - 1, 1)
@@ -860,7 +1032,6 @@ def _geometry_stage(stages: list, evaluate, geometry_loss, x0: np.ndarray, geome
             break
         if all(abs(x[flattening] - c[flattening]) > spacing for c in carried):
             carried.append(_with(x0, geometric, x[geometric]))
-    stage.stopped += f"; {len(carried)} gap geometr{'y' if len(carried) == 1 else 'ies'} carried on"
     return carried
 
 
@@ -878,63 +1049,37 @@ def _halton(dim: int, n: int, seed: int) -> np.ndarray:
     return qmc.Halton(d=dim, scramble=True, seed=seed).random(n)
 
 
-def _bobyqa(f, x0, max_evaluations: int, step: float):
-    """Minimise ``f`` over [0, 1]^k with nlopt's BOBYQA from ``x0``: (x, loss, stopping reason)."""
-    import nlopt
+#: The searches' tolerances in the unit box: a step of 0.2 % of a box, a relative change of the loss of 10⁻⁴.
+SEARCH_XTOL, SEARCH_FTOL = 2e-3, 1e-4
 
+
+def _search(f, x0, max_evaluations: int, step: float) -> OptimizerRun:
+    """Minimise ``f`` over [0, 1]^k with BOBYQA from ``x0``, its initial step ``step`` (a fraction of
+    every box, :mod:`fit.parameters`), the start evaluated first (:func:`fit.optimizer.minimize`)."""
     k = len(x0)
-    best = {"x": np.array(x0, dtype=float), "loss": math.inf}
-
-    def objective(x, grad):
-        loss = f(np.asarray(x))
-        if loss < best["loss"]:
-            best.update(x=np.array(x), loss=loss)
-        return loss
-
-    if k == 1:  # BOBYQA needs two or more dimensions
-        opt = nlopt.opt(nlopt.LN_NELDERMEAD, 1)
-    else:
-        opt = nlopt.opt(nlopt.LN_BOBYQA, k)
-    opt.set_lower_bounds(np.zeros(k))
-    opt.set_upper_bounds(np.ones(k))
-    opt.set_min_objective(objective)
-    opt.set_xtol_abs(2e-3)
-    opt.set_ftol_rel(1e-4)
-    opt.set_initial_step(np.full(k, step))
-    x0 = np.clip(np.asarray(x0, dtype=float), 1e-6, 1 - 1e-6)
-    # BOBYQA moves a start closer than its step to a bound onto the bound or a step inside it, never
-    # evaluating the start itself: evaluated here, so the result is never worse than the start
-    objective(x0, None)
-    opt.set_maxeval(max(1, int(max_evaluations) - 1))
-    try:
-        opt.optimize(x0)
-        code = opt.last_optimize_result()
-    except nlopt.RoundoffLimited:  # TimeUp from ``f`` passes through to the caller
-        code = nlopt.ROUNDOFF_LIMITED
-    reasons = {nlopt.MAXEVAL_REACHED: "evaluation limit", nlopt.XTOL_REACHED: "step below tolerance",
-               nlopt.FTOL_REACHED: "objective change below tolerance", nlopt.ROUNDOFF_LIMITED: "roundoff",
-               nlopt.SUCCESS: "converged"}
-    return best["x"], best["loss"], reasons.get(code, f"nlopt code {code}")
+    return minimize(f, x0, np.zeros(k), np.ones(k), algorithm="LN_BOBYQA", max_evaluations=max_evaluations,
+                    xtol_abs=SEARCH_XTOL, ftol_rel=SEARCH_FTOL, initial_step=step, evaluate_start=True, retries=0)
 
 
-def _seed_spread(settings, params, x_best, coords: Coordinates, loss_at, lights, start) -> dict:
-    """Short re-optimisations from the optimum with other seeds: the spread of loss and parameters."""
-    rows = []
+def _seed_spread(ctx: CalibrationContext, x_best: np.ndarray) -> dict:
+    """Short re-optimisations from the optimum with other seeds: the spread of loss and parameters
+    (none once 1.5 × the time limit has passed)."""
+    settings, params, rows = ctx.settings, ctx.params, []
     for k in range(settings.seeds):
         seed = settings.seed + 101 + k
-        if settings.max_seconds is not None and time.perf_counter() - start > 1.5 * settings.max_seconds:
+        if settings.max_seconds is not None and time.perf_counter() - ctx.started > 1.5 * settings.max_seconds:
             break
-        x, loss, _ = _bobyqa(lambda x, s=seed: loss_at(x, settings.walks[2], s, lights), x_best,
-                             settings.seed_evaluations, 0.08)
-        found = coords.values(x)
-        rows.append({"seed": seed, "loss": loss, "values": {p.name: found[p.name] for p in params}})
+        run = _search(lambda x, s=seed: ctx.loss(x, settings.walks[2], s, ctx.lights), x_best,
+                      settings.seed_evaluations, 0.08)
+        found = ctx.coords.values(run.x)
+        rows.append({"seed": seed, "loss": run.loss, "values": {p.name: found[p.name] for p in params}})
     if not rows:
         return {"runs": []}
     spread = {p.name: float(np.std([r["values"][p.name] for r in rows], ddof=1)) if len(rows) > 1 else None
               for p in params}
     losses = [r["loss"] for r in rows]
     return {"runs": rows, "loss_mean": float(np.mean(losses)), "loss_std": float(np.std(losses, ddof=1))
-            if len(rows) > 1 else None, "parameter_std": spread, "at_optimum": coords.values(x_best)}
+            if len(rows) > 1 else None, "parameter_std": spread, "at_optimum": ctx.coords.values(x_best)}
 
 
 def _hemispherical(measurement: Measurement, final: dict) -> dict:
