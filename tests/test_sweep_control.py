@@ -106,8 +106,10 @@ def test_stderr_pools_the_per_photon_errors(ogm3):
     np.testing.assert_array_equal(res.side_block("bsstdf_scattered", "T"), mean)
     r_err = np.array([t.R_stderr for t in tracer.tallies])
     np.testing.assert_allclose(res.R_stderr, np.sqrt(np.sum(r_err**2, 0)) / 6, rtol=1e-12)
-    ratio = res.meta["stderr"]["batch_spread_ratio"]  # the batch means' own spread agrees
-    assert 0.8 < ratio < 1.2
+    # the batch means' own spread agrees: √(a mean of 1920 variance ratios of 5 degrees of freedom: mean
+    # 1, variance 2/5) within 4 of its standard errors (½ √(0.4 / 1920)); fails for per-photon errors 5 % off
+    ratio = res.meta["stderr"]["batch_spread_ratio"]
+    assert ratio == pytest.approx(1.0, abs=4 * 0.5 * np.sqrt(2 / 5 / 1920))
 
 
 # ---- time limit: refused when the estimate is over it, incomplete when it is reached while converging
