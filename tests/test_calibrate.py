@@ -67,6 +67,7 @@ def recovered(mi):
                      settings=CalibrationSettings(**SMALL))
 
 
+@pytest.mark.validate
 def test01_known_parameters_are_recovered_within_3_standard_errors(recovered):
     """σ_t, albedo and g of yarns of known size, each within 3 of its standard errors, which must be
     small (:data:`SMALL_STDERR`). Fails for an albedo 0.14 off (17 %), a g 0.19 off (37 %), a σ_t
@@ -86,6 +87,7 @@ def test01_known_parameters_are_recovered_within_3_standard_errors(recovered):
     assert recovered.metrics["held_out"]["points"] == HELD_OUT_LIGHTS * PATCHES  # 40° held out, predicted
 
 
+@pytest.mark.validate
 def test02_a_parameter_the_data_cannot_fix_is_flagged_and_given_no_value(recovered):
     """At cover 0.45 the yarns stay round, far from the fill limit: the fill changes nothing, its
     Jacobian column is Monte Carlo noise (the two seeds' columns differ by more than their mean: a
@@ -101,6 +103,7 @@ def test02_a_parameter_the_data_cannot_fix_is_flagged_and_given_no_value(recover
     assert report["parameters"]["fill"]["value_written"] is not None
 
 
+@pytest.mark.validate
 def test03_the_report_and_the_written_draft_hold_the_calibrated_values(recovered, tmp_path):
     from weave.private_settings import settings
     from weave.wif import read_wif
@@ -121,6 +124,7 @@ def test03_the_report_and_the_written_draft_hold_the_calibrated_values(recovered
         recovered.values["cover_warp"], rel=1e-4)
 
 
+@pytest.mark.validate
 def test04_a_draft_that_cannot_match_ends_in_a_misfit_report(mi):
     from weave_sim.twin.calibrate import CalibrationSettings, calibrate
 
@@ -161,6 +165,7 @@ def test06_bad_options_are_refused(mi):
         calibrate(MEASURED, SAMPLES / "plain.wif", settings=CalibrationSettings(train_max_deg=60, incidence_max_deg=50))
 
 
+@pytest.mark.validate
 def test07_the_twin_as_a_klems_file_reads_back_and_fits_beside_the_measurement(recovered, tmp_path):
     from fit.klems import read_klems
     from weave_sim.twin.twin_klems import macroscopic_pair, twin_klems_xml
@@ -177,6 +182,7 @@ def test07_the_twin_as_a_klems_file_reads_back_and_fits_beside_the_measurement(r
     assert set(pair["measured"]) == set(pair["twin"]) and np.isfinite(pair["log10_rms"]["twin"])
 
 
+@pytest.mark.validate
 def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
     """A screen of flat, opaque, black yarns (cover 0.3, flattening 4: at 50° it keeps 90 % of its
     openness along the normal, round yarns of the same openness 27 %; tests/test_geometry_model.py),
@@ -199,6 +205,7 @@ def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
     np.testing.assert_allclose(first_design["x"], geometry["x"])
 
 
+@pytest.mark.validate
 def test09_the_optics_search_keeps_the_gaps_the_geometry_stage_found(recovered):
     """With the optics free, the design and the searches move σ_t, albedo and g only, at gap
     geometries the geometry stage evaluated (here the fill), its best point's first; the
@@ -219,6 +226,7 @@ def test09_the_optics_search_keeps_the_gaps_the_geometry_stage_found(recovered):
     assert recovered.stages[-1].name == "refine"
 
 
+@pytest.mark.validate
 def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     """A cloth with fibre fuzz between its yarns (optical depth 0.4 across a mean yarn), calibrated
     from a fuzz-free draft with the albedo and the fuzz free: the design and the searches fit the
@@ -244,3 +252,37 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
     assert result.determined("fuzz_depth")
     assert result.stderr["fuzz_depth"] < 0.07
     assert abs(result.values["fuzz_depth"] - 0.4) <= 3 * result.stderr["fuzz_depth"]
+
+
+#: The cheapest calibration that runs every stage once (the fast tier's ``weave-sim calibrate``).
+TINY = dict(geometry_evaluations=0, walks=(256, 256, 256), final_walks=512, design_points=1, starts=1,
+            search_evaluations=2, refine_evaluations=1, seeds=1, seed_evaluations=1, ballistic_rays=256,
+            nee_cameras=4)
+
+
+def test11_the_command_writes_the_twin_its_report_klems_file_and_figure(mi, tmp_path, capsys, monkeypatch):
+    """``weave-sim calibrate`` end to end at a tiny budget (:data:`TINY`, the normal incidence
+    trained, 13° held out): the calibrated draft, its JSON report, the twin as a Klems file and the
+    figure, the draft holding the report's albedo. The plain sample's twin of the Mecho shade
+    transmits ~20 times what was measured: a misfit, whatever the budget."""
+    import weave_sim.twin.calibrate as calibration
+    from fit.klems import read_klems
+    from weave.private_settings import settings
+    from weave.wif import read_wif
+    from weave_sim.cli.main import main
+
+    full = calibration.CalibrationSettings
+    monkeypatch.setattr(calibration, "CalibrationSettings", lambda **kw: full(**{**TINY, **kw}))
+    out = tmp_path / "twin.wif"
+    assert main(["calibrate", str(MEASURED), "--draft", str(SAMPLES / "plain.wif"), "-o", str(out), "--free",
+                 "albedo", "--train-max", "5", "--incidence-max", "13", "--plot", str(tmp_path / "twin.png"),
+                 "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["evaluations"] > 0 and report["verdict"].startswith("misfit") and "verdict: misfit" in printed
+    albedo = report["parameters"]["albedo"]["value_written"]
+    assert settings(read_wif(out)).warp.albedo == pytest.approx(albedo, rel=1e-5)
+    twin = read_klems(out.with_suffix(".twin.xml"))
+    assert np.all(np.isfinite(twin.block("T", "front", "visible")))
+    assert report["twin_klems"] == str(out.with_suffix(".twin.xml")) and "macroscopic" in report
+    assert (tmp_path / "twin.png").stat().st_size > 0
