@@ -262,12 +262,15 @@ def test_standard_errors_are_honest(ogm3):
     a, b = sweep(ogm3, seed=1, **kw), sweep(ogm3, seed=2, **kw)
     fa, fb = a.columns["bsstdf_scattered"], b.columns["bsstdf_scattered"]
     z = (fa - fb) / np.hypot(a.columns["stderr"], b.columns["stderr"])
-    # 1920 points; with 16 batches the stderr is itself uncertain (t-like tails): 0.85-1.2 for the z spread
-    assert 0.85 < np.std(z) < 1.2
-    assert 0.92 < np.mean(np.abs(z) < 2) < 0.98
+    # 1920 points (the error bars from 1600 photons each: 1.8 % noise on them): the spread of z within 4
+    # of its standard errors (1/√(2·1920)), the share within 2σ (0.9545) within 4 binomial ones, the mean
+    # within 4 (1/√1920); fails for error bars 7 % off (checked for seeds 1-10: spread 0.97-1.02)
+    spread = 4 / np.sqrt(2 * z.size)
+    assert abs(np.std(z) - 1) < spread
+    assert abs(np.mean(np.abs(z) < 2) - 0.9545) < 4 * np.sqrt(0.9545 * 0.0455 / z.size)
     truth = lobe(ogm3.light_dirs, ogm3.camera_dirs("T")).ravel()
     za = (fa - truth) / a.columns["stderr"]
-    assert 0.85 < np.std(za) < 1.2 and abs(np.mean(za)) < 0.1  # unbiased
+    assert abs(np.std(za) - 1) < spread and abs(np.mean(za)) < 4 / np.sqrt(za.size)  # unbiased
 
 
 def test_both_sides(ogm3):
