@@ -58,6 +58,7 @@ def deep_results(mi):
     return {case: run_slab(case[0], ALBEDO, G, case[1], photons=60_000, seed=11 + k) for k, case in enumerate(CASES)}
 
 
+@pytest.mark.validate
 @pytest.mark.parametrize("tau,incidence", CASES)
 def test02_deep_slab_matches_adding_doubling(deep_results, tau, incidence):
     res = deep_results[(tau, incidence)]
@@ -81,6 +82,7 @@ def test03_thickness_carries_the_optical_depth():
         assert t >= tau and 0.5 < tau / t <= 1.0 and math.log2(t).is_integer()
 
 
+@pytest.mark.validate
 def test04_cli_deep_slab_gives_the_semi_infinite_reflectance(mi, capsys):
     rc = main(["slab", "--optical-depth", "1e9", "--albedo", "0.999", "--g", "0.9", "--incidence", "89.9",
                "--photons", "40000", "--json"])
