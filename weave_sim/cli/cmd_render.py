@@ -10,6 +10,7 @@ EPILOG = """examples:
   weave-sim render out/plain/params.json -o out/plain/curtain.png
   weave-sim render out/plain/params.json out/plain/params.R.json -o curtain.png --sun 25 -30 --spp 128
   weave-sim render out/plain/params.json -o curtain.png --frames 48 --fps 12    # + curtain.mp4, curtain.webp
+  weave-sim render out/plain/params.json out/plain/params.R.json -o evening.png --lighting evening
   weave-sim render colour.params.json -o curtain.png --fabric stripes.wif   # colour fit + drawdown texture
   weave-sim render out/plain/params.json -o swatch.png --scene swatch --distance 0.05 --close-up   # the yarns
 """
@@ -53,6 +54,9 @@ def register(subparsers) -> None:
                         "(default: the one the fit's sweep records)")
     p.add_argument("--variant", help="Mitsuba variant (default llvm_ad_rgb; cuda_ad_rgb on a GPU)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first frame (default 0)")
+    p.add_argument("--lighting", default="day", choices=("day", "evening"),
+                   help="curtain: day (default: sun and sky through the window, the curtain back-lit) or evening "
+                        "(the window dark, a lamp and the ceiling light the room side: needs a reflection fit)")
     p.add_argument("--no-denoise", action="store_true",
                    help="curtain: the frames as rendered (default: denoised with albedo and normal buffers, "
                         "OUT.noisy.exr the linear frame before denoising)")
@@ -103,7 +107,7 @@ def _fabric(option, transmission, needed: bool, what: str):
 
 def run(args) -> int:
     from weave_sim.render.model_terms import is_colour_fit
-    from weave_sim.render.render_scene import RenderOptions, render_fabric
+    from weave_sim.render.render_scene import RenderOptions, check_lighting, render_fabric
     from weave_sim.render.scenes import Sun
 
     from weave_sim.cli.checks import parse_resolution
@@ -114,7 +118,9 @@ def run(args) -> int:
         return _swatch(args, sides, (width, height))
     options = RenderOptions(resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
                             frames=args.frames, fps=args.fps, variant=args.variant, seed=args.seed,
-                            progress=not args.no_progress, denoise=not args.no_denoise)  # checked before the ballistic table's work
+                            progress=not args.no_progress, denoise=not args.no_denoise,
+                            lighting=args.lighting)  # checked before the ballistic table's work
+    check_lighting(options.lighting, sides.get("R"))
     ballistic = args.ballistic
     if ballistic is None and "T" in sides:
         from weave_sim.twin.klems_fabric import ballistic_table

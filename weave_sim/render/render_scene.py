@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from weave_sim.render.images import sibling, to_srgb8, write_exr, write_mp4, write_png, write_webp
-from weave_sim.render.scenes import Sun, curtain_scene, curtain_shape_buffers, curtain_vertices
+from weave_sim.render.scenes import LIGHTINGS, Sun, curtain_scene, curtain_shape_buffers, curtain_vertices
 from weave.errors import InputError
 
 #: Exposure of the PNG, MP4 and WebP pixels (the EXR keeps radiance): one for every fabric.
@@ -61,6 +61,15 @@ def check_render_options(resolution, spp: int, frames: int, fps: float) -> tuple
     return width, height
 
 
+def check_lighting(lighting: str, reflection) -> None:
+    """InputError (one line) where ``lighting`` is ``evening`` and no reflection fit is given: the evening
+    shows the curtain's room side, lit by the lamps, in its reflection."""
+    if lighting == "evening" and not reflection:
+        raise InputError("the evening lighting shows the curtain's room side, in reflection: it needs a reflection "
+                         "fit (weave-sim run --side both, or fit --side R) given with the transmission fit",
+                         section="--lighting")
+
+
 @dataclass(frozen=True)
 class RenderOptions:
     """How :func:`render_fabric` renders the curtain room: size, samples, sun, animation, variant, seed.
@@ -88,6 +97,10 @@ class RenderOptions:
         Seed of the first frame (frame k uses seeds from (seed + k) · spp on: :func:`render_passes`).
     progress : bool
         A progress bar over the frames of an animation.
+    lighting : {"day", "evening"}
+        ``day`` (default): the sun and sky through the window, the curtain back-lit; ``evening``: the
+        window dark, a lamp and the ceiling light the room side, the curtain seen in its reflection
+        fit (which it needs; :mod:`weave_sim.render.scenes`). An evening animation only sways.
     denoise : bool
         Render the albedo and normal buffers with the frame and denoise it (OIDN; an RGB variant),
         every frame of an animation; OUT.noisy.exr keeps the first frame before denoising. False:
@@ -104,8 +117,12 @@ class RenderOptions:
     seed: int = 0
     progress: bool = False
     denoise: bool = True
+    lighting: str = "day"
 
     def __post_init__(self):
+        if self.lighting not in LIGHTINGS:
+            raise InputError(f"--lighting must be one of {', '.join(LIGHTINGS)}, not {self.lighting!r}",
+                             section="--lighting")
         object.__setattr__(self, "resolution", check_render_options(self.resolution, self.spp, self.frames, self.fps))
 
 
@@ -140,6 +157,8 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
                          file=str(output), section="-o")
     o = options or RenderOptions()
     (width, height), spp, sun, frames = o.resolution, o.spp, o.sun, o.frames
+    if bsdf is None:
+        check_lighting(o.lighting, reflection)
     clock = time.perf_counter()
     mi = set_variant(o.variant or DEFAULT_VARIANT)
     from weave_sim.render.bsdf import register
@@ -154,7 +173,7 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
 
         draft = fabric if isinstance(fabric, Draft) else read_wif(fabric)
         spec.update(drawdown_textures(draft, curtain_extent_mm()) or {})
-    scene_dict = curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun)
+    scene_dict = curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun, lighting=o.lighting)
     if o.denoise:
         from weave_sim.render.denoise import with_buffers
 
@@ -177,9 +196,10 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
             positions, _, faces = curtain_vertices(sway=sway)
             for key, value in curtain_shape_buffers(mi, positions, faces, prefix="curtain.").items():
                 params[key] = value
-            direction = Sun(sun.elevation_deg, azimuth, sun.irradiance).direction()
-            params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0], target=direction.tolist(),
-                                                                     up=[0, 0, 1])
+            if o.lighting == "day":  # the sun moves; the evening's lamps stay
+                direction = Sun(sun.elevation_deg, azimuth, sun.irradiance).direction()
+                params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0],
+                                                                         target=direction.tolist(), up=[0, 0, 1])
             params.update()
         image, clean = render_frame(mi, scene, params, (o.seed + k) * spp, spp, o.denoise)
         if first is None:

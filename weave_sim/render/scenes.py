@@ -11,6 +11,12 @@ update the vertex positions in place (:func:`curtain_vertices`, ``mi.traverse``)
 
 The sun is given by elevation above the horizon and azimuth from the window's normal
 (degrees; azimuth 0 shines straight in, positive from +x).
+
+Two lightings share the room, the curtain and the camera (:data:`LIGHTINGS`): ``day``, the sun and
+the sky through the window, the curtain back-lit (seen in its transmission); ``evening``, the
+window dark but for a faint night sky, a warm lamp beside the curtain on the room side and
+a panel light on the ceiling lighting the room side of the curtain, seen in its reflection
+(:func:`evening_lights`).
 """
 
 from __future__ import annotations
@@ -25,6 +31,13 @@ WINDOW = {"x": (-0.8, 0.8), "z": (0.7, 2.2)}
 CURTAIN = {"x": (-1.0, 1.0), "z": (0.5, 2.5), "y": 0.07, "fold_depth": 0.045}
 #: Grid of the curtain mesh (across, down): fine enough that folds are smooth at 640 × 480.
 CURTAIN_GRID = (160, 80)
+#: The lightings of :func:`curtain_scene`.
+LIGHTINGS = ("day", "evening")
+#: Evening: a warm lamp (a small sphere, 2700 K-like linear RGB) beside the curtain on the room side,
+#: a 0.8 m square panel in the ceiling (warm white) and a faint night sky (radiance) beyond the window.
+LAMP = {"center": [-1.55, 1.1, 1.25], "radius": 0.09, "radiance": [28.0, 17.0, 8.0]}
+CEILING_LIGHT = {"center": [0.0, 2.0, 2.69], "size": 0.8, "radiance": [3.2, 2.9, 2.4]}
+NIGHT_SKY = [0.004, 0.006, 0.012]
 
 
 @dataclass(frozen=True)
@@ -145,11 +158,39 @@ def _room(mi, wall_reflectance: float = 0.6, floor_reflectance: float = 0.35) ->
     return parts
 
 
+def day_lights(mi, sun: Sun = Sun(), sky: float = 0.6) -> dict:
+    """Day: the sun (directional) and the sky (a constant emitter), reaching the room through the window."""
+    return {"sun": {"type": "directional", "direction": sun.direction().tolist(),
+                    "irradiance": {"type": "rgb", "value": [sun.irradiance] * 3}},
+            "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [0.55 * sky, 0.7 * sky, sky]}}}
+
+
+def evening_lights(mi) -> dict:
+    """Evening: the :data:`LAMP` (a spherical area emitter), the :data:`CEILING_LIGHT` (a rectangle facing
+    down, just under the ceiling) and the :data:`NIGHT_SKY` through the window; no sun."""
+    T = mi.ScalarTransform4f
+    half = CEILING_LIGHT["size"] / 2
+    return {"lamp": {"type": "sphere", "center": LAMP["center"], "radius": LAMP["radius"],
+                     "emitter": {"type": "area", "radiance": {"type": "rgb", "value": LAMP["radiance"]}}},
+            "ceiling_light": {"type": "rectangle",
+                              "to_world": T().translate(CEILING_LIGHT["center"]) @ T().rotate([1, 0, 0], 180)
+                              @ T().scale([half, half, 1]),
+                              "emitter": {"type": "area", "radiance": {"type": "rgb",
+                                                                       "value": CEILING_LIGHT["radiance"]}}},
+            "sky": {"type": "constant", "radiance": {"type": "rgb", "value": NIGHT_SKY}}}
+
+
 def curtain_scene(mi, bsdf_spec: dict, *, width: int = 640, height: int = 480, spp: int = 64,
-                  sun: Sun = Sun(), sky: float = 0.6, folds: int = 7, sway: float = 0.0, max_depth: int = 6) -> dict:
-    """The curtain room as a ``mi.load_dict`` dictionary (a variant must be set, the plugin registered)."""
+                  sun: Sun = Sun(), sky: float = 0.6, folds: int = 7, sway: float = 0.0, max_depth: int = 6,
+                  lighting: str = "day") -> dict:
+    """The curtain room as a ``mi.load_dict`` dictionary (a variant must be set, the plugin registered),
+    lit by ``lighting`` (:data:`LIGHTINGS`: :func:`day_lights` with ``sun`` and ``sky``, or
+    :func:`evening_lights`)."""
+    if lighting not in LIGHTINGS:
+        raise ValueError(f"lighting must be one of {', '.join(LIGHTINGS)}, not {lighting!r}")
     T = mi.ScalarTransform4f
     bsdf = mi.load_dict(bsdf_spec)
+    lights = day_lights(mi, sun, sky) if lighting == "day" else evening_lights(mi)
     scene = {
         "type": "scene",
         "integrator": {"type": "volpath", "max_depth": max_depth},  # shadow rays pass the Null (ballistic) part
@@ -159,9 +200,7 @@ def curtain_scene(mi, bsdf_spec: dict, *, width: int = 640, height: int = 480, s
                    # accumulations and the image is the same bytes on every run (render_scene.render_passes)
                    "film": {"type": "hdrfilm", "width": width, "height": height, "rfilter": {"type": "box"}},
                    "sampler": {"type": "independent", "sample_count": spp}},
-        "sun": {"type": "directional", "direction": sun.direction().tolist(),
-                "irradiance": {"type": "rgb", "value": [sun.irradiance] * 3}},
-        "sky": {"type": "constant", "radiance": {"type": "rgb", "value": [0.55 * sky, 0.7 * sky, sky]}},
+        **lights,
         "curtain": _curtain_mesh(mi, bsdf, folds, sway),
         **_room(mi),
     }
