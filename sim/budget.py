@@ -37,6 +37,9 @@ SCENE_BYTES_PER_TRIANGLE = 255
 #: Bytes per crossing (ends × picks of the repeat) of the geometry's own arrays before any
 #: mesh (crossing samples, the fine grid along every yarn), an upper estimate.
 GEOMETRY_BYTES_PER_CROSSING = 8 * 1024
+#: How far over the limit a draft's region-by-region estimate of its triangles must be for
+#: :func:`check_draft` to refuse it on that alone (the sampler's: 24.1 M against the repeat's own 21.8 M).
+ESTIMATE_MARGIN = 1.25
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,15 @@ class MemoryPlan:
     def note(self) -> str:
         """What a refusal appends: the budget and the option that raises it."""
         return f" (memory budget {self.budget_bytes / 2**30:g} GB; --max-memory-gb raises it)"
+
+
+def tile_limits(budget_gb: float | None) -> dict:
+    """The :class:`weave.geometry.TileOptions` fields of a memory budget of ``budget_gb`` GB (``max_triangles``,
+    ``max_crossings``, ``limit_note``); none for None."""
+    if budget_gb is None:
+        return {}
+    memory = plan(budget_gb)
+    return dict(max_triangles=memory.max_triangles, max_crossings=memory.max_crossings, limit_note=memory.note)
 
 
 def peak_bytes(triangles: int) -> int:
@@ -88,3 +100,59 @@ def plan(budget_gb: float = DEFAULT_MEMORY_BUDGET_GB) -> MemoryPlan:
     per = max(GEOMETRY_BYTES_PER_TRIANGLE, TILE_BYTES_PER_TRIANGLE + SCENE_BYTES_PER_TRIANGLE)
     return MemoryPlan(budget_bytes=budget, max_triangles=room // per,
                       max_crossings=room // GEOMETRY_BYTES_PER_CROSSING)
+
+
+def check_draft(draft, budget_gb: float | None = DEFAULT_MEMORY_BUDGET_GB, **overrides) -> int:
+    """Refuse a draft whose tile cannot fit the memory budget before anything is built or written.
+
+    The tile's triangles at the coarsest tolerance the budget may choose are estimated region by region
+    (:func:`weave.regions.weave_regions`): each region's own small repeat is predicted
+    (:func:`weave.geometry.predict_tile_triangles`, no mesh) and scaled by the crossings it covers in the
+    draft's repeat, so that a sampler of hundreds of threads is judged in a fraction of a second; a draft of one
+    region is predicted as it stands, and so is a draft estimated within :data:`ESTIMATE_MARGIN` of the limit.
+    ``overrides`` are those of :func:`weave.geometry.draft_tile_inputs` (``tolerance_mm``, ``crimp``, ...). The
+    exact check of :func:`weave.geometry.build_tile_report` still follows when the tile is built.
+
+    Returns
+    -------
+    int
+        The estimated triangles (0 with no budget).
+
+    Raises
+    ------
+    InputError
+        A bad budget; a repeat over the budget's crossings, or a tile estimated over its triangles: one line
+        with the repeat, the estimate, and the ways out (``--max-memory-gb``; ``--region`` and the regions
+        found where the draft has several).
+    """
+    from weave.errors import InputError
+    from weave.geometry import draft_tile_inputs, predict_tile_triangles
+    from weave.regions import choices_line, region_draft, weave_regions
+
+    if budget_gb is None:
+        return 0
+    memory = plan(budget_gb)
+    repeat, options = draft_tile_inputs(draft, **overrides)
+    picks, ends = repeat.interlacement.shape
+    regions = weave_regions(repeat.interlacement)
+    ways = f"; {choices_line(regions)}" if len(regions) > 1 else ""
+    where = f"the repeat of {ends} × {picks} threads"
+    if ends * picks > memory.max_crossings:
+        raise InputError(f"{where} has {ends * picks:,} crossings, more than the {memory.max_crossings:,} that fit "
+                         f"the memory budget{memory.note}{ways}", file=draft.source, section="memory")
+    if len(regions) == 1:
+        triangles = predict_tile_triangles(*repeat, options)
+    else:
+        triangles = 0
+        for region in regions:
+            one, one_options = draft_tile_inputs(region_draft(draft, region), **overrides)
+            per_crossing = predict_tile_triangles(*one, one_options) / one.interlacement.size
+            triangles += per_crossing * round(region.fraction * ends * picks)
+        triangles = int(triangles)
+        if triangles > memory.max_triangles and triangles <= ESTIMATE_MARGIN * memory.max_triangles:
+            triangles = predict_tile_triangles(*repeat, options)  # too close to call: the repeat itself
+    if triangles > memory.max_triangles:
+        raise InputError(f"{where} needs about {triangles / 1e6:.3g} M triangles (about "
+                         f"{peak_bytes(triangles) / 2**30:.3g} GB), more than the {memory.max_triangles / 1e6:.3g} M "
+                         f"that fit the memory budget{memory.note}{ways}", file=draft.source, section="memory")
+    return triangles

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.budget import DEFAULT_MEMORY_BUDGET_GB
-from sim.budget import plan as memory_plan
+from sim.budget import check_draft, tile_limits
 from sim.colour import CHANNELS, COLOUR_METHOD, tile_channel_albedos
 from sim.optics import YarnOptics, coating_from_settings, fuzz_from_settings, optics_from_settings
 from sim.presets import Preset, load_preset
@@ -245,7 +245,8 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         Memory budget of the tile and the scene, GB (default
         :data:`sim.budget.DEFAULT_MEMORY_BUDGET_GB`; None: none). Estimated before the meshes
         are built (:mod:`sim.budget`): a default tolerance is coarsened to fit it (with a
-        warning), a given one or a repeat that cannot fit is refused.
+        warning), a given one or a repeat that cannot fit is refused, a draft clearly over it at once
+        (:func:`sim.budget.check_draft`: its weave regions are named in the message).
 
     Returns
     -------
@@ -289,12 +290,8 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     from sim.scene import build_scene
     from weave.geometry import build_tile, draft_tile_inputs
 
-    limits = {}
-    if max_memory_gb is not None:
-        memory = memory_plan(max_memory_gb)
-        limits = dict(max_triangles=memory.max_triangles, max_crossings=memory.max_crossings,
-                      limit_note=memory.note)
-    repeat, tile_options = draft_tile_inputs(draft, tolerance_mm=tolerance_mm, **limits)
+    check_draft(draft, max_memory_gb, tolerance_mm=tolerance_mm)  # at once, before anything is built
+    repeat, tile_options = draft_tile_inputs(draft, tolerance_mm=tolerance_mm, **tile_limits(max_memory_gb))
     yarn_optics = optics_from_settings(config)
     fuzz, coating = fuzz_from_settings(config), coating_from_settings(config)
     colour = variant.endswith("_rgb")  # the variant is the setting: RGB variants trace the draft's colours

@@ -280,6 +280,64 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     o = options or TileOptions()
     clock = time.perf_counter()
     report = GeometryReport()
+    inter, warp, weft, tol, thinnest, alpha, separation, clearance, key_values = _crimped_systems(
+        interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm, o)
+    if o.max_triangles is not None:
+        tol = _fit_triangle_budget(warp, weft, tol, int(o.max_triangles),
+                                   MAX_TOLERANCE_FRACTION * thinnest if o.tolerance_mm is None else tol,
+                                   o.limit_note, report)
+    report.seconds["sections and crimp"] = time.perf_counter() - clock
+
+    key = digest(*key_values[:-1], [*key_values[-1], float(tol)])
+    cached = _LAST_TILE.get(key)
+    if cached is not None:
+        tile, built = cached
+        return tile, dataclasses.replace(copy.deepcopy(built), reused=True)
+    for _ in range(MAX_SEPARATION_RAISES + 1):
+        warp.amplitude = alpha * separation
+        weft.amplitude = (1.0 - alpha) * separation
+        yarns = _mesh_yarns((warp, weft), tol, report)
+        clock = time.perf_counter()
+        depth = max(mesh_overlap_depth(_probe_points(yarns, "warp"), weft),
+                    mesh_overlap_depth(_probe_points(yarns, "weft"), warp))
+        report.seconds["overlap check"] = report.seconds.get("overlap check", 0.0) + time.perf_counter() - clock
+        if depth <= 0.0:
+            break
+        # The sampled crossings missed a spot the meshes reach: raise the crimp and remesh.
+        separation += 2.0 * depth + tol
+        report.separation_raises += 1
+    else:
+        raise RuntimeError(f"warp and weft meshes still overlap by {depth:.3g} mm after raising the crimp")
+    report.separation_mm = separation
+    report.clearance_mm = clearance
+    report.overlap_depth_mm = depth
+    report.tolerance_mm = tol
+
+    z = np.concatenate([y.mesh.vertices[:, 2] for y in yarns])
+    tile = Tile(yarns=yarns, period=np.array([weft.length, warp.length]),
+                z_range=np.array([z.min(), z.max()]), interlacement=inter, tolerance_mm=tol)
+    _LAST_TILE.put(key, (tile, report))
+    return tile, report
+
+
+def predict_tile_triangles(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm,
+                           options: TileOptions | None = None) -> int:
+    """The triangles :func:`build_tile_report` would mesh the repeat into at the coarsest tolerance a memory
+    budget may choose (``options.tolerance_mm`` where given, else :data:`MAX_TOLERANCE_FRACTION` of the
+    thinnest yarn), predicted from its sections and crimp (:func:`weave.mesh.predict_triangles`), no mesh
+    built. Arguments as :func:`build_tile_report`'s; ``max_crossings`` is checked, ``max_triangles`` not."""
+    o = options or TileOptions()
+    _, warp, weft, tol, thinnest, *_ = _crimped_systems(interlacement, warp_thickness_mm, warp_spacing_mm,
+                                                        weft_thickness_mm, weft_spacing_mm, o)
+    coarsest = MAX_TOLERANCE_FRACTION * thinnest if o.tolerance_mm is None else tol
+    return int(predict_triangles(warp, coarsest) + predict_triangles(weft, coarsest))
+
+
+def _crimped_systems(interlacement, warp_thickness_mm, warp_spacing_mm, weft_thickness_mm, weft_spacing_mm,
+                     o: TileOptions):
+    """The checked repeat and its two yarn systems with sections and crimp, before any mesh: ``(interlacement,
+    warp, weft, tolerance, thinnest, alpha, separation, clearance, key_values)``, the last what the tile's
+    cache key hashes besides the tolerance."""
     inter = np.asarray(interlacement)
     if inter.ndim != 2 or inter.size == 0:
         raise InputError(f"interlacement must be a non-empty (picks, ends) array, got shape {inter.shape}")
@@ -313,44 +371,10 @@ def build_tile_report(interlacement, warp_thickness_mm, warp_spacing_mm, weft_th
     clearance = CLEARANCE_FRACTION * thinnest
     separation = CrossingSamples(warp, weft, inflate_mm=clearance).separation(alpha)
     warp.amplitude, weft.amplitude = alpha * separation, (1.0 - alpha) * separation
-    if o.max_triangles is not None:
-        tol = _fit_triangle_budget(warp, weft, tol, int(o.max_triangles),
-                                   MAX_TOLERANCE_FRACTION * thinnest if o.tolerance_mm is None else tol,
-                                   o.limit_note, report)
-    report.seconds["sections and crimp"] = time.perf_counter() - clock
-
-    key = digest(inter, warp_d, warp_s, weft_d, weft_s, cv_w, cv_f,
-                 [float(ell_w), float(ell_f), float(fill_w), float(fill_f), float(flat_w), float(flat_f),
-                  float(power_w), float(power_f), int(seed), bool(crimp), bool(flatten), float(tol)])
-    cached = _LAST_TILE.get(key)
-    if cached is not None:
-        tile, built = cached
-        return tile, dataclasses.replace(copy.deepcopy(built), reused=True)
-    for _ in range(MAX_SEPARATION_RAISES + 1):
-        warp.amplitude = alpha * separation
-        weft.amplitude = (1.0 - alpha) * separation
-        yarns = _mesh_yarns((warp, weft), tol, report)
-        clock = time.perf_counter()
-        depth = max(mesh_overlap_depth(_probe_points(yarns, "warp"), weft),
-                    mesh_overlap_depth(_probe_points(yarns, "weft"), warp))
-        report.seconds["overlap check"] = report.seconds.get("overlap check", 0.0) + time.perf_counter() - clock
-        if depth <= 0.0:
-            break
-        # The sampled crossings missed a spot the meshes reach: raise the crimp and remesh.
-        separation += 2.0 * depth + tol
-        report.separation_raises += 1
-    else:
-        raise RuntimeError(f"warp and weft meshes still overlap by {depth:.3g} mm after raising the crimp")
-    report.separation_mm = separation
-    report.clearance_mm = clearance
-    report.overlap_depth_mm = depth
-    report.tolerance_mm = tol
-
-    z = np.concatenate([y.mesh.vertices[:, 2] for y in yarns])
-    tile = Tile(yarns=yarns, period=np.array([weft.length, warp.length]),
-                z_range=np.array([z.min(), z.max()]), interlacement=inter, tolerance_mm=tol)
-    _LAST_TILE.put(key, (tile, report))
-    return tile, report
+    key_values = (inter, warp_d, warp_s, weft_d, weft_s, cv_w, cv_f,
+                  [float(ell_w), float(ell_f), float(fill_w), float(fill_f), float(flat_w), float(flat_f),
+                   float(power_w), float(power_f), int(seed), bool(crimp), bool(flatten)])
+    return inter, warp, weft, tol, thinnest, alpha, separation, clearance, key_values
 
 
 def _fit_triangle_budget(warp, weft, tol, max_triangles, coarsest, note, report):

@@ -180,3 +180,31 @@ def region_draft(draft: Draft, region: Region) -> Draft:
                    weft_thickness_mm=draft.weft_thickness_mm[pick_index],
                    title=f"{draft.title or draft.source}: region {region.name} ({region.weave})",
                    source=f"{draft.source} [region {region.name}]")
+
+
+def choices_line(regions) -> str:
+    """The regions as a message offers them: ``2 weave regions: A plain 2 × 2, B twill 2/2 Z 4 × 4: --region
+    A|B|all``."""
+    listed = ", ".join(f"{r.name} {r.weave} {r.size[0]} × {r.size[1]}" for r in regions)
+    return f"{len(regions)} weave region{'s' if len(regions) != 1 else ''}: {listed}: --region " \
+           f"{'|'.join(r.name for r in regions)}|all"
+
+
+def select_regions(draft: Draft, name: str) -> list[Region]:
+    """The regions ``--region NAME`` picks: the one named ``name``, or every one for ``"all"``.
+
+    Raises
+    ------
+    InputError
+        An unknown name (one line listing the regions).
+    """
+    from weave.errors import InputError
+
+    regions = weave_regions(draft.interlacement())
+    if name == "all":
+        return regions
+    chosen = [r for r in regions if r.name == name]
+    if not chosen:
+        raise InputError(f"no weave region {name!r}; the draft has {choices_line(regions)}", file=draft.source,
+                         section="--region")
+    return chosen

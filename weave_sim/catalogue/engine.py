@@ -24,6 +24,7 @@ from pathlib import Path
 
 from weave_sim.catalogue.stages import NEEDS, STAGES, Settings, run_stage
 from weave_sim.catalogue.store import STORE, Store, file_sha256, stage_address
+from weave.atomic import write_text
 from weave.errors import InputError
 from weave.wif import read_wif
 
@@ -152,6 +153,37 @@ def plan(paths, settings: Settings) -> list:
     return entries
 
 
+def region_fabrics(paths, region: str, folder: Path) -> list:
+    """The drafts of ``paths`` region by region (``settings.region``): each readable draft replaced by the WIF
+    of each region :func:`weave.regions.select_regions` picks, its repeat alone
+    (:func:`weave.regions.region_draft`), written to ``folder/<16 hex of the draft's SHA-256>/<stem>.<NAME>.wif``
+    (the same bytes every time, so the regions' stages are found in the store again); a draft that cannot be
+    read is kept, to fail its entry in :func:`plan`.
+
+    Raises
+    ------
+    InputError
+        A draft without the region named (one line listing its regions), before anything is written.
+    """
+    from weave.regions import region_draft, select_regions
+    from weave.wif_writer import write_wif
+
+    chosen = []
+    for path in map(Path, paths):
+        try:
+            draft, digest = read_wif(path), file_sha256(path)
+        except (OSError, InputError):
+            chosen.append((path, None))
+            continue
+        for one in select_regions(draft, region):
+            chosen.append((folder / digest[:16] / f"{path.stem}.{one.name}.wif", write_wif(region_draft(draft, one))))
+    for target, text in chosen:
+        if text is not None:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            write_text(target, text)
+    return [target for target, _ in chosen]
+
+
 def build_catalogue(fabrics, site, *, settings: Settings | None = None, scheduler: str | None = None,
                     workers: int | None = None, progress: bool = True) -> CatalogueResult:
     """Build (or bring up to date) the catalogue of ``fabrics`` in the folder ``site``.
@@ -184,6 +216,8 @@ def build_catalogue(fabrics, site, *, settings: Settings | None = None, schedule
     check_workers(workers)
     site = Path(site)
     store = Store(site / STORE)
+    if settings.region is not None:  # every draft's regions chosen before anything is written
+        fabrics = region_fabrics(fabrics, settings.region, store.root / "regions")
     store.root.mkdir(parents=True, exist_ok=True)
     store.clear_scratch()
     entries = plan([Path(p) for p in fabrics], settings)

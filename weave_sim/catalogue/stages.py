@@ -53,6 +53,9 @@ class Settings:
     resolution : (width, height) of the curtain render, pixels
     spp : samples per pixel of the render
     frames, fps : the animation (frames 1: a still only)
+    region : a weave region's name (``"A"``, ...) or ``"all"``: each draft replaced by its regions' repeats
+        alone, each an entry of its own (:func:`weave_sim.catalogue.engine.region_fabrics`); None (default):
+        the drafts as they stand. Not in any address: a region's own WIF is its entry's draft
     """
 
     rel_error: float = 0.03
@@ -65,6 +68,7 @@ class Settings:
     spp: int = 16
     frames: int = 12
     fps: float = 12.0
+    region: str | None = None
 
     def resolved(self) -> Settings:
         """These settings with the render variant and ``$WEAVE_SIM_VARIANT`` made explicit (the sweep's

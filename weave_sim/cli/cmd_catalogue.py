@@ -41,6 +41,9 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the sweeps and renders (default 0)")
     p.add_argument("--frames", type=int, default=12, help="frames of each curtain animation (default 12)")
     p.add_argument("--fps", type=float, default=12.0, help="frames per second (default 12)")
+    p.add_argument("--region", metavar="NAME",
+                   help="each draft's weave region NAME (A, B, ... as weave-sim info lists them), or each of its "
+                        "regions (all), on its own repeat: an entry per region")
     p.add_argument("--resolution", default="320x240", metavar="WxH", help="curtain render size (default 320x240)")
     p.add_argument("--spp", type=int, default=16, help="samples per pixel of the renders (default 16)")
     p.add_argument("--variant", help="Mitsuba variant of the sweeps (default $WEAVE_SIM_VARIANT, else each draft's: "
@@ -76,7 +79,8 @@ def run(args) -> int:
 
     fabrics = fabric_list(args)
     settings = Settings(rel_error=args.rel_error, seed=args.seed, model=args.model, variant=args.variant,
-                        resolution=parse_resolution(args.resolution), spp=args.spp, frames=args.frames, fps=args.fps)
+                        resolution=parse_resolution(args.resolution), spp=args.spp, frames=args.frames, fps=args.fps,
+                        region=args.region)
     settings.check()  # the options before -o is probed, as every command checks them
     check_workers(args.workers)
     check_writable(args.output, folder=True, section="-o")

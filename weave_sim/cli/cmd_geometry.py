@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from sim.budget import check_draft, tile_limits
 from weave.atomic import check_writable
 from weave.errors import InputError
 from weave.geometry import build_tile_report, draft_tile_inputs, save_ply
@@ -32,6 +33,9 @@ def register(subparsers) -> None:
     p.add_argument("--warp-cv", type=float, metavar="CV", help="override the warp's radius variation (CV)")
     p.add_argument("--weft-cv", type=float, metavar="CV", help="override the weft's radius variation (CV)")
     p.add_argument("--seed", type=int, help="override the seed of the unevenness")
+    p.add_argument("--max-memory-gb", type=float, default=4.0, metavar="GB",
+                   help="memory budget of the tile (default 4): estimated before it is built; a default tolerance "
+                        "is coarsened to fit, a draft that cannot fit is refused")
     p.set_defaults(func=run)
 
 
@@ -48,7 +52,8 @@ def run(args) -> int:
         if getattr(args, key) is not None:
             overrides[key] = getattr(args, key)
     draft = read_wif(args.wif)
-    repeat, options = draft_tile_inputs(draft, **overrides)
+    check_draft(draft, args.max_memory_gb, **overrides)
+    repeat, options = draft_tile_inputs(draft, **overrides, **tile_limits(args.max_memory_gb))
     tile, report = build_tile_report(*repeat, options)
     save_ply(tile, args.output)
     print("\n".join(report_lines(tile, report)))

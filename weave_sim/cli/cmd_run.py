@@ -18,8 +18,14 @@ does the same on its own):
 The stages run in one process and build the draft's tile and tracer scene once
 (:func:`weave.last_build.reusing`). Every file is written whole or not at all; a failing
 stage stops the run with its own message and exit status, leaving the earlier stages' files in place;
-a draft that cannot be read, or whose ``[PRIVATE WEAVE-SIM]`` section is bad, stops it before the
+a draft that cannot be read, whose ``[PRIVATE WEAVE-SIM]`` section is bad, or whose tile cannot fit
+``--max-memory-gb`` (estimated in a fraction of a second, :func:`sim.budget.check_draft`) stops it before the
 output folder is made.
+
+A draft of several weaves (a sampler; ``weave-sim info`` lists its regions) runs region by region with
+``--region NAME`` or ``--region all``: each region's repeat alone (:func:`weave.regions.region_draft`) as
+``DIR/regions/NAME/region.wif``, with the files above beside it, and ``DIR/regions.json`` giving each
+region's share of the cloth.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ EPILOG = """examples:
   weave-sim run wif_samples/plain.wif -o out/plain
   weave-sim run wif_samples/twill_2x2.wif -o out/twill --rel-error 0.05 --seed 2
   weave-sim run wif_samples/plain.wif -o out/plain --side both    # klems.xml with T and R, front and back
+  weave-sim run wif_samples/sampler_twill_plain.wif -o out/sampler --region all   # each weave on its own
 """
 
 
@@ -49,6 +56,12 @@ def register(subparsers) -> None:
     p.add_argument("--side", default="T", choices=("T", "R", "both"),
                    help="simulate and fit transmission (T, default), reflection (R) or both; both gives a "
                         "complete Klems file")
+    p.add_argument("--max-memory-gb", type=float, default=4.0, metavar="GB",
+                   help="memory budget of the tile and scene (default 4): a draft that cannot fit is refused "
+                        "before any file is written")
+    p.add_argument("--region", metavar="NAME",
+                   help="run one weave region of the draft (A, B, ... as weave-sim info lists them) on its own "
+                        "repeat, or each of them (all), into DIR/regions/NAME/")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -57,7 +70,8 @@ def run(args) -> int:
     from weave_sim.pipeline import PipelineSettings, StageInterrupted, run_pipeline
 
     settings = PipelineSettings(rel_error=args.rel_error, seed=args.seed, side=args.side, model=args.model,
-                                variant=args.variant, progress=not args.no_progress)
+                                variant=args.variant, progress=not args.no_progress,
+                                max_memory_gb=args.max_memory_gb, region=args.region)
     fabric = Path(args.fabric)
     if not fabric.is_file():
         from weave.errors import InputError
@@ -69,9 +83,15 @@ def run(args) -> int:
     out = Path(args.output) if args.output else Path("out") / fabric.stem
     lines = _Lines(fabric, out, settings)
     try:
-        done = run_pipeline(fabric, out, settings=settings, before=lines.before, after=lines.after)
+        done = run_pipeline(fabric, out, settings=settings, before=lines.before, after=lines.after,
+                            region_start=lines.region_start)
     except StageInterrupted as exc:  # the sweep so far is written: say so, exit 1
-        return _sweep_report(exc.result, fabric)
+        return _sweep_report(exc.result, lines.fabric)
+    if done.regions:
+        for name, region in done.regions.items():
+            print(f"run: region {name} ({lines.shares[name]}) -> {region.folder}/")
+        print(f"run: {done.files['regions']}: the regions' shares of the cloth and their folders")
+        return 0
     klems = "; klems.xml: the BSDF for WINDOW/pywincalc, Radiance, EnergyPlus" if "klems" in done.stages else ""
     print(f"run: all outputs in {out}/ (sweep.png: the sweep; fit.png: the fitted model; params.md: the table"
           f"{klems})")
@@ -85,6 +105,14 @@ class _Lines:
     def __init__(self, fabric: Path, out: Path, settings):
         self.fabric, self.out, self.settings = fabric, out, settings
         self.total = 0
+        self.shares = {}
+
+    def region_start(self, region, fabric: Path, folder: Path) -> None:
+        """A region's run starts: its stages' lines name its own WIF and folder."""
+        self.fabric, self.out = fabric, folder
+        self.shares[region.name] = (f"{region.weave} {region.size[0]} × {region.size[1]}, "
+                                    f"{region.fraction:.1%} of the cloth")
+        print(f"run: region {region.name}: {self.shares[region.name]}, on its own repeat ({fabric})", flush=True)
 
     def before(self, stage, number: int, total: int) -> None:
         self.total = total

@@ -83,13 +83,65 @@ def register(subparsers) -> None:
     p.add_argument("--dynamic-range-db", type=float, metavar="D",
                    help="emulate one exposure of D dB metered on the scattered peak; flags clipped points")
     p.add_argument("--plot", metavar="PNG", help="also write the paper-style figure")
+    p.add_argument("--region", metavar="NAME",
+                   help="simulate one weave region of the draft (A, B, ... as weave-sim info lists them) on its own "
+                        "repeat, or each of them (all), into SWEEP.NAME.csv (and PNG.NAME.png)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    if args.region is not None:
+        return _run_regions(args)
     result, paths, seconds_writing = execute(args)
     return report(result, paths, seconds_writing, Path(args.fabric).name, args.max_seconds)
+
+
+def _run_regions(args) -> int:
+    """``simulate --region NAME|all``: each region chosen (:func:`weave.regions.select_regions`) checked against
+    the memory budget first, then its repeat alone (:func:`weave.regions.region_draft`) simulated into
+    ``SWEEP.NAME.csv``; a line per region gives its share of the cloth."""
+    from weave.regions import region_draft, select_regions
+
+    draft = _read(args.fabric)
+    _check_output(Path(args.output), ".csv", "-o")
+    chosen = [(region, region_draft(draft, region)) for region in select_regions(draft, args.region)]
+    for _, alone in chosen:
+        _check_budget(alone, args)
+    status = 0
+    for region, alone in chosen:
+        one = argparse.Namespace(**{**vars(args), "region": None,
+                                    "output": str(_named(Path(args.output), region.name)),
+                                    "plot": str(_named(Path(args.plot), region.name)) if args.plot else None})
+        print(f"region {region.name}: {region.weave} {region.size[0]} × {region.size[1]}, "
+              f"{region.fraction:.1%} of the cloth, on its own repeat", flush=True)
+        result, paths, seconds_writing = execute(one, draft=alone)
+        status = report(result, paths, seconds_writing, f"{Path(args.fabric).name} [region {region.name}]",
+                        args.max_seconds)
+        if status:  # Ctrl-C: the regions after it are not started
+            break
+    return status
+
+
+def _named(path: Path, name: str) -> Path:
+    """``SWEEP.csv`` -> ``SWEEP.NAME.csv``."""
+    return path.with_name(f"{path.stem}.{name}{path.suffix}")
+
+
+def _read(fabric):
+    """The draft at ``fabric`` (InputError where there is none)."""
+    from weave.wif import read_wif
+
+    if not Path(fabric).is_file():
+        raise InputError("no such WIF file", file=str(fabric))
+    return read_wif(fabric)
+
+
+def _check_budget(draft, args) -> None:
+    """Refuse, before any work, a draft whose tile cannot fit ``--max-memory-gb`` (:func:`sim.budget.check_draft`)."""
+    from sim.budget import check_draft
+
+    check_draft(draft, args.max_memory_gb, tolerance_mm=args.tolerance)
 
 
 def report(result, paths, seconds_writing: float, fabric: str, max_seconds: float) -> int:
@@ -109,8 +161,10 @@ def report(result, paths, seconds_writing: float, fabric: str, max_seconds: floa
     return 0
 
 
-def execute(args):
-    """Do the work of ``simulate`` for parsed ``args``: check the outputs, :func:`sim.simulate_draft`,
+def execute(args, draft=None):
+    """Do the work of ``simulate`` for parsed ``args`` (on ``draft`` where given, else the draft read from
+    ``args.fabric``): check the outputs, :func:`sim.simulate_draft` (which refuses a draft over the memory
+    budget before it builds anything),
     :meth:`~sim.sweep.SweepResult.write` and the figure. After Ctrl-C during the batches the sweep
     so far is written (incomplete, with its resume state) and returned (``stopped="interrupted"``).
 
@@ -144,14 +198,15 @@ def execute(args):
                            progress=not args.no_progress, lights=args.lights)
     from sim.variant import variant_for_draft
 
+    fabric = args.fabric if draft is None else draft
     try:
-        variant = variant_for_draft(args.fabric, args.variant)  # --variant, else by the draft's colours
+        variant = variant_for_draft(fabric, args.variant)  # --variant, else by the draft's colours
     except InputError:  # a draft that cannot be read: simulate_draft says so, after the options
         variant = (args.variant, None)
     if variant[1]:
         print(variant[1], flush=True)
     try:
-        result = simulate_draft(args.fabric, options, preset=args.preset, optics=optics, variant=variant[0],
+        result = simulate_draft(fabric, options, preset=args.preset, optics=optics, variant=variant[0],
                                 resume_from=output if args.resume else None, max_memory_gb=args.max_memory_gb,
                                 tolerance_mm=args.tolerance)
     except SweepInterrupted as exc:

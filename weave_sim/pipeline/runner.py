@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import functools
+import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import NamedTuple
 
-from weave.atomic import check_writable
+from weave.atomic import check_writable, write_text
 from weave.errors import InputError
 from weave.last_build import reusing
+from weave.wif import read_wif
 from weave_sim.pipeline.settings import PipelineSettings
 from weave_sim.pipeline.stages import (StageResult, drawdown_stage, export_stage, fit_stage, geometry_stage,
                                        info_stage, klems_stage, simulate_stage)
@@ -28,10 +30,14 @@ class Stage(NamedTuple):
 
 @dataclass(frozen=True)
 class PipelineResult:
-    """What :func:`run_pipeline` did: the output folder and every stage's :class:`StageResult`, in order."""
+    """What :func:`run_pipeline` did: the output folder and every stage's :class:`StageResult`, in order;
+    with ``settings.region`` the run of each region instead (``regions``: name -> its PipelineResult, in
+    ``folder/regions/NAME``; ``stages`` empty) and ``files["regions"]``, the summary ``regions.json``."""
 
     folder: Path
     stages: dict
+    regions: dict = field(default_factory=dict)
+    files: dict = field(default_factory=dict)
 
     @property
     def summary(self) -> dict:
@@ -53,12 +59,14 @@ def plan(settings: PipelineSettings) -> list:
 
 
 def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
-                 before: Callable | None = None, after: Callable | None = None) -> PipelineResult:
+                 before: Callable | None = None, after: Callable | None = None,
+                 region_start: Callable | None = None) -> PipelineResult:
     """Run the whole pipeline on the draft ``fabric`` into the folder ``out_dir``: what ``weave-sim run`` does.
 
     The stages of :func:`plan` run in order in one process, which builds the draft's tile and
-    tracer scene once (:func:`weave.last_build.reusing`). A draft that cannot be read, or whose
-    ``[PRIVATE WEAVE-SIM]`` section is bad, stops the run before ``out_dir`` is made; a failing
+    tracer scene once (:func:`weave.last_build.reusing`). A draft that cannot be read, whose
+    ``[PRIVATE WEAVE-SIM]`` section is bad, or whose tile cannot fit ``settings.max_memory_gb``
+    (:func:`sim.budget.check_draft`, in a fraction of a second) stops the run before ``out_dir`` is made; a failing
     stage stops it with its own exception, leaving the earlier stages' files in place.
 
     Parameters
@@ -74,6 +82,9 @@ def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
         ``before(stage, number, total)`` as each :class:`Stage` starts (numbered from 1) and
         ``after(stage, result, seconds)`` with its :class:`StageResult` and wall time as it ends
         (``weave-sim run`` prints its lines there).
+    region_start : callable, optional
+        With ``settings.region``: ``region_start(region, fabric, folder)`` as each region's run starts, with
+        its :class:`weave.regions.Region`, the WIF of its repeat alone and its folder.
 
     Returns
     -------
@@ -99,6 +110,9 @@ def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
         raise InputError("no such WIF file", file=str(fabric))
     settings, _ = settings.for_draft(fabric)  # the variant: --variant, else by the draft's colours
     check_writable(out, folder=True, section="-o")
+    if settings.region is not None:
+        return _run_regions(fabric, out, settings, before, after, region_start)
+    _check_budget(read_wif(fabric), settings)  # before any file: a draft that cannot fit is refused at once
     stages = plan(settings)
     results = {}
     with reusing():  # the tile and scene built once, shared by geometry, simulate and the Klems export
@@ -111,3 +125,39 @@ def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
             if after is not None:
                 after(stage, result, time.perf_counter() - t0)
     return PipelineResult(out, results)
+
+
+def _check_budget(draft, settings: PipelineSettings) -> None:
+    """InputError where the draft's tile cannot fit the memory budget (:func:`sim.budget.check_draft`)."""
+    from sim.budget import check_draft
+
+    check_draft(draft, settings.max_memory_gb)
+
+
+def _run_regions(fabric: Path, out: Path, settings: PipelineSettings, before, after, region_start) -> PipelineResult:
+    """:func:`run_pipeline` with ``settings.region``: each region chosen (:func:`weave.regions.select_regions`)
+    checked against the budget first, then its repeat alone (:func:`weave.regions.region_draft`) written to
+    ``out/regions/NAME/region.wif`` and run into that folder; ``out/regions.json`` says each one's share."""
+    from weave.regions import region_draft, select_regions
+    from weave.wif_writer import write_wif
+
+    draft = read_wif(fabric)
+    chosen = [(region, region_draft(draft, region)) for region in select_regions(draft, settings.region)]
+    for _, alone in chosen:
+        _check_budget(alone, settings)
+    alone_settings = replace(settings, region=None)
+    done, summary = {}, []
+    for region, alone in chosen:
+        folder = out / "regions" / region.name
+        folder.mkdir(parents=True, exist_ok=True)
+        wif = folder / "region.wif"
+        write_text(wif, write_wif(alone))
+        if region_start is not None:
+            region_start(region, wif, folder)
+        done[region.name] = run_pipeline(wif, folder, settings=alone_settings, before=before, after=after)
+        summary.append({"name": region.name, "weave": region.weave, "repeat": list(region.size),
+                        "fraction": region.fraction, "cells": [list(map(list, c)) for c in region.cells],
+                        "folder": f"regions/{region.name}"})
+    files = {"regions": out / "regions.json"}
+    write_text(files["regions"], json.dumps({"fabric": fabric.name, "regions": summary}, indent=1) + "\n")
+    return PipelineResult(out, {}, done, files)

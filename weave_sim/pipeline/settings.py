@@ -58,6 +58,13 @@ class PipelineSettings:
     mitsuba : bool
         The Klems stage also writes ``bsdf.xml``, the Mitsuba 3 fragment of the fits
         (:func:`fit.export.mitsuba_snippet`, paths relative to the fits' folder).
+    max_memory_gb : float > 0 or None
+        Memory budget of the tile and the tracer scene, GB (default
+        :data:`sim.budget.DEFAULT_MEMORY_BUDGET_GB`; None: none): a draft that cannot fit is refused before
+        any file is written (:func:`sim.budget.check_draft`), a default mesh tolerance coarsened to fit.
+    region : str or None
+        Run on one weave region of the draft, by name (``"A"``, ...; :func:`weave.regions.weave_regions`),
+        on its own repeat, or on each region (``"all"``); None: the draft as it stands.
 
     Examples
     --------
@@ -85,6 +92,8 @@ class PipelineSettings:
     fit_title: str = "{sweep}: {model}, log10 RMS {log10_rms:.3f}"
     portable: bool = False
     mitsuba: bool = False
+    max_memory_gb: float | None = 4.0
+    region: str | None = None
 
     def __post_init__(self):
         from fit.models import MODEL_NAMES
@@ -100,6 +109,8 @@ class PipelineSettings:
                              section="--model")
         if self.workers is not None and not (isinstance(self.workers, int) and self.workers >= 1):
             raise InputError(f"--workers must be at least 1, not {self.workers!r}", section="--workers")
+        if self.max_memory_gb is not None and not self.max_memory_gb > 0:
+            raise InputError(f"--max-memory-gb must be positive, not {self.max_memory_gb!r}", section="--max-memory-gb")
         if not (isinstance(self.drawdown_dpi, int) and self.drawdown_dpi > 0):
             raise InputError(f"--dpi {self.drawdown_dpi}: must be positive", section="--dpi")
 

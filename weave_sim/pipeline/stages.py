@@ -116,15 +116,18 @@ def geometry_stage(fabric, folder, settings: PipelineSettings) -> StageResult:
     """``tile.ply`` (with ``settings.tile_mesh``) and ``tile.png``: the draft's periodic yarn tile.
 
     Summary: triangles, period (mm), thickness (mm) and the tolerance reached (mm); ``value``
-    the (Tile, GeometryReport).
+    the (Tile, GeometryReport). A tile over ``settings.max_memory_gb`` is refused before ``folder``
+    is made (a default tolerance coarsened to fit, as in the simulate stage).
     """
+    from sim.budget import check_draft, tile_limits
     from weave.geometry import build_tile_report, draft_tile_inputs, save_ply
     from weave.preview import render_tile
     from weave.wif import read_wif
 
-    folder = _folder(folder)
     draft = read_wif(fabric)
-    repeat, options = draft_tile_inputs(draft)
+    check_draft(draft, settings.max_memory_gb)
+    repeat, options = draft_tile_inputs(draft, **tile_limits(settings.max_memory_gb))
+    folder = _folder(folder)
     tile, report = build_tile_report(*repeat, options)
     files = {}
     if settings.tile_mesh:
@@ -161,7 +164,8 @@ def simulate_stage(fabric, folder, settings: PipelineSettings) -> StageResult:
                            progress=settings.progress)
     interrupted = False
     try:
-        result = simulate_draft(fabric, options, preset=settings.preset, variant=settings.variant)
+        result = simulate_draft(fabric, options, preset=settings.preset, variant=settings.variant,
+                                max_memory_gb=settings.max_memory_gb)
     except SweepInterrupted as exc:
         result, interrupted = exc.result, True
     t0 = time.perf_counter()
