@@ -91,10 +91,9 @@ def test02_no_transmission_on_one_side_no_reflection_across(mi, plugin):
 CHI2_INCIDENCES = (30.0, 55.0, 80.0)
 
 
-@pytest.mark.parametrize("model", [*TRANSMISSION, "reflect-lobe"])
-def test03_sampling_passes_mitsubas_chi2_test_from_both_sides(mi, plugin, model):
-    """Mitsuba's chi-square test of sample() against pdf(), at 3 incidences from the front and 3 from
-    the back (6 tests per model; significance 1 % over all of them)."""
+def _chi2_from_both_sides(mi, plugin, model, incidences, sample_count, res, tests):
+    """Mitsuba's chi-square test of sample() against pdf() at ``incidences`` from the front and the
+    back (significance 1 % over ``tests`` tests)."""
     from mitsuba.chi2 import BSDFAdapter, ChiSquareTest, SphericalDomain
 
     spec = {"type": "weave_bsstdf"}
@@ -102,16 +101,30 @@ def test03_sampling_passes_mitsubas_chi2_test_from_both_sides(mi, plugin, model)
     spec[side] = plugin.paths[model]
     if model == "two-lobe":  # one model with both sides, so the mixture's choice between them is tested too
         spec["reflection"] = plugin.paths["reflect-lobe"]
-    count = 2 * len(CHI2_INCIDENCES)
     for sign in (1.0, -1.0):
-        for theta in CHI2_INCIDENCES:
+        for theta in incidences:
             t = np.radians(theta)
             wi = mi.Vector3f(float(np.sin(t) * 0.6), float(np.sin(t) * 0.8), float(sign * np.cos(t)))
             sample, pdf = BSDFAdapter("weave_bsstdf", spec, wi=wi)
             chi2 = ChiSquareTest(domain=SphericalDomain(), sample_func=sample, pdf_func=pdf, sample_dim=3,
-                                 sample_count=400_000, res=101, seed=int(theta))
-            assert chi2.run(significance_level=0.01, test_count=count * 6, quiet=True), \
+                                 sample_count=sample_count, res=res, seed=int(theta))
+            assert chi2.run(significance_level=0.01, test_count=tests, quiet=True), \
                 f"{model}, wi polar {theta} deg, side {sign:+.0f}: {chi2.messages[-600:]}"
+
+
+@pytest.mark.validate
+@pytest.mark.parametrize("model", [*TRANSMISSION, "reflect-lobe"])
+def test03_sampling_passes_mitsubas_chi2_test_from_both_sides(mi, plugin, model):
+    """Mitsuba's chi-square test of sample() against pdf(), at 3 incidences from the front and 3 from
+    the back (6 tests per model; significance 1 % over all of them)."""
+    _chi2_from_both_sides(mi, plugin, model, CHI2_INCIDENCES, 400_000, 101, 2 * len(CHI2_INCIDENCES) * 6)
+
+
+def test03b_sampling_passes_the_chi2_test_at_one_incidence_per_side(mi, plugin):
+    """The fast tier's chi-square test: the two-lobe transmission with the reflect-lobe (the
+    mixture's choice of side too) at 55° from the front and from the back, 100 000 samples on a
+    coarser 102 × 51 (φ, cos ϑ) grid (significance 1 % over the 2 tests)."""
+    _chi2_from_both_sides(mi, plugin, "two-lobe", (55.0,), 100_000, 51, 2)
 
 
 @pytest.mark.parametrize("model", ["two-lobe-path", "two-lobe-streak"])
@@ -196,7 +209,8 @@ def test07_wrong_side_or_unknown_model_is_refused(mi, plugin, tmp_path):
         load_side_model(bad, "T")
 
 
-@pytest.mark.parametrize("model", ["two-lobe-path", "two-lobe-streak", "reflect-lobe"])
+@pytest.mark.parametrize("model", [pytest.param("two-lobe-path", marks=pytest.mark.validate),
+                                   pytest.param("two-lobe-streak", marks=pytest.mark.validate), "reflect-lobe"])
 def test08_flat_swatch_rendered_reproduces_the_model_at_ogm3_configurations(mi, plugin, model):
     """Mitsuba's path integrator on a flat swatch (orthographic camera, directional light, direct
     light only): every pixel is f(ω_i, ω_o) E |cos ϑ_i| within 1 % at 8 OGM-3 configurations,
