@@ -45,6 +45,7 @@ def test_patch_averaged_data_are_fitted_through_the_quadrature():
     assert abs(at_centres.params[3] - truth[3]) > 5 * abs(averaged.params[3] - truth[3])
 
 
+@pytest.mark.validate
 def test_candidates_fitted_in_worker_processes_give_the_same_result():
     """``workers=2`` (fresh processes, largest model first) chooses and reports exactly what one
     process does: every candidate's parameters, held-out errors and the selection reason."""
