@@ -9,7 +9,8 @@ weave-sim's own reading of them must give pywincalc's figures.
 
 pywincalc and Radiance each run in a child process (:mod:`klems_wincalc`,
 :mod:`klems_radiance`): pywincalc's parser crashes on some files, pyradiance after many
-loads.
+loads. Those round trips are the validate tier (make validate); what pywincalc needs of a file and
+weave-sim's own reading of the CGDB and Mecho files stay in the fast tier.
 """
 
 from __future__ import annotations
@@ -101,6 +102,7 @@ def test_the_export_has_what_pywincalc_needs(export):
     assert {band for _, _, band in bsdf.blocks} == {"visible", "solar"} and len(bsdf.blocks) == 8
 
 
+@pytest.mark.validate
 def test_pywincalc_front_transmittance_is_the_model_at_normal_incidence(export, export_wincalc):
     """Visible direct-hemispherical T (front and back), R: the model's analytic values within 0.3 %
     and 0.1 % (deterministic: the patch averages of the peaked lobe put T 0.17 % low, R 0.02 %);
@@ -116,6 +118,7 @@ def test_pywincalc_front_transmittance_is_the_model_at_normal_incidence(export, 
         assert export_wincalc[f"SOLAR_{face}"] == pytest.approx(visible, rel=1e-9)
 
 
+@pytest.mark.validate
 def test_pywincalc_direct_direct_is_the_ballistic_openness(export, export_wincalc):
     """Direct-direct (WINDOW: the diagonal × Λ) is T_b plus the scattered light that stays in the 5° patch."""
     _, _, t_b = export
@@ -127,6 +130,7 @@ def test_pywincalc_direct_direct_is_the_ballistic_openness(export, export_wincal
     assert export_wincalc["openness"] == pytest.approx(t_b[0], rel=1e-5)
 
 
+@pytest.mark.validate
 def test_pywincalc_reads_the_material_block(export_wincalc, export):
     _, _, t_b = export
     assert export_wincalc["name"] == "test fabric"
@@ -135,11 +139,13 @@ def test_pywincalc_reads_the_material_block(export_wincalc, export):
     assert export_wincalc["ir_transmittance"] == pytest.approx(t_b[0], rel=1e-5)
 
 
+@pytest.mark.validate
 def test_pywincalc_diffuse_diffuse_is_the_model(export_wincalc):
     """Within 0.1 % (deterministic: the Klems patches put it 0.03 % high); fails for a 0.2 % bias."""
     assert export_wincalc["PHOTOPIC_front"]["T_diff"] == pytest.approx(model_diffuse_diffuse(), rel=1e-3)
 
 
+@pytest.mark.validate
 def test_rtrace_skylit_window_transmits_what_the_model_predicts(export):
     """Illuminance under the sky-lit fabric / sky illuminance = the model's diffuse-diffuse T.
 
@@ -163,6 +169,7 @@ def bsdf_files(shared_data):
     return files
 
 
+@pytest.mark.validate
 def test_every_cgdb_file_pywincalc_reads_agrees_with_weave_sim(shared_data):
     """pywincalc on each file it can read; weave-sim's reading gives its figures to 1e-9.
 
@@ -234,6 +241,7 @@ def run_both(mi, tmp_path_factory):
     return out
 
 
+@pytest.mark.validate
 def test_run_side_both_writes_a_klems_file_pywincalc_reads(run_both):
     """The Klems file of ``run --side both``: all blocks; pywincalc's T at normal incidence is the model's."""
     xml = run_both / "klems.xml"
@@ -254,6 +262,7 @@ def test_run_side_both_writes_a_klems_file_pywincalc_reads(run_both):
     assert figures["openness"] == pytest.approx(openness, rel=1e-5)
 
 
+@pytest.mark.validate
 def test_run_klems_material_is_the_tiles(run_both):
     """Thickness and name from the tile and the draft; the ballistic part is the sweep's own T_b."""
     sidecar = json.loads((run_both / "sweep.json").read_text())
