@@ -200,6 +200,7 @@ def coated_tile(mi):
     return build_scene(tile, optics, coating=Coating(1.5)), build_scene(tile, optics)
 
 
+@pytest.mark.validate
 def test06_next_event_estimation_sees_the_surface_events(coated_tile):
     """Next-event estimation with the surface events keeps the energy: f × cos summed over the Klems
     patches (Λ each, at their centres) is the R and T the walks tally, within 3 standard errors and
