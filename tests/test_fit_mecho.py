@@ -41,6 +41,7 @@ def test_plain_two_lobe_at_patch_centres_is_about_0_20(mecho_path):
     assert result.metrics["points"] == 93 * 145  # incident patches to 50°, every outgoing patch
 
 
+@pytest.mark.validate
 def test_streak_model_with_patch_averaging_reaches_the_goal_region(mecho_path):
     data = read_klems_sweep(mecho_path, "T", incidence_max_deg=INCIDENCE_MAX_DEG)
     result = fit_sweep(data, model="two-lobe-streak")
