@@ -3,7 +3,8 @@
 Checked against independent references: adding-doubling (iadpython) per light on a slab,
 where each light's R and T must come out of the same walks; and the separate-light tracer
 (each light its own photons, a different random-number use) on a woven tile, point by
-point. Fixed seeds; comparisons within stated numbers of standard errors.
+point. Fixed seeds; comparisons within stated numbers of standard errors. The woven tile's
+comparisons (8 lights, every OGM-3 camera) are the validate tier; the slab's stay fast.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def woven_pair(mi):
     return separate, shared
 
 
+@pytest.mark.validate
 def test02_shared_walks_agree_with_separate_beams_point_by_point(woven_pair):
     separate, shared = woven_pair
     check_tally(shared)
@@ -72,6 +74,7 @@ def test02_shared_walks_agree_with_separate_beams_point_by_point(woven_pair):
     assert abs(z.mean()) < 0.3, z.mean()
 
 
+@pytest.mark.validate
 def test03_shared_walks_trace_far_fewer_segments_per_sample(woven_pair):
     separate, shared = woven_pair
     lights = len(separate.R)
