@@ -72,6 +72,7 @@ def test02_the_close_up_repeats_at_the_thread_spacing(mi, plain):
         assert width / k == pytest.approx(8.0, abs=0.5)
 
 
+@pytest.mark.validate
 def test03_the_close_up_mean_is_the_tracers_bsstdf(mi, plain):
     """Mean pixel / (E cos ϑ_i) of the yarn-level swatch = the tracer's scattered f at the same light and
     camera (the film covers whole tiles, so its mean is the tile average), within 4 standard errors:
