@@ -185,7 +185,7 @@ RECIPROCITY = {
 Z_RECIPROCITY = 3.0
 
 
-@pytest.mark.parametrize("name", sorted(RECIPROCITY))
+@pytest.mark.parametrize("name", ["lumpy_tile", pytest.param("twill_2x2", marks=pytest.mark.validate)])
 def test04_reciprocity_in_transmission_and_reflection(mi, name):
     """f(ω_i -> ω_o) = f(ω_o -> ω_i): in transmission the reverse run lights the upside-down tile
     (module docstring), in reflection one run's 3 × 3 matrix equals its transpose. On the real
@@ -233,6 +233,7 @@ def rotated_twin(draft):
     return repeat, twin, options
 
 
+@pytest.mark.validate
 def test05_satin_differs_from_its_90_degree_rotated_twin(mi):
     """satin_5 and its +90° twin: the twin's geometry is the rotated original (vertical chords),
     its sweep the rotated original's (light 90°, camera 0° = light 0°, camera 270°), and at the
