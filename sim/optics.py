@@ -38,7 +38,17 @@ class YarnOptics:
     albedo : float
         Single-scattering albedo.
     g : float
-        Henyey–Greenstein asymmetry; 0 is isotropic, g > 0 scatters forwards.
+        Henyey–Greenstein asymmetry; 0 is isotropic, g > 0 scatters forwards (``"hg"`` only).
+    fibre_model : {"hg", "sggx"}
+        ``"hg"`` (default): extinction σ_t in every direction, the HG phase function. ``"sggx"``:
+        fibres (:mod:`sim.sggx`): σ_t(ω) = σ_t · σ(ω) along ω, largest (σ_t) across the fibres, and
+        the specular microflake phase function; ``g`` is not used.
+    fibre_roughness : float
+        With ``"sggx"``: r in (0, 1], the fibres' projected area along their axis over across it
+        (1: isotropic).
+    twist_deg : float
+        With ``"sggx"``: the fibre axis turned from the yarn's direction about the cloth normal
+        (:func:`fibre_axis`), degrees.
 
     Raises
     ------
@@ -49,9 +59,28 @@ class YarnOptics:
     sigma_t_per_mm: float
     albedo: float
     g: float
+    fibre_model: str = "hg"
+    fibre_roughness: float = 1.0
+    twist_deg: float = 0.0
 
     def __post_init__(self):
         check_fields(self, "yarn", section="optics")
+
+    @property
+    def fibres(self) -> bool:
+        """Whether the medium is one of SGGX fibres."""
+        return self.fibre_model == "sggx"
+
+
+def fibre_axis(system: str, twist_deg: float) -> np.ndarray:
+    """The fibre axis (3,) of a yarn of ``system``: the system's direction in the sample frame
+    (docs/formats.md: warp along y, weft along x) turned by ``twist_deg`` about the cloth normal z,
+    counter-clockwise seen from the front. One axis per yarn: the tracer's media carry no frame
+    along the yarn (a yarn's crimp and a twisted yarn's helix are not followed)."""
+    t = np.radians(float(twist_deg))
+    along = np.array([0.0, 1.0]) if system == "warp" else np.array([1.0, 0.0])
+    c, s = np.cos(t), np.sin(t)
+    return np.array([c * along[0] - s * along[1], s * along[0] + c * along[1], 0.0])
 
 
 @dataclass(frozen=True)
@@ -169,4 +198,6 @@ def fuzz_from_settings(config) -> Fuzz | None:
 def optics_from_settings(config) -> dict:
     """``{"warp": YarnOptics, "weft": YarnOptics}`` from :class:`weave.private_settings.WeaveSimSettings`."""
     return {system: YarnOptics(getattr(config, system).sigma_t_per_mm, getattr(config, system).albedo,
-                               getattr(config, system).g) for system in ("warp", "weft")}
+                               getattr(config, system).g, getattr(config, system).fibre_model,
+                               getattr(config, system).fibre_roughness, getattr(config, system).twist_deg)
+            for system in ("warp", "weft")}

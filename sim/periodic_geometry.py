@@ -41,6 +41,8 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from sim.sggx import fibre_matrix, sigma_t
+
 #: Largest optical depth a photon may skip where it enters a yarn (σ_t × the surface offset):
 #: above it :meth:`PeriodicGeometry.check_free_paths` refuses the media, above
 #: :data:`WARN_SKIPPED_DEPTH` it warns. Measured on a semi-infinite slab (albedo 0.999, g 0.9,
@@ -104,6 +106,27 @@ class PeriodicGeometry:
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
         # per colour channel albedo tables (one channel: the albedo itself; sim.tracer's weights)
         self.albedo_channels = tuple(getattr(scene, "albedo_channels", None) or (scene.albedo,))
+        # SGGX fibre media (sim.scene.TracerScene.fibres), None where every medium is HG: the kernels
+        # then read σ_t as a plain table and evaluate HG only
+        self.fibres = getattr(scene, "fibres", None)
+
+    def fibre_media(self, medium, active):
+        """``(is_fibre, S)`` of the media ``medium``: whether each is SGGX fibres and its matrix
+        S (:func:`sim.sggx.fibre_matrix`; the identity for the others). Only with :attr:`fibres`."""
+        is_fibre, axis, roughness = self.fibres
+        fibre = dr.gather(mi.UInt32, is_fibre, medium, active) != 0
+        S = fibre_matrix(dr.gather(mi.Vector3f, axis, medium, active), dr.gather(mi.Float, roughness, medium, active))
+        return fibre, S
+
+    def extinction(self, medium, d, active):
+        """σ_t (1/mm) of the media ``medium`` along the unit directions ``d``: the table's, times the
+        fibres' projected area σ(d) ≤ 1 in SGGX fibre media (:func:`sim.sggx.sigma_t`). A medium's
+        fibre axis is one per yarn, so σ_t is constant along a straight segment in it."""
+        sigma = dr.gather(mi.Float, self.sigma_t, medium, active)
+        if self.fibres is None:
+            return sigma
+        fibre, S = self.fibre_media(medium, active)
+        return dr.select(fibre, sigma_t(sigma, S, d), sigma)
 
     def max_sigma_t(self) -> float:
         """Largest σ_t (1/mm) the walk resolves here: :data:`MAX_SKIPPED_DEPTH` / the surface offset.

@@ -32,6 +32,7 @@ from weave.last_build import LastBuild, digest
 from weave.private_settings import WeaveSimSettings, override, settings
 from weave.tile import Tile
 from weave.wif import read_wif
+from weave.yarn_schema import quantity, yarn_record
 
 SYSTEMS = ("warp", "weft")
 #: The last fabric's tile and tracer scene, keyed by the tile's inputs, the yarn optics and the
@@ -162,7 +163,7 @@ class PreparedFabric:
         A resumed sweep must have the fingerprint it was begun with."""
         h = hashlib.blake2b(digest_size=16)
         tile = self.tile
-        h.update(json.dumps({"optics": {s: dataclasses.asdict(o) for s, o in sorted(self.optics.items())},
+        h.update(json.dumps({"optics": {s: yarn_record(dataclasses.asdict(o)) for s, o in sorted(self.optics.items())},
                              "settings": _settings_record(self.settings), "variant": self.variant,
                              "period": [float(v) for v in tile.period], "z_range": [float(v) for v in tile.z_range],
                              "tolerance_mm": float(tile.tolerance_mm)}, sort_keys=True, default=str).encode())
@@ -191,7 +192,7 @@ class PreparedFabric:
                              "picks": self.draft.picks, FABRIC_COVER: float(cover_factor(self.draft)["total"]),
                              FABRIC_OPTICAL_DEPTH: mean_optical_depth(self.draft, self.optics),
                              "defaults": self.defaults},
-            "parameters": {"optics": {s: dataclasses.asdict(o) for s, o in self.optics.items()},
+            "parameters": {"optics": {s: yarn_record(dataclasses.asdict(o)) for s, o in self.optics.items()},
                            "settings": _settings_record(self.settings),
                            "tile": {"period_mm": [float(v) for v in tile.period],
                                     "z_range_mm": [float(v) for v in tile.z_range],
@@ -203,9 +204,12 @@ class PreparedFabric:
 
 
 def _settings_record(config: WeaveSimSettings) -> dict:
-    """The settings as a dict, without the fuzz and the coating where there are none (so that fabrics
-    without them keep the fingerprints and sidecars they had before either existed)."""
+    """The settings as a dict, without the fuzz and the coating where there are none and without an HG
+    yarn's fibre fields (:func:`weave.yarn_schema.yarn_record`), so that fabrics without them keep the
+    fingerprints and sidecars they had before any existed."""
     record = dataclasses.asdict(config)
+    for system in SYSTEMS:
+        record[system] = yarn_record(record[system])
     if fuzz_from_settings(config) is None:
         record.pop("fuzz")
     if coating_from_settings(config) is None:
@@ -343,7 +347,7 @@ def _optics_overrides(optics: Mapping | None) -> dict:
         if unknown:
             raise InputError(f"unknown optics field(s) {', '.join(sorted(unknown))} for the {system}; "
                              f"use {', '.join(OPTICS_FIELDS)}", section="optics")
-        out[system] = {k: (None if v is None else float(v)) for k, v in fields.items()}
+        out[system] = {k: v if v is None or quantity("yarn", k).choices else float(v) for k, v in fields.items()}
     return out
 
 

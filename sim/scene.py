@@ -82,6 +82,11 @@ class TracerScene:
         The fibre fuzz between and over the yarns (module docstring); None: empty gaps.
     coating : sim.optics.Coating or None
         The thin film over the yarns (module docstring); None: index-matched yarn surfaces.
+    fibres : tuple or None
+        Where a yarn medium is one of SGGX fibres (:class:`sim.optics.YarnOptics` ``fibre_model``),
+        ``(is_fibre, axis, roughness)``: mitsuba.UInt32, Vector3f and Float tables (M + 1,) (1, the
+        yarn's fibre axis, :func:`sim.optics.fibre_axis`, and its r; 0, +z and 1 for the others and the
+        gap); None: every medium Henyey–Greenstein.
     """
 
     mi_scene: object
@@ -97,6 +102,7 @@ class TracerScene:
     albedo_channels: tuple | None = None
     fuzz: Fuzz | None = None
     coating: Coating | None = None
+    fibres: tuple | None = None
 
     @property
     def empty(self) -> int:
@@ -118,7 +124,8 @@ class TracerScene:
         albedo, channels = _channel_tables(self.media, albedo, channel_albedo, fuzz)
         yarns = np.asarray(self.z_range, dtype=float) - _margins(self.fuzz)
         return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels, fuzz=fuzz,
-                       z_range=yarns + _margins(fuzz), coating=_checked_coating(coating))
+                       z_range=yarns + _margins(fuzz), coating=_checked_coating(coating),
+                       fibres=_fibre_tables(self.media, optics, per_thread))
 
 
 def _present(part, kind, name: str):
@@ -165,6 +172,24 @@ def _medium_tables(media, optics, per_thread, fuzz=None):
     table = np.asarray(rows, dtype=np.float32)
     # Evaluated arrays (data, not literals baked into the kernel): new optics reuse compiled kernels.
     return tuple(mi.Float(np.ascontiguousarray(table[:, k])) for k in range(3))
+
+
+def _fibre_tables(media, optics, per_thread):
+    """:attr:`TracerScene.fibres` of the media (the gap last): None where none is SGGX fibres."""
+    import mitsuba as mi
+
+    from sim.optics import fibre_axis
+    from sim.tracer import dirs_to_vector3f
+
+    per_thread = per_thread or {}
+    chosen = [per_thread.get(key) or optics.get(key[0]) for key in media]  # as _medium_tables checked them
+    if not any(o.fibres for o in chosen):
+        return None
+    fibre = np.array([o.fibres for o in chosen] + [False])
+    axis = np.array([fibre_axis(system, o.twist_deg) if o.fibres else (0.0, 0.0, 1.0)
+                     for (system, _), o in zip(media, chosen)] + [(0.0, 0.0, 1.0)])
+    roughness = np.array([o.fibre_roughness if o.fibres else 1.0 for o in chosen] + [1.0], dtype=np.float32)
+    return mi.UInt32(fibre.astype(np.uint32)), dirs_to_vector3f(axis), mi.Float(roughness)
 
 
 def _channel_tables(media, albedo, channel_albedo, fuzz=None):
@@ -313,4 +338,5 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     return TracerScene(mi_scene=mi_scene, face_medium=mi.UInt32(face_medium), face_normal=face_normal,
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period,
                        z_range=z_range + _margins(fuzz), replicas=replicas,
-                       albedo_channels=albedo_channels, fuzz=fuzz, coating=_checked_coating(coating))
+                       albedo_channels=albedo_channels, fuzz=fuzz, coating=_checked_coating(coating),
+                       fibres=_fibre_tables(media, optics, per_thread))

@@ -65,7 +65,7 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
     alive = mi.Bool(active)           # still inside the cloth and not yet opaque
     while alive:
         t_end, seg_medium, next_medium, hit, escaped, n_hit = geo.segment(p, d, medium, alive)
-        tr *= dr.exp(-dr.gather(mi.Float, geo.sigma_t, seg_medium, alive) * t_end)
+        tr *= dr.exp(-geo.extinction(seg_medium, d, alive) * t_end)
         if dr.hint(geo.coating_index is not None, mode="scalar"):
             # the straight path crosses the film where it is not reflected
             tr *= dr.select(hit, 1.0 - film_reflectance(dr.abs(dr.dot(d, n_hit)), geo.coating_index, dr.sqrt), 1.0)

@@ -35,6 +35,20 @@ first collision (:func:`_trace_shared`). A walk:
    so every photon ends in exactly one of R, T, T_b, A.
 4. **Scattering** by Henyey–Greenstein sampling (:mod:`sim.phase`).
 
+**Fibres.** A yarn medium of SGGX fibres (:class:`sim.optics.YarnOptics` ``fibre_model="sggx"``,
+:mod:`sim.sggx`) has the extinction σ_t(ω) = σ_t · σ(ω) along the direction of travel ω
+(:meth:`sim.periodic_geometry.PeriodicGeometry.extinction`: in free flights, shadow rays and so the
+exact T_b) and the specular flakes' phase function, drawn by :func:`sim.sggx.specular_sample` (weight
+1) and evaluated by :func:`sim.sggx.specular_eval` in next-event estimates, with wi = −d_in and
+wo = d_out; the albedo weights the walk as in an HG medium. Each yarn has one fibre axis, its
+system's direction turned by its twist (:func:`sim.optics.fibre_axis`: the scene has no frame along
+the yarn, so crimp and a twisted yarn's helix are not followed). σ_t is then constant along a
+straight segment in one medium, so a flight draws its distance exactly from exp(−σ_t(ω) t), as in an
+HG medium (delta tracking against the majorant σ_t ≥ σ_t(ω) would be needed, and would do, once the
+axis varies along a segment). With shared lights the first-collision density of light j carries
+σ(l_j) and its phase values are the flakes' (:func:`_first_vertex`, :func:`_fibre_first_vertex`).
+A scene without fibre media traces the HG kernels unchanged.
+
 **Colour channels.** A scene with per-channel albedo tables
 (:attr:`sim.scene.TracerScene.albedo_channels`, K of them: an RGB variant's draft colours,
 :mod:`sim.colour`) is traced with K weights per photon on ONE walk: the albedo does not steer
@@ -91,6 +105,7 @@ import numpy as np
 from sim.optics import film_reflectance
 from sim.phase import gloss_lobe_eval, gloss_lobe_sample, hg_eval, hg_sample
 from sim.periodic_geometry import PeriodicGeometry
+from sim.sggx import fibre_matrix, projected_area, specular_eval, specular_sample
 from sim.shadow import transmittance
 from weave.errors import InputError
 
@@ -239,7 +254,7 @@ def _flight(geo, p, d, medium, rng, active):
     while dr.hint(flying, label="free flight"):
         t_end, seg_medium, next_medium, hit, esc, n_hit = geo.segment(p, d, medium, flying)
         segs += 1
-        sigma = dr.gather(mi.Float, geo.sigma_t, seg_medium, flying)
+        sigma = geo.extinction(seg_medium, d, flying)
         u = rng.next_float32(flying)
         t_coll = dr.select(sigma > 0, -dr.log(1.0 - u) * dr.rcp(sigma), dr.inf)
         here = t_coll < t_end
@@ -276,19 +291,32 @@ def _vertex_media(geo, medium, collide, surface):
     return albedo, channel_albedo, g
 
 
-def _phase(geo, d, o, g, surface, normal):
+def _vertex_fibres(geo, medium, collide):
+    """``(is_fibre, S)`` at the collisions (:meth:`sim.periodic_geometry.PeriodicGeometry.fibre_media`),
+    None where the scene has no SGGX fibre media."""
+    return None if geo.fibres is None else geo.fibre_media(medium, collide)
+
+
+def _phase(geo, d, o, g, surface, normal, fibre=None):
     """Scattering density (sr⁻¹) from ``d`` towards ``o`` at the collisions: HG(g) in a medium, the
-    coating's gloss lobe (:func:`sim.phase.gloss_lobe_eval`) at a surface event."""
+    SGGX specular flakes' (:func:`sim.sggx.specular_eval`, wi = −d, wo = o) in a fibre medium
+    (``fibre``: :func:`_vertex_fibres`), the coating's gloss lobe (:func:`sim.phase.gloss_lobe_eval`)
+    at a surface event."""
     value = hg_eval(dr.dot(d, o), g)
+    if fibre is not None:
+        value = dr.select(fibre[0], specular_eval(fibre[1], -d, o), value)
     if geo.coating_index is not None:
         lobe = gloss_lobe_eval(dr.dot(o, d), dr.dot(o, normal), dr.dot(d, normal), geo.coating_gloss)
         value = dr.select(surface, lobe, value)
     return value
 
 
-def _scattered(geo, d, g, surface, normal, u1, u2):
-    """A new direction at the collisions, from HG(g) in a medium or from the gloss lobe at a surface event."""
+def _scattered(geo, d, g, surface, normal, u1, u2, fibre=None):
+    """A new direction at the collisions, from HG(g) in a medium, from the SGGX specular flakes
+    (:func:`sim.sggx.specular_sample`, weight 1) in a fibre medium or from the gloss lobe at a surface event."""
     new = hg_sample(d, g, u1, u2)
+    if fibre is not None:
+        new = dr.select(fibre[0], specular_sample(fibre[1], -d, u1, u2), new)
     if geo.coating_index is not None:
         new = dr.select(surface, gloss_lobe_sample(d, normal, geo.coating_gloss, u1, u2), new)
     return new
@@ -349,6 +377,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
         active &= collide
 
         albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
+        fibre = _vertex_fibres(geo, medium, collide)
 
         if dr.hint(estimator == "nee", mode="scalar"):
             # Next-event estimation: the expected scattered radiance towards the cameras
@@ -361,7 +390,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                     tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
                     segs += s
                     for k in range(K):
-                        value = ((w * ratio[k]) * channel_albedo[k] * _phase(geo, d, o, g, surface, normal) * tr
+                        value = ((w * ratio[k]) * channel_albedo[k] * _phase(geo, d, o, g, surface, normal, fibre) * tr
                                  / dr.abs(o.z))
                         dr.scatter_add(tally, value, (lane * n_cams + c) * K + k, value > 0)
                     c += 1
@@ -378,10 +407,10 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                     k = dr.select(collide & ~full, 0, n_cams)
                     while dr.hint(k < n_cams, label="nee total"):
                         o = dr.gather(mi.Vector3f, cams, k)
-                        total += _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
+                        total += _phase(geo, d, o, g, surface, normal, fibre) / dr.abs(o.z)
                         k += 1
                     o = dr.gather(mi.Vector3f, cams, c)
-                    cum = _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
+                    cum = _phase(geo, d, o, g, surface, normal, fibre) / dr.abs(o.z)
                 j = mi.UInt32(0)
                 while dr.hint(j < count, label="nee"):
                     if dr.hint(nee_sampling == "phase", mode="scalar"):
@@ -391,7 +420,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                         while dr.hint(seek, label="nee seek"):
                             c += 1
                             o = dr.gather(mi.Vector3f, cams, c)
-                            cum += _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
+                            cum += _phase(geo, d, o, g, surface, normal, fibre) / dr.abs(o.z)
                             seek &= (cum < target) & (c < n_cams - 1)
                         cam = dr.select(full, j, c)
                     else:
@@ -401,7 +430,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                     o = dr.gather(mi.Vector3f, cams, cam)
                     tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
                     segs += s
-                    unoccluded = _phase(geo, d, o, g, surface, normal) / dr.abs(o.z)
+                    unoccluded = _phase(geo, d, o, g, surface, normal, fibre) / dr.abs(o.z)
                     if dr.hint(nee_sampling == "phase", mode="scalar"):
                         weighted = dr.select(full, unoccluded, total * (1.0 / nee_cameras))
                     else:
@@ -416,10 +445,10 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                                                      absorption, max_collisions)
         active &= scatter
 
-        # Scattering: a new direction from the HG phase function
+        # Scattering: a new direction from the medium's phase function (HG, or the fibres' flakes)
         u1 = rng.next_float32(scatter)
         u2 = rng.next_float32(scatter)
-        d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2), d)
+        d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2, fibre), d)
 
     return R, T, t_ballistic, A, trunc, segs
 
@@ -471,7 +500,8 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
     would give at x₁ is written to ``density[i L + j]`` up to a common factor:
     ``Tr(x₁ → front along l_j) / cos θ_j`` (a uniform beam over the tile area A along −l_j
     collides at x₁ with density σ_t(x₁) Tr / (A cos θ_j) per unit volume; σ_t(x₁)/A is the
-    same for every light). These transmittances are exact (no roulette: they divide). And the
+    same for every light, except in a fibre medium, where σ_t(x₁) along −l_j is the table's times
+    σ(l_j), so that factor is kept). These transmittances are exact (no roulette: they divide). And the
     transmittance from x₁ to every camera goes to ``tr_first[i C + c]`` (with the shadow
     rays' roulette: unbiased, it only multiplies).
 
@@ -493,6 +523,10 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
         tr, s = transmittance(geo, p, light, medium, True)
         segs += s
         value = tr / light.z
+        if dr.hint(geo.fibres is not None, mode="scalar"):
+            # in a fibre medium σ_t(x₁) along the beam is the density times σ(l_j): not common to the lights
+            fibre, S = geo.fibre_media(medium, collide)
+            value = dr.select(fibre, value * projected_area(S, light), value)
         if dr.hint(geo.coating_index is not None, mode="scalar"):
             cos_l = dr.dot(light, normal)
             reflected = value * cos_l * film_reflectance(cos_l, geo.coating_index, dr.sqrt)
@@ -714,17 +748,20 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
                                                                  dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
                                                                  walk_settings[4], density, tr_first)
     albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
+    fibre = _vertex_fibres(geo, medium, collide)
     zero = tuple(mi.Float(0.0) for _ in range(K))
     w, ratio, depth, absorbed, cut, scatter = _absorb(mi.Float(1.0), tuple(mi.Float(1.0) for _ in range(K)),
                                                       mi.UInt32(0), zero, zero, collide, albedo, channel_albedo,
                                                       rng, walk_settings[1], walk_settings[3])
     u1 = rng.next_float32(scatter)
     u2 = rng.next_float32(scatter)
-    d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2), d)
+    d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2, fibre), d)
     later = dr.zeros(mi.Float, per * n_cams_py * K)
     outs = _walk(geo, p, d, medium, w, ratio, depth, scatter, rng, cams, n_cams, later, *walk_settings)
     dr.eval(density, tr_first, later, d, surface, normal, channel_albedo, g, collide, scatter, absorbed, cut, segs,
             *outs)
+    if geo.fibres is not None:
+        dr.eval(medium)
 
     f64 = lambda a: np.asarray(a.numpy(), dtype=np.float64)  # noqa: E731
     q = f64(density).reshape(per, n_lights)
@@ -740,6 +777,10 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
         h[rows] = gloss_lobe_eval(-d1[rows] @ light_dirs.T, np.sum(d1[rows] * normals, axis=1)[:, None],
                                   -normals @ light_dirs.T, geo.coating_gloss)
         surface_terms = (rows, normals, light_dirs, camera_dirs, geo.coating_gloss)
+    at_medium = collided & ~at_surface
+    fibre_groups = []
+    if geo.fibres is not None:  # x₁ in a fibre medium: its specular flakes for every light (wi = l_j)
+        fibre_groups, at_medium = _fibre_first_vertex(geo, medium.numpy(), at_medium, light_dirs, camera_dirs, d1, h)
     U = _balance(q, collided)
     W = _balance(q * h, scattered)
     R, T, _, A, trunc = ([f64(o) for o in x] if isinstance(x, tuple) else f64(x) for x in outs[:5])
@@ -756,10 +797,9 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     later = f64(later).reshape(per, n_cams_py, K)
     rest = [np.ascontiguousarray(later[..., i]) for i in range(K)]
     absorbed, cut = [f64(a) for a in absorbed], [f64(c) for c in cut]
-    at_medium = collided & ~at_surface
 
     def f_moments(first_k, rest_k):
-        return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms)
+        return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms, fibre_groups)
 
     def per_light(later_k, at_first_k=None):
         """Moments per light of a walk's tally after x₁ (weighted by W) plus at x₁ (by U)."""
@@ -775,17 +815,36 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     return (overall, channels), segments
 
 
-def _shared_f_moments(U, W, first, rest, g, at_medium, mu, per, surface_terms=None):
+def _fibre_first_vertex(geo, medium, at_medium, light_dirs, camera_dirs, d1, h):
+    """Shared walks whose x₁ is in an SGGX fibre medium: ``(groups, at_hg)``. Writes their rows of
+    ``h`` (per, L), the density of d₁ under light j's phase, as the specular flakes'
+    (:func:`sim.sggx.specular_eval` with wi = l_j, wo = d₁); ``groups`` holds per fibre medium the
+    walks at it and its phase values p_j(c) (L, C) towards the cameras, ``at_hg`` the medium
+    collisions that are not in one (HG's)."""
+    is_fibre, axis, roughness = geo.fibres
+    is_fibre, roughness = is_fibre.numpy(), np.asarray(roughness.numpy(), dtype=np.float64)
+    axis = np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in (axis.x, axis.y, axis.z)], axis=1)
+    at_fibre = at_medium & (is_fibre[medium] != 0)
+    groups = []
+    for m in np.unique(medium[at_fibre]):
+        at = at_fibre & (medium == m)
+        S = fibre_matrix(axis[m], roughness[m])
+        h[at] = specular_eval(S, light_dirs[None, :, :], d1[at][:, None, :])
+        groups.append((at, specular_eval(S, light_dirs[:, None, :], camera_dirs[None, :, :])))
+    return groups, at_medium & ~at_fibre
+
+
+def _shared_f_moments(U, W, first, rest, g, at_medium, mu, per, surface_terms=None, fibre_groups=()):
     """(mean, stderr) (L, C) of f over ``per`` shared walks: walk i gives light j and camera c
     ``U_ij p_ij(c) first_ic + W_ij rest_ic``; its sums and sums of squares as matrix products, per
-    phase parameter g over the walks whose x₁ is a medium collision (``at_medium``: p_ij(c) =
-    HG(mu_jc; g_i)), and for those whose x₁ is a coating's surface event (``surface_terms``: their
-    rows, normals there, the lights, the cameras and the gloss) in blocks of walks, with p_ij(c)
-    the gloss lobe about light j's mirror direction (:func:`sim.phase.gloss_lobe_eval`)."""
+    phase parameter g over the walks whose x₁ is an HG medium collision (``at_medium``: p_ij(c) =
+    HG(mu_jc; g_i)), per SGGX fibre medium over the walks at it (``fibre_groups``: their mask and
+    p_j(c), :func:`_fibre_first_vertex`), and for those whose x₁ is a coating's surface event
+    (``surface_terms``: their rows, normals there, the lights, the cameras and the gloss) in blocks
+    of walks, with p_ij(c) the gloss lobe about light j's mirror direction (:func:`sim.phase.gloss_lobe_eval`)."""
     total, square = W.T @ rest, np.square(W).T @ np.square(rest)
-    for g_value in np.unique(g[at_medium]):
-        at = at_medium & (g == g_value)
-        phase = hg_eval(mu, g_value)
+    groups = [(at_medium & (g == g_value), hg_eval(mu, g_value)) for g_value in np.unique(g[at_medium])]
+    for at, phase in groups + list(fibre_groups):
         Ua, Fa = U[at], first[at]
         total += phase * (Ua.T @ Fa)
         square += (np.square(phase) * (np.square(Ua).T @ np.square(Fa))

@@ -181,6 +181,8 @@ RECIPROCITY = {
                    40_000, (11, 12, 13)),
     "twill_2x2": (([40.0, 55.0, 70.0], [20.0, 135.0, 250.0]), ([25.0, 50.0, 75.0], [300.0, 80.0, 170.0]),
                   30_000, (31, 32, 33)),
+    "lumpy_tile_fibres": (([35.0, 60.0, 75.0], [20.0, 135.0, 250.0]), ([45.0, 25.0, 70.0], [300.0, 80.0, 170.0]),
+                          40_000, (14, 15, 16)),
 }
 Z_RECIPROCITY = 3.0
 
@@ -198,11 +200,16 @@ def test04_reciprocity_in_transmission_and_reflection(mi, name):
     violation of 3 standard errors fails (the old 3.5 of the twill's test let 3.4 through), while
     a correct tracer under other seeds passes all 12 with probability about 1 − 12 × 0.27 % = 97 %.
     Power: without the flip, light and camera swapped differ by about 80 standard errors.
+    ``lumpy_tile_fibres``: the stand-in with SGGX fibre yarns (:func:`fibre_optics`), reciprocal
+    because σ(wi) f(wi → wo) is symmetric though f alone is not (tests/test_sggx.py). Power there:
+    with σ_t the same in every direction (the σ(ω) factor dropped, a transport that is not
+    reciprocal) its pairs differ by up to 16 standard errors (checked).
     """
     from sim.scene import build_scene
     from sim.tracer import trace
 
-    tile, optics = (lumpy_tile(), lumpy_optics()) if name == "lumpy_tile" else sample_tile(name)
+    tile, optics = ((lumpy_tile(), fibre_optics(lumpy_optics()) if name.endswith("fibres") else lumpy_optics())
+                    if name.startswith("lumpy_tile") else sample_tile(name))
     (front_el, front_az), (back_el, back_az), photons, seeds = RECIPROCITY[name]
     front, back = direction(front_el, front_az), direction(back_el, back_az, back=True)
     flip = np.array([1.0, 1.0, -1.0])
@@ -218,6 +225,16 @@ def test04_reciprocity_in_transmission_and_reflection(mi, name):
     assert np.all(np.abs(zr) < Z_RECIPROCITY), zr
     # Power: the tile is not symmetric under swapping light and camera without the flip
     assert np.max(np.abs(z_scores(fwd.f_scattered, fwd.f_stderr, fwd.f_scattered.T, fwd.f_stderr.T))) > Z_DIFFER
+
+
+def fibre_optics(optics):
+    """``optics`` with SGGX fibre yarns: warp r 0.3 twisted 20°, weft r 0.5 twisted −35° (in-plane
+    axes: the z-mirrored tile has the same ones)."""
+    import dataclasses
+
+    fibres = {"warp": (0.3, 20.0), "weft": (0.5, -35.0)}
+    return {s: dataclasses.replace(o, fibre_model="sggx", fibre_roughness=fibres[s][0], twist_deg=fibres[s][1])
+            for s, o in optics.items()}
 
 
 def rotated_twin(draft):

@@ -99,7 +99,7 @@ def _outside(q):
     return out
 
 
-@pytest.mark.parametrize("q", QUANTITIES, ids=lambda q: q.wif_key("warp"))
+@pytest.mark.parametrize("q", [q for q in QUANTITIES if not q.choices], ids=lambda q: q.wif_key("warp"))
 def test_the_draft_and_the_tracer_refuse_the_same_values_with_one_message(q):
     """One table, one validation: a value outside a quantity's range stops the draft reader on its
     line and the tracer's media (:mod:`sim.optics`, where it has the quantity; NaN and infinity
@@ -108,7 +108,7 @@ def test_the_draft_and_the_tracer_refuse_the_same_values_with_one_message(q):
 
     medium = {"yarn": lambda v: YarnOptics(**{"sigma_t_per_mm": 1.0, "albedo": 0.5, "g": 0.0, q.field: v}),
               "fuzz": lambda v: Fuzz(**{q.field: v}), "coating": lambda v: Coating(**{q.field: v})}[q.group]
-    traced = q.group != "yarn" or q.field in ("sigma_t_per_mm", "albedo", "g")
+    traced = q.group != "yarn" or q.field in ("sigma_t_per_mm", "albedo", "g", "fibre_roughness", "twist_deg")
     for value in _outside(q):
         if math.isfinite(value):  # the reader takes "nan" and "inf" for no number at all
             with pytest.raises(InputError) as err:
@@ -126,6 +126,23 @@ def test_the_draft_and_the_tracer_refuse_the_same_values_with_one_message(q):
             assert getattr(medium(value), q.field) == value
 
 
+def test_the_fibre_model_is_a_word_refused_with_its_choices():
+    """``Fibre Model`` takes a word (any case), not a number: an unknown one stops the reader on its
+    line and the tracer's media with the words allowed."""
+    from sim.optics import YarnOptics
+
+    assert settings(private("Warp Fibre Model = SGGX", "Warp Fibre Roughness=0.3", "Warp Twist=-20")).warp == \
+        dataclasses.replace(YarnSettings(), fibre_model="sggx", fibre_roughness=0.3, twist_deg=-20.0)
+    assert settings(private("Warp Fibre Model=sggx")).weft.fibre_model == "hg"
+    with pytest.raises(InputError) as err:
+        settings(private("Weft G=0.5", "Weft Fibre Model=isotropic"))
+    assert (err.value.section, err.value.line) == ("PRIVATE WEAVE-SIM", FIRST_KEY_LINE + 1)
+    assert err.value.message == "Weft Fibre Model='isotropic' must be one of hg, sggx"
+    with pytest.raises(InputError) as err:
+        YarnOptics(1.0, 0.5, 0.0, fibre_model="mie")
+    assert err.value.section == "optics" and err.value.message == "Yarn Fibre Model='mie' must be one of hg, sggx"
+
+
 def test_the_formats_doc_lists_the_schema_ranges_and_defaults():
     """docs/formats.md's [PRIVATE WEAVE-SIM] table gives every quantity's range and default as the schema does."""
     rows = {}
@@ -140,4 +157,4 @@ def test_the_formats_doc_lists_the_schema_ranges_and_defaults():
         for key in {q.wif_key("warp"), q.wif_key("weft")}:
             written, default = rows[key]
             assert written.replace("−", "-").replace("≥", ">=") == q.range_text(), key
-            assert float(default) == q.default, key
+            assert (default if q.choices else float(default)) == q.default, key

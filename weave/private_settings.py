@@ -48,6 +48,10 @@ class YarnSettings:
     fill, flattening, section_exponent : float
         The section (:mod:`weave.section`): how much of the room between yarn centres a flattened
         yarn may fill, its width-to-height ratio, its power-ellipse exponent.
+    fibre_model : str
+        ``"hg"`` or ``"sggx"`` (fibres; :class:`sim.optics.YarnOptics`).
+    fibre_roughness, twist_deg : float
+        With ``"sggx"``: the fibres' roughness r and the twist of their axis (degrees).
     """
 
     sigma_t_per_mm: float = _YARN["sigma_t_per_mm"].default
@@ -58,6 +62,9 @@ class YarnSettings:
     fill: float = _YARN["fill"].default
     flattening: float = _YARN["flattening"].default
     section_exponent: float = _YARN["section_exponent"].default
+    fibre_model: str = _YARN["fibre_model"].default
+    fibre_roughness: float = _YARN["fibre_roughness"].default
+    twist_deg: float = _YARN["twist_deg"].default
 
 
 @dataclass(frozen=True)
@@ -120,6 +127,10 @@ _DISPLAY = {quantity.wif_key(system).lower(): quantity.wif_key(system)
 _DISPLAY["seed"] = "Seed"
 
 
+#: attribute of WeaveSimSettings -> {field: Quantity} of its schema group.
+_GROUPS_QUANTITIES = {part: quantities(group) for part, (group, _) in _GROUPS.items()}
+
+
 def display_key(key: str) -> str:
     """How the writer spells a known lower-cased key (``"warp g" -> "Warp G"``); others as given."""
     return _DISPLAY.get(key, key)
@@ -145,6 +156,8 @@ def settings(draft: Draft) -> WeaveSimSettings:
         where = {"file": draft.source, "section": PRIVATE_SECTION, "line": line}
         if group is None:
             seed = _seed(text, display_key(key), where)
+        elif _GROUPS_QUANTITIES[group][name].choices:
+            values[group][name] = text.strip().lower()  # a word: check_fields names the ones allowed
         else:
             values[group][name] = _number(text, display_key(key), where)
     result = WeaveSimSettings(warp=YarnSettings(**values["warp"]), weft=YarnSettings(**values["weft"]), seed=seed,

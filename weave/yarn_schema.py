@@ -45,6 +45,9 @@ class Quantity:
     meaning : str
     note : str
         What a special value means, said with the range (``"0 = no fuzz"``).
+    choices : tuple of str
+        For a quantity that is a word, not a number (``Fibre Model``): the words allowed (the bounds
+        are then unused, NaN, and ``default`` is one of the words); empty for a number.
     """
 
     group: str
@@ -58,15 +61,21 @@ class Quantity:
     default: float
     meaning: str
     note: str = ""
+    choices: tuple = ()
 
     def contains(self, value) -> bool:
-        """Whether ``value`` lies in the range (NaN never does)."""
+        """Whether ``value`` lies in the range (NaN never does), or is one of the :attr:`choices`."""
+        if self.choices:
+            return value in self.choices
         above = value > self.lower if self.lower_open else value >= self.lower
         below = value < self.upper if self.upper_open else value <= self.upper
         return bool(above and below)
 
     def range_text(self) -> str:
-        """The range as written in messages and docs: ``"[0, 1]"``, ``"(-1, 1)"``, ``">= 0"``, ``"> 0"``."""
+        """The range as written in messages and docs: ``"[0, 1]"``, ``"(-1, 1)"``, ``">= 0"``, ``"> 0"``;
+        the words of a word quantity, ``"hg, sggx"``."""
+        if self.choices:
+            return ", ".join(self.choices)
         if self.upper == math.inf:
             return f"{'>' if self.lower_open else '>='} {self.lower:g}"
         return f"{'(' if self.lower_open else '['}{self.lower:g}, {self.upper:g}{')' if self.upper_open else ']'}"
@@ -74,7 +83,10 @@ class Quantity:
     def allowed(self) -> str:
         """What an error says is allowed: the range with its unit and note (``">= 0 (1/mm; 0 = no fuzz)"``)."""
         text = self.range_text()
-        text = text if self.upper == math.inf else f"in {text}"
+        if self.choices:
+            text = f"one of {text}"
+        else:
+            text = text if self.upper == math.inf else f"in {text}"
         extra = "; ".join(part for part in (self.unit, self.note) if part)
         return f"{text} ({extra})" if extra else text
 
@@ -91,7 +103,14 @@ def _q(group, field, key, unit, lower, upper, brackets, default, meaning, note="
                     float(default), meaning, note)
 
 
+def _choice(group, field, key, choices, default, meaning, note=""):
+    """A word :class:`Quantity`: one of ``choices`` (no unit, no bounds)."""
+    return Quantity(group, field, key, "", math.nan, math.nan, False, False, default, meaning, note, tuple(choices))
+
+
 INF = math.inf
+#: The yarn media's scattering models (``Fibre Model``): Henyey–Greenstein, SGGX fibres (:mod:`sim.sggx`).
+FIBRE_MODELS = ("hg", "sggx")
 #: Every quantity, in the order the settings classes declare their fields.
 QUANTITIES = (
     _q("yarn", "sigma_t_per_mm", "Sigma_t", "1/mm", 0, INF, "[)", 4.0, "yarn extinction coefficient σ_t",
@@ -110,6 +129,15 @@ QUANTITIES = (
     _q("yarn", "section_exponent", "Section Exponent", "", 2, MAX_SECTION_EXPONENT, "[]", SECTION_EXPONENT,
        "power-ellipse exponent n of the yarn's section (2 = ellipse; larger squares its shoulders, as on coated, "
        "heat-set screen yarns)", "2 = ellipse"),
+    _choice("yarn", "fibre_model", "Fibre Model", FIBRE_MODELS, "hg",
+            "the yarn medium's scattering: hg (isotropic extinction, Henyey–Greenstein phase) or sggx (fibres: "
+            "extinction and specular microflake phase along the fibre axis; sim.sggx)"),
+    _q("yarn", "fibre_roughness", "Fibre Roughness", "", 0, 1, "(]", 1.0,
+       "with sggx: the fibres' projected area along their axis over that across it (small: well aligned)",
+       "1 = isotropic"),
+    _q("yarn", "twist_deg", "Twist", "deg", -90, 90, "[]", 0.0,
+       "with sggx: the fibre axis turned from the yarn's direction about the cloth normal, counter-clockwise "
+       "seen from the front", "0 = fibres along the yarn"),
     _q("fuzz", "sigma_t_per_mm", "Sigma_t", "1/mm", 0, INF, "[)", 0.0,
        "extinction coefficient of the cloth's fibre fuzz (hairiness: loose fibres between the yarns and over "
        "both faces)", "0 = no fuzz"),
@@ -134,6 +162,19 @@ def quantities(group: str) -> dict:
 def quantity(group: str, field: str) -> Quantity:
     """The quantity ``field`` of ``group`` (KeyError for an unknown one)."""
     return quantities(group)[field]
+
+
+#: The yarn fields of the fibre model: they change nothing where the model is ``hg``.
+FIBRE_FIELDS = ("fibre_model", "fibre_roughness", "twist_deg")
+
+
+def yarn_record(fields: dict) -> dict:
+    """A yarn's fields (a settings' or optics' ``dataclasses.asdict``) for records and digests: without
+    :data:`FIBRE_FIELDS` where its fibre model is ``hg`` (so that HG yarns keep the fingerprints and
+    sidecars they had before the fibre model existed)."""
+    if fields.get("fibre_model", "hg") != "hg":
+        return dict(fields)
+    return {k: v for k, v in fields.items() if k not in FIBRE_FIELDS}
 
 
 def check_fields(value, group: str, *, system: str | None = None, file: str | None = None,
