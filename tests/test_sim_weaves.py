@@ -187,7 +187,8 @@ RECIPROCITY = {
 Z_RECIPROCITY = 3.0
 
 
-@pytest.mark.parametrize("name", ["lumpy_tile", pytest.param("twill_2x2", marks=pytest.mark.validate)])
+@pytest.mark.parametrize("name", ["lumpy_tile", "lumpy_tile_fibres",
+                                  pytest.param("twill_2x2", marks=pytest.mark.validate)])
 def test04_reciprocity_in_transmission_and_reflection(mi, name):
     """f(ω_i -> ω_o) = f(ω_o -> ω_i): in transmission the reverse run lights the upside-down tile
     (module docstring), in reflection one run's 3 × 3 matrix equals its transpose. On the real
