@@ -6,7 +6,9 @@ sweep (site B): B completes, byte for byte A (but for the run times in the JSON 
 is reported and the others complete. The site is then opened in headless Chromium. Small
 settings (sweep error 0.25, the two-lobe model instead of the auto choice, 64 × 48 renders at 2 spp,
 2 frames) keep it to a few minutes:
-what is tested is the engine and the pages, not the numbers (tested elsewhere).
+what is tested is the engine and the pages, not the numbers (tested elsewhere). These are the
+validate tier (make validate); the fast tier runs the command on a malformed draft (planned,
+reported and paged without a cluster) and checks its options and slugs.
 """
 
 from __future__ import annotations
@@ -31,8 +33,6 @@ REPO = Path(__file__).resolve().parents[1]
 SAMPLES = [REPO / "wif_samples" / n for n in ("plain.wif", "twill_2x2.wif", "basket_2x2.wif")]
 MALFORMED = REPO.parent / "shared" / "data" / "wif" / "malformed_missing_treadling.wif"
 SETTINGS = Settings(rel_error=0.25, model="two-lobe", resolution=(64, 48), spp=2, frames=2, fps=4.0)
-
-pytestmark = pytest.mark.validate
 
 
 @pytest.fixture(scope="module")
@@ -88,6 +88,7 @@ def site_digest(site: Path) -> dict:
     return digest
 
 
+@pytest.mark.validate
 def test_three_fabrics_complete_and_the_malformed_one_is_reported(site_a, fabrics):
     site, result = site_a
     complete = [f for f in result.fabrics if f.failure is None]
@@ -111,6 +112,7 @@ def test_three_fabrics_complete_and_the_malformed_one_is_reported(site_a, fabric
     assert not list((site / ".store").glob(".tmp/*")), "scratch folders left behind"
 
 
+@pytest.mark.validate
 def test_rerun_computes_nothing_and_changes_nothing(site_a, fabrics):
     site, first = site_a
     before = site_digest(site)
@@ -121,6 +123,7 @@ def test_rerun_computes_nothing_and_changes_nothing(site_a, fabrics):
     assert log["computed"] == [] and len(log["cached"]) == len(again.cached)
 
 
+@pytest.mark.validate
 def test_a_killed_worker_changes_nothing(cluster, fabrics, site_a, tmp_path):
     """Kill the worker running the first sweep; the scheduler reruns it elsewhere, the site equals A's."""
     local, client = cluster
@@ -152,6 +155,7 @@ def test_a_killed_worker_changes_nothing(cluster, fabrics, site_a, tmp_path):
     assert not list((site_b / ".store").glob(".tmp/*"))
 
 
+@pytest.mark.validate
 def test_site_opens_in_chromium_sorts_and_filters(site_a):
     from browser import broken_media, browser_page
 
@@ -200,6 +204,22 @@ def test_site_opens_in_chromium_sorts_and_filters(site_a):
 def test_slugs_are_unique_file_names():
     assert slugs(["a/Plain Weave.wif", "b/plain weave.wif", "c/twill.wif"]) == ["plain-weave", "plain-weave-2",
                                                                                  "twill"]
+
+
+def test_cli_a_malformed_draft_is_a_failed_card_without_a_cluster(shared_data, tmp_path, capsys):
+    """``weave-sim catalogue`` of a draft that cannot be read: exit 2, one line naming the file and its
+    section; a site whose index shows the failed card and build log the failure, and nothing traced
+    (no stage to run: no cluster is started)."""
+    site = tmp_path / "site"
+    assert main(["catalogue", str(MALFORMED), "-o", str(site), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and MALFORMED.name in err[0] and "[TREADLING] or [LIFTPLAN]" in err[0], err
+    index = (site / "index.html").read_text()
+    assert index.count('class="card failed"') == 1 and "[TREADLING] or [LIFTPLAN]" in index
+    log = json.loads((site / "build.json").read_text())
+    assert log["computed"] == log["cached"] == [] and [f["stage"] for f in log["failed"]] == ["draft"]
+    assert (site / "fabrics" / slugs([MALFORMED.name])[0] / "index.html").is_file()
+    assert not [p for p in (site / ".store").iterdir() if p.name != ".tmp"]
 
 
 def test_cli_bad_options_one_line(tmp_path, capsys):
