@@ -20,7 +20,10 @@ coarsens a default tolerance to fit it, or refuses with one line saying what to 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+
+from weave.last_build import LastBuild
 
 #: Default memory budget of a simulation, GB (2**30 bytes).
 DEFAULT_MEMORY_BUDGET_GB = 4.0
@@ -40,6 +43,8 @@ GEOMETRY_BYTES_PER_CROSSING = 8 * 1024
 #: How far over the limit a draft's region-by-region estimate of its triangles must be for
 #: :func:`check_draft` to refuse it on that alone (the sampler's: 24.1 M against the repeat's own 21.8 M).
 ESTIMATE_MARGIN = 1.25
+#: The last draft :func:`check_draft` passed, inside :func:`weave.last_build.reusing` (``weave-sim run``).
+_LAST_CHECK = LastBuild()
 
 
 @dataclass(frozen=True)
@@ -127,12 +132,17 @@ def check_draft(draft, budget_gb: float | None = DEFAULT_MEMORY_BUDGET_GB, **ove
     """
     from weave.errors import InputError
     from weave.geometry import draft_tile_inputs, predict_tile_triangles
+    from weave.last_build import digest
     from weave.regions import choices_line, region_draft, weave_regions
 
     if budget_gb is None:
         return 0
     memory = plan(budget_gb)
     repeat, options = draft_tile_inputs(draft, **overrides)
+    key = digest(repeat._asdict(), dataclasses.asdict(options), float(budget_gb))
+    passed = _LAST_CHECK.get(key)  # run's stages check the same draft up to four times
+    if passed is not None:
+        return passed
     picks, ends = repeat.interlacement.shape
     regions = weave_regions(repeat.interlacement)
     ways = f"; {choices_line(regions)}" if len(regions) > 1 else ""
@@ -155,4 +165,5 @@ def check_draft(draft, budget_gb: float | None = DEFAULT_MEMORY_BUDGET_GB, **ove
         raise InputError(f"{where} needs about {triangles / 1e6:.3g} M triangles (about "
                          f"{peak_bytes(triangles) / 2**30:.3g} GB), more than the {memory.max_triangles / 1e6:.3g} M "
                          f"that fit the memory budget{memory.note}{ways}", file=draft.source, section="memory")
+    _LAST_CHECK.put(key, triangles)
     return triangles

@@ -148,3 +148,19 @@ def test_the_catalogue_s_region_entries(tmp_path):
     with pytest.raises(InputError, match="no weave region 'B'"):
         region_fabrics([SAMPLER, plain], "B", tmp_path / "r2")
     assert not (tmp_path / "r2").exists()
+
+
+def test_run_s_stages_check_a_draft_once(monkeypatch):
+    """Inside weave.last_build.reusing (run's stages) the check of the same draft is predicted once."""
+    import weave.geometry
+    from weave.last_build import reusing
+
+    draft = read_wif(SAMPLES / "twill_2x2.wif")
+    calls = []
+    predict = weave.geometry.predict_tile_triangles
+    monkeypatch.setattr(weave.geometry, "predict_tile_triangles", lambda *a: calls.append(1) or predict(*a))
+    with reusing():
+        first = check_draft(draft)
+        assert check_draft(draft) == first and len(calls) == 1
+    check_draft(draft)
+    assert len(calls) == 2  # outside the block nothing is kept

@@ -112,10 +112,10 @@ def run_pipeline(fabric, out_dir, *, settings: PipelineSettings | None = None,
     check_writable(out, folder=True, section="-o")
     if settings.region is not None:
         return _run_regions(fabric, out, settings, before, after, region_start)
-    _check_budget(read_wif(fabric), settings)  # before any file: a draft that cannot fit is refused at once
     stages = plan(settings)
     results = {}
     with reusing():  # the tile and scene built once, shared by geometry, simulate and the Klems export
+        _check_budget(read_wif(fabric), settings)  # before any file: a draft that cannot fit is refused at once
         for number, stage in enumerate(stages, start=1):
             if before is not None:
                 before(stage, number, len(stages))
