@@ -137,7 +137,7 @@ def format_text(doc: dict) -> str:
 
 def region_lines(doc: dict) -> list:
     """The ``region`` lines of a draft with several weave regions, each with its repeat, share and first blocks
-    (1-based thread numbers); none for one weave."""
+    (1-based thread numbers), and the option that simulates them one by one; none for one weave."""
     regions = doc.get("regions") or []
     if len(regions) <= 1:
         return []
@@ -147,4 +147,6 @@ def region_lines(doc: dict) -> list:
         more = f" and {len(r['blocks']) - 3} more blocks" if len(r["blocks"]) > 3 else ""
         lines.append(f"  region     {r['name']}: {r['weave']}, repeat {r['repeat'][0]} × {r['repeat'][1]}, "
                      f"{100 * r['fraction']:.0f} % of the cloth ({blocks}{more})")
+    names = "|".join(r["name"] for r in regions)
+    lines.append(f"  simulate   each region on its own repeat: --region {names}|all (run, simulate, catalogue)")
     return lines
