@@ -164,3 +164,11 @@ def test_run_s_stages_check_a_draft_once(monkeypatch):
         assert check_draft(draft) == first and len(calls) == 1
     check_draft(draft)
     assert len(calls) == 2  # outside the block nothing is kept
+
+
+def test_catalogue_an_unknown_region_is_refused_before_the_site(tmp_path, capsys):
+    site = tmp_path / "site"
+    assert main(["catalogue", str(SAMPLER), "-o", str(site), "--region", "C", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no weave region 'C'" in err and OFFERED in err
+    assert not site.exists()
