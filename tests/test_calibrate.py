@@ -20,7 +20,8 @@ from helpers import MECHO, SAMPLES, SHARED_DATA
 
 SMALL = dict(train_max_deg=30.0, incidence_max_deg=40.0, geometry_evaluations=24, walks=(2048, 4096, 8192),
              final_walks=8192,
-             starts=2, search_evaluations=40, refine_evaluations=12, seeds=2, seed_evaluations=14, max_seconds=None)
+             starts=2, search_evaluations=40, refine_evaluations=12, seeds=2, seed_evaluations=14, max_seconds=None,
+             baselines=("lambertian",))
 #: Round yarns well inside their cells: the cover sets the openness (thicker yarns flatten against the
 #: fill limit, and then their cover only sets the height, which trades with σ_t: a weak direction).
 TRUTH = {"cover_warp": 0.45, "cover_weft": 0.45, "sigma_t": 10.0, "albedo": 0.8, "g": 0.5, "fill": 0.85}
@@ -161,6 +162,8 @@ def test06_bad_options_are_refused(mi):
 
     with pytest.raises(InputError, match="--free"):
         calibrate(MEASURED, SAMPLES / "plain.wif", free=("thickness",))
+    with pytest.raises(InputError, match="--baselines"):
+        calibrate(MEASURED, SAMPLES / "plain.wif", settings=CalibrationSettings(baselines=("lambertian", "spline")))
     with pytest.raises(InputError, match="--train-max"):
         calibrate(MEASURED, SAMPLES / "plain.wif", settings=CalibrationSettings(train_max_deg=60, incidence_max_deg=50))
 
@@ -257,7 +260,7 @@ def test10_the_fuzz_is_fitted_after_the_bare_yarns_and_recovered(mi):
 #: The cheapest calibration that runs every stage once (the fast tier's ``weave-sim calibrate``).
 TINY = dict(geometry_evaluations=0, walks=(256, 256, 256), final_walks=512, design_points=1, starts=1,
             search_evaluations=2, refine_evaluations=1, seeds=1, seed_evaluations=1, ballistic_rays=256,
-            nee_cameras=4)
+            nee_cameras=4, baselines=("lambertian", "two-lobe"))
 
 
 def test11_the_command_writes_the_twin_its_report_klems_file_and_figure(mi, tmp_path, capsys, monkeypatch):
@@ -286,3 +289,54 @@ def test11_the_command_writes_the_twin_its_report_klems_file_and_figure(mi, tmp_
     assert np.all(np.isfinite(twin.block("T", "front", "visible")))
     assert report["twin_klems"] == str(out.with_suffix(".twin.xml")) and "macroscopic" in report
     assert (tmp_path / "twin.png").stat().st_size > 0
+    # one training light: the two-lobe model cannot be fitted, and the report says so
+    assert set(report["baselines"]) == {"lambertian"} and "beat" in printed
+    assert any(n.startswith("baseline two-lobe not fitted: ") for n in report["notes"]), report["notes"]
+    for name, entry in report["baselines"].items():
+        assert set(entry["metrics"]) == set(report["metrics"]), name  # train, held_out, reflection
+        assert entry["metrics"]["held_out"]["points"] == report["metrics"]["held_out"]["points"]
+        assert report["comparison"]["held_out"][name]["baseline"] == entry["metrics"]["held_out"]["log10_rms"]
+    header = out.with_suffix(".points.csv").read_text().splitlines()[0].split(",")
+    assert header[-3:] == ["measured", "twin", "lambertian"] and report["points"].endswith(".points.csv")
+
+
+def test12_the_baselines_are_scored_on_the_twins_points_and_in_parts(mi):
+    """Scored without a simulation (the twin's values given): a "twin" equal to the measurement scores 0 and beats
+    both cheap baselines on the held-out incidences and the reflection; one equal to the Lambertian baseline scores
+    exactly its figures on the same points and does not beat it (a tie is no win). The parts split every side's
+    points, one straight-through (T) or mirror (R) patch per light; the per-point table rescores to the metrics."""
+    import csv
+    import io
+
+    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, _baselines, baseline_scores,
+                                          comparison, point_table, points_csv, score_parts, score_sets)
+
+    settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=40.0, baselines=("lambertian", "two-lobe"))
+    ctx = CalibrationContext.prepare(MEASURED, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
+    fitted, notes = _baselines(ctx)
+    assert [b.name for b in fitted] == ["lambertian", "two-lobe"] and not notes
+    scores = baseline_scores(ctx, fitted)
+    measured = {name: ctx.measurement.side(name).data.value for name in ("T", "R")}
+    perfect = score_sets(measured, ctx)
+    assert {k: v["log10_rms"] for k, v in perfect.items()} == {"train": 0.0, "held_out": 0.0, "reflection": 0.0}
+    assert perfect["held_out"]["points"] == HELD_OUT_LIGHTS * PATCHES
+    won = comparison(perfect, scores)
+    assert all(row["twin_better"] for rows in won.values() for row in rows.values()) and set(won) == {
+        "held_out", "reflection"}
+    lambertian = next(b for b in fitted if b.name == "lambertian")
+    tie = comparison(score_sets(lambertian.values, ctx), scores)
+    assert tie["held_out"]["lambertian"]["twin"] == tie["held_out"]["lambertian"]["baseline"] > 0.05
+    assert tie["held_out"]["lambertian"]["twin_better"] is False
+    parts = score_parts(lambertian.values, ctx)
+    assert parts == scores["lambertian"]["parts"] and set(parts) == {"peak", "halo", "rest"}
+    rows = point_table(ctx, measured, fitted)
+    n_lights = len(ctx.measurement.lights)
+    for side in ("T", "R"):
+        labels = [r["part"] for r in rows if r["side"] == side]
+        assert len(labels) == n_lights * PATCHES and labels.count("peak") == n_lights and labels.count("halo") > 0
+    table = list(csv.DictReader(io.StringIO(points_csv(rows))))
+    held = [r for r in table if r["set"] == "held_out" and r["part"] == "rest"]
+    m, v = (np.array([float(r[k]) for r in held]) for k in ("measured", "lambertian"))
+    use = m > 0
+    rms = float(np.sqrt(np.mean(np.log10(v[use] / m[use]) ** 2)))
+    assert rms == pytest.approx(parts["rest"]["held_out"], abs=2e-4)  # 6 significant digits in the file

@@ -20,7 +20,11 @@ CALIBRATED.json beside it: parameters with standard errors and determined flags,
 training and held-out incidences, hemispherical T (and R) per incidence against the measurement,
 the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason;
 for a Klems measurement also CALIBRATED.twin.xml (the twin in the measurement's layout, for fit and
-compare) and, in the report, the two-lobe model fitted to the measurement and to the twin side by side."""
+compare) and, in the report, the two-lobe model fitted to the measurement and to the twin side by side, and
+the baselines (--baselines) fitted to the same training lights and scored on the same points: whole, and by part
+(the straight-through or mirror patch, the halo within 15 deg of it, the rest), with whether the twin beats each
+on the held-out incidences and the reflection. CALIBRATED.points.csv holds every point: light, patch, block,
+part, measured, twin and each baseline, to rescore."""
 
 
 def register(subparsers) -> None:
@@ -47,6 +51,10 @@ def register(subparsers) -> None:
     p.add_argument("--max-seconds", type=float, default=defaults.max_seconds, metavar="S",
                    help=f"time limit of the search (default {defaults.max_seconds:g}; the best point so far stands)")
     p.add_argument("--seed", type=int, default=0, help="seed of the common random numbers (default 0)")
+    p.add_argument("--baselines", default=",".join(defaults.baselines) or "none", metavar="NAMES",
+                   help="models scored beside the twin on the same points, comma-separated, of lambertian, "
+                        "woven-shade (pywincalc: a minute or two), two-lobe, or none (default "
+                        f"{','.join(defaults.baselines) or 'none'})")
     p.add_argument("--variant", help="Mitsuba variant (default $WEAVE_SIM_VARIANT or llvm_ad_mono)")
     p.add_argument("--plot", metavar="PNG", help="also write the profiles / energy / trace figure")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -56,7 +64,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import dataclasses
 
-    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate, points_csv
     from weave_sim.twin.twin_klems import macroscopic_pair, twin_klems_xml
     from weave.atomic import check_writable, write_text
     from weave.wif_writer import write_wif
@@ -66,13 +74,15 @@ def run(args) -> int:
             raise InputError("no such file", file=path)
     output = Path(args.output)
     report_path = output.with_suffix(".json")
+    points_path = output.with_suffix(".points.csv")
     for path, option in ((output, "-o"), (report_path, "-o"), (output.with_suffix(".twin.xml"), "-o"),
-                         *(((args.plot, "--plot"),) if args.plot else ())):
+                         (points_path, "-o"), *(((args.plot, "--plot"),) if args.plot else ())):
         check_writable(path, section=option)
     if args.max_seconds is not None and not args.max_seconds > 0:
         raise InputError(f"--max-seconds must be positive, not {args.max_seconds}", section="--max-seconds")
     settings = dataclasses.replace(CalibrationSettings(), train_max_deg=args.train_max,
-                                   incidence_max_deg=args.incidence_max, max_seconds=args.max_seconds, seed=args.seed)
+                                   incidence_max_deg=args.incidence_max, max_seconds=args.max_seconds, seed=args.seed,
+                                   baselines=_baselines(args.baselines))
     free = [name.strip() for name in args.free.split(",") if name.strip()]
     with _progress(not args.no_progress) as progress:
         result = calibrate(args.measured, args.draft, free=free, settings=settings, variant=args.variant,
@@ -84,6 +94,8 @@ def run(args) -> int:
         write_text(twin_path, twin_text)
         report["twin_klems"] = str(twin_path)
         report["macroscopic"] = macroscopic_pair(args.measured, twin_path, args.incidence_max)
+    report["points"] = str(points_path)
+    write_text(points_path, points_csv(result.points))
     write_text(report_path, json.dumps(report, indent=1, allow_nan=False) + "\n")
     write_text(output, write_wif(result.draft))
     if args.plot:
@@ -100,6 +112,11 @@ def run(args) -> int:
                   and pair["twin"].get(name, {}).get("value") is not None)
               + f" (measured / twin; {report['twin_klems']})")
     return 0
+
+
+def _baselines(text: str) -> tuple:
+    """The ``--baselines`` list (``none``: no baselines; calibrate refuses an unknown one before it searches)."""
+    return tuple(n.strip() for n in text.split(",") if n.strip() and n.strip() != "none")
 
 
 class _progress:
@@ -144,6 +161,10 @@ def _summary(result, output, report_path) -> str:
     if worst:
         value, inc = max(worst)
         lines.append(f"  hemispherical T: worst {value:.1%} off at {inc}° incidence")
+    for held, rows in result.comparison().items():
+        lines.append(f"  {held.replace('_', '-')}: " + ", ".join(
+            f"{'beats' if row['twin_better'] else 'does not beat'} {name} ({row['twin']:.3f} against "
+            f"{row['baseline']:.3f})" for name, row in rows.items() if row["baseline"] is not None))
     lines.append(f"  {len(result.trace)} evaluations in {result.seconds:.0f} s; stopped: {result.stopped}")
     lines.append(f"  verdict: {result.verdict()}")
     return "\n".join(lines)

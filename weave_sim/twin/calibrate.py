@@ -164,6 +164,10 @@ SCALE_NOTE = ("the BSSTDF is unchanged when every length is scaled by s and sigm
               "not separately determined, so the draft's spacing is kept and sigma_t is relative to it")
 
 
+#: The baselines a twin can be scored beside (:mod:`weave_sim.twin.baselines`).
+BASELINE_NAMES = ("lambertian", "woven-shade", "two-lobe")
+
+
 @dataclass
 class CalibrationSettings:
     """How hard the calibration works (defaults sized for ≤ 10 minutes on 2 cores).
@@ -213,6 +217,10 @@ class CalibrationSettings:
     ballistic_rays : int
         Lattice rays per light of the ballistic part.
     seed : int
+    baselines : tuple of str
+        The models the twin is scored beside (:mod:`weave_sim.twin.baselines`: ``lambertian``,
+        ``woven-shade``, ``two-lobe``), fitted to the same training lights and scored on the same points
+        (Klems measurements read from a file; ``woven-shade`` runs pywincalc, a minute or two).
     """
 
     train_max_deg: float = 30.0
@@ -232,6 +240,7 @@ class CalibrationSettings:
     nee_cameras: int = 12
     ballistic_rays: int = 4096
     seed: int = 0
+    baselines: tuple = BASELINE_NAMES
 
 
 def search_lights(measurement: Measurement, train_max_deg: float, per_ring: int = 4) -> np.ndarray:
@@ -525,6 +534,13 @@ class CalibrationResult:
     settings: CalibrationSettings
     measurement: Measurement
     notes: list = field(default_factory=list)
+    parts: dict = field(default_factory=dict)
+    baselines: dict = field(default_factory=dict)
+    points: list = field(default_factory=list)
+
+    def comparison(self) -> dict:
+        """Whether the twin beats each baseline on each held-out set (:func:`comparison`)."""
+        return comparison(self.metrics, self.baselines)
 
     def verdict(self) -> str:
         """``"match"``, or ``"misfit: ..."`` with what is off (training log₁₀ RMS above
@@ -566,7 +582,8 @@ class CalibrationResult:
         return _json_ready({
             "measurement": self.measurement.source, "kind": self.measurement.kind, "draft": self.draft.source,
             "verdict": self.verdict(), "parameters": params, "identifiability": self.identifiability,
-            "metrics": self.metrics, "hemispherical": self.hemispherical, "seeds": self.seeds,
+            "metrics": self.metrics, "parts": self.parts, "baselines": self.baselines,
+            "comparison": self.comparison(), "hemispherical": self.hemispherical, "seeds": self.seeds,
             "search": {"stages": [dataclasses.asdict(s) for s in self.stages], "trace": self.trace,
                        "lights": _light_list(self.measurement, self.final["search_lights"])},
             "evaluations": len(self.trace), "seconds": self.seconds, "stopped": self.stopped,
@@ -635,17 +652,22 @@ def calibrate(measured, draft, *, free=DEFAULT_FREE, settings: CalibrationSettin
     values = ctx.coords.values(x_best)
     errors = _uncertainty(ctx, values, x_best)
     final = _final_simulation(ctx, values)
-    return _result(ctx, values, errors, final, stopped)
+    baselines, notes = _baselines(ctx)
+    return _result(ctx, values, errors, final, stopped, baselines, notes)
 
 
 def _checked_free(free, settings: CalibrationSettings) -> tuple:
     """``free`` as a tuple, refused (:class:`InputError`) if it names no or an unknown parameter, as are
-    training and held-out limits out of order."""
+    an unknown baseline and training and held-out limits out of order."""
     free = tuple(free)
     unknown = [n for n in free if n not in PARAMETERS]
     if unknown or not free:
         raise InputError(f"--free takes a comma-separated list of {', '.join(PARAMETERS)}, got {','.join(free)!r}",
                          section="--free")
+    unknown = [n for n in settings.baselines if n not in BASELINE_NAMES]
+    if unknown:
+        raise InputError(f"--baselines takes {', '.join(BASELINE_NAMES)} or none, got {','.join(unknown)!r}",
+                         section="--baselines")
     if not 0 < settings.train_max_deg <= settings.incidence_max_deg < 90:
         raise InputError(f"need 0 < --train-max ({settings.train_max_deg}) <= --incidence-max "
                          f"({settings.incidence_max_deg}) < 90", section="--train-max")
@@ -924,14 +946,172 @@ def _final_simulation(ctx: CalibrationContext, values: dict) -> dict:
     m, settings, options = ctx.measurement, ctx.settings, ctx.options
     everything = np.arange(len(m.lights))
     final = ctx.simulator.simulate(values, everything, settings.final_walks, settings.seed + 1, reflection=True)
-    held = np.flatnonzero(m.incidence_deg > settings.train_max_deg + 1e-9)
-    t_side = m.transmission
-    figures = {"train": side_metrics(final["T"], t_side, t_side.points_of(ctx.train), options),
-               "held_out": side_metrics(final["T"], t_side, t_side.points_of(held), options)}
-    if "R" in final:
-        figures["reflection"] = side_metrics(final["R"], m.reflection, m.reflection.points_of(everything), options)
-    return {"prediction": final, "metrics": figures, "hemispherical": _hemispherical(m, final),
-            "table": _table(m, final)}
+    return {"prediction": final, "metrics": score_sets({k: p.value for k, p in final.items()}, ctx),
+            "hemispherical": _hemispherical(m, final), "table": _table(m, final)}
+
+
+#: The sets the twin (and each baseline) is scored on: name -> (side, which lights: "train", "held" or "all").
+SCORED_SETS = {"train": ("T", "train"), "held_out": ("T", "held"), "reflection": ("R", "all")}
+#: The sets a baseline is compared with the twin on: what the twin was not trained on.
+HELD_OUT_SETS = ("held_out", "reflection")
+
+
+def _set_points(ctx: CalibrationContext, which: str, side: SideData) -> np.ndarray:
+    """Mask of ``side``'s points on the lights of ``which`` (:data:`SCORED_SETS`)."""
+    m = ctx.measurement
+    lights = {"train": ctx.train, "held": np.flatnonzero(m.incidence_deg > ctx.settings.train_max_deg + 1e-9),
+              "all": np.arange(len(m.lights))}[which]
+    return side.points_of(lights)
+
+
+def score_sets(values: dict, ctx: CalibrationContext, within: dict | None = None) -> dict:
+    """:func:`side_metrics` of per-point ``values`` (side -> (n,), sr⁻¹) on each of :data:`SCORED_SETS` the
+    measurement and ``values`` have, restricted to the points of ``within`` (side -> mask) where given:
+    the same points and metric for the twin and the baselines."""
+    out = {}
+    for name, (side_name, which) in SCORED_SETS.items():
+        side = ctx.measurement.side(side_name)
+        if side is None or side_name not in values:
+            continue
+        points = _set_points(ctx, which, side) & (within[side_name] if within else True)
+        pred = Prediction(value=np.asarray(values[side_name], dtype=float), stderr=np.zeros(side.data.value.size))
+        out[name] = side_metrics(pred, side, points, ctx.options)
+    return out
+
+
+#: Outgoing directions within this angle of the straight-through direction (T) or the mirror direction (R), the
+#: peak's own patch aside, are the halo in the scores by part (:func:`point_parts`).
+HALO_DEG = 15.0
+#: Baselines that are fitted from the Klems file itself (not only from the measurement read from it).
+FROM_FILE = ("two-lobe",)
+
+
+def point_parts(measurement: Measurement, side_name: str) -> np.ndarray:
+    """Each point's part of the outgoing hemisphere, (n,) str: ``"peak"`` (T: the straight-through patch, where the
+    ballistic part lands; R: the patch nearest the mirror direction), ``"halo"`` (other patches within
+    :data:`HALO_DEG` of that direction) or ``"rest"``."""
+    side = measurement.side(side_name)
+    light = measurement.lights[side.light_index]
+    if side_name == "T":
+        centre = -light
+    else:
+        centre = light * np.array([-1.0, -1.0, 1.0])
+    cos = np.clip(np.einsum("nk,nk->n", side.cameras[side.camera_index], centre), -1.0, 1.0)
+    if side_name == "T":
+        peak = side.ballistic_weight > 0
+    else:
+        nearest = np.full(len(measurement.lights), -np.inf)
+        np.maximum.at(nearest, side.light_index, cos)
+        peak = cos >= nearest[side.light_index]
+    halo = ~peak & (cos >= math.cos(math.radians(HALO_DEG)))
+    return np.where(peak, "peak", np.where(halo, "halo", "rest"))
+
+
+def score_parts(values: dict, ctx: CalibrationContext) -> dict:
+    """:func:`score_sets` of ``values`` in each part (:func:`point_parts`): part -> set -> log10 RMS (None: no
+    usable point there)."""
+    parts = {name: point_parts(ctx.measurement, name) for name in ("T", "R") if ctx.measurement.side(name) is not None}
+    out = {}
+    for part in ("peak", "halo", "rest"):
+        figures = score_sets(values, ctx, within={name: labels == part for name, labels in parts.items()})
+        out[part] = {k: v.get("log10_rms") for k, v in figures.items()}
+    return out
+
+
+def _baselines(ctx: CalibrationContext) -> tuple[list, list]:
+    """The baselines of :attr:`CalibrationSettings.baselines` fitted to the training lights
+    (:func:`weave_sim.twin.baselines.fit_baselines`), and what the report says of those not fitted (an
+    unknown name is refused)."""
+    from pathlib import Path
+
+    from weave_sim.twin.baselines import fit_baselines
+
+    which, m = tuple(ctx.settings.baselines), ctx.measurement
+    if not which:
+        return [], []
+    if m.kind != "klems":
+        return [], ["no baselines: they need a Klems measurement (a basis to hold their matrices); this is a sweep"]
+    notes = []
+    if not Path(m.source).is_file():
+        skipped = [w for w in which if w in FROM_FILE]
+        which = tuple(w for w in which if w not in FROM_FILE)
+        if skipped:
+            notes.append(f"baseline(s) {', '.join(skipped)} not fitted: the measurement {m.source!r} is not read "
+                         "from a file")
+    fitted = []
+    for name in which:  # one that cannot be fitted (one training light for the two-lobe model) is said, not fatal
+        try:
+            fitted += fit_baselines(m, ctx.train, ctx.options, which=(name,))
+        except InputError as error:
+            notes.append(f"baseline {name} not fitted: {error}")
+    return fitted, notes
+
+
+def baseline_scores(ctx: CalibrationContext, baselines: list) -> dict:
+    """Each baseline's report entry: name -> ``parameters``, ``note``, ``metrics`` (the twin's keys, the same
+    points: :func:`score_sets`) and ``parts`` (:func:`score_parts`)."""
+    return {b.name: {"parameters": b.parameters, "note": b.note, "metrics": score_sets(b.values, ctx),
+                     "parts": score_parts(b.values, ctx)} for b in baselines}
+
+
+def comparison(metrics: dict, baselines: dict) -> dict:
+    """Per held-out set (:data:`HELD_OUT_SETS`) and baseline: the twin's and the baseline's log10 RMS and whether
+    the twin's is lower (None where either has no figure)."""
+    out = {}
+    for name in HELD_OUT_SETS:
+        twin = (metrics.get(name) or {}).get("log10_rms")
+        if twin is None:
+            continue
+        rows = {}
+        for baseline, entry in baselines.items():
+            theirs = (entry["metrics"].get(name) or {}).get("log10_rms")
+            rows[baseline] = {"twin": twin, "baseline": theirs,
+                              "twin_better": None if theirs is None else bool(twin < theirs)}
+        out[name] = rows
+    return out
+
+
+def point_table(ctx: CalibrationContext, twin: dict, baselines: list) -> list:
+    """Every scored point of every side the twin predicts, a row each (CALIBRATED.points.csv): ``side``, ``block``,
+    the light (incidence, azimuth, Klems incident patch), the camera (elevation, azimuth, Klems outgoing patch),
+    ``part`` (:func:`point_parts`), ``set`` (``train``, ``held_out``; reflection: ``reflection``), ``measured``,
+    ``twin`` and one column per baseline, sr⁻¹."""
+    m, rows = ctx.measurement, []
+    held = m.incidence_deg > ctx.settings.train_max_deg + 1e-9
+    for side_name, value in twin.items():
+        side = m.side(side_name)
+        d, parts = side.data, point_parts(m, side_name)
+        incident = d.meta.get("incident_patch", side.light_index)
+        outgoing = d.meta.get("outgoing_patch", side.camera_index)
+        for k in range(d.value.size):
+            light = side.light_index[k]
+            row = {"side": side_name, "block": f"{side_name} front",
+                   "light_incidence_deg": round(float(m.incidence_deg[light]), 4),
+                   "light_azimuth_deg": round(float(d.light_azimuth_deg[k]), 4), "incident_patch": int(incident[k]),
+                   "camera_elevation_deg": round(float(d.camera_elevation_deg[k]), 4),
+                   "camera_azimuth_deg": round(float(d.camera_azimuth_deg[k]), 4), "outgoing_patch": int(outgoing[k]),
+                   "part": str(parts[k]),
+                   "set": "reflection" if side_name == "R" else ("held_out" if held[light] else "train"),
+                   "measured": float(d.value[k]), "twin": float(value[k])}
+            row.update({b.name: float(b.values[side_name][k]) for b in baselines if side_name in b.values})
+            rows.append(row)
+    return rows
+
+
+def points_csv(rows: list) -> str:
+    """The per-point table (:func:`point_table`) as CSV text, a header line first (values to 6 significant
+    digits; ``nan`` where a light was not simulated)."""
+    import csv
+    import io
+
+    if not rows:
+        return ""
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()})
+    return out.getvalue()
 
 
 def _notes(ctx: CalibrationContext) -> list:
@@ -947,8 +1127,11 @@ def _notes(ctx: CalibrationContext) -> list:
             else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
 
 
-def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, stopped: str) -> CalibrationResult:
-    """The :class:`CalibrationResult` of the stages' outcomes (the report's notes with it)."""
+def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, stopped: str, baselines: list = (),
+            baseline_notes: list = ()) -> CalibrationResult:
+    """The :class:`CalibrationResult` of the stages' outcomes (the report's notes with it), the ``baselines``
+    (:func:`_baselines`) scored beside the twin."""
+    twin = {k: p.value for k, p in final["prediction"].items()}
     return CalibrationResult(draft=calibrated_draft(ctx.draft, values), values=values, free=ctx.free,
                              stderr=errors["stderr"], stderr_jacobian=errors["stderr_jacobian"],
                              identifiability=errors["identifiability"], metrics=final["metrics"],
@@ -956,7 +1139,9 @@ def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, st
                              trace=ctx.trace, final={"search_lights": ctx.lights, "table": final["table"],
                                                      "prediction": final["prediction"]},
                              seconds=time.perf_counter() - ctx.started, stopped=stopped, settings=ctx.settings,
-                             measurement=ctx.measurement, notes=_notes(ctx))
+                             measurement=ctx.measurement, notes=_notes(ctx) + list(baseline_notes),
+                             parts=score_parts(twin, ctx), baselines=baseline_scores(ctx, baselines),
+                             points=point_table(ctx, twin, baselines))
 
 
 #: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
