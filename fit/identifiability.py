@@ -83,19 +83,32 @@ def analyse(jacobian, parameters, values) -> dict:
     }
 
 
-def covariance(jacobian, residuals) -> tuple[np.ndarray, np.ndarray, float]:
+def covariance(jacobian, residuals, groups=None) -> tuple[np.ndarray, np.ndarray, float]:
     """(covariance (k, k), standard errors (k,), s²) in physical coordinates.
 
-    Parameters that lie (partly) in the Jacobian's null space get an infinite standard error.
+    ``groups`` (m,), optional: a label per residual, for a residual vector made of groups weighted
+    differently (each group's residuals share one weight and one noise level): the covariance is then
+    the sandwich (JᵀJ)⁺ Jᵀ V J (JᵀJ)⁺, V diagonal with each group's own mean square residual (times
+    m / (m − k)), which a single group reduces to s² (JᵀJ)⁺. Parameters that lie (partly) in the
+    Jacobian's null space get an infinite standard error.
     """
     jac = np.asarray(jacobian, dtype=float)
     m, k = jac.shape
     dof = max(m - k, 1)
-    s2 = float(np.sum(np.asarray(residuals) ** 2) / dof)
+    residuals = np.asarray(residuals, dtype=float)
+    s2 = float(np.sum(residuals ** 2) / dof)
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
     keep = sv > RANK_TOL * (sv[0] if sv.size else 0.0)
     inv = (vt[keep].T / sv[keep] ** 2) @ vt[keep]
-    cov = s2 * inv
+    if groups is None:
+        cov = s2 * inv
+    else:
+        groups = np.asarray(groups)
+        variance = np.empty(m)
+        for g in np.unique(groups):
+            sel = groups == g
+            variance[sel] = np.mean(residuals[sel] ** 2) * m / dof
+        cov = inv @ (jac.T * variance) @ jac @ inv
     err = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     null = vt[~keep]
     if null.size:

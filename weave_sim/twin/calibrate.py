@@ -458,13 +458,17 @@ def residuals(prediction: Prediction, side: SideData, points: np.ndarray, option
 #: A parameter whose Jacobian column differs between two seeds by more than this fraction of its
 #: size has an effect below the Monte Carlo noise: not determined.
 NOISE_RATIO = 0.5
-#: Groups in :func:`objective_residuals` (the weights of each sum to 1).
-RESIDUAL_GROUPS = 3
 
 
 def objective_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
                         options: ObjectiveOptions) -> np.ndarray:
-    """The calibration's residual vector on ``lights``: ½ Σ of its squares is the loss.
+    """The calibration's residual vector on ``lights`` (:func:`objective_groups`, concatenated)."""
+    return np.concatenate(objective_groups(prediction, measurement, lights, options))
+
+
+def objective_groups(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
+                     options: ObjectiveOptions) -> list:
+    """The calibration's residual vector on ``lights``, group by group: ½ Σ of its squares is the loss.
 
     Three groups of equal weight, each divided by √(its size): the point residuals
     (:func:`residuals`); those of the straight-through points alone (where the ballistic part
@@ -485,7 +489,7 @@ def objective_residuals(prediction: Prediction, measurement: Measurement, lights
         m, s_ = measured[lights], simulated[lights]
         ok = m > 0
         parts.append(log10_residual(s_[ok], m[ok]) / math.sqrt(max(int(ok.sum()), 1)))
-    return np.concatenate(parts)
+    return parts
 
 
 def side_metrics(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> dict:
@@ -894,21 +898,23 @@ def _refinement(ctx: CalibrationContext, x: np.ndarray) -> tuple[np.ndarray, str
     return found, f"refinement: {stage.stopped}"
 
 
-def _jacobian(ctx: CalibrationContext, values: dict, seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """The training residuals at ``values`` and their Jacobian in the physical parameters, by forward
-    differences with common random numbers (``seed``) on every training light."""
+def _jacobian(ctx: CalibrationContext, values: dict, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The training residuals at ``values``, their Jacobian in the physical parameters, by forward
+    differences with common random numbers (``seed``) on every training light, and each residual's
+    group (:func:`objective_groups`: 0, 1, 2)."""
     walks = ctx.settings.walks[2]
 
     def train_residuals(v):
         pred = ctx.simulator.simulate(v, ctx.train, walks, seed)["T"]
-        return objective_residuals(pred, ctx.measurement, ctx.train, ctx.options)
+        return objective_groups(pred, ctx.measurement, ctx.train, ctx.options)
 
-    r = train_residuals(values)
+    groups = train_residuals(values)
+    r = np.concatenate(groups)
     jac = np.zeros((r.size, len(ctx.params)))
     for k, p in enumerate(ctx.params):
         h = p.step(values[p.name])  # 8 % of the box: smaller steps drown in the walks' decorrelation
-        jac[:, k] = (train_residuals({**values, p.name: values[p.name] + h}) - r) / h
-    return r, jac
+        jac[:, k] = (np.concatenate(train_residuals({**values, p.name: values[p.name] + h})) - r) / h
+    return r, jac, np.repeat(np.arange(len(groups)), [g.size for g in groups])
 
 
 def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> dict:
@@ -919,8 +925,8 @@ def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> d
     by more than :data:`NOISE_RATIO` of its size is not resolved above the noise. The standard error
     reported combines the Jacobian's and the seed-to-seed spread of the optimum."""
     params, seed = ctx.params, ctx.settings.seed
-    r0, jac_a = _jacobian(ctx, values, seed)
-    _, jac_b = _jacobian(ctx, values, seed + 7)
+    r0, jac_a, groups = _jacobian(ctx, values, seed)
+    _, jac_b, _ = _jacobian(ctx, values, seed + 7)
     jac = 0.5 * (jac_a + jac_b)
     noise = np.linalg.norm(jac_a - jac_b, axis=0) / np.maximum(np.linalg.norm(jac, axis=0), 1e-300)
     ident = analyse(jac, params, [values[p.name] for p in params])
@@ -928,11 +934,13 @@ def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> d
     unresolved = [p.name for p, q in zip(params, noise) if q > NOISE_RATIO]
     ident["below_noise"] = unresolved
     ident["poorly_determined_parameters"] = sorted(set(ident["poorly_determined_parameters"]) | set(unresolved))
-    # the groups of the residual vector are weighted 1/√(size): scaled back so that the residual variance
-    # is per measured point (a single group would give the unweighted least-squares covariance)
-    _, err, s2 = covariance(jac, r0 * math.sqrt(r0.size / RESIDUAL_GROUPS))
+    # the groups of the residual vector are weighted 1/√(size), each with its own noise: the sandwich
+    # covariance with each group's variance (the residuals and the Jacobian both weighted, as the loss is)
+    _, err, _ = covariance(jac, r0, groups)
     stderr_jacobian = {p.name: float(e) for p, e in zip(params, err)}
-    ident["residual_variance"] = s2
+    # per measured point: the point group's residuals are weighted 1/√(its size)
+    points = groups == 0
+    ident["residual_variance"] = float(np.sum(r0[points] ** 2) * points.sum() / max(points.sum() - len(params), 1))
     seeds = _seed_spread(ctx, x_best)
     spread = seeds.get("parameter_std") or {}
     stderr = {n: float(math.hypot(e, spread.get(n) or 0.0)) for n, e in stderr_jacobian.items()}
