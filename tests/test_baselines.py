@@ -28,6 +28,7 @@ def _split(measurement, train_max=30.0):
             np.flatnonzero(measurement.incidence_deg > train_max + 1e-9))
 
 
+@pytest.mark.validate
 def test01_woven_shade_matrices_reproduce_pywincalcs_figures():
     """Our matrices' normal-incidence column gives pywincalc's own direct-direct (diagonal × Λ) and
     direct-hemispherical (Λ · column) T and R for the same inputs. Fails for a transposed matrix (rows = incident:

@@ -102,6 +102,7 @@ def _relative_rmse(x, reference, reference_var, delta):
     return float(np.sqrt(np.mean(((x - reference) ** 2 - reference_var) / (reference ** 2 + delta ** 2))))
 
 
+@pytest.mark.validate
 def test04_denoising_halves_the_relative_rmse_of_16_spp(rgb, curtain):
     """Curtain room, 64 × 48: the denoised 16-spp frame against a 512-spp reference.
 

@@ -13,7 +13,7 @@ from fit_helpers import patch_quadrature
 
 
 @pytest.mark.parametrize("truth_model, truth, expected", [
-    ("two-lobe", [0.3, 0.2, 0.4, 0.9], "two-lobe"),
+    pytest.param("two-lobe", [0.3, 0.2, 0.4, 0.9], "two-lobe", marks=pytest.mark.validate),
     ("two-lobe-aniso", [0.3, 0.2, 0.4, 0.9, 0.3], "two-lobe-aniso"),
 ])
 def test_auto_picks_the_model_the_data_need(truth_model, truth, expected):

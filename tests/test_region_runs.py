@@ -51,6 +51,7 @@ def test_over_the_budget_is_refused_before_any_output(tmp_path, capsys, no_tile,
     assert not target.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.validate
 def test_the_estimate_is_the_repeat_s_own_prediction_within_its_margin():
     """The region-by-region estimate against the prediction of the whole 364 × 171 repeat (no mesh either way)."""
     draft = read_wif(SAMPLER)
