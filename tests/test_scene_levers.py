@@ -143,6 +143,7 @@ def _rss_bytes() -> int:
     return 0
 
 
+@pytest.mark.validate
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="needs /proc to read the resident memory")
 def test06_memory_estimate_is_within_a_factor_of_the_scene_built(mi):
     """A 0.9 M-triangle tile: the triangles are predicted exactly before meshing, and the
