@@ -26,6 +26,23 @@ def mecho(shared_data):
     return read_klems(shared_data / MECHO)
 
 
+@pytest.fixture(scope="module")
+def rgb():
+    """Mitsuba in llvm_ad_rgb with the plugin registered, for one test module (its variant restored after)."""
+    import mitsuba as mi
+
+    from sim.variant import set_variant
+
+    previous = mi.variant()
+    mi_rgb = set_variant("llvm_ad_rgb")
+    from weave_sim import render
+
+    render.register()
+    yield mi_rgb
+    if previous:
+        set_variant(previous)
+
+
 @pytest.fixture(scope="session")
 def mi():
     """Mitsuba with the CPU variant (``$WEAVE_SIM_VARIANT`` overrides, e.g. cuda_ad_mono)."""

@@ -14,23 +14,6 @@ Y = np.array([0.2126, 0.7152, 0.0722])
 
 
 @pytest.fixture(scope="module")
-def rgb():
-    """Mitsuba in llvm_ad_rgb with the plugin registered, for this module."""
-    import mitsuba as mi
-
-    from sim.variant import set_variant
-
-    previous = mi.variant()
-    mi_rgb = set_variant("llvm_ad_rgb")
-    from weave_sim import render
-
-    render.register()
-    yield mi_rgb
-    if previous:
-        set_variant(previous)
-
-
-@pytest.fixture(scope="module")
 def curtain(rgb, tmp_path_factory):
     """The curtain room's dictionary (two-lobe transmission fit) at 64 × 48."""
     from weave_sim.render.render_scene import plugin_spec

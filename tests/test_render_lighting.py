@@ -15,22 +15,6 @@ from render_models import VALUES, write_params
 PASSES = 32
 
 
-@pytest.fixture(scope="module")
-def rgb():
-    import mitsuba as mi
-
-    from sim.variant import set_variant
-
-    previous = mi.variant()
-    mi_rgb = set_variant("llvm_ad_rgb")
-    from weave_sim import render
-
-    render.register()
-    yield mi_rgb
-    if previous:
-        set_variant(previous)
-
-
 def _scene(mi, transmission, reflection, lighting="evening", integrator=None):
     from weave_sim.render.render_scene import plugin_spec
     from weave_sim.render.scenes import curtain_scene
