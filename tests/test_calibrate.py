@@ -340,3 +340,65 @@ def test12_the_baselines_are_scored_on_the_twins_points_and_in_parts(mi):
     use = m > 0
     rms = float(np.sqrt(np.mean(np.log10(v[use] / m[use]) ** 2)))
     assert rms == pytest.approx(parts["rest"]["held_out"], abs=2e-4)  # 6 significant digits in the file
+
+
+def test13_a_model_file_is_fitted_on_what_its_blocks_hold(mi):
+    """The CGDB Satiné's front blocks are a straight-through term plus uniform diffuse light: the loss keeps the
+    straight-through points and the hemispherical T and R per light (one residual each per light), no angular
+    point; the measured Mecho file keeps its points and adds no R. A "twin" equal to the model file has loss 0
+    (each group compares like with like)."""
+    from helpers import SATINE
+    from weave_sim.twin.calibrate import ObjectiveOptions, Prediction, objective_groups
+    from weave_sim.twin.measurement import load_measurement
+
+    satine = load_measurement(SHARED_DATA / SATINE, incidence_max_deg=40.0)
+    assert satine.model_sides == ("T", "R") and "straight-through term plus one constant" in satine.model_note
+    lights = np.arange(len(satine.lights))
+    exact = {n: Prediction(satine.side(n).data.value, np.zeros(satine.side(n).data.value.size)) for n in ("T", "R")}
+    groups = objective_groups(exact["T"], satine, lights, ObjectiveOptions(), exact["R"])
+    assert {k: v.size for k, v in groups.items()} == {"peak": lights.size, "energy": lights.size,
+                                                      "energy_R": lights.size}
+    assert max(float(np.max(np.abs(v))) for v in groups.values()) < 1e-12
+    mecho = load_measurement(MEASURED, incidence_max_deg=40.0)
+    assert mecho.model_sides == () and mecho.model_note is None
+    t = Prediction(mecho.transmission.data.value, np.zeros(mecho.transmission.data.value.size))
+    assert list(objective_groups(t, mecho, np.arange(len(mecho.lights)), ObjectiveOptions(), t)) == [
+        "points", "peak", "energy"]
+
+
+def test14_a_model_file_without_reflection_calibrates_on_t_and_says_both(mi, tmp_path, capsys, monkeypatch):
+    """The Satiné with its reflection blocks taken out: ``weave-sim calibrate`` (tiny budget) says in one line that
+    the file is a model and what the loss keeps, and that there is no reflection (no reflection figure); a file whose
+    front transmission is all zero is refused in one line, exit 2, nothing written."""
+    import re
+
+    import weave_sim.twin.calibrate as calibration
+    from helpers import SATINE
+    from weave_sim.cli.main import main
+
+    full = calibration.CalibrationSettings
+    monkeypatch.setattr(calibration, "CalibrationSettings", lambda **kw: full(**{**TINY, **kw}))
+    text = (SHARED_DATA / SATINE).read_text()
+    no_r = re.sub(r"<WavelengthData>(?:(?!</WavelengthData>).)*?Reflection (?:Front|Back).*?</WavelengthData>", "",
+                  text, flags=re.S)
+    assert "Reflection" not in no_r
+    path = tmp_path / "satine_t.xml"
+    path.write_text(no_r)
+    out = tmp_path / "twin.wif"
+    assert main(["calibrate", str(path), "--draft", str(SAMPLES / "plain.wif"), "-o", str(out), "--free", "albedo",
+                 "--train-max", "5", "--incidence-max", "13", "--baselines", "lambertian", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert "reflection" not in report["metrics"] and "no front reflection" in printed
+    assert printed.count("straight-through term plus one constant") == 1
+    assert any("angular points are left out of the loss" in n for n in report["notes"]), report["notes"]
+    assert any(n.startswith("the measurement has no front reflection") for n in report["notes"])
+
+    dark = tmp_path / "dark.xml"
+    dark.write_text(re.sub(r"<ScatteringData>([^<]*)</ScatteringData>", lambda block: "<ScatteringData>" + re.sub(
+        r"[0-9.eE+-]+", "0", block.group(1)) + "</ScatteringData>", no_r))
+    bad = tmp_path / "bad.wif"
+    assert main(["calibrate", str(dark), "--draft", str(SAMPLES / "plain.wif"), "-o", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no positive value" in err[0] and str(dark) in err[0]
+    assert not bad.exists() and not bad.with_suffix(".json").exists()

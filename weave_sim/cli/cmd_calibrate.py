@@ -148,6 +148,10 @@ class _progress:
 def _summary(result, output, report_path) -> str:
     lines = [f"calibrated {Path(result.measurement.source).name} with {Path(result.draft.source).name or 'the draft'}"
              f" -> {output}, {report_path}"]
+    if result.measurement.model_note:
+        lines.append(f"  note: {result.measurement.model_note}")
+    if result.measurement.reflection is None:
+        lines.append("  note: no front reflection in the measurement: calibrated on the transmission alone")
     for name in result.free:
         err = result.stderr.get(name)
         flag = "" if result.determined(name) else "  (not determined by the data)"

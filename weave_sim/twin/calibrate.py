@@ -461,35 +461,53 @@ NOISE_RATIO = 0.5
 
 
 def objective_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
-                        options: ObjectiveOptions) -> np.ndarray:
+                        options: ObjectiveOptions, reflection: Prediction | None = None) -> np.ndarray:
     """The calibration's residual vector on ``lights`` (:func:`objective_groups`, concatenated)."""
-    return np.concatenate(objective_groups(prediction, measurement, lights, options))
+    return np.concatenate(list(objective_groups(prediction, measurement, lights, options, reflection).values()))
 
 
 def objective_groups(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
-                     options: ObjectiveOptions) -> list:
-    """The calibration's residual vector on ``lights``, group by group: ½ Σ of its squares is the loss.
+                     options: ObjectiveOptions, reflection: Prediction | None = None) -> dict:
+    """The calibration's residual vector on ``lights``, group by group (name -> residuals): ½ Σ of
+    their squares is the loss.
 
-    Three groups of equal weight, each divided by √(its size): the point residuals
-    (:func:`residuals`); those of the straight-through points alone (where the ballistic part
-    lands: the peak that pins the openness, a few points among the ~145 of each light); and,
-    for a Klems file, the log₁₀ ratio of simulated to measured hemispherical transmittance per
-    light (the energy). So the loss is ½ (mean square + peak mean square + energy mean square).
+    Groups of equal weight, each divided by √(its size): ``points``, the point residuals
+    (:func:`residuals`); ``peak``, those of the straight-through points alone (where the ballistic
+    part lands: the peak that pins the openness, a few points among the ~145 of each light); and,
+    for a Klems file, ``energy``, the log₁₀ ratio of simulated to measured hemispherical
+    transmittance per light. So the loss is ½ (mean square + peak mean square + energy mean square).
+    Where the transmission block is a model (:attr:`Measurement.model_sides`: a straight-through
+    term plus uniform diffuse light) its angular points say nothing and are left out (no
+    ``points``); where the reflection block is one, ``energy_R``, the hemispherical reflectance per
+    light, joins (from ``reflection``, the simulated R).
     """
     side = measurement.transmission
     points = side.points_of(lights)
-    r = residuals(prediction, side, points, options)
-    parts = [r / math.sqrt(max(r.size, 1))]
+    groups = {}
+    if "T" not in measurement.model_sides:
+        r = residuals(prediction, side, points, options)
+        groups["points"] = r / math.sqrt(max(r.size, 1))
     peak = residuals(prediction, side, points & (side.ballistic_weight > 0), options)
     if peak.size:
-        parts.append(peak / math.sqrt(peak.size))
-    measured = measurement.hemispherical(side.data.value)
-    if measured is not None:
-        simulated = measurement.hemispherical(np.nan_to_num(prediction.value))
-        m, s_ = measured[lights], simulated[lights]
-        ok = m > 0
-        parts.append(log10_residual(s_[ok], m[ok]) / math.sqrt(max(int(ok.sum()), 1)))
-    return parts
+        groups["peak"] = peak / math.sqrt(peak.size)
+    energy = _energy_residuals(prediction, measurement, lights, "T")
+    if energy is not None:
+        groups["energy"] = energy
+    if reflection is not None and "R" in measurement.model_sides:
+        groups["energy_R"] = _energy_residuals(reflection, measurement, lights, "R")
+    return groups
+
+
+def _energy_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray, side: str):
+    """log₁₀ (simulated / measured) hemispherical T or R per light of ``lights`` (those measured above 0),
+    divided by √(their number); None without patch solid angles (a sweep)."""
+    measured = measurement.hemispherical(measurement.side(side).data.value, side)
+    if measured is None:
+        return None
+    simulated = measurement.hemispherical(np.nan_to_num(prediction.value), side)
+    m, s_ = measured[lights], simulated[lights]
+    ok = m > 0
+    return log10_residual(s_[ok], m[ok]) / math.sqrt(max(int(ok.sum()), 1))
 
 
 def side_metrics(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> dict:
@@ -749,8 +767,15 @@ class CalibrationContext:
 
     def loss(self, x, walks: int, seed: int, lights: np.ndarray) -> float:
         """The loss at the unit point ``x``: ½ Σ :func:`objective_residuals` ² on ``lights``."""
-        pred = self.simulator.simulate(self.coords.values(x), lights, walks, seed)["T"]
-        return 0.5 * float(np.sum(objective_residuals(pred, self.measurement, lights, self.options) ** 2))
+        groups = self.residual_groups(self.coords.values(x), lights, walks, seed)
+        return 0.5 * float(np.sum(np.concatenate(list(groups.values())) ** 2))
+
+    def residual_groups(self, values: dict, lights: np.ndarray, walks: int, seed: int) -> dict:
+        """:func:`objective_groups` of the simulation at ``values`` on ``lights`` (the reflection simulated
+        too where the loss has it: a model reflection block's hemispherical R)."""
+        fits_r = "R" in self.measurement.model_sides
+        pred = self.simulator.simulate(values, lights, walks, seed, reflection=fits_r)
+        return objective_groups(pred["T"], self.measurement, lights, self.options, pred.get("R"))
 
     def geometry_loss(self, x) -> float:
         """The geometry stage's loss at ``x``: the ballistic part of opaque yarns (σ_t at its upper
@@ -901,20 +926,19 @@ def _refinement(ctx: CalibrationContext, x: np.ndarray) -> tuple[np.ndarray, str
 def _jacobian(ctx: CalibrationContext, values: dict, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The training residuals at ``values``, their Jacobian in the physical parameters, by forward
     differences with common random numbers (``seed``) on every training light, and each residual's
-    group (:func:`objective_groups`: 0, 1, 2)."""
+    group (its name in :func:`objective_groups`)."""
     walks = ctx.settings.walks[2]
 
     def train_residuals(v):
-        pred = ctx.simulator.simulate(v, ctx.train, walks, seed)["T"]
-        return objective_groups(pred, ctx.measurement, ctx.train, ctx.options)
+        return np.concatenate(list(ctx.residual_groups(v, ctx.train, walks, seed).values()))
 
-    groups = train_residuals(values)
-    r = np.concatenate(groups)
+    groups = ctx.residual_groups(values, ctx.train, walks, seed)
+    r = np.concatenate(list(groups.values()))
     jac = np.zeros((r.size, len(ctx.params)))
     for k, p in enumerate(ctx.params):
         h = p.step(values[p.name])  # 8 % of the box: smaller steps drown in the walks' decorrelation
-        jac[:, k] = (np.concatenate(train_residuals({**values, p.name: values[p.name] + h})) - r) / h
-    return r, jac, np.repeat(np.arange(len(groups)), [g.size for g in groups])
+        jac[:, k] = (train_residuals({**values, p.name: values[p.name] + h}) - r) / h
+    return r, jac, np.repeat(list(groups), [g.size for g in groups.values()])
 
 
 def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> dict:
@@ -938,9 +962,10 @@ def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> d
     # covariance with each group's variance (the residuals and the Jacobian both weighted, as the loss is)
     _, err, _ = covariance(jac, r0, groups)
     stderr_jacobian = {p.name: float(e) for p, e in zip(params, err)}
-    # per measured point: the point group's residuals are weighted 1/√(its size)
-    points = groups == 0
-    ident["residual_variance"] = float(np.sum(r0[points] ** 2) * points.sum() / max(points.sum() - len(params), 1))
+    # per measured point: the point group's residuals are weighted 1/√(its size) (none: a model block)
+    points = groups == "points"
+    ident["residual_variance"] = (float(np.sum(r0[points] ** 2) * points.sum() / max(points.sum() - len(params), 1))
+                                  if points.any() else None)
     seeds = _seed_spread(ctx, x_best)
     spread = seeds.get("parameter_std") or {}
     stderr = {n: float(math.hypot(e, spread.get(n) or 0.0)) for n, e in stderr_jacobian.items()}
@@ -1132,7 +1157,25 @@ def _notes(ctx: CalibrationContext) -> list:
             "a patch's scattered value is the mean over a few directions across it "
             "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
             "T_b / projected solid angle" if ctx.measurement.kind == "klems"
-            else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)"]
+            else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)",
+            *_measurement_notes(ctx.measurement)]
+
+
+def _measurement_notes(m: Measurement) -> list:
+    """What the report says about what the measurement holds: model blocks (:attr:`Measurement.model_sides`),
+    and no reflection."""
+    notes = []
+    if m.model_note:
+        fitted = ["the straight-through fraction per incidence", "the hemispherical T"] if "T" in m.model_sides \
+            else ["the transmission's points"]
+        fitted += ["the hemispherical R"] if "R" in m.model_sides else []
+        notes += [m.model_note, "so the calibration fits " + ", ".join(fitted) + (
+            " alone: the transmission's angular points are left out of the loss (their figures are reported, "
+            "not trained on)" if "T" in m.model_sides else "")]
+    if m.reflection is None:
+        notes.append("the measurement has no front reflection: calibrated on the transmission alone, no "
+                     "reflection figure")
+    return notes
 
 
 def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, stopped: str, baselines: list = (),

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fit.klems import patch_vectors, read_klems, read_klems_sweep
+from fit.klems_content import model_note, uniform_blocks
 from fit.sources import load_sweep
 from fit.sweep_data import SweepData
 from sim.instrument import Instrument
@@ -95,6 +96,11 @@ class Measurement:
         Λ of each outgoing Klems patch (hemispherical sums); None for a sweep.
     basis : fit.klems_basis.KlemsBasis or None
         The Klems file's angle basis; None for a sweep.
+    model_sides : tuple of str
+        The sides (``"T"``, ``"R"``) whose front block is a model, a straight-through term plus uniform
+        diffuse light (:func:`fit.klems_content.uniform_blocks`), not an angle-resolved measurement.
+    model_note : str or None
+        The one line that says so (:func:`fit.klems_content.model_note`), None for a measured file.
     """
 
     source: str
@@ -105,6 +111,8 @@ class Measurement:
     reflection: SideData | None
     projected_solid_angle: np.ndarray | None = None
     basis: object = None
+    model_sides: tuple = ()
+    model_note: str | None = None
 
     def side(self, name: str) -> SideData | None:
         """The measured side ``"T"`` or ``"R"`` (None: the file has no reflection)."""
@@ -166,6 +174,9 @@ def _klems(path: Path, incidence_max_deg: float) -> Measurement:
                          "fits the fabric to its transmission", file=str(path), section="WavelengthData")
     basis = bsdf.basis
     t = read_klems_sweep(bsdf, "T", "front", incidence_max_deg=incidence_max_deg, averaging="centre")
+    if not np.any(t.value > 0):
+        raise InputError(f"the front transmission block holds no positive value up to {incidence_max_deg:g}° "
+                         "incidence: nothing to calibrate on", file=str(path), section="Transmission Front")
     patches = np.unique(t.meta["incident_patch"])
     polar, phi = np.radians(basis.polar_deg), np.radians(basis.phi_deg)
     lights = patch_vectors(polar[patches], phi[patches], "incident", "T", "front")
@@ -188,9 +199,11 @@ def _klems(path: Path, incidence_max_deg: float) -> Measurement:
     if ("R", "front") in blocks:
         reflection = side_data(read_klems_sweep(bsdf, "R", "front", incidence_max_deg=incidence_max_deg,
                                                 averaging="centre"), "R")
+    uniform = {b.key[0] for b in uniform_blocks(bsdf) if b.key[1:] == ("front", "visible")}
+    model_sides = tuple(side for side in ("T", "R") if side in uniform and (side == "T" or reflection is not None))
     return Measurement(source=str(path), kind="klems", lights=lights, incidence_deg=basis.polar_deg[patches],
                        transmission=side_data(t, "T"), reflection=reflection, projected_solid_angle=lam,
-                       basis=basis)
+                       basis=basis, model_sides=model_sides, model_note=model_note(bsdf) if model_sides else None)
 
 
 def _unique_rows(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
