@@ -98,8 +98,15 @@ def test_three_fabrics_complete_and_the_malformed_one_is_reported(site_a, fabric
     for entry in complete:
         folder = site / "fabrics" / entry.slug
         for name in ("info.json", "drawdown.png", "tile.png", "sweep.csv", "sweep.png", "params.json", "fit.png",
-                     "params.md", "klems.xml", "bsdf.xml", "curtain.png", "curtain.mp4", "curtain.webp"):
+                     "params.md", "klems.xml", "bsdf.xml", "curtain.png", "curtain.mp4", "curtain.webp",
+                     "curtain.exr", "curtain.noisy.exr", "params.R.json", "fit.R.png", "hemispherical.png",
+                     "evening.png", "evening.exr"):
             assert (folder / name).stat().st_size > 0, (entry.slug, name)
+        page = (folder / "index.html").read_text()
+        for shown in ('src="curtain.png"', 'src="evening.png"', 'src="curtain.mp4"', 'src="drawdown.png"',
+                      'src="hemispherical.png"', 'href="klems.xml"', 'href="params.json"', 'href="params.R.json"',
+                      'href="bsdf.xml"'):
+            assert shown in page, (entry.slug, shown)
         card = card_data(entry)
         assert 0 < card["t_normal"] < 1 and 0 < card["cover"] <= 1 and card["model"], card
         assert '<string name="transmission" value="params.json"/>' in (folder / "bsdf.xml").read_text()

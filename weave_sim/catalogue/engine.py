@@ -14,7 +14,9 @@ fabric's later stages without running them; the other fabrics go on. Then
 
 from __future__ import annotations
 
+import functools
 import logging
+import os
 import re
 import shutil
 import time
@@ -117,7 +119,10 @@ def execute_stage(stage: str, fabric: str, store_root: str, address: str, settin
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             summary = run_stage(stage, Path(fabric), scratch, inputs, settings)
-        summary["warnings"] = sorted({str(w.message).splitlines()[0] for w in caught})
+        # the store's folders named by the files alone: the same notes in every site and on every worker
+        local = [str(scratch) + os.sep, *(folder + os.sep for folder in inputs.values())]
+        summary["warnings"] = sorted({functools.reduce(lambda m, f: m.replace(f, ""), local,
+                                                       str(w.message).splitlines()[0]) for w in caught})
         store.publish(scratch, address, summary)
     except Exception as exc:  # the fabric fails, the catalogue goes on
         shutil.rmtree(scratch, ignore_errors=True)

@@ -30,13 +30,16 @@ from weave_sim.catalogue.store import SUMMARY, weave_sim_version
 from weave.atomic import link_or_copy, write_text
 
 #: Files of each stage, in the order the fabric page lists them for download.
-DOWNLOADS = ("params.json", "params.md", "klems.xml", "bsdf.xml", "sweep.csv", "sweep.json", "sweep.exr",
-             "info.json", "curtain.exr", "curtain.mp4", "curtain.webp")
+DOWNLOADS = ("params.json", "params.R.json", "params.md", "klems.xml", "bsdf.xml", "sweep.csv", "sweep.json",
+             "sweep.exr", "info.json", "curtain.exr", "evening.exr", "curtain.mp4", "curtain.webp")
 #: (file, caption) of the fabric page's figures.
 FIGURES = (("drawdown.png", "Draft: threading, tie-up, treadling and the drawdown"),
            ("tile.png", "The yarn-level tile the light is traced through"),
-           ("sweep.png", "The simulated OGM-3 sweep (transmission)"),
-           ("fit.png", "The sweep against the fitted model"))
+           ("sweep.png", "The simulated OGM-3 sweep"),
+           ("fit.png", "The transmission sweep against the fitted model"),
+           ("fit.R.png", "The reflection sweep against the fitted model"),
+           ("hemispherical.png", "Hemispherical transmittance and reflectance (scattered) by incidence, "
+                                 "from the fits"))
 
 
 def card_data(entry) -> dict:
@@ -118,7 +121,7 @@ def _head(title: str, assets: str) -> str:
 def _settings_line(settings) -> str:
     width, height = settings.resolution
     return (f"weave-sim {escape(weave_sim_version())}; sweep at median relative error {settings.rel_error:g}, "
-            f"seed {settings.seed}, preset {escape(settings.preset)}, {escape(settings.variant or "each draft's variant by its colours")}; curtain "
+            f"seed {settings.seed}, preset {escape(settings.preset)}, {escape(settings.variant or 'each draft by its colours')}; curtain "
             f"{width}×{height} at {settings.spp} spp, {settings.frames} frames at {settings.fps:g} fps")
 
 
@@ -185,8 +188,14 @@ def fabric_page(entry, c: dict, folder: Path, settings) -> str:
             video = ('<video controls loop muted playsinline preload="metadata" poster="curtain.png">'
                      '<source src="curtain.mp4" type="video/mp4">'
                      '<img src="curtain.webp" alt="the curtain animated"></video>')
+        evening = ""
+        if (folder / "evening.png").exists():
+            evening = ('<figure><img src="evening.png" alt="the curtain in the evening, lit from the room">'
+                       '<figcaption>Evening: a lamp and the ceiling light the room side (the reflection fit)'
+                       '</figcaption></figure>')
         body.append(f'<section class="curtain"><figure><img src="curtain.png" alt="the curtain in a room, lit by '
-                    f'the sun through the window"><figcaption>The curtain (fitted BSSTDF)</figcaption></figure>'
+                    f'the sun through the window"><figcaption>Day: the sun through the curtain (fitted BSSTDF)'
+                    f'</figcaption></figure>{evening}'
                     f'{f"<figure>{video}<figcaption>Animated: the curtain sways, the sun moves</figcaption></figure>" if video else ""}'
                     "</section>")
     if (folder / "params.json").exists():
@@ -194,7 +203,8 @@ def fabric_page(entry, c: dict, folder: Path, settings) -> str:
 
         body += ["<h2>Fitted model</h2>",
                  f'<p>Chosen: <b>{escape(c["model"] or "")}</b>; {escape(c["why"] or "")}</p>',
-                 export_text(load_records([folder / "params.json"]), "html")]
+                 export_text(load_records([folder / f for f in ("params.json", "params.R.json")
+                                           if (folder / f).exists()]), "html")]
         if c["t_normal"] is not None:
             body.append(f"<p>Hemispherical transmittance at normal incidence {c['t_normal']:.3f} (scattered and "
                         "straight-through).</p>")

@@ -13,9 +13,10 @@ draft      --          ``info.json`` (:func:`weave.defaults.info_document`), ``d
 tile       draft       ``tile.png`` (the yarn-level tile, :func:`weave.preview.render_tile`)
 sweep      draft       ``sweep.csv`` (+ ``.json``, ``.exr``; :func:`sim.simulate_draft`), ``sweep.png``
 fit        sweep       ``params.json`` (:func:`fit.fit_sweep`, ``model="auto"`` by default; its source the
-                       ``sweep.csv`` linked beside it), ``fit.png``, ``params.md``
+                       ``sweep.csv`` linked beside it), ``fit.png``, ``params.md``; with side both
+                       ``params.R.json``, ``fit.R.png``; ``hemispherical.png`` (:func:`hemispherical_chart`)
 klems      fit         ``klems.xml`` (LBNL BSDF with the tile's ballistic part), ``bsdf.xml`` (Mitsuba)
-render     fit         ``curtain.png`` (+ ``.exr``; with frames > 1 ``.mp4`` and ``.webp``)
+render     fit         ``curtain.png`` (+ ``.exr``, ``.noisy.exr``; frames > 1: ``.mp4``, ``.webp``), ``evening.png``
 =========  ==========  ===========================================================================
 
 Every stage is deterministic for given inputs and :class:`Settings` (fixed seeds, the fit in
@@ -53,6 +54,8 @@ class Settings:
     resolution : (width, height) of the curtain render, pixels
     spp : samples per pixel of the render
     frames, fps : the animation (frames 1: a still only)
+    side : what the sweep simulates and the fit stage fits (default ``"both"``: the evening still needs the
+        reflection fit; ``"T"`` leaves it and the evening out)
     region : a weave region's name (``"A"``, ...) or ``"all"``: each draft replaced by its regions' repeats
         alone, each an entry of its own (:func:`weave_sim.catalogue.engine.region_fabrics`); None (default):
         the drafts as they stand. Not in any address: a region's own WIF is its entry's draft
@@ -68,6 +71,7 @@ class Settings:
     spp: int = 16
     frames: int = 12
     fps: float = 12.0
+    side: str = "both"
     region: str | None = None
 
     def resolved(self) -> Settings:
@@ -98,7 +102,7 @@ class Settings:
         Klems file, no tile mesh, a 100 dpi drawdown, figures titled by the draft's name) and one fit
         process (a stage runs in one Dask worker)."""
         return PipelineSettings(rel_error=self.rel_error, seed=self.seed, preset=self.preset, model=self.model,
-                                variant=self.variant, workers=1, drawdown_dpi=100, tile_mesh=False,
+                                side=self.side, variant=self.variant, workers=1, drawdown_dpi=100, tile_mesh=False,
                                 sweep_title="{fabric}", fit_title="{fabric}: {model}, log10 RMS {log10_rms:.3f}",
                                 portable=True, mitsuba=True)
 
@@ -111,7 +115,7 @@ class Settings:
 
     def relevant(self, stage: str) -> dict:
         """The settings that shape ``stage``'s output (what its content address hashes)."""
-        keys = {"draft": (), "tile": (), "sweep": ("rel_error", "seed", "preset", "variant"), "fit": ("model",),
+        keys = {"draft": (), "tile": (), "sweep": ("rel_error", "seed", "preset", "variant", "side"), "fit": ("model",),
                 "klems": ("variant",),
                 "render": ("render_variant", "resolution", "spp", "frames", "fps", "seed")}[stage]
         values = dataclasses.asdict(self)
@@ -143,9 +147,53 @@ def _sweep(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict
 
 def _fit(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:
     pipeline = settings.pipeline()
-    summary = fit_stage(fabric, folder, pipeline, sweep=inputs["sweep"]).summary
+    fits = {side: fit_stage(fabric, folder, pipeline, sweep=inputs["sweep"], side=side)
+            for side in pipeline.fit_sides}
+    summary = dict(fits["T"].summary)
+    if "R" in fits:
+        summary["reflection"] = fits["R"].summary
     export_stage(fabric, folder, pipeline, fit=folder)  # params.md beside its PARAMS.json
+    hemispherical_chart({side: result.value for side, result in fits.items()}, folder / "hemispherical.png",
+                        title=Path(fabric).stem)
     return summary
+
+
+#: Incidence angles of :func:`hemispherical_chart`, degrees from the normal.
+CHART_ANGLES = tuple(range(0, 86, 5))
+
+
+def hemispherical_chart(fits: dict, path: Path, *, title: str = "") -> None:
+    """A small PNG: each fit's directional-hemispherical T or R (scattered part, the fit's
+    ``hemispherical``) against the incidence angle, light along the weft (azimuth 0) and the warp (90)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from weave.atomic import atomic_path
+    from weave.frame import direction
+
+    theta = np.asarray(CHART_ANGLES, dtype=float)
+    fig, ax = plt.subplots(figsize=(4.0, 2.8), dpi=100)
+    for side, fitted in fits.items():
+        colour = {"T": "tab:blue", "R": "tab:red"}.get(side, "k")
+        for azimuth, style in ((0.0, "-"), (90.0, "--")):
+            values = fitted.hemispherical(direction(90.0 - theta, np.full_like(theta, azimuth)))
+            ax.plot(theta, np.clip(values, 0.0, 1.0), style, color=colour,
+                    label=f"{side}, light along the {'weft' if azimuth == 0 else 'warp'}")
+    ax.set_xlabel("incidence from the normal (°)")
+    ax.set_ylabel("hemispherical T, R (scattered)")
+    ax.set_xlim(0, 85)
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
 
 
 def _klems(fabric: Path, folder: Path, inputs: dict, settings: Settings) -> dict:

@@ -203,7 +203,8 @@ def fit_stage(fabric, folder, settings: PipelineSettings, *, sweep, side: str = 
         result.write(params, source_file="sweep.csv")
         if folder.resolve() != csv.parent.resolve():
             for role, name in (("csv", "sweep.csv"), ("json", "sweep.json")):
-                link_or_copy(csv.parent / name, folder / name)
+                if not (folder / name).exists():  # the other side's fit linked it already
+                    link_or_copy(csv.parent / name, folder / name)
                 files[role] = folder / name
     else:
         result.write(params)

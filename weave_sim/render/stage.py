@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from weave_sim.pipeline.stages import StageResult, params_name
@@ -11,7 +12,9 @@ from weave_sim.render.render_scene import DEFAULT_VARIANT, RenderOptions, render
 
 def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
     """``curtain.png`` (+ ``.exr``, denoised, and ``.noisy.exr`` unless ``options.denoise`` is False; with ``options.frames > 1`` also ``.mp4`` and ``.webp``): the curtain
-    room lit through the transmission fit in the folder ``fit`` (:func:`weave_sim.render.render_scene.render_fabric`).
+    room lit through the transmission fit in the folder ``fit`` (:func:`weave_sim.render.render_scene.render_fabric`);
+    where the folder has a reflection fit too, ``evening.png`` (+ ``.exr``): the evening still, the room side
+    lit by the lamps and seen in the reflection fit (``options.lighting`` and ``frames`` aside).
 
     The ballistic part comes from the draft's tile (:func:`weave_sim.twin.klems_fabric.ballistic_table`);
     a colour sweep's fit shows the draft's drawdown as the curtain's texture. Called like the stages
@@ -26,8 +29,16 @@ def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
     params = Path(fit) / params_name("T")
     ballistic = ballistic_table(params, variant=options.variant or DEFAULT_VARIANT, wif=fabric)
     colour = is_colour_fit(params)  # a colour sweep's fit: the drawdown as texture
-    result = render_fabric(folder / "curtain.png", params, None, ballistic, options,
-                           fabric=fabric if colour else None)
-    # keyed by what follows "curtain.": png, exr, noisy.exr, mp4, webp
+    day = dataclasses.replace(options, lighting="day")
+    result = render_fabric(folder / "curtain.png", params, None, ballistic, day, fabric=fabric if colour else None)
+    # keyed by what follows "curtain.": png, exr, noisy.exr, mp4, webp; the evening's as "evening.png", ...
     files = {Path(f).name.split(".", 1)[1]: Path(f) for f in result.files}
-    return StageResult(files, {"files": sorted(Path(f).name for f in result.files)}, result)
+    written = list(result.files)
+    reflection = Path(fit) / params_name("R")
+    if reflection.is_file():
+        evening = dataclasses.replace(options, lighting="evening", frames=1)
+        done = render_fabric(folder / "evening.png", params, reflection, ballistic, evening,
+                             fabric=fabric if colour else None)
+        files.update({Path(f).name: Path(f) for f in done.files})
+        written += done.files
+    return StageResult(files, {"files": sorted(Path(f).name for f in written)}, result)
