@@ -8,7 +8,8 @@ settings (sweep error 0.25, the two-lobe model instead of the auto choice, 64 ×
 2 frames) keep it to a few minutes:
 what is tested is the engine and the pages, not the numbers (tested elsewhere). These are the
 validate tier (make validate); the fast tier runs the command on a malformed draft (planned,
-reported and paged without a cluster) and checks its options and slugs.
+reported and paged without a cluster), the draft, tile and render stages in-process, and checks
+the options and slugs.
 """
 
 from __future__ import annotations
@@ -208,7 +209,41 @@ def test_site_opens_in_chromium_sorts_and_filters(site_a):
         assert page.problems == []
 
 
+def test_the_draft_tile_and_render_stages_run_as_a_worker_runs_them(mi, tmp_path):
+    """:func:`weave_sim.catalogue.stages.run_stage` in this process, as a worker calls it: the draft's
+    info and drawdown, the tile's picture, and the curtain of a fit folder (a known two-lobe fit,
+    tests/render_models.py) at 16 × 12, 1 spp, one frame: every file the summary names, written and
+    lit (the sweep, fit and Klems stages are the pipeline's, tests/test_pipeline.py)."""
+    import shutil
+
+    import numpy as np
+    from PIL import Image
+
+    from render_models import write_params
+    from sim.variant import set_variant
+    from weave_sim.catalogue.stages import run_stage
+
+    settings = Settings(resolution=(16, 12), spp=1, frames=1).resolved()
+    draft = run_stage("draft", SAMPLES[0], tmp_path / "draft", {}, settings)
+    assert draft["weave"] == "plain" and {p.name for p in (tmp_path / "draft").iterdir()} == {"info.json",
+                                                                                            "drawdown.png"}
+    tile = run_stage("tile", SAMPLES[0], tmp_path / "tile", {}, settings)
+    assert tile["triangles"] > 0 and (tmp_path / "tile" / "tile.png").stat().st_size > 0
+    fit = tmp_path / "fit"
+    fit.mkdir()
+    shutil.move(write_params(fit, "two-lobe"), fit / "params.json")
+    previous = mi.variant()
+    try:
+        render = run_stage("render", SAMPLES[0], tmp_path / "render", {"fit": fit}, settings)
+    finally:
+        set_variant(previous)  # the render ran in the RGB variant
+    assert render["files"] == sorted(p.name for p in (tmp_path / "render").iterdir())
+    curtain = np.asarray(Image.open(tmp_path / "render" / "curtain.png"))
+    assert curtain.shape == (12, 16, 3) and curtain.max() > 0
+
+
 def test_slugs_are_unique_file_names():
+
     assert slugs(["a/Plain Weave.wif", "b/plain weave.wif", "c/twill.wif"]) == ["plain-weave", "plain-weave-2",
                                                                                  "twill"]
 
