@@ -28,11 +28,9 @@ TRUTH = {"cover_warp": 0.45, "cover_weft": 0.45, "sigma_t": 10.0, "albedo": 0.8,
 NOISE_LOG10 = 0.03
 MEASURED = SHARED_DATA / MECHO
 #: The largest standard error a recovery test accepts, so that its 3σ window is bounded (σ_t as a
-#: fraction of the truth): what the ``recovered`` budget gives (σ_t 26 %, albedo 0.044, g 0.055) with
-#: 15 % room. Wide, because the reported errors are: about √(points / 3) ≈ 47 times what the training
-#: residuals and the Jacobian alone imply (the residuals are scaled back to per-point size for the
-#: variance, the Jacobian is not).
-SMALL_STDERR = {"sigma_t": 0.3, "albedo": 0.05, "g": 0.06}
+#: fraction of the truth): what the ``recovered`` budget gives (σ_t 3.3 %, albedo 0.0057, g 0.012: the
+#: Jacobian's sandwich covariance combined with the seed-to-seed spread) with 15 % room.
+SMALL_STDERR = {"sigma_t": 0.038, "albedo": 0.0065, "g": 0.014}
 #: Klems full basis: patches in the rings at 0-30° (trained) and at 40° (held out); outgoing patches.
 TRAIN_LIGHTS, HELD_OUT_LIGHTS, PATCHES = 1 + 8 + 16 + 20, 24, 145
 
@@ -71,8 +69,8 @@ def recovered(mi):
 @pytest.mark.validate
 def test01_known_parameters_are_recovered_within_3_standard_errors(recovered):
     """σ_t, albedo and g of yarns of known size, each within 3 of its standard errors, which must be
-    small (:data:`SMALL_STDERR`). Fails for an albedo 0.14 off (17 %), a g 0.19 off (37 %), a σ_t
-    90 % off. (With the cover free as well, T up to 30° leaves a long shallow valley, cover against
+    small (:data:`SMALL_STDERR`). Fails for an albedo 0.02 off (2.5 %), a g 0.042 off (8 %), a σ_t
+    11 % off. (With the cover free as well, T up to 30° leaves a long shallow valley, cover against
     σ_t and albedo, whose far end fits as well as the truth within 1 %: bench/bench_calibrate.py
     reports the covers with that caveat.)"""
     for name in ("sigma_t", "albedo", "g"):
