@@ -37,8 +37,9 @@ def test_streak_cone_profile_integrates_to_one(t0, w):
     assert hemispherical_streak("x", s, w, 0.0, power=1e-12)[0] == pytest.approx(0.5, rel=1e-6)
 
 
-@pytest.mark.parametrize("axis", ["x", "y"])
-@pytest.mark.parametrize("r", [-0.5, 0.0, 0.8])
+@pytest.mark.parametrize("r, axis", [(-0.5, "x"), (0.8, "y"), *(pytest.param(r, axis, marks=pytest.mark.validate)
+                                                             for r, axis in ((-0.5, "y"), (0.0, "x"), (0.0, "y"),
+                                                                             (0.8, "x")))])
 def test_streak_integrates_to_one_over_the_sphere_and_matches_its_hemispherical_rule(axis, r):
     """Brute-force quadrature of S over the sphere (total 1) and over the back hemisphere
     with the |cos θ|^power weight (against :func:`hemispherical_streak`)."""

@@ -126,7 +126,7 @@ def test01_crossed_cylinders_unobstructed_fraction(mi, cylinders, theta_deg, pla
     assert abs(measured - expected) < 0.02, (measured, expected)
 
 
-@pytest.mark.parametrize("pattern", ["plain", "twill"])
+@pytest.mark.parametrize("pattern", ["plain", pytest.param("twill", marks=pytest.mark.validate)])
 def test02_warp_and_weft_meshes_share_no_space(mi, pattern):
     """Along vertical and oblique rays no point is inside both a warp and a weft mesh."""
     if pattern == "plain":

@@ -42,6 +42,7 @@ def test_simulated_sweep_fits_two_lobe_within_log10_rms_0_1(sample, simulated, t
     assert doc["fit"]["success"]
 
 
+@pytest.mark.validate
 def test_auto_passes_over_a_better_fitting_model_whose_parameters_the_data_leave_open(simulated, tmp_path):
     """On the simulated plain sweep the 13-parameter streak model has the lowest held-out error, but
     its fit leaves several parameter combinations undetermined: auto must report it and not choose it."""

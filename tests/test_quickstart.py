@@ -1,11 +1,13 @@
-"""``docs/examples/quickstart.py`` runs (WIF -> sweep -> fit -> Markdown table, in-process), and the
-README's "Python API" section shows exactly its code."""
+"""``docs/examples/quickstart.py`` runs (WIF -> sweep -> fit -> Markdown table, in-process: the validate
+tier), and the README's "Python API" section shows exactly its code (the fast tier)."""
 
 from __future__ import annotations
 
 import importlib.util
 import re
 import textwrap
+
+import pytest
 
 from helpers import REPO
 
@@ -27,6 +29,7 @@ def test_readme_shows_the_quickstart_code():
     assert _example_code() in blocks
 
 
+@pytest.mark.validate
 def test_quickstart_runs_end_to_end(mi, tmp_path, capsys):
     spec = importlib.util.spec_from_file_location("quickstart", QUICKSTART)
     module = importlib.util.module_from_spec(spec)

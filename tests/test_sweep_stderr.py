@@ -62,7 +62,8 @@ def test_seed_to_seed_z_scores_follow_the_unit_normal(mi, layout, sample):
     assert 0.8 < a.meta["stderr"]["batch_spread_ratio"] < 1.25
 
 
-@pytest.mark.parametrize("sample", ["plain", pytest.param("satin_5", marks=pytest.mark.validate)])
+@pytest.mark.validate
+@pytest.mark.parametrize("sample", ["plain", "satin_5"])
 def test_shared_light_z_scores_follow_the_unit_normal_over_seed_pairs(mi, layout, sample):
     """With shared lights every point of a sweep comes from the same walks, so one seed pair's z
     share a common shift (their mean scatters by about ±0.4 from pair to pair, and with it the
