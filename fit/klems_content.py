@@ -84,10 +84,11 @@ def uniform_blocks(bsdf: KlemsBSDF | str) -> list[UniformBlock]:
     return found
 
 
-def model_note(bsdf: KlemsBSDF | str) -> str | None:
-    """One line naming the blocks that are a model (direct term plus uniform diffuse), or None when there are none."""
+def model_note(bsdf: KlemsBSDF | str, blocks: list[UniformBlock] | None = None) -> str | None:
+    """One line naming the blocks that are a model (direct term plus uniform diffuse), or None when there are none;
+    ``blocks``: :func:`uniform_blocks` of the file where the caller has them already."""
     bsdf = bsdf if isinstance(bsdf, KlemsBSDF) else read_klems(bsdf)
-    blocks = uniform_blocks(bsdf)
+    blocks = uniform_blocks(bsdf) if blocks is None else blocks
     if not blocks:
         return None
     every = len(blocks) == len(bsdf.blocks)
@@ -102,7 +103,7 @@ def warn_if_model(bsdf: KlemsBSDF, side: str | None = None) -> None:
     only when a block of that side is one (the one a fit is about to read)."""
     blocks = uniform_blocks(bsdf)
     if blocks and (side is None or any(b.key[0] == side for b in blocks)):
-        warnings.warn(model_note(bsdf), ModelFileWarning, stacklevel=3)
+        warnings.warn(model_note(bsdf, blocks), ModelFileWarning, stacklevel=3)
 
 
 def describe(bsdf: KlemsBSDF | str) -> dict:
@@ -114,7 +115,8 @@ def describe(bsdf: KlemsBSDF | str) -> dict:
     model, ``direct_normal`` (its diagonal's direct fraction there)), and ``note`` (:func:`model_note` or None).
     """
     bsdf = bsdf if isinstance(bsdf, KlemsBSDF) else read_klems(bsdf)
-    uniform = {b.key: b for b in uniform_blocks(bsdf)}
+    found = uniform_blocks(bsdf)
+    uniform = {b.key: b for b in found}
     normal = int(np.argmin(bsdf.basis.polar_deg))
     blocks = []
     for key, matrix in bsdf.blocks.items():
@@ -127,7 +129,7 @@ def describe(bsdf: KlemsBSDF | str) -> dict:
             entry["direct_normal"] = float(uniform[key].direct[normal])
         blocks.append(entry)
     return dict(source=bsdf.source, name=bsdf.name, manufacturer=bsdf.manufacturer, basis=bsdf.basis.name,
-                patches=bsdf.basis.size, blocks=blocks, note=model_note(bsdf) if uniform else None)
+                patches=bsdf.basis.size, blocks=blocks, note=model_note(bsdf, found) if uniform else None)
 
 
 def format_description(doc: dict) -> str:
