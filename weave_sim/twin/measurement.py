@@ -204,7 +204,8 @@ def _klems(path: Path, incidence_max_deg: float) -> Measurement:
     model_sides = tuple(side for side in ("T", "R") if side in uniform and (side == "T" or reflection is not None))
     return Measurement(source=str(path), kind="klems", lights=lights, incidence_deg=basis.polar_deg[patches],
                        transmission=side_data(t, "T"), reflection=reflection, projected_solid_angle=lam,
-                       basis=basis, model_sides=model_sides, model_note=model_note(bsdf, found) if model_sides else None)
+                       basis=basis, model_sides=model_sides,
+                       model_note=model_note(bsdf, found) if model_sides else None)
 
 
 def _unique_rows(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
