@@ -39,12 +39,18 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from weave_sim.twin.calibrate import DEFAULT_FREE  # noqa: E402
+
 DATA = REPO.parent / "shared" / "data" / "bsdf"
 PAIRS = {"mecho": ("mecho_6216_measured_klems_aniso_high.xml", "plain.wif"),
          "satine": ("cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml", "plain.wif")}
 #: Every parameter of the bare yarns, the fill and the flattening, and the fibre fuzz (isotropic: its g,
-#: free on Mecho 6216, was not determined); the section exponent stays the ellipse's (README).
-FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth", "fuzz_height")
+#: free on Mecho 6216, was not determined); the section exponent stays the ellipse's (README). One place: the
+#: command's default (weave-sim calibrate without --free), so the figures here are what a user gets.
+FREE = DEFAULT_FREE
 #: One sample of each weave class.
 CLASSES = {"plain": "plain.wif", "basket": "basket_2x2.wif", "twill": "twill_2x2.wif", "satin": "satin_5.wif"}
 #: The weave-class comparison's budget, the same for every class: evaluations, not seconds (so that

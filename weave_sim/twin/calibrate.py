@@ -135,12 +135,15 @@ PARAMETERS = {p.name: p for p in (
     _parameter("coating_gloss", "linear", "asymmetry of the coating's reflection lobe about the mirror direction "
                "(towards 1 a mirror)"),
 )}
-#: Free unless told otherwise (``fill``, ``flattening`` and ``section_exponent`` join with ``--free``: for
-#: cloths denser than the default 85 % fill, for flat yarns, whose openness holds at oblique incidence, and
-#: for square-shouldered (coated) yarns, whose openness falls from the first degrees of tilt; the
-#: ``fuzz_*`` for hairy cloths, whose scattered light holds out to grazing exits, and ``coating_index``
-#: for coated screen yarns, whose gaps pass light off their walls at oblique incidence).
-DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
+#: Free unless told otherwise, the free set the benchmark reports (``bench/bench_calibrate.py`` takes it from
+#: here): the bare yarns (covers, σ_t, albedo, g), the fill (cloths denser than the default 85 % fill) and the
+#: flattening (flat yarns, whose openness holds at oblique incidence), and the fibre fuzz's depth and height
+#: (hairy cloths, whose scattered light holds out to grazing exits; isotropic: its g, free on Mecho 6216, was
+#: not determined). ``section_exponent`` (square-shouldered, coated yarns, whose openness falls from the first
+#: degrees of tilt), ``fuzz_g`` and ``coating_index`` (coated screen yarns, whose gaps pass light off their
+#: walls at oblique incidence) join with ``--free``.
+DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth",
+                "fuzz_height")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
 #: (calibrated value -> lower-cased key after the system's name).
 PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items() if group == "yarn"}
