@@ -27,3 +27,71 @@ def test01_the_commands_default_free_set_is_the_benchmarks(capsys):
     assert main(["calibrate", "--help"]) == 0
     help_text = "".join(capsys.readouterr().out.split())  # argparse wraps the list anywhere
     assert f"(default{','.join(DEFAULT_FREE)})" in help_text
+
+
+def test02_the_log10_rms_standard_error_matches_the_spread_of_noisy_simulations():
+    """The propagated standard error of a log10 RMS (log10_rms_stderr) against the spread of the RMS over 400
+    independent noisy simulations of the same points (fixed seed). The spread's own relative error is
+    1/sqrt(2 x 399) = 3.5 %: they agree within 4 of it (14 %); dropping the 1/ln 10 of the propagation is 2.3x off,
+    propagating e_i without the weight r_i / (n rho) is several times off."""
+    from weave_sim.twin.calibrate import log10_rms_stderr
+
+    rng = np.random.default_rng(11)
+    n = 300
+    measured = 10.0 ** rng.uniform(-2, 1, n)
+    truth = measured * 10.0 ** rng.normal(0.0, 0.15, n)
+    err = truth * rng.uniform(0.02, 0.08, n)
+    draws = [float(np.sqrt(np.mean(np.log10((truth + err * rng.standard_normal(n)) / measured) ** 2)))
+             for _ in range(400)]
+    predicted = log10_rms_stderr(truth, err, measured)
+    assert predicted == pytest.approx(np.std(draws, ddof=1), rel=4 * 0.035)
+    assert log10_rms_stderr(measured, err, measured) == 0.0 and log10_rms_stderr([], [], []) == 0.0
+
+
+@pytest.fixture(scope="module")
+def mecho():
+    from helpers import MECHO, SHARED_DATA
+    from weave_sim.twin.measurement import load_measurement
+
+    path = SHARED_DATA / MECHO
+    if not path.is_file():
+        pytest.skip(f"no {path}")
+    return load_measurement(path, incidence_max_deg=50.0)
+
+
+def test03_the_twins_noise_decides_a_tie(mecho):
+    """A constructed twin off the measurement by exactly +-delta (alternating) on every point scores delta on the
+    held-out incidences and the reflection; a baseline 0.003 worse is beaten when each point's standard error is
+    1 % (SE 0.01 / (ln 10 sqrt n) ~ 5e-5) and ties with it at 50 % (SE 0.0019 and 0.0026 over the 13485 and 6960
+    points: 2 SE > 0.003); one 0.003 better wins where the noise is small ("worse") and ties where it is large.
+    The propagated SE is the closed form e / (ln 10 sqrt n) of this case to 1e-9."""
+    import math
+
+    from helpers import SAMPLES
+    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, Prediction, comparison,
+                                          score_sets, twin_stderrs)
+
+    settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=50.0)
+    ctx = CalibrationContext.prepare(mecho, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
+    delta = 0.1
+    twin, pred = {}, {}
+    for relative in (0.01, 0.5):
+        for side in ("T", "R"):
+            value = mecho.side(side).data.value
+            signs = np.where(np.arange(value.size) % 2 == 0, 1.0, -1.0)
+            twin[side] = value * 10.0 ** (delta * signs)
+            pred[side] = Prediction(value=twin[side], stderr=relative * twin[side])
+        metrics = score_sets(twin, ctx)
+        stderr = twin_stderrs(mecho, pred, settings)
+        for name in ("held_out", "reflection"):
+            assert metrics[name]["log10_rms"] == pytest.approx(delta, abs=1e-12)
+            n = metrics[name]["points"]
+            assert stderr[name] == pytest.approx(relative / (math.log(10.0) * math.sqrt(n)), rel=1e-9)
+        baselines = {"worse": {"metrics": {k: {"log10_rms": delta + 0.003} for k in ("held_out", "reflection")}},
+                     "better": {"metrics": {k: {"log10_rms": delta - 0.003} for k in ("held_out", "reflection")}}}
+        found = comparison(metrics, baselines, stderr)
+        expected = {"worse": "better", "better": "worse"} if relative == 0.01 else {"worse": "tie", "better": "tie"}
+        for name in ("held_out", "reflection"):
+            assert {b: row["verdict"] for b, row in found[name].items()} == expected
+            assert found[name]["worse"]["twin_better"] is (relative == 0.01)
+            assert found[name]["worse"]["twin_stderr"] == stderr[name]

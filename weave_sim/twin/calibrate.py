@@ -564,8 +564,10 @@ class CalibrationResult:
     points: list = field(default_factory=list)
 
     def comparison(self) -> dict:
-        """Whether the twin beats each baseline on each held-out set (:func:`comparison`)."""
-        return comparison(self.metrics, self.baselines)
+        """Whether the twin beats each baseline on each held-out set, beyond its own Monte Carlo noise
+        (:func:`comparison`, the standard errors of :func:`twin_stderrs` from the final simulation)."""
+        stderr = twin_stderrs(self.measurement, self.final.get("prediction") or {}, self.settings)
+        return comparison(self.metrics, self.baselines, stderr)
 
     def verdict(self) -> str:
         """``"match"``, or ``"misfit: ..."`` with what is off (training log₁₀ RMS above
@@ -1090,19 +1092,82 @@ def baseline_scores(ctx: CalibrationContext, baselines: list) -> dict:
                      "parts": score_parts(b.values, ctx)} for b in baselines}
 
 
-def comparison(metrics: dict, baselines: dict) -> dict:
-    """Per held-out set (:data:`HELD_OUT_SETS`) and baseline: the twin's and the baseline's log10 RMS and whether
-    the twin's is lower (None where either has no figure)."""
+#: A comparison is a tie when the twin's and the baseline's log10 RMS differ by less than this many of the twin's
+#: standard errors (its own Monte Carlo noise: :func:`log10_rms_stderr`).
+TIE_STDERRS = 2.0
+
+
+def log10_rms_stderr(simulated, stderr, measured) -> float:
+    """The standard error of the log₁₀ RMS of ``simulated`` against ``measured`` (same points, (n,), sr⁻¹) that the
+    simulation's own noise (each point's Monte Carlo standard error ``stderr``) gives, by first-order propagation:
+    r_i = log₁₀ s_i − log₁₀ m_i carries e_i / (s_i ln 10), the RMS ρ = √(Σ r_i² / n) moves by r_i / (n ρ) per unit
+    of r_i, so SE(ρ) = √(Σ (r_i e_i / (s_i ln 10))²) / (n ρ). A point simulated below its own standard error counts
+    s_i = e_i (its log error then 1 / ln 10, about 0.43 decades, not unbounded). Points are independent (the final
+    simulation's walks are shared between cameras, whose correlation this leaves out). 0 for no point or ρ = 0."""
+    s, e, m = (np.asarray(a, dtype=float) for a in (simulated, stderr, measured))
+    if s.size == 0:
+        return 0.0
+    e = np.nan_to_num(e)
+    r = log10_residual(np.maximum(s, 1e-300), m)
+    rho = float(np.sqrt(np.mean(r ** 2)))
+    if rho == 0.0:
+        return 0.0
+    log_err = e / (np.maximum(np.maximum(s, e), 1e-300) * math.log(10.0))
+    return float(np.sqrt(np.sum((r * log_err) ** 2)) / (s.size * rho))
+
+
+def set_stderr(prediction: Prediction, side: SideData, points: np.ndarray,
+               options: ObjectiveOptions = ObjectiveOptions()) -> float | None:
+    """:func:`log10_rms_stderr` over the points :func:`side_metrics` scores on ``points`` (the same usable,
+    uncensored points); None where it scores none."""
+    from fit.objective import censored_points
+
+    if not points.any():
+        return None
+    data = side.data.subset(points)
+    use = usable_points(data, options) & ~censored_points(data)
+    if not use.any():
+        return None
+    return log10_rms_stderr(prediction.value[points][use], prediction.stderr[points][use], data.value[use])
+
+
+def twin_stderrs(measurement: Measurement, prediction: dict, settings: CalibrationSettings,
+                 options: ObjectiveOptions = ObjectiveOptions()) -> dict:
+    """The twin's standard error (:func:`set_stderr`) on each of :data:`SCORED_SETS`, from the final simulation's
+    ``prediction`` (side -> :class:`Prediction`): set -> SE (None: no points)."""
+    train = measurement.incidence_deg <= settings.train_max_deg + 1e-9
+    lights = {"train": np.flatnonzero(train), "held": np.flatnonzero(~train), "all": np.arange(len(measurement.lights))}
+    out = {}
+    for name, (side_name, which) in SCORED_SETS.items():
+        side = measurement.side(side_name)
+        if side is None or side_name not in prediction:
+            continue
+        out[name] = set_stderr(prediction[side_name], side, side.points_of(lights[which]), options)
+    return out
+
+
+def comparison(metrics: dict, baselines: dict, stderr: dict | None = None) -> dict:
+    """Per held-out set (:data:`HELD_OUT_SETS`) and baseline: ``twin`` and ``baseline`` (their log10 RMS),
+    ``twin_stderr`` (the twin's own Monte Carlo noise on it, ``stderr[set]``: :func:`twin_stderrs`; None where not
+    given, then taken as 0), ``verdict`` (``"better"`` where the twin's is lower by at least :data:`TIE_STDERRS`
+    standard errors, ``"worse"`` where higher by that, else ``"tie"``) and ``twin_better`` (the verdict is
+    ``"better"``); ``verdict`` and ``twin_better`` None where either has no figure. The baselines are
+    deterministic (fixed starts, no Monte Carlo), so the twin's noise is all the difference carries."""
     out = {}
     for name in HELD_OUT_SETS:
         twin = (metrics.get(name) or {}).get("log10_rms")
         if twin is None:
             continue
+        se = (stderr or {}).get(name)
         rows = {}
         for baseline, entry in baselines.items():
             theirs = (entry["metrics"].get(name) or {}).get("log10_rms")
-            rows[baseline] = {"twin": twin, "baseline": theirs,
-                              "twin_better": None if theirs is None else bool(twin < theirs)}
+            verdict = None
+            if theirs is not None:
+                margin = TIE_STDERRS * (se or 0.0)
+                verdict = "better" if twin < theirs - margin else "worse" if twin > theirs + margin else "tie"
+            rows[baseline] = {"twin": twin, "twin_stderr": se, "baseline": theirs, "verdict": verdict,
+                              "twin_better": None if verdict is None else verdict == "better"}
         out[name] = rows
     return out
 
