@@ -95,3 +95,62 @@ def test03_the_twins_noise_decides_a_tie(mecho):
             assert {b: row["verdict"] for b, row in found[name].items()} == expected
             assert found[name]["worse"]["twin_better"] is (relative == 0.01)
             assert found[name]["worse"]["twin_stderr"] == stderr[name]
+
+
+def _albedos(draft):
+    from weave.private_settings import settings
+
+    config = settings(draft)
+    return config.warp.albedo, config.weft.albedo
+
+
+def test04_the_wefts_own_albedo_is_written_and_read_back(tmp_path):
+    """albedo_weft: calibrated_draft writes the warp's and the weft's albedo keys, draft_values reads them back
+    (through a WIF file too); without albedo_weft the weft shares albedo (as both systems did), and the search's
+    coordinates, with albedo_weft not free, move both systems with albedo (also for a draft whose weft had an albedo
+    of its own), with it free the weft's alone."""
+    from helpers import SAMPLES
+    from weave.wif import read_wif
+    from weave.wif_writer import save_wif
+    from weave_sim.twin.calibrate import PARAMETERS, Coordinates, calibrated_draft, draft_values
+
+    plain = read_wif(SAMPLES / "plain.wif")
+    two = calibrated_draft(plain, {"albedo": 0.7, "albedo_weft": 0.4})
+    assert _albedos(two) == pytest.approx((0.7, 0.4))
+    save_wif(two, tmp_path / "two.wif")
+    back = draft_values(read_wif(tmp_path / "two.wif"))
+    assert (back["albedo"], back["albedo_weft"]) == pytest.approx((0.7, 0.4))
+    assert _albedos(calibrated_draft(two, {"albedo": 0.6})) == pytest.approx((0.6, 0.6))  # shares
+    assert _albedos(calibrated_draft(two, {"g": 0.3})) == pytest.approx((0.7, 0.4))  # left out: the draft's
+    assert _albedos(calibrated_draft(two, {"albedo_weft": 0.2})) == pytest.approx((0.7, 0.2))
+
+    shared = Coordinates([PARAMETERS["albedo"]], draft_values(two), two)
+    values = shared.values([0.5])
+    assert values["albedo_weft"] is None
+    assert _albedos(calibrated_draft(two, values)) == pytest.approx((values["albedo"],) * 2)
+    nudged = {**values, "albedo": values["albedo"] + 0.05}  # as the Jacobian perturbs a parameter
+    assert _albedos(calibrated_draft(two, nudged)) == pytest.approx((nudged["albedo"],) * 2)
+    own = Coordinates([PARAMETERS["albedo_weft"]], draft_values(two), two)
+    values = own.values([0.5])
+    assert _albedos(calibrated_draft(two, values)) == pytest.approx((0.7, PARAMETERS["albedo_weft"].from_unit(0.5)))
+
+
+def test05_a_calibration_with_the_wefts_albedo_free_moves_the_weft_alone(mecho):
+    """A tiny calibration (a few evaluations, 512 walks) with albedo_weft the only free parameter: the written
+    draft's warp keeps the start's albedo to the digit, the weft's moves from it, and the report has albedo_weft's
+    value; its own figures are not judged here (too small a budget)."""
+    from helpers import SAMPLES
+    from weave.wif import read_wif
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate, calibrated_draft
+
+    start = calibrated_draft(read_wif(SAMPLES / "plain.wif"), {"albedo": 0.8})
+    tiny = CalibrationSettings(train_max_deg=5.0, incidence_max_deg=10.0, geometry_evaluations=0,
+                               walks=(512, 512, 512), final_walks=512, design_points=2, starts=1, search_evaluations=4,
+                               refine_evaluations=3, seeds=0, max_seconds=None, baselines=())
+    from weave_sim.twin.measurement import load_measurement
+
+    result = calibrate(load_measurement(mecho.source, incidence_max_deg=10.0), start, free=("albedo_weft",),
+                       settings=tiny)
+    warp, weft = _albedos(result.draft)
+    assert warp == pytest.approx(0.8, abs=1e-9) and abs(weft - 0.8) > 1e-3
+    assert result.report()["parameters"]["albedo_weft"]["value_written"] == pytest.approx(weft, abs=1e-5)

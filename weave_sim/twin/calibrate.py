@@ -73,7 +73,8 @@ from weave.yarn_schema import quantity
 
 #: Calibrated parameter -> the schema quantity it sets (:data:`weave.yarn_schema.QUANTITIES`: its unit and
 #: range), the yarns' shared by warp and weft.
-SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "g": ("yarn", "g"),
+SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "albedo_weft": ("yarn", "albedo"),
+          "g": ("yarn", "g"),
           "fill": ("yarn", "fill"), "flattening": ("yarn", "flattening"),
           "section_exponent": ("yarn", "section_exponent"), "fuzz_g": ("fuzz", "g"),
           "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss")}
@@ -82,6 +83,7 @@ NARROWED = {
     "sigma_t": (0.05, 400.0, "a log box needs a lower bound above 0; the upper is the opaque yarn of the geometry "
                 "stage (σ_t moves as the optical depth, OPTICAL_DEPTH_BOX, and is clipped into this box)"),
     "albedo": (0.02, 0.995, "fibres that absorb all or nothing are left out"),
+    "albedo_weft": (0.02, 0.995, "as albedo"),
     "g": (-0.5, 0.95, "fibre media scatter forwards: strong back-scattering and near-delta lobes are left out"),
     "fuzz_g": (-0.5, 0.95, "as g"),
     "fill": (0.6, 0.985, "a loose cloth's gaps are the covers' to open, not the fill's; above it the gaps close"),
@@ -112,7 +114,12 @@ PARAMETERS = {p.name: p for p in (
     Parameter("cover_warp", 0.3, 1.6, "linear", description="warp thickness / warp spacing"),
     Parameter("cover_weft", 0.3, 1.6, "linear", description="weft thickness / weft spacing"),
     _parameter("sigma_t", "log", "yarn extinction coefficient (both systems)"),
-    _parameter("albedo", "linear", "single-scattering albedo (both systems)"),
+    _parameter("albedo", "linear", "single-scattering albedo (both systems; the warp's alone where albedo_weft is "
+               "free)"),
+    # one structure, two faces: a weave whose faces show different systems (a 3/1 twill: warp in front, weft
+    # behind) differs face to face where the systems' optics do
+    _parameter("albedo_weft", "linear", "single-scattering albedo of the weft alone (free: its own; else the weft "
+               "shares albedo, and the report gives no value of its own)"),
     _parameter("g", "linear", "Henyey-Greenstein asymmetry (both systems)"),
     _parameter("fill", "linear", "fraction of the room between yarn centres a flattened yarn may fill (both "
                "systems): the gaps of a dense cloth"),
@@ -146,7 +153,10 @@ DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "f
                 "fuzz_height")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
 #: (calibrated value -> lower-cased key after the system's name).
-PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items() if group == "yarn"}
+#: ``albedo`` is written for both systems, then ``albedo_weft`` over the weft's where it is given
+#: (:func:`calibrated_draft`).
+PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items()
+                if group == "yarn" and name != "albedo_weft"}
 #: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
 FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
 #: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
@@ -270,14 +280,15 @@ def _mean_spacing(draft: Draft) -> tuple:
 
 
 def draft_values(draft: Draft) -> dict:
-    """The draft's own values of every calibrated parameter (means over threads and systems)."""
+    """The draft's own values of every calibrated parameter (means over threads and systems; ``albedo`` the warp's
+    and ``albedo_weft`` the weft's)."""
     config = draft_settings(draft)
     covers = {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
               "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm))}
     thickness = mean_thickness(covers, _mean_spacing(draft))
     return {**covers,
             "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
-            "albedo": float(np.mean([config.warp.albedo, config.weft.albedo])),
+            "albedo": float(config.warp.albedo), "albedo_weft": float(config.weft.albedo),
             "g": float(np.mean([config.warp.g, config.weft.g])),
             "fill": float(np.mean([config.warp.fill, config.weft.fill])),
             "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
@@ -289,12 +300,18 @@ def draft_values(draft: Draft) -> dict:
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
     """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
     flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
-    it has them (the fuzz's albedo the yarns'; a parameter ``values`` leaves out keeps the draft's value)."""
-    values = {**draft_values(draft), **values}
+    it has them (the fuzz's albedo the warp's, ``albedo``; a parameter ``values`` leaves out keeps the draft's
+    value). The weft's albedo is ``values["albedo_weft"]`` where given (not None), else ``values["albedo"]`` where
+    given (the weft shares it, as both systems did before the weft had its own), else the draft's weft's."""
+    given, values = values, {**draft_values(draft), **values}
+    weft_albedo = given.get("albedo_weft")
+    if weft_albedo is None:
+        weft_albedo = values["albedo"] if "albedo" in given else values["albedo_weft"]
     private = dict(draft.private)
     for system in ("warp", "weft"):
         for name, key in PRIVATE_KEYS.items():
             private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
+    private[f"weft {PRIVATE_KEYS['albedo']}"] = (f"{weft_albedo:.6g}", 0)
     thickness = mean_thickness(values, _mean_spacing(draft))
     # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
     _write_or_drop(private, values["fuzz_depth"] > 0,
@@ -326,9 +343,12 @@ def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
 
 
 class Coordinates:
-    """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth)."""
+    """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth; ``albedo_weft`` None
+    unless free: the weft shares ``albedo``, :func:`calibrated_draft`)."""
 
     def __init__(self, params: list, base: dict, draft: Draft):
+        if "albedo_weft" not in {p.name for p in params}:
+            base = {**base, "albedo_weft": None}
         self.params, self.base = params, base
         self.spacing = _mean_spacing(draft)
         self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", description="σ_t × mean yarn thickness")
@@ -811,7 +831,8 @@ class CalibrationContext:
         if loss < stage.best_loss:
             stage.best_loss, stage.best_x = loss, [float(u) for u in x]
         self.trace.append({"evaluation": len(self.trace) + 1, "stage": stage.name, "walks": stage.walks,
-                           "loss": loss, "x": [float(v) for v in self.coords.values(x).values()]})
+                           "loss": loss, "x": [None if v is None else float(v)
+                                               for v in self.coords.values(x).values()]})
         if self.progress:
             self.progress(stage.name, len(self.trace), loss)
         return loss
