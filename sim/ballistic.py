@@ -38,7 +38,7 @@ BALLISTIC_CUTOFF = 1.2e-7
 
 
 def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BALLISTIC_RAYS,
-                            cutoff: float | None = None) -> np.ndarray:
+                            cutoff: float | None = None, shift=None) -> np.ndarray:
     """Unscattered transmittance T_b per light direction.
 
     Parameters
@@ -53,6 +53,11 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BAL
         A ray stops once its transmittance falls below this (default
         :data:`sim.shadow.TR_CUTOFF`, optical depth 40; :data:`BALLISTIC_CUTOFF` where only
         absolute errors matter).
+    shift : (2,) float in [0, 1), optional
+        A Cranley–Patterson rotation of the lattice: every point moved by ``shift`` times the
+        tile, modulo the tile. Each uniformly random shift gives an unbiased estimate, so the
+        spread of a few of them is a standard error of the lattice (randomised quasi-Monte
+        Carlo); default: the lattice as above.
 
     Returns
     -------
@@ -79,9 +84,15 @@ def ballistic_transmittance(scene, light_dirs, rays_per_light: int = DEFAULT_BAL
     light, cell = idx // per, idx % per
     # Golden-ratio lattice over [0, Lx) × [0, Ly); the fractional part in double precision
     k = mi.Float64(cell)
-    x = mi.Float((k + 0.5) * (lx / per))
     t = (k + 0.5) * INV_GOLDEN
-    y = mi.Float((t - dr.floor(t)) * ly)
+    if shift is None:
+        x = mi.Float((k + 0.5) * (lx / per))
+        y = mi.Float((t - dr.floor(t)) * ly)
+    else:
+        sx, sy = (float(s) for s in shift)
+        u, v = (k + 0.5) / per + sx, t + sy
+        x = mi.Float((u - dr.floor(u)) * lx)
+        y = mi.Float((v - dr.floor(v)) * ly)
     d = -dr.gather(mi.Vector3f, dirs_to_vector3f(light_dirs), light)
     tr, _ = transmittance(geo, mi.Point3f(x, y, geo.z_top), d, mi.UInt32(geo.empty), mi.Bool(True),
                           cutoff=TR_CUTOFF if cutoff is None else float(cutoff))
