@@ -73,15 +73,19 @@ def parse_ballistic(text: str) -> list[tuple[float, float]]:
 
 
 def register() -> None:
-    """Register ``weave_bsstdf`` for the current Mitsuba variant (once per variant)."""
+    """Register ``weave_bsstdf`` and ``weave_bsstdf_regions`` (:mod:`weave_sim.render.regions`: a fit per weave
+    region) for the current Mitsuba variant (once per variant)."""
     import mitsuba as mi
+
+    from weave_sim.render import regions
 
     variant = mi.variant()
     if variant is None:
         raise RuntimeError("set a Mitsuba variant before registering weave_bsstdf")
     if variant not in _registered:
-        cls = _plugin_class()
-        mi.register_bsdf(PLUGIN_NAME, lambda props: cls(props))
+        for name, make_class in ((PLUGIN_NAME, _plugin_class), (regions.PLUGIN_NAME, regions.plugin_class)):
+            cls = make_class()
+            mi.register_bsdf(name, lambda props, cls=cls: cls(props))
         _registered.add(variant)
 
 

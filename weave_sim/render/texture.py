@@ -25,17 +25,18 @@ from sim.colour import srgb_to_linear
 MIN_MEAN = 1e-6
 
 
-def normalised_pattern(colours) -> np.ndarray:
-    """(rows, cols, 3) sRGB colours -> linear values divided by their per-channel mean (mean 1 each).
+def normalised_pattern(colours, within=None) -> np.ndarray:
+    """(rows, cols, 3) sRGB colours -> linear values divided by their per-channel mean (mean 1 each), or by
+    their mean over the cells where the (rows, cols) bool mask ``within`` holds (a weave region's).
 
     A channel that is black everywhere stays 1 (its fitted scale already makes it dark).
     """
     linear = srgb_to_linear(colours)
-    mean = linear.reshape(-1, 3).mean(axis=0)
+    mean = (linear if within is None else linear[np.asarray(within, dtype=bool)]).reshape(-1, 3).mean(axis=0)
     return np.where(mean > MIN_MEAN, linear / np.maximum(mean, MIN_MEAN), 1.0)
 
 
-def drawdown_textures(draft, extent_mm) -> dict | None:
+def drawdown_textures(draft, extent_mm, within=None) -> dict | None:
     """``{"texture": spec, "texture_back": spec}`` (``mi.load_dict`` dictionaries) of the draft's
     face and back at the real scale over a mesh of ``extent_mm`` (u, v); None for a draft of one
     colour (nothing to show).
@@ -45,6 +46,9 @@ def drawdown_textures(draft, extent_mm) -> dict | None:
     draft : weave.draft.Draft
     extent_mm : (2,) float
         The cloth's size along the mesh's u (the weft, x) and v (the warp, y), mm.
+    within : (picks, ends) bool array, optional
+        Normalise over these crossings only (:func:`normalised_pattern`; a weave region's,
+        :func:`weave_sim.render.regions.region_textures`).
     """
     import mitsuba as mi
 
@@ -58,7 +62,7 @@ def drawdown_textures(draft, extent_mm) -> dict | None:
     to_uv = mi.ScalarTransform4f().scale([repeats[0], repeats[1], 1.0])
 
     def spec(colours):
-        cells = np.ascontiguousarray(normalised_pattern(colours), dtype=np.float32)
+        cells = np.ascontiguousarray(normalised_pattern(colours, within), dtype=np.float32)
         return {"type": "bitmap", "data": mi.TensorXf(cells),
                 "raw": True, "filter_type": "nearest", "wrap_mode": "repeat", "to_uv": to_uv}
 
