@@ -36,7 +36,7 @@ TRAIN_LIGHTS, HELD_OUT_LIGHTS, PATCHES = 1 + 8 + 16 + 20, 24, 145
 
 
 def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
-    """The Mecho layout (T front, up to 30°) filled with the plain sample's simulation at ``truth``."""
+    """The Mecho layout (T front alone, up to 40°) filled with the plain sample's simulation at ``truth``."""
     from weave_sim.twin.calibrate import CalibrationSettings, Simulator, calibrated_draft
     from weave_sim.twin.measurement import load_measurement
     from weave.wif import read_wif
@@ -47,7 +47,8 @@ def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
     rng = np.random.default_rng(seed)
     value = np.maximum(pred.value, 1e-6) * 10.0 ** rng.normal(0.0, noise_log10, pred.value.size)
     side = dataclasses.replace(m.transmission, data=dataclasses.replace(m.transmission.data, value=value))
-    return dataclasses.replace(m, transmission=side, reflection=None, source="synthetic plain")
+    return dataclasses.replace(m, transmission=side, reflection=None, back_transmission=None, back_reflection=None,
+                               source="synthetic plain")
 
 
 def start_draft(values: dict):
@@ -293,7 +294,7 @@ def test11_the_command_writes_the_twin_its_report_klems_file_and_figure(mi, tmp_
     assert set(report["baselines"]) == {"lambertian"} and "beat" in printed
     assert any(n.startswith("baseline two-lobe not fitted: ") for n in report["notes"]), report["notes"]
     for name, entry in report["baselines"].items():
-        assert set(entry["metrics"]) == set(report["metrics"]), name  # train, held_out, reflection
+        assert set(entry["metrics"]) == set(report["metrics"]) - {"blocks"}, name  # train, held_out, reflection
         assert entry["metrics"]["held_out"]["points"] == report["metrics"]["held_out"]["points"]
         assert report["comparison"]["held_out"][name]["baseline"] == entry["metrics"]["held_out"]["log10_rms"]
     header = out.with_suffix(".points.csv").read_text().splitlines()[0].split(",")
@@ -335,7 +336,7 @@ def test12_the_baselines_are_scored_on_the_twins_points_and_in_parts(mi):
         labels = [r["part"] for r in rows if r["side"] == side]
         assert len(labels) == n_lights * PATCHES and labels.count("peak") == n_lights and labels.count("halo") > 0
     table = list(csv.DictReader(io.StringIO(points_csv(rows))))
-    held = [r for r in table if r["set"] == "held_out" and r["part"] == "rest"]
+    held = [r for r in table if r["set"] == "held_out" and r["part"] == "rest" and r["block"] == "front T"]
     m, v = (np.array([float(r[k]) for r in held]) for k in ("measured", "lambertian"))
     use = m > 0
     rms = float(np.sqrt(np.mean(np.log10(v[use] / m[use]) ** 2)))
@@ -345,8 +346,8 @@ def test12_the_baselines_are_scored_on_the_twins_points_and_in_parts(mi):
 def test13_a_model_file_is_fitted_on_what_its_blocks_hold(mi):
     """The CGDB Satiné's front blocks are a straight-through term plus uniform diffuse light: the loss keeps the
     straight-through points and the hemispherical T and R per light (one residual each per light), no angular
-    point; the measured Mecho file keeps its points and adds no R. A "twin" equal to the model file has loss 0
-    (each group compares like with like)."""
+    point; the measured Mecho file keeps its points, and its measured R adds its points and energy. A "twin"
+    equal to the model file has loss 0 (each group compares like with like)."""
     from helpers import SATINE
     from weave_sim.twin.calibrate import ObjectiveOptions, Prediction, objective_groups
     from weave_sim.twin.measurement import load_measurement
@@ -357,12 +358,12 @@ def test13_a_model_file_is_fitted_on_what_its_blocks_hold(mi):
     exact = {n: Prediction(satine.side(n).data.value, np.zeros(satine.side(n).data.value.size)) for n in ("T", "R")}
     groups = objective_groups(exact["T"], satine, lights, ObjectiveOptions(), exact["R"])
     assert {k: v.size for k, v in groups.items()} == {"peak": lights.size, "energy": lights.size,
-                                                      "energy_R": lights.size}
+                                                      "front R energy": lights.size}
     assert max(float(np.max(np.abs(v))) for v in groups.values()) < 1e-12
     mecho = load_measurement(MEASURED, incidence_max_deg=40.0)
     assert mecho.model_sides == () and mecho.model_note is None
     t = Prediction(mecho.transmission.data.value, np.zeros(mecho.transmission.data.value.size))
-    assert list(objective_groups(t, mecho, np.arange(len(mecho.lights)), ObjectiveOptions(), t)) == [
+    assert list(objective_groups(t, mecho, np.arange(len(mecho.lights)), ObjectiveOptions())) == [
         "points", "peak", "energy"]
 
 
@@ -402,3 +403,135 @@ def test14_a_model_file_without_reflection_calibrates_on_t_and_says_both(mi, tmp
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no positive value" in err[0] and str(dark) in err[0]
     assert not bad.exists() and not bad.with_suffix(".json").exists()
+
+
+def _measured_as_twin(m, off: dict = {}):
+    """A stand-in for ``Simulator.simulate`` that returns the measurement itself for the blocks asked, each block of
+    ``off`` (name -> log10 offset) that many decades off at every point, and records the blocks asked."""
+    from weave_sim.twin.calibrate import Prediction, value_key
+
+    calls = []
+
+    def simulate(values, lights, walks, seed, reflection=False, blocks=None):
+        calls.append(tuple(blocks))
+        out = {}
+        for name in blocks:
+            value = m.side(name).data.value * 10.0 ** off.get(name, 0.0)
+            out[value_key(name)] = Prediction(value, np.zeros(value.size))
+        return out
+
+    simulate.calls = calls
+    return simulate
+
+
+def test15_the_joint_objective_trains_every_block_chosen_with_equal_weight(mi, monkeypatch):
+    """No simulation (the measurement itself as the twin): by default the loss simulates and trains on all four of
+    Mecho's blocks, each face asked for in one call; ``train_blocks`` chooses. Each block weighs the same: one
+    block 0.1 decades off at every point gives the loss ½ x 3 x 0.1² = 0.015 whichever block it is (a T block's
+    points, peak and energy, an R block's points and energy at 3/2 each), nothing for a block not trained; the
+    front transmission alone keeps its three groups as they were. Fails if the back groups are missing, if
+    train_blocks does not select, or if an R block weighs two groups' worth instead of three."""
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings
+    from weave_sim.twin.measurement import BLOCKS
+
+    expected_groups = {"front T": ["points", "peak", "energy"], "front R": ["front R points", "front R energy"],
+                       "back T": ["back T points", "back T peak", "back T energy"],
+                       "back R": ["back R points", "back R energy"]}
+    for train_blocks, trained in ((None, BLOCKS), (("front T", "front R"), ("front T", "front R")),
+                                  (("back R", "back T"), ("back T", "back R")), (("front T",), ("front T",))):
+        settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=40.0, train_blocks=train_blocks)
+        ctx = CalibrationContext.prepare(MEASURED, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
+        assert ctx.blocks == trained
+        for off_block in BLOCKS:
+            fake = _measured_as_twin(ctx.measurement, {off_block: 0.1})
+            monkeypatch.setattr(ctx.simulator, "simulate", fake)
+            groups = ctx.residual_groups({}, ctx.lights, 1, 0)
+            assert fake.calls == [trained]
+            assert list(groups) == [g for b in trained for g in expected_groups[b]]
+            loss = 0.5 * sum(float(np.sum(r ** 2)) for r in groups.values())
+            assert loss == pytest.approx(0.015 if off_block in trained else 0.0, rel=1e-9, abs=1e-15), (
+                train_blocks, off_block)
+
+
+def test16_the_blocks_are_scored_and_the_back_predicted_face_to_face(mi):
+    """Scored without a simulation: per block ``train`` and ``held_out`` (and ``predicted`` for a block not trained,
+    over every light), a "twin" equal to the measurement scoring 0; trained on the front blocks alone,
+    ``face_to_face`` gives the back T predicted and the back R reported over 0-40 deg, and the measured faces'
+    hemispherical T and R at normal incidence (R 0.401 front, 0.218 back). Trained on every block there is no
+    face-to-face entry. The per-point table has a block column, ``predicted`` for the blocks not trained."""
+    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, block_scores, face_to_face,
+                                          _hemispherical, point_table, Prediction, value_key)
+
+    settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=40.0, train_blocks=("front T", "front R"))
+    ctx = CalibrationContext.prepare(MEASURED, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
+    m = ctx.measurement
+    values = {value_key(n): s.data.value for n, s in m.blocks.items()}
+    scores = block_scores(values, ctx)
+    assert list(scores) == ["front T", "front R", "back T", "back R"]
+    assert [scores[n]["trained"] for n in scores] == [True, True, False, False]
+    assert scores["back T"]["predicted"]["points"] == (TRAIN_LIGHTS + HELD_OUT_LIGHTS) * PATCHES
+    assert scores["back T"]["held_out"]["points"] == HELD_OUT_LIGHTS * PATCHES and "predicted" not in scores["front T"]
+    assert all(entry[k]["log10_rms"] == 0.0 for entry in scores.values() for k in ("train", "held_out"))
+    hemi = _hemispherical(m, {k: Prediction(v, np.zeros(v.size)) for k, v in values.items()})
+    assert set(hemi) == {"T", "R", "back T", "back R"}
+    ftf = face_to_face(ctx, scores, hemi)
+    assert ftf["trained"] == ["front T", "front R"]
+    assert ftf["back T"]["predicted"] == 0.0 and ftf["back R"]["reported"] == 0.0
+    assert ftf["back T"]["points"] == (TRAIN_LIGHTS + HELD_OUT_LIGHTS) * PATCHES
+    faces = ftf["faces"]["R"]["measured"]
+    assert faces["front"] == pytest.approx(0.4006, rel=5e-4) and faces["back"] == pytest.approx(0.2178, rel=5e-4)
+    assert ftf["faces"]["T"]["twin"] == ftf["faces"]["T"]["measured"]
+    rows = point_table(ctx, values, [])
+    assert {r["block"] for r in rows} == {"front T", "front R", "back T", "back R"}
+    assert {r["set"] for r in rows if r["block"].startswith("back")} == {"predicted"}
+    assert sum(r["part"] == "peak" for r in rows if r["block"] == "back T") == TRAIN_LIGHTS + HELD_OUT_LIGHTS
+    every = CalibrationContext.prepare(MEASURED, SAMPLES / "plain.wif", ("albedo",),
+                                       dataclasses.replace(settings, train_blocks=None), None, None, 0.0)
+    assert face_to_face(every, block_scores(values, every), hemi) is None
+
+
+def _without_blocks(tmp_path, name: str, pattern: str) -> str:
+    """The Mecho file with the blocks whose direction matches ``pattern`` (a regular expression) taken out."""
+    import re
+
+    text = re.sub(r"<WavelengthData>(?:(?!</WavelengthData>).)*?(?:" + pattern + r").*?</WavelengthData>", "",
+                  MEASURED.read_text(), flags=re.S)
+    path = tmp_path / name
+    path.write_text(text)
+    return str(path)
+
+
+def test17_train_blocks_errors_and_files_without_blocks(mi, tmp_path, capsys, monkeypatch):
+    """``--train-blocks``: an unknown name, or one the file does not hold, is refused in one line (exit 2, nothing
+    written); a file with neither a transmission nor a reflection block is refused in one line; a measured file
+    without reflection calibrates on its transmission (front and back: tiny budget) and says so, and that the
+    reflection blocks were skipped."""
+    import weave_sim.twin.calibrate as calibration
+    from weave_sim.cli.main import main
+
+    draft = str(SAMPLES / "plain.wif")
+    out = tmp_path / "twin.wif"
+    for blocks, message in (("front T,top R", "--train-blocks takes"),
+                            ("front T,back R", "which the measurement does not hold")):
+        path = _without_blocks(tmp_path, "no_back_r.xml", "Reflection Back")
+        assert main(["calibrate", path, "--draft", draft, "-o", str(out), "--train-blocks", blocks]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+        assert not out.exists() and not out.with_suffix(".json").exists()
+    neither = _without_blocks(tmp_path, "neither.xml", "Transmission|Reflection")
+    assert main(["calibrate", neither, "--draft", draft, "-o", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and neither in err[0] and not out.exists()
+
+    full = calibration.CalibrationSettings
+    monkeypatch.setattr(calibration, "CalibrationSettings", lambda **kw: full(**{**TINY, **kw}))
+    t_only = _without_blocks(tmp_path, "t_only.xml", "Reflection")
+    assert main(["calibrate", t_only, "--draft", draft, "-o", str(out), "--free", "albedo", "--train-max", "5",
+                 "--incidence-max", "13", "--baselines", "none", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert "no front reflection" in printed and "reflection" not in report["metrics"]
+    assert report["blocks"] == {"measured": ["front T", "back T"], "trained": ["front T", "back T"]}
+    assert list(report["metrics"]["blocks"]) == ["front T", "back T"] and report["face_to_face"] is None
+    assert "the file has no front R, back R blocks: not trained on, not scored" in report["notes"]
+    assert set(report["hemispherical"]) == {"T", "back T"}

@@ -14,10 +14,13 @@ EPILOG = """examples:
   weave-sim calibrate satine.xml --draft wif_samples/plain.wif -o out/satine.wif \\
       --free cover_warp,cover_weft,sigma_t,albedo,g,fill,flattening,fuzz_depth,fuzz_height   # with fibre fuzz
   weave-sim calibrate measured.csv --draft my_weave.wif -o out/twin.wif --train-max 30 --incidence-max 50
+  weave-sim calibrate mecho_6216.xml --draft wif_samples/plain.wif -o out/f2f.wif --train-blocks "front T,front R"
+      # trained on the front face alone: the back face predicted (the report's face_to_face)
 
 Writes CALIBRATED.wif (the draft with the fitted thickness and [PRIVATE WEAVE-SIM] optics, fuzz and coating) and
 CALIBRATED.json beside it: parameters with standard errors and determined flags, log10 RMS on the
-training and held-out incidences, hemispherical T (and R) per incidence against the measurement,
+training and held-out incidences (per block too: metrics.blocks), hemispherical T and R per incidence and face
+against the measurement,
 the seed-to-seed spread, the optimiser's trace, the final simulated values, time and stopping reason;
 for a Klems measurement also CALIBRATED.twin.xml (the twin in the measurement's layout, for fit and
 compare) and, in the report, the two-lobe model fitted to the measurement and to the twin side by side, and
@@ -51,6 +54,10 @@ def register(subparsers) -> None:
     p.add_argument("--max-seconds", type=float, default=defaults.max_seconds, metavar="S",
                    help=f"time limit of the search (default {defaults.max_seconds:g}; the best point so far stands)")
     p.add_argument("--seed", type=int, default=0, help="seed of the common random numbers (default 0)")
+    p.add_argument("--train-blocks", metavar="BLOCKS",
+                   help="the measured blocks to train on, comma-separated, of 'front T', 'front R', 'back T', "
+                        "'back R' (default: every block the file has); the others are predicted. 'front T,front R' "
+                        "predicts the back face from the front (the report's face_to_face)")
     p.add_argument("--baselines", default=",".join(defaults.baselines) or "none", metavar="NAMES",
                    help="models scored beside the twin on the same points, comma-separated, of lambertian, "
                         "woven-shade (pywincalc: a minute or two), two-lobe, or none (default "
@@ -82,7 +89,7 @@ def run(args) -> int:
         raise InputError(f"--max-seconds must be positive, not {args.max_seconds}", section="--max-seconds")
     settings = dataclasses.replace(CalibrationSettings(), train_max_deg=args.train_max,
                                    incidence_max_deg=args.incidence_max, max_seconds=args.max_seconds, seed=args.seed,
-                                   baselines=_baselines(args.baselines))
+                                   baselines=_baselines(args.baselines), train_blocks=_train_blocks(args.train_blocks))
     free = [name.strip() for name in args.free.split(",") if name.strip()]
     with _progress(not args.no_progress) as progress:
         result = calibrate(args.measured, args.draft, free=free, settings=settings, variant=args.variant,
@@ -112,6 +119,14 @@ def run(args) -> int:
                   and pair["twin"].get(name, {}).get("value") is not None)
               + f" (measured / twin; {report['twin_klems']})")
     return 0
+
+
+def _train_blocks(text: str | None) -> tuple | None:
+    """The ``--train-blocks`` list (None: every block the file has; calibrate refuses an unknown block, or one the
+    file lacks, before it searches)."""
+    if text is None:
+        return None
+    return tuple(" ".join(n.split()) for n in text.split(",") if n.strip())
 
 
 def _baselines(text: str) -> tuple:
@@ -160,6 +175,21 @@ def _summary(result, output, report_path) -> str:
         figures = result.metrics.get(key) or {}
         if "log10_rms" in figures:
             lines.append(f"  log10 RMS {key.replace('_', '-')}: {figures['log10_rms']:.3f} over {figures['points']} points")
+    blocks = result.metrics.get("blocks") or {}
+    if len(blocks) > 1:
+        lines.append("  log10 RMS by block: " + "; ".join(
+            f"{name} " + ", ".join(f"{key.replace('_', '-')} {entry[key]['log10_rms']:.3f}"
+                                   for key in ("train", "held_out", "predicted") if "log10_rms" in entry.get(key, {}))
+            + ("" if entry["trained"] else " (not trained)") for name, entry in blocks.items()))
+    if result.face_to_face:
+        ftf = result.face_to_face
+        faces = ftf["faces"].get("R", {}).get("measured")
+        lines.append("  face to face: " + ", ".join(
+            f"{name} {'predicted' if 'predicted' in ftf[name] else 'reported'} "
+            f"{(ftf[name].get('predicted', ftf[name].get('reported')) or float('nan')):.3f}"
+            for name in ("back T", "back R") if name in ftf)
+            + (f"; measured hemispherical R at normal incidence front {faces['front']:.3f}, back {faces['back']:.3f}"
+               if faces else ""))
     worst = [(abs(v["relative_difference"]), k) for k, v in result.hemispherical.get("T", {}).items()
              if v["relative_difference"] is not None]
     if worst:

@@ -63,7 +63,7 @@ from fit.metrics import metrics
 from fit.objective import ObjectiveOptions, log10_residual, usable_points
 from fit.optimizer import OptimizerRun, minimize
 from fit.parameters import Parameter
-from weave_sim.twin.measurement import Measurement, SideData, load_measurement
+from weave_sim.twin.measurement import BLOCKS, Measurement, SideData, block_name, load_measurement
 from weave.draft import Draft
 from weave.errors import InputError
 from weave.private_settings import settings as draft_settings
@@ -234,6 +234,12 @@ class CalibrationSettings:
         The models the twin is scored beside (:mod:`weave_sim.twin.baselines`: ``lambertian``,
         ``woven-shade``, ``two-lobe``), fitted to the same training lights and scored on the same points
         (Klems measurements read from a file; ``woven-shade`` runs pywincalc, a minute or two).
+    train_blocks : tuple of str or None
+        The measured blocks the loss trains on (:data:`weave_sim.twin.measurement.BLOCKS`: ``"front T"``,
+        ``"front R"``, ``"back T"``, ``"back R"``); None: every block the file has (those it lacks are
+        skipped, and the report's notes say so). Named blocks must all be in the file. The others are
+        predicted and scored (:func:`block_scores`); trained on the front's alone, the report's
+        ``face_to_face`` gives the back predicted (:func:`face_to_face`).
     """
 
     train_max_deg: float = 30.0
@@ -254,6 +260,42 @@ class CalibrationSettings:
     ballistic_rays: int = 4096
     seed: int = 0
     baselines: tuple = BASELINE_NAMES
+    train_blocks: tuple | None = None
+
+
+def value_key(block: str) -> str:
+    """The key of a block in per-point value dicts (predictions, baselines' values, the report's ``simulated`` and
+    ``hemispherical``): a front block's by its side alone (``"T"``, ``"R"``, as they were keyed before the back
+    blocks were read), a back block's by its name (``"back T"``)."""
+    name = block_name(block)
+    return name.split()[1] if name.startswith("front") else name
+
+
+def trained_blocks(measurement: Measurement, train_blocks) -> tuple[tuple, list]:
+    """The blocks a calibration trains on (:attr:`CalibrationSettings.train_blocks`) and what the report says of
+    those skipped: (names in :data:`BLOCKS` order, notes).
+
+    Raises
+    ------
+    InputError
+        An unknown block name, or one the measurement does not hold (one line, naming the file).
+    """
+    have = measurement.blocks
+    if train_blocks is None:
+        missing = [name for name in BLOCKS if name not in have]
+        notes = [f"the file has no {', '.join(missing)} block{'s' if len(missing) > 1 else ''}: "
+                 f"not trained on, not scored"] if missing and measurement.kind == "klems" else []
+        return tuple(have), notes
+    names = [str(n).strip() for n in train_blocks]
+    unknown = [n for n in names if n not in BLOCKS]
+    if unknown or not names:
+        raise InputError(f"--train-blocks takes a comma-separated list of {', '.join(BLOCKS)}, got "
+                         f"{','.join(names)!r}", section="--train-blocks")
+    absent = [n for n in names if n not in have]
+    if absent:
+        raise InputError(f"--train-blocks names {', '.join(absent)}, which the measurement does not hold (it has "
+                         f"{', '.join(have)})", file=measurement.source, section="--train-blocks")
+    return tuple(n for n in BLOCKS if n in names), []
 
 
 def search_lights(measurement: Measurement, train_max_deg: float, per_ring: int = 4) -> np.ndarray:
@@ -388,14 +430,32 @@ class Simulator:
         self.draft, self.measurement, self.settings, self.variant = draft, measurement, settings, variant
 
     def simulate(self, values: dict, lights: np.ndarray, walks: int, seed: int,
-                 reflection: bool = False) -> dict:
-        """``{"T": Prediction, "R": Prediction}`` (R only when asked and measured) for ``lights`` (indices)."""
+                 reflection: bool = False, blocks=None) -> dict:
+        """``{"T": Prediction, "R": Prediction}`` (R only when asked and measured) for ``lights`` (indices): the
+        front's; with ``blocks`` (names, :data:`weave_sim.twin.measurement.BLOCKS`) those of them the measurement
+        holds, keyed by :func:`value_key` (``"T"``, ``"R"``, ``"back T"``, ``"back R"``). Each face is one trace
+        with its T and R cameras together: the front on the draft with ``values``, the back on that draft
+        turned over (:func:`weave.turnover.turned_over`), each built anew for these values."""
+        m = self.measurement
+        if blocks is None:
+            blocks = ("front T", "front R") if reflection else ("front T",)
+        wanted = [name for name in BLOCKS if name in {block_name(b) for b in blocks} and m.side(name) is not None]
+        out = {}
+        for face in ("front", "back"):
+            sides = {value_key(name): m.side(name) for name in wanted if name.startswith(face)}
+            if sides:
+                out.update(self._simulate_face(values, face, sides, lights, walks, seed))
+        return out
+
+    def _simulate_face(self, values: dict, face: str, sides: dict, lights: np.ndarray, walks: int,
+                       seed: int) -> dict:
+        """One trace of ``face`` (its fabric: :meth:`_fabric`) with the cameras of ``sides`` (key -> SideData):
+        key -> :class:`Prediction`."""
         from sim.ballistic import ballistic_transmittance
         from sim.tracer import trace  # loads Dr.Jit: here, so that `weave-sim calibrate --help` does not
 
         m = self.measurement
-        sides = {name: m.side(name) for name in (("T", "R") if reflection else ("T",)) if m.side(name) is not None}
-        fabric = self._fabric(values)
+        fabric = self._fabric(values, face)
         samples = {name: side.samples() for name, side in sides.items()}
         cams = np.concatenate([directions for directions, _ in samples.values()])
         tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed), lights="shared",
@@ -420,31 +480,39 @@ class Simulator:
             out[name] = Prediction(value=value, stderr=err)
         return out
 
-    def ballistic(self, values: dict, lights: np.ndarray) -> np.ndarray:
-        """T_b (the unscattered transmittance) of the tile with ``values`` for ``lights`` (indices), (len(lights),)."""
+    def ballistic(self, values: dict, lights: np.ndarray, face: str = "front") -> np.ndarray:
+        """T_b (the unscattered transmittance) of the tile with ``values`` for ``lights`` (indices), (len(lights),),
+        light arriving at ``face``."""
         from sim.ballistic import ballistic_transmittance
 
-        return np.asarray(ballistic_transmittance(self._fabric(values).scene, self.measurement.lights[lights],
+        return np.asarray(ballistic_transmittance(self._fabric(values, face).scene, self.measurement.lights[lights],
                                                   self.settings.ballistic_rays))
 
-    def _fabric(self, values: dict):
-        """The draft with ``values``, prepared (tile and tracer scene; its default warnings silenced)."""
+    def _fabric(self, values: dict, face: str = "front"):
+        """The draft with ``values`` (for the back, turned over: light on +z in the turned-over frame), prepared
+        (tile and tracer scene; its default warnings silenced). Nothing is cached: the fabric depends on the values."""
         from sim.pipeline import prepare_fabric
 
+        draft = calibrated_draft(self.draft, values)
+        if face == "back":
+            from weave.turnover import turned_over
+
+            draft = turned_over(draft)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return prepare_fabric(calibrated_draft(self.draft, values), variant=self.variant)
+            return prepare_fabric(draft, variant=self.variant)
 
 
 def peak_residuals(t_b: np.ndarray, measurement: Measurement, lights: np.ndarray,
-                   options: ObjectiveOptions) -> np.ndarray:
+                   options: ObjectiveOptions, block: str = "front T") -> np.ndarray:
     """log₁₀ residuals of the ballistic part alone at each light's straight-through points (those
-    where the ballistic weight is at least half its largest for that light): the geometry stage's.
+    where the ballistic weight is at least half its largest for that light) of a T ``block``: the
+    geometry stage's.
 
     The scattered light there is left out: on a screen's straight-through patch it is a few per
     cent of the ballistic part's T_b / Λ, so this fits the openness and how it falls with incidence.
     """
-    side = measurement.transmission
+    side = measurement.side(block)
     local = np.full(len(measurement.lights), -1)
     local[lights] = np.arange(len(lights))
     li = local[side.light_index]
@@ -491,39 +559,65 @@ def objective_residuals(prediction: Prediction, measurement: Measurement, lights
 
 def objective_groups(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
                      options: ObjectiveOptions, reflection: Prediction | None = None) -> dict:
+    """:func:`block_groups` of the front transmission ``prediction`` and, where given, the front ``reflection``
+    (trained as :func:`block_groups` says: a measured R block on its points and energy, a model one on its
+    energy)."""
+    predictions = {"T": prediction, **({"R": reflection} if reflection is not None else {})}
+    blocks = ("front T",) + (("front R",) if reflection is not None and measurement.reflection is not None else ())
+    return block_groups(predictions, measurement, lights, options, blocks)
+
+
+#: Every trained block weighs this many groups' worth in the loss, shared equally by its groups: what the front
+#: transmission's three (points, peak, energy) weigh, so that a file with a front transmission alone has the loss
+#: it had before the other blocks were trained on.
+BLOCK_WEIGHT = 3.0
+
+
+def block_groups(predictions: dict, measurement: Measurement, lights: np.ndarray, options: ObjectiveOptions,
+                 blocks) -> dict:
     """The calibration's residual vector on ``lights``, group by group (name -> residuals): ½ Σ of
     their squares is the loss.
 
-    Groups of equal weight, each divided by √(its size): ``points``, the point residuals
-    (:func:`residuals`); ``peak``, those of the straight-through points alone (where the ballistic
-    part lands: the peak that pins the openness, a few points among the ~145 of each light); and,
-    for a Klems file, ``energy``, the log₁₀ ratio of simulated to measured hemispherical
-    transmittance per light. So the loss is ½ (mean square + peak mean square + energy mean square).
-    Where the transmission block is a model (:attr:`Measurement.model_sides`: a straight-through
-    term plus uniform diffuse light) its angular points say nothing and are left out (no
-    ``points``); where the reflection block is one, ``energy_R``, the hemispherical reflectance per
-    light, joins (from ``reflection``, the simulated R).
+    Per trained block (``blocks``, :data:`weave_sim.twin.measurement.BLOCKS`; ``predictions`` keyed by
+    :func:`value_key`), each group divided by √(its size), so a mean square: ``points``, the point
+    residuals (:func:`residuals`); for a T block ``peak``, those of the straight-through points alone
+    (where the ballistic part lands: the peak that pins the openness, a few points among the ~145 of
+    each light); and, for a Klems file, ``energy``, the log₁₀ ratio of simulated to measured
+    hemispherical T or R per light. The front transmission's groups are named ``points``, ``peak``,
+    ``energy``, another block's after it (``"back T points"``, ``"front R energy"``). Each block
+    weighs the same (:data:`BLOCK_WEIGHT`), its groups equally, so the loss is
+    ½ Σ_blocks (3 / groups) Σ_groups mean square. Where a block is a model
+    (:attr:`Measurement.model_blocks`: a straight-through term plus uniform diffuse light) its
+    angular points say nothing and are left out (no ``points``): a model T block keeps its peak and
+    energy, a model R block its energy.
     """
-    side = measurement.transmission
-    points = side.points_of(lights)
     groups = {}
-    if "T" not in measurement.model_sides:
-        r = residuals(prediction, side, points, options)
-        groups["points"] = r / math.sqrt(max(r.size, 1))
-    peak = residuals(prediction, side, points & (side.ballistic_weight > 0), options)
-    if peak.size:
-        groups["peak"] = peak / math.sqrt(peak.size)
-    energy = _energy_residuals(prediction, measurement, lights, "T")
-    if energy is not None:
-        groups["energy"] = energy
-    if reflection is not None and "R" in measurement.model_sides:
-        groups["energy_R"] = _energy_residuals(reflection, measurement, lights, "R")
+    for name in (block_name(b) for b in blocks):
+        side, pred = measurement.side(name), predictions.get(value_key(name))
+        if side is None or pred is None:
+            continue
+        points = side.points_of(lights)
+        own = {}
+        model = name in measurement.model_blocks or (name.startswith("front") and name[-1] in measurement.model_sides)
+        if not model:
+            r = residuals(pred, side, points, options)
+            own["points"] = r / math.sqrt(max(r.size, 1))
+        if name.endswith("T"):
+            peak = residuals(pred, side, points & (side.ballistic_weight > 0), options)
+            if peak.size:
+                own["peak"] = peak / math.sqrt(peak.size)
+        energy = _energy_residuals(pred, measurement, lights, name)
+        if energy is not None:
+            own["energy"] = energy
+        scale = math.sqrt(BLOCK_WEIGHT / max(len(own), 1))
+        for group, r in own.items():
+            groups[group if name == "front T" else f"{name} {group}"] = r if scale == 1.0 else r * scale
     return groups
 
 
 def _energy_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray, side: str):
-    """log₁₀ (simulated / measured) hemispherical T or R per light of ``lights`` (those measured above 0),
-    divided by √(their number); None without patch solid angles (a sweep)."""
+    """log₁₀ (simulated / measured) hemispherical T or R per light of ``lights`` (those measured above 0) of a
+    side or block, divided by √(their number); None without patch solid angles (a sweep)."""
     measured = measurement.hemispherical(measurement.side(side).data.value, side)
     if measured is None:
         return None
@@ -582,6 +676,7 @@ class CalibrationResult:
     parts: dict = field(default_factory=dict)
     baselines: dict = field(default_factory=dict)
     points: list = field(default_factory=list)
+    face_to_face: dict | None = None
 
     def comparison(self) -> dict:
         """Whether the twin beats each baseline on each held-out set, beyond its own Monte Carlo noise
@@ -630,7 +725,10 @@ class CalibrationResult:
             "measurement": self.measurement.source, "kind": self.measurement.kind, "draft": self.draft.source,
             "verdict": self.verdict(), "parameters": params, "identifiability": self.identifiability,
             "metrics": self.metrics, "parts": self.parts, "baselines": self.baselines,
-            "comparison": self.comparison(), "hemispherical": self.hemispherical, "seeds": self.seeds,
+            "comparison": self.comparison(), "hemispherical": self.hemispherical,
+            "blocks": {"measured": list(self.measurement.blocks), "trained": [
+                n for n, entry in self.metrics.get("blocks", {}).items() if entry.get("trained")]},
+            "face_to_face": self.face_to_face, "seeds": self.seeds,
             "search": {"stages": [dataclasses.asdict(s) for s in self.stages], "trace": self.trace,
                        "lights": _light_list(self.measurement, self.final["search_lights"])},
             "evaluations": len(self.trace), "seconds": self.seconds, "stopped": self.stopped,
@@ -744,6 +842,10 @@ class CalibrationContext:
         The measurement's noise floor and censoring, as fit's.
     trace, stages : list
         One entry per evaluation; one :class:`Stage` per stage, in order.
+    blocks : tuple of str
+        The blocks the loss trains on (:func:`trained_blocks`).
+    block_notes : list of str
+        What the report says of the blocks skipped.
     """
 
     settings: CalibrationSettings
@@ -759,6 +861,8 @@ class CalibrationContext:
     options: ObjectiveOptions = field(default_factory=ObjectiveOptions)
     trace: list = field(default_factory=list)
     stages: list = field(default_factory=list)
+    blocks: tuple = ("front T",)
+    block_notes: list = field(default_factory=list)
 
     @classmethod
     def prepare(cls, measured, draft, free: tuple, settings: CalibrationSettings, variant: str | None, progress,
@@ -768,7 +872,8 @@ class CalibrationContext:
         Raises
         ------
         InputError
-            A measurement without training lights (or one :func:`load_measurement` refuses).
+            A measurement without training lights, ``train_blocks`` it does not hold (or one
+            :func:`load_measurement` refuses).
         """
         measurement = measured if isinstance(measured, Measurement) else load_measurement(
             measured, settings.incidence_max_deg)
@@ -778,9 +883,10 @@ class CalibrationContext:
             raise InputError(f"no measured light within --train-max {settings.train_max_deg}°",
                              file=measurement.source, section="--train-max")
         lights = search_lights(measurement, settings.train_max_deg)
+        blocks, block_notes = trained_blocks(measurement, settings.train_blocks)
         coords = Coordinates([PARAMETERS[n] for n in free], draft_values(draft), draft)
         return cls(settings, measurement, draft, free, Simulator(draft, measurement, settings, variant), coords,
-                   train, lights, started, progress)
+                   train, lights, started, progress, blocks=blocks, block_notes=block_notes)
 
     @property
     def params(self) -> list:
@@ -796,18 +902,20 @@ class CalibrationContext:
         return 0.5 * float(np.sum(np.concatenate(list(groups.values())) ** 2))
 
     def residual_groups(self, values: dict, lights: np.ndarray, walks: int, seed: int) -> dict:
-        """:func:`objective_groups` of the simulation at ``values`` on ``lights`` (the reflection simulated
-        too where the loss has it: a model reflection block's hemispherical R)."""
-        fits_r = "R" in self.measurement.model_sides
-        pred = self.simulator.simulate(values, lights, walks, seed, reflection=fits_r)
-        return objective_groups(pred["T"], self.measurement, lights, self.options, pred.get("R"))
+        """:func:`block_groups` of the simulation at ``values`` on ``lights``, the trained blocks
+        (:attr:`blocks`) simulated, each face one trace."""
+        pred = self.simulator.simulate(values, lights, walks, seed, blocks=self.blocks)
+        return block_groups(pred, self.measurement, lights, self.options, self.blocks)
 
     def geometry_loss(self, x) -> float:
         """The geometry stage's loss at ``x``: the ballistic part of opaque yarns (σ_t at its upper
-        bound) at the straight-through points (:func:`peak_residuals`)."""
-        t_b = self.simulator.ballistic({**self.coords.values(x), "sigma_t": PARAMETERS["sigma_t"].upper},
-                                       self.lights)
-        return 0.5 * float(np.sum(peak_residuals(t_b, self.measurement, self.lights, self.options) ** 2))
+        bound) at the straight-through points (:func:`peak_residuals`) of the trained T blocks (the front
+        transmission where none is trained)."""
+        values = {**self.coords.values(x), "sigma_t": PARAMETERS["sigma_t"].upper}
+        blocks = [b for b in self.blocks if b.endswith("T")] or ["front T"]
+        r = [peak_residuals(self.simulator.ballistic(values, self.lights, b.split()[0]), self.measurement,
+                            self.lights, self.options, b) for b in blocks]
+        return 0.5 * float(np.sum(np.concatenate(r) ** 2))
 
     def new_stage(self, name: str, walks: int) -> Stage:
         stage = Stage(name, walks)
@@ -999,14 +1107,73 @@ def _uncertainty(ctx: CalibrationContext, values: dict, x_best: np.ndarray) -> d
 
 
 def _final_simulation(ctx: CalibrationContext, values: dict) -> dict:
-    """Every light up to ``incidence_max_deg``, the reflection too where measured: ``prediction``,
-    the ``metrics`` on the training and held-out lights (and the reflection), the ``hemispherical``
-    T and R per ring and the ``table`` of simulated against measured values."""
-    m, settings, options = ctx.measurement, ctx.settings, ctx.options
+    """Every light up to ``incidence_max_deg``, every block the measurement holds (each face one trace):
+    ``prediction`` (keyed by :func:`value_key`), the ``metrics`` on the training and held-out lights (and the
+    reflection) with ``metrics["blocks"]`` (:func:`block_scores`), the ``hemispherical`` T and R per ring of
+    every block, the ``table`` of simulated against measured values and ``face_to_face`` (:func:`face_to_face`)."""
+    m, settings = ctx.measurement, ctx.settings
     everything = np.arange(len(m.lights))
-    final = ctx.simulator.simulate(values, everything, settings.final_walks, settings.seed + 1, reflection=True)
-    return {"prediction": final, "metrics": score_sets({k: p.value for k, p in final.items()}, ctx),
-            "hemispherical": _hemispherical(m, final), "table": _table(m, final)}
+    final = ctx.simulator.simulate(values, everything, settings.final_walks, settings.seed + 1, blocks=tuple(m.blocks))
+    values_ = {k: p.value for k, p in final.items()}
+    figures = score_sets(values_, ctx)
+    figures["blocks"] = block_scores(values_, ctx)
+    hemispherical = _hemispherical(m, final)
+    return {"prediction": final, "metrics": figures, "hemispherical": hemispherical, "table": _table(m, final),
+            "face_to_face": face_to_face(ctx, figures["blocks"], hemispherical)}
+
+
+def block_scores(values: dict, ctx: CalibrationContext) -> dict:
+    """Each block's scores (``metrics["blocks"]``) from per-point ``values`` (keyed by :func:`value_key`): block ->
+    ``trained`` (bool), ``train`` (lights up to ``train_max_deg``) and ``held_out`` (above it, up to
+    ``incidence_max_deg``), each :func:`side_metrics` (``log10_rms``, ``points``, ...); for a block not trained
+    also ``predicted`` (every light up to ``incidence_max_deg``); and ``parts``: part (:func:`point_parts`) -> set
+    (``train``, ``held_out``, ``predicted``) -> log10 RMS (None: no usable point)."""
+    m, out = ctx.measurement, {}
+    sets = {"train": ctx.train, "held_out": np.flatnonzero(m.incidence_deg > ctx.settings.train_max_deg + 1e-9),
+            "predicted": np.arange(len(m.lights))}
+    for name, side in m.blocks.items():
+        if value_key(name) not in values:
+            continue
+        pred = Prediction(value=np.asarray(values[value_key(name)], dtype=float), stderr=np.zeros(side.data.value.size))
+        trained = name in ctx.blocks
+        scored = {k: side.points_of(lights) for k, lights in sets.items() if trained is False or k != "predicted"}
+        entry = {"trained": trained, **{k: side_metrics(pred, side, points, ctx.options) for k, points in scored.items()}}
+        labels = point_parts(m, name)
+        entry["parts"] = {part: {k: side_metrics(pred, side, points & (labels == part), ctx.options).get("log10_rms")
+                                 for k, points in scored.items()} for part in ("peak", "halo", "rest")}
+        out[name] = entry
+    return out
+
+
+def face_to_face(ctx: CalibrationContext, blocks: dict, hemispherical: dict) -> dict | None:
+    """Trained on the front's blocks alone, with back blocks measured (else None): the back predicted. Keys:
+    ``trained`` (the blocks), ``"back T"`` (``predicted``: its log10 RMS over every light up to
+    ``incidence_max_deg``, and its ``points``: the face-to-face prediction, which reciprocity ties to the front's
+    transmission) and ``"back R"`` (the same, ``reported``: a face finished otherwise reflects otherwise, which
+    the front cannot say), and ``faces``: the hemispherical T and R at normal incidence per face, ``measured`` and
+    ``twin`` (``front``, ``back``, ``back_over_front``): how different the faces are."""
+    m = ctx.measurement
+    front = tuple(n for n in m.blocks if n.startswith("front"))
+    back = [n for n in m.blocks if n.startswith("back")]
+    if not back or ctx.blocks != front:
+        return None
+    out = {"trained": list(front)}
+    for name in back:
+        figures = blocks.get(name, {}).get("predicted", {})
+        out[name] = {"predicted" if name.endswith("T") else "reported": figures.get("log10_rms"),
+                     "points": figures.get("points"), "incidence_max_deg": ctx.settings.incidence_max_deg}
+    normal = f"{float(np.min(np.round(m.incidence_deg, 6))):g}"
+    faces = {}
+    for side in ("T", "R"):
+        rings = [hemispherical.get(value_key(f"{face} {side}"), {}).get(normal) for face in ("front", "back")]
+        if None in rings:
+            continue
+        faces[side] = {
+            who: {"front": rings[0][key], "back": rings[1][key],
+                  "back_over_front": rings[1][key] / rings[0][key] if rings[0][key] > 0 else None}
+            for who, key in (("measured", "measured"), ("twin", "simulated"))}
+    out["faces"] = {"incidence_deg": float(normal), **faces}
+    return out
 
 
 #: The sets the twin (and each baseline) is scored on: name -> (side, which lights: "train", "held" or "all").
@@ -1048,15 +1215,17 @@ FROM_FILE = ("two-lobe",)
 def point_parts(measurement: Measurement, side_name: str) -> np.ndarray:
     """Each point's part of the outgoing hemisphere, (n,) str: ``"peak"`` (T: the straight-through patch, where the
     ballistic part lands; R: the patch nearest the mirror direction), ``"halo"`` (other patches within
-    :data:`HALO_DEG` of that direction) or ``"rest"``."""
+    :data:`HALO_DEG` of that direction) or ``"rest"``. ``side_name``: a side (the front's) or a block (a back
+    block's directions are in the turned-over frame, its lights too)."""
     side = measurement.side(side_name)
+    transmission = block_name(side_name).endswith("T")
     light = measurement.lights[side.light_index]
-    if side_name == "T":
+    if transmission:
         centre = -light
     else:
         centre = light * np.array([-1.0, -1.0, 1.0])
     cos = np.clip(np.einsum("nk,nk->n", side.cameras[side.camera_index], centre), -1.0, 1.0)
-    if side_name == "T":
+    if transmission:
         peak = side.ballistic_weight > 0
     else:
         nearest = np.full(len(measurement.lights), -np.inf)
@@ -1194,28 +1363,31 @@ def comparison(metrics: dict, baselines: dict, stderr: dict | None = None) -> di
 
 
 def point_table(ctx: CalibrationContext, twin: dict, baselines: list) -> list:
-    """Every scored point of every side the twin predicts, a row each (CALIBRATED.points.csv): ``side``, ``block``,
-    the light (incidence, azimuth, Klems incident patch), the camera (elevation, azimuth, Klems outgoing patch),
-    ``part`` (:func:`point_parts`), ``set`` (``train``, ``held_out``; reflection: ``reflection``), ``measured``,
-    ``twin`` and one column per baseline, sr⁻¹."""
+    """Every scored point of every block the twin predicts (``twin`` keyed by :func:`value_key`), a row each
+    (CALIBRATED.points.csv): ``side``, ``block`` (``"front T"``, ...), the light (incidence, azimuth, Klems incident
+    patch; a back block's azimuths in the turned-over frame), the camera (elevation, azimuth, Klems outgoing patch),
+    ``part`` (:func:`point_parts`), ``set`` (a trained block's ``train`` or ``held_out``; a block not trained:
+    ``predicted``), ``measured``, ``twin`` and one column per baseline, sr⁻¹ (``nan`` where a baseline has no
+    value: the baselines are the front's)."""
     m, rows = ctx.measurement, []
     held = m.incidence_deg > ctx.settings.train_max_deg + 1e-9
     for side_name, value in twin.items():
-        side = m.side(side_name)
+        side, block = m.side(side_name), block_name(side_name)
         d, parts = side.data, point_parts(m, side_name)
         incident = d.meta.get("incident_patch", side.light_index)
         outgoing = d.meta.get("outgoing_patch", side.camera_index)
         for k in range(d.value.size):
             light = side.light_index[k]
-            row = {"side": side_name, "block": f"{side_name} front",
+            row = {"side": block[-1], "block": block,
                    "light_incidence_deg": round(float(m.incidence_deg[light]), 4),
                    "light_azimuth_deg": round(float(d.light_azimuth_deg[k]), 4), "incident_patch": int(incident[k]),
                    "camera_elevation_deg": round(float(d.camera_elevation_deg[k]), 4),
                    "camera_azimuth_deg": round(float(d.camera_azimuth_deg[k]), 4), "outgoing_patch": int(outgoing[k]),
                    "part": str(parts[k]),
-                   "set": "reflection" if side_name == "R" else ("held_out" if held[light] else "train"),
+                   "set": ("held_out" if held[light] else "train") if block in ctx.blocks else "predicted",
                    "measured": float(d.value[k]), "twin": float(value[k])}
-            row.update({b.name: float(b.values[side_name][k]) for b in baselines if side_name in b.values})
+            row.update({b.name: float(b.values[side_name][k]) if side_name in b.values else math.nan
+                        for b in baselines})
             rows.append(row)
     return rows
 
@@ -1247,7 +1419,17 @@ def _notes(ctx: CalibrationContext) -> list:
             "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
             "T_b / projected solid angle" if ctx.measurement.kind == "klems"
             else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)",
-            *_measurement_notes(ctx.measurement)]
+            *_measurement_notes(ctx.measurement), *_block_notes(ctx)]
+
+
+def _block_notes(ctx: CalibrationContext) -> list:
+    """What the report says of the blocks: which are trained, which skipped, which predicted."""
+    m = ctx.measurement
+    if m.kind != "klems":
+        return []
+    rest = [n for n in m.blocks if n not in ctx.blocks]
+    return [f"trained on the blocks {', '.join(ctx.blocks)} (each weighs the same in the loss)"
+            + (f"; {', '.join(rest)} predicted, never trained on" if rest else ""), *ctx.block_notes]
 
 
 def _measurement_notes(m: Measurement) -> list:
@@ -1261,7 +1443,7 @@ def _measurement_notes(m: Measurement) -> list:
         notes += [m.model_note, "so the calibration fits " + ", ".join(fitted) + (
             " alone: the transmission's angular points are left out of the loss (their figures are reported, "
             "not trained on)" if "T" in m.model_sides else "")]
-    if m.reflection is None:
+    if m.reflection is None and m.back_reflection is None:
         notes.append("the measurement has no front reflection: calibrated on the transmission alone, no "
                      "reflection figure")
     return notes
@@ -1281,7 +1463,7 @@ def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, st
                              seconds=time.perf_counter() - ctx.started, stopped=stopped, settings=ctx.settings,
                              measurement=ctx.measurement, notes=_notes(ctx) + list(baseline_notes),
                              parts=score_parts(twin, ctx), baselines=baseline_scores(ctx, baselines),
-                             points=point_table(ctx, twin, baselines))
+                             points=point_table(ctx, twin, baselines), face_to_face=final["face_to_face"])
 
 
 #: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
@@ -1408,9 +1590,11 @@ def _seed_spread(ctx: CalibrationContext, x_best: np.ndarray) -> dict:
 
 
 def _hemispherical(measurement: Measurement, final: dict) -> dict:
-    """Hemispherical T (and R) per incidence ring, measured against simulated (Klems files)."""
+    """Hemispherical T and R per incidence ring of every block simulated (keyed by :func:`value_key`: ``"T"``,
+    ``"R"``, ``"back T"``, ``"back R"``), measured against simulated (Klems files): ring -> ``measured``,
+    ``simulated``, ``relative_difference``."""
     out = {}
-    for side in ("T", "R"):
+    for side in final:
         data = measurement.side(side)
         if data is None or side not in final:
             continue

@@ -15,6 +15,19 @@ straight-through direction:
   and source).
 
 Angles follow docs/formats.md (light on +z, transmission cameras z < 0).
+
+Blocks and faces
+----------------
+A Klems file holds up to four blocks (:data:`BLOCKS`): ``"front T"``, ``"front R"``, ``"back T"`` and
+``"back R"``, the face the light arrives at and the side it leaves on. :attr:`Measurement.blocks` holds
+every one the file has, each a :class:`SideData` with its :attr:`SideData.face`. A back block is read in
+the turned-over frame (:func:`fit.klems.read_klems_sweep`: the cloth turned half a turn about the weft,
+x, so that the light is on +z again), where the Klems incident patch centres of the back face map onto
+the same set of directions as the front's (patch (ϑ, φ) of the back is the front's (ϑ, −φ)): its points
+index the same :attr:`Measurement.lights` (matched by direction), so a light index means one direction
+in whichever frame its face is simulated in (the draft for the front, the draft turned over,
+:func:`weave.turnover.turned_over`, for the back). :attr:`Measurement.transmission`,
+:attr:`Measurement.reflection` and ``side("T"|"R")`` remain the front's. A sweep CSV has a front only.
 """
 
 from __future__ import annotations
@@ -30,6 +43,19 @@ from fit.sources import load_sweep
 from fit.sweep_data import SweepData
 from sim.instrument import Instrument
 from weave.errors import InputError
+
+#: The blocks a measurement may hold, in this order: the face the light arrives at, then T (it leaves on the other
+#: face) or R (the same face). :meth:`Measurement.side` also takes ``"T"`` and ``"R"`` for the front's two.
+BLOCKS = ("front T", "front R", "back T", "back R")
+
+
+def block_name(name: str) -> str:
+    """The block name of ``name`` (one of :data:`BLOCKS`, or ``"T"`` / ``"R"`` for the front's); ValueError else."""
+    full = {"T": "front T", "R": "front R"}.get(name, name)
+    if full not in BLOCKS:
+        raise ValueError(f"unknown block {name!r}: the blocks are {', '.join(BLOCKS)}")
+    return full
+
 
 #: Directions per outgoing Klems patch, (sin² ϑ, φ), whose mean stands for the patch average of the
 #: scattered part (:meth:`fit.klems_basis.KlemsBasis.quadrature`).
@@ -57,6 +83,8 @@ class SideData:
         is overestimated many times at the patch centre); None: the cameras themselves.
     camera_weights : (C, q) float or None
         Their weights (summing to 1 per camera).
+    face : {"front", "back"}
+        The face the light arrives at (a back block's directions are in the turned-over frame).
     """
 
     data: SweepData
@@ -66,6 +94,7 @@ class SideData:
     ballistic_weight: np.ndarray
     camera_samples: np.ndarray | None = None
     camera_weights: np.ndarray | None = None
+    face: str = "front"
 
     def samples(self) -> tuple[np.ndarray, np.ndarray]:
         """``(directions (C q, 3), weights (C, q))`` to simulate for this side's cameras."""
@@ -91,7 +120,12 @@ class Measurement:
     incidence_deg : (L,) float
         Their polar angles from the normal.
     transmission : SideData
+        The front transmission (block ``"front T"``).
     reflection : SideData or None
+        The front reflection (``"front R"``; None: the file has none).
+    back_transmission, back_reflection : SideData or None
+        The back blocks (``"back T"``, ``"back R"``), in the turned-over frame, their points on the same
+        :attr:`lights` (module docstring); None where the file has none (always for a sweep).
     projected_solid_angle : (C,) float or None
         Λ of each outgoing Klems patch (hemispherical sums); None for a sweep.
     basis : fit.klems_basis.KlemsBasis or None
@@ -99,6 +133,8 @@ class Measurement:
     model_sides : tuple of str
         The sides (``"T"``, ``"R"``) whose front block is a model, a straight-through term plus uniform
         diffuse light (:func:`fit.klems_content.uniform_blocks`), not an angle-resolved measurement.
+    model_blocks : tuple of str
+        The blocks (:data:`BLOCKS`) that are such a model, of those the measurement holds.
     model_note : str or None
         The one line that says so (:func:`fit.klems_content.model_note`), None for a measured file.
     """
@@ -113,10 +149,20 @@ class Measurement:
     basis: object = None
     model_sides: tuple = ()
     model_note: str | None = None
+    back_transmission: SideData | None = None
+    back_reflection: SideData | None = None
+    model_blocks: tuple = ()
 
     def side(self, name: str) -> SideData | None:
-        """The measured side ``"T"`` or ``"R"`` (None: the file has no reflection)."""
-        return self.transmission if name == "T" else self.reflection
+        """The measured block ``name`` (:data:`BLOCKS`; ``"T"`` or ``"R"``: the front's), None where the file
+        has none."""
+        return {"front T": self.transmission, "front R": self.reflection, "back T": self.back_transmission,
+                "back R": self.back_reflection}[block_name(name)]
+
+    @property
+    def blocks(self) -> dict:
+        """Every block the measurement holds: name (:data:`BLOCKS` order) -> :class:`SideData`."""
+        return {name: self.side(name) for name in BLOCKS if self.side(name) is not None}
 
     def straight_through(self) -> np.ndarray:
         """The measured T_b per light (L,): at the point where one unit of T_b adds most (the
@@ -135,8 +181,9 @@ class Measurement:
         return out
 
     def hemispherical(self, values, side: str = "T") -> np.ndarray | None:
-        """Σ_o Λ_o f(o, i) per light from per-point values of a side (NaN where a light has no
-        points); None without patch solid angles (a sweep)."""
+        """Σ_o Λ_o f(o, i) per light from per-point values of a side or block (``side``: ``"T"``, ``"R"`` or one of
+        :data:`BLOCKS`; NaN where a light has no points); None without patch solid angles (a sweep) or that
+        block."""
         data = self.side(side)
         if self.projected_solid_angle is None or data is None:
             return None
@@ -186,26 +233,45 @@ def _klems(path: Path, incidence_max_deg: float) -> Measurement:
 
     sub_polar, sub_phi, sub_weight = basis.quadrature(*CAMERA_QUADRATURE)
 
-    def side_data(data: SweepData, side: str) -> SideData:
-        cameras = patch_vectors(polar, phi, "outgoing", side, "front")
-        samples = patch_vectors(sub_polar.ravel(), sub_phi.ravel(), "outgoing", side, "front")
+    def side_data(data: SweepData, side: str, face: str) -> SideData:
+        turned = face == "back"
+        cameras = patch_vectors(polar, phi, "outgoing", side, face, turned)
+        samples = patch_vectors(sub_polar.ravel(), sub_phi.ravel(), "outgoing", side, face, turned)
         out = data.meta["outgoing_patch"]
         weight = np.where(data.meta["diagonal"], 1.0 / lam[out], 0.0) if side == "T" else np.zeros(out.size)
-        return SideData(data=data, cameras=cameras, light_index=position[data.meta["incident_patch"]],
+        return SideData(data=data, cameras=cameras, light_index=_light_index(data, lights, position, face, path),
                         camera_index=out, ballistic_weight=weight,
-                        camera_samples=samples.reshape(*sub_polar.shape, 3), camera_weights=sub_weight)
+                        camera_samples=samples.reshape(*sub_polar.shape, 3), camera_weights=sub_weight, face=face)
 
-    reflection = None
-    if ("R", "front") in blocks:
-        reflection = side_data(read_klems_sweep(bsdf, "R", "front", incidence_max_deg=incidence_max_deg,
-                                                averaging="centre"), "R")
+    read = {"front T": side_data(t, "T", "front")}
+    for name in BLOCKS[1:]:
+        face, side = name.split()
+        if (side, face) in blocks:
+            read[name] = side_data(read_klems_sweep(bsdf, side, face, incidence_max_deg=incidence_max_deg,
+                                                    averaging="centre"), side, face)
     found = uniform_blocks(bsdf)
-    uniform = {b.key[0] for b in found if b.key[1:] == ("front", "visible")}
-    model_sides = tuple(side for side in ("T", "R") if side in uniform and (side == "T" or reflection is not None))
+    model_blocks = tuple(name for name in read if (name.split()[1], name.split()[0], "visible") in
+                         {b.key for b in found})
+    model_sides = tuple(name.split()[1] for name in model_blocks if name.startswith("front"))
     return Measurement(source=str(path), kind="klems", lights=lights, incidence_deg=basis.polar_deg[patches],
-                       transmission=side_data(t, "T"), reflection=reflection, projected_solid_angle=lam,
+                       transmission=read["front T"], reflection=read.get("front R"), projected_solid_angle=lam,
                        basis=basis, model_sides=model_sides,
-                       model_note=model_note(bsdf, found) if model_sides else None)
+                       model_note=model_note(bsdf, found) if model_blocks else None,
+                       back_transmission=read.get("back T"), back_reflection=read.get("back R"),
+                       model_blocks=model_blocks)
+
+
+def _light_index(data: SweepData, lights: np.ndarray, position: np.ndarray, face: str, path: Path) -> np.ndarray:
+    """Each point's light (index into ``lights``): a front block's by its incident patch (``position``), a back
+    block's by its direction in the turned-over frame, which is one of the front's (module docstring)."""
+    if face == "front":
+        return position[data.meta["incident_patch"]]
+    cos = data.incident @ lights.T
+    index = np.argmax(cos, axis=1)
+    if not np.all(cos[np.arange(index.size), index] > 1.0 - 1e-9):
+        raise InputError("the back blocks' incident directions are not the front's: not a Klems basis the "
+                         "calibration can read", file=str(path), section="Transmission Back")
+    return index
 
 
 def _unique_rows(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

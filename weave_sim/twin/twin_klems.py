@@ -2,8 +2,8 @@
 
 :func:`twin_klems_xml` writes the final simulation of a calibration against a Klems
 measurement in the measurement's own basis and layout (LBNL BSDF XML,
-:func:`fit.klems.klems_xml`): front transmission (the ballistic part on its diagonal, as in
-the measured file) and, where simulated, front reflection. Only the incident patches up to
+:func:`fit.klems.klems_xml`): every block the measurement holds (front and back transmission with
+the ballistic part on its diagonal, as in the measured file, and reflection). Only the incident patches up to
 the calibration's ``incidence_max_deg`` were simulated: the other columns are zero, and the
 file's comment says so. It is a file for ``fit`` and ``compare`` (with ``--incidence-max``),
 not for WINDOW.
@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from fit.klems import KlemsMaterial, klems_xml
+from weave_sim.twin.measurement import block_name
 
 
 def twin_klems_xml(result) -> str | None:
@@ -27,11 +28,12 @@ def twin_klems_xml(result) -> str | None:
         return None
     n = m.basis.size
     blocks = {}
-    for side, pred in result.final["prediction"].items():
-        data = m.side(side).data
+    for key, pred in result.final["prediction"].items():  # "T", "R" (the front's), "back T", "back R"
+        data = m.side(key).data
         matrix = np.zeros((n, n))
         matrix[data.meta["outgoing_patch"], data.meta["incident_patch"]] = np.nan_to_num(np.maximum(pred.value, 0.0))
-        blocks[(side, "front")] = matrix
+        face, side = block_name(key).split()
+        blocks[(side, face)] = matrix
     title = result.draft.title or "draft"
     material = KlemsMaterial(name=f"{title} (weave-sim twin)", manufacturer="weave-sim")
     comment = (f"weave-sim calibrate: the simulated twin of {m.source} with the calibrated draft {title}; "
