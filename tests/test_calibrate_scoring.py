@@ -154,3 +154,47 @@ def test05_a_calibration_with_the_wefts_albedo_free_moves_the_weft_alone(mecho):
     warp, weft = _albedos(result.draft)
     assert warp == pytest.approx(0.8, abs=1e-9) and abs(weft - 0.8) > 1e-3
     assert result.report()["parameters"]["albedo_weft"]["value_written"] == pytest.approx(weft, abs=1e-5)
+
+
+@pytest.fixture(scope="module")
+def mecho_points(mecho):
+    """The per-point table of Mecho 6216 with a stand-in twin (the measurement x 1.2) and a stand-in baseline
+    (x 0.8), as a calibration writes it."""
+    from helpers import SAMPLES
+    from weave_sim.twin.baselines import Baseline
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings, point_table
+
+    settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=50.0, baselines=())
+    ctx = CalibrationContext.prepare(mecho, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
+    measured = {k: mecho.side(k).data.value for k in ("T", "R")}
+    low = Baseline("lambertian", {}, {k: 0.8 * v for k, v in measured.items()})
+    return point_table(ctx, {k: 1.2 * v for k, v in measured.items()}, [low])
+
+
+def test06_the_figures_profiles_and_energy_come_from_the_point_table(mecho, mecho_points, tmp_path):
+    """The figure's profile of a block in the plane of incidence: at normal incidence one camera per elevation ring
+    on each side and one on the normal; at 30° the measured transmission peaks at +30° (the straight-through
+    direction: the sign convention) and the reflection at 50° beyond +50° (its forward lobe); the models' columns
+    are the table's (twin 1.2 x, baseline 0.8 x the measured). The hemispherical figure from the table equals the
+    measurement's own (Measurement.hemispherical, ring means) to 1e-9. The PNG is written."""
+    from weave_sim.twin.calibration_plot import baseline_names, blocks_of, hemispherical, plot_points, profile
+
+    assert baseline_names(mecho_points) == ["lambertian"]
+    assert blocks_of(mecho_points)[0] == "front T" and "front R" in blocks_of(mecho_points)
+    rings = np.unique(np.round(90.0 - mecho.transmission.data.camera_elevation_deg, 6))
+    normal = profile(mecho_points, "front T", 0.0, ("measured", "twin", "lambertian"))
+    assert normal["x"].size == 2 * (rings.size - 1) + 1 and normal["x"][rings.size - 1] == 0.0
+    np.testing.assert_allclose(normal["twin"], 1.2 * normal["measured"], rtol=1e-12)
+    np.testing.assert_allclose(normal["lambertian"], 0.8 * normal["measured"], rtol=1e-12)
+    tilted = profile(mecho_points, "front T", 30.0)
+    assert tilted["x"][np.argmax(tilted["measured"])] == 30.0
+    tilted = profile(mecho_points, "front R", 50.0)  # diffuse at 30°; at 50° a forward lobe towards grazing
+    assert tilted["x"][np.argmax(tilted["measured"])] > 50.0
+    lam = mecho.projected_solid_angle
+    hemi = hemispherical(mecho_points, "front T", lam)
+    direct = mecho.hemispherical(mecho.transmission.data.value, "T")
+    expected = [np.nanmean(direct[np.isclose(mecho.incidence_deg, inc)]) for inc in hemi["incidence_deg"]]
+    np.testing.assert_allclose(hemi["measured"], expected, rtol=1e-9)
+    path = tmp_path / "figure.png"
+    plot_points(mecho_points, path, train_max=30.0, lam=lam, title="Mecho 6216 with plain.wif (stand-ins)")
+    assert path.stat().st_size > 20_000
