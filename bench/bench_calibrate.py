@@ -21,10 +21,17 @@ file calibrated with each weave class (plain, basket, twill, satin: the samples 
 the same budget (:data:`CLASS_BUDGET`, evaluations), table ``bench_calibrate_classes.csv`` and a
 figure per pair (``calibrate_<file>_<class>.png``).
 
+``--cross-validate`` asks the data which free set to use: each file calibrated with its pair's draft and
+each candidate of :data:`CANDIDATES` (the bare yarns; + fill and flattening; + the fuzz; + the weft's own
+albedo), each under :data:`CLASS_BUDGET`, scored on what it was not trained on, the held-out incidences
+(above 30°, up to 50°) of every trained block (:func:`held_out_score`), table ``bench_calibrate_cv.csv``;
+the winner (:func:`choose`) is the lowest held-out score, the smaller set kept unless a larger one is lower
+by more than twice the difference's standard error (the twins' own Monte Carlo noise).
+
 Usage::
 
-    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine] [--classes] [--max-seconds 600]
-        [--free cover_warp,...] [--out bench/results]
+    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine] [--classes | --cross-validate]
+        [--max-seconds 600] [--free cover_warp,...] [--out bench/results]
 """
 
 from __future__ import annotations
@@ -56,6 +63,14 @@ CLASSES = {"plain": "plain.wif", "basket": "basket_2x2.wif", "twill": "twill_2x2
 #: The weave-class comparison's budget, the same for every class: evaluations, not seconds (so that
 #: the machine's load changes its time, not its answer), about half the default search.
 CLASS_BUDGET = {"search_evaluations": 45, "refine_evaluations": 12, "seeds": 1, "max_seconds": None}
+#: The free sets the cross-validation compares, each the one before it and more (name -> parameters).
+_BARE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g")
+CANDIDATES = {"bare yarns": _BARE, "+ fill, flattening": _BARE + ("fill", "flattening"),
+              "+ fuzz": _BARE + ("fill", "flattening", "fuzz_depth", "fuzz_height"),
+              "+ albedo_weft": _BARE + ("fill", "flattening", "fuzz_depth", "fuzz_height", "albedo_weft")}
+#: A larger set wins over a smaller one only where its held-out score is lower by more than this many standard
+#: errors of the difference.
+CV_STDERRS = 2.0
 
 
 def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path, stem: str,
@@ -110,6 +125,94 @@ def write_rows(path: Path, rows: list, order: list) -> None:
     print(f"wrote {path}")
 
 
+def _prediction_key(block: str) -> str:
+    """A block's key in the final simulation's predictions: a front block's by its side (``"T"``), a back one's
+    by its name (``"back T"``)."""
+    return block.split()[1] if block.startswith("front") else block
+
+
+def held_out_score(result) -> dict:
+    """The held-out score of a calibration: per trained block (those with a ``held_out`` figure in
+    ``metrics["blocks"]``; a calibration without per-block metrics: the front transmission) the log₁₀ RMS of the
+    final simulation on the incidences above the training limit, with its standard error
+    (:func:`weave_sim.twin.calibrate.set_stderr`); the score is their RMS over the blocks (equal weight per block,
+    as the objective has), its standard error propagated (d score / d ρ_b = ρ_b / (B score)). Returns ``score``,
+    ``stderr``, ``blocks`` (block -> (ρ, SE))."""
+    import math
+
+    from fit.objective import ObjectiveOptions
+    from weave_sim.twin.calibrate import set_stderr, side_metrics
+
+    m, prediction = result.measurement, result.final["prediction"]
+    blocks = result.metrics.get("blocks") or {}
+    names = [b for b, figures in blocks.items() if (figures or {}).get("held_out")] or ["front T"]
+    held = m.incidence_deg > result.settings.train_max_deg + 1e-9
+    found = {}
+    for block in names:
+        key = _prediction_key(block)
+        side = m.side(key)
+        if side is None or key not in prediction:
+            continue
+        points = side.points_of(held.nonzero()[0])
+        rho = side_metrics(prediction[key], side, points, ObjectiveOptions()).get("log10_rms")
+        if rho is not None:
+            found[block] = (rho, set_stderr(prediction[key], side, points) or 0.0)
+    if not found:
+        return {"score": None, "stderr": None, "blocks": {}}
+    rhos = [r for r, _ in found.values()]
+    score = math.sqrt(sum(r * r for r in rhos) / len(rhos))
+    stderr = (math.sqrt(sum((r * e) ** 2 for r, e in found.values())) / (len(rhos) * score)) if score > 0 else 0.0
+    return {"score": score, "stderr": stderr, "blocks": found}
+
+
+def choose(scores: dict) -> tuple[str, str]:
+    """The free set the cross-validation picks from ``scores`` (candidate -> {score, stderr}, smallest set first):
+    the smallest, replaced by a larger one whose score is lower by more than :data:`CV_STDERRS` standard errors of
+    the difference; (name, why) in one line."""
+    names = [n for n in scores if scores[n]["score"] is not None]
+    if not names:
+        return None, "no candidate has a held-out score"
+    chosen, why = names[0], "the smallest set"
+    for name in names[1:]:
+        a, b = scores[chosen], scores[name]
+        margin = CV_STDERRS * (a["stderr"] ** 2 + b["stderr"] ** 2) ** 0.5
+        gain = a["score"] - b["score"]
+        if gain > margin:
+            why = (f"held out {b['score']:.3f}, {gain:.3f} below {chosen} ({a['score']:.3f}), more than "
+                   f"{CV_STDERRS:g} SE of the difference ({margin:.3f})")
+            chosen = name
+        else:
+            change = f"{gain:.3f} lower" if gain > 0 else f"{-gain:.3f} higher"
+            why += f"; {name} not kept ({change} held out, within {CV_STDERRS:g} SE of the difference, {margin:.3f})"
+    return chosen, why
+
+
+def cross_validate(name: str, measured: str, draft: str, budget: dict = CLASS_BUDGET) -> list:
+    """Calibrate ``draft`` to ``measured`` with each of :data:`CANDIDATES` under ``budget``; the table's rows (one per
+    candidate, the chosen one flagged) and a line saying which set wins and why."""
+    from weave_sim.twin import calibrate as calibration
+
+    settings = dataclasses.replace(calibration.CalibrationSettings(), **budget)
+    scores, rows = {}, []
+    for candidate, free in CANDIDATES.items():
+        t0 = time.perf_counter()
+        result = calibration.calibrate(DATA / measured, REPO / "wif_samples" / draft, free=free, settings=settings)
+        scored = held_out_score(result)
+        scores[candidate] = scored
+        rows.append({"pair": name, "candidate": candidate, "free": ",".join(free), "parameters": len(free),
+                     "held_out_score": scored["score"], "held_out_stderr": scored["stderr"],
+                     "blocks": ";".join(f"{b} {r:.4f}+-{e:.4f}" for b, (r, e) in scored["blocks"].items()),
+                     "train_log10_rms": (result.metrics.get("train") or {}).get("log10_rms"),
+                     "evaluations": len(result.trace), "seconds": round(time.perf_counter() - t0, 1),
+                     "stopped": result.stopped})
+        print(f"{name} {candidate}: held out {scored['score']} +- {scored['stderr']} ({len(free)} free)", flush=True)
+    chosen, why = choose(scores)
+    for row in rows:
+        row.update(chosen=row["candidate"] == chosen, why=why if row["candidate"] == chosen else "")
+    print(f"{name}: the cross-validation picks {chosen!r}: {why}", flush=True)
+    return rows
+
+
 def main(argv=None) -> int:
     sys.path.insert(0, str(REPO))
     from weave_sim.twin.calibrate import CalibrationSettings
@@ -117,6 +220,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", choices=sorted(PAIRS))
     parser.add_argument("--classes", action="store_true", help="every weave class against each file")
+    parser.add_argument("--cross-validate", action="store_true",
+                        help="each candidate free set (CANDIDATES) on each file, scored on the held-out incidences")
     parser.add_argument("--max-seconds", type=float, default=CalibrationSettings().max_seconds,
                         help="search time limit of the file's own pair (the classes run on CLASS_BUDGET)")
     parser.add_argument("--free", default=",".join(FREE), help=f"the parameters fitted (default {','.join(FREE)})")
@@ -125,6 +230,14 @@ def main(argv=None) -> int:
     free = tuple(args.free.split(","))
     args.out.mkdir(parents=True, exist_ok=True)
     rows, order = [], []
+    if args.cross_validate:
+        for name, (measured, draft) in PAIRS.items():
+            if not args.only or name == args.only:
+                order.append(name)
+                rows += cross_validate(name, measured, draft)
+        if rows:
+            write_rows(args.out / "bench_calibrate_cv.csv", rows, order)
+        return 0
     for name, (measured, draft) in PAIRS.items():
         if args.only and name != args.only:
             continue

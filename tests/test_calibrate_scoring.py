@@ -198,3 +198,41 @@ def test06_the_figures_profiles_and_energy_come_from_the_point_table(mecho, mech
     path = tmp_path / "figure.png"
     plot_points(mecho_points, path, train_max=30.0, lam=lam, title="Mecho 6216 with plain.wif (stand-ins)")
     assert path.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize("relative, picked", [(0.5, "+ fill, flattening"), (0.05, "+ albedo_weft")])
+def test07_the_cross_validation_keeps_the_smaller_set_unless_the_larger_wins_beyond_the_noise(
+        mecho, monkeypatch, tmp_path, capsys, relative, picked):
+    """bench_calibrate --cross-validate with the calibration replaced by stand-ins whose front T is off the
+    measurement by exactly +-delta (delta 0.30, 0.20, 0.195, 0.194 for the four candidates, smallest first), each
+    point's standard error ``relative`` of its value: held-out scores are the deltas, their SE e / (ln 10 sqrt n)
+    over the 6960 held-out points. At 50 % noise (2 SE of a difference: 0.0074) the fill and flattening win
+    (0.10 lower) and the fuzz and the weft's albedo do not (0.005, 0.006 lower); at 5 % (0.00074) each larger set
+    wins. The table is written through results_io (its stamp columns), one row per candidate, the winner flagged,
+    and the command says which and why."""
+    import csv
+    import types
+
+    sys.path.insert(0, str(REPO))
+    from bench import bench_calibrate
+    from weave_sim.twin import calibrate as calibration
+
+    deltas = dict(zip([len(f) for f in bench_calibrate.CANDIDATES.values()], (0.30, 0.20, 0.195, 0.194)))
+    value = mecho.transmission.data.value
+    signs = np.where(np.arange(value.size) % 2 == 0, 1.0, -1.0)
+
+    def stand_in(measured, draft, *, free, settings):
+        twin = value * 10.0 ** (deltas[len(free)] * signs)
+        return types.SimpleNamespace(
+            measurement=mecho, settings=settings, metrics={"train": {"log10_rms": 0.1}}, trace=[], stopped="stand-in",
+            final={"prediction": {"T": calibration.Prediction(value=twin, stderr=relative * twin)}})
+
+    monkeypatch.setattr(calibration, "calibrate", stand_in)
+    assert bench_calibrate.main(["--cross-validate", "--only", "mecho", "--out", str(tmp_path)]) == 0
+    with open(tmp_path / "bench_calibrate_cv.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["candidate"] for r in rows] == list(bench_calibrate.CANDIDATES)
+    assert [float(r["held_out_score"]) for r in rows] == pytest.approx([0.30, 0.20, 0.195, 0.194], abs=1e-12)
+    assert [r["candidate"] for r in rows if r["chosen"] == "True"] == [picked]
+    assert {"date", "machine"} <= set(rows[0])
+    assert f"picks {picked!r}" in capsys.readouterr().out
