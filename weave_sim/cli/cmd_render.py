@@ -12,6 +12,7 @@ EPILOG = """examples:
   weave-sim render out/plain/params.json -o curtain.png --frames 48 --fps 12    # + curtain.mp4, curtain.webp
   weave-sim render out/plain/params.json out/plain/params.R.json -o evening.png --lighting evening
   weave-sim render colour.params.json -o curtain.png --fabric stripes.wif   # colour fit + drawdown texture
+  weave-sim render out/sampler/regions.json -o curtain.png   # run --region all: each region's fit where it lies
   weave-sim render out/plain/params.json -o swatch.png --scene swatch --distance 0.05 --close-up   # the yarns
 """
 
@@ -29,7 +30,9 @@ def register(subparsers) -> None:
                                           "--close-up its yarns (volumetric, from the draft's tile) where the "
                                           "camera resolves them, the fitted model elsewhere (it says which).",
                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("params", nargs="+", metavar="PARAMS.json", help="fits of weave-sim fit (side T and/or R)")
+    p.add_argument("params", nargs="+", metavar="PARAMS.json",
+                   help="fits of weave-sim fit (side T and/or R); or the regions.json of weave-sim run --region all: "
+                        "the curtain textured by region, each region's fits where the draft has it")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="the still (or first frame)")
     p.add_argument("--scene", default="curtain", choices=("curtain", "swatch"), help="the scene (default curtain)")
     p.add_argument("--distance", type=float, default=0.3, metavar="M",
@@ -107,19 +110,17 @@ def _fabric(option, transmission, needed: bool, what: str):
 
 def run(args) -> int:
     from weave_sim.render.model_terms import is_colour_fit
-    from weave_sim.render.render_scene import RenderOptions, check_lighting, render_fabric
-    from weave_sim.render.scenes import Sun
+    from weave_sim.render.render_scene import check_lighting, render_fabric
 
     from weave_sim.cli.checks import parse_resolution
 
     width, height = parse_resolution(args.resolution)
+    if len(args.params) == 1 and _is_regions_json(args.params[0]):
+        return _regions(args, (width, height))
     sides = _sides(args.params)
     if args.scene == "swatch":
         return _swatch(args, sides, (width, height))
-    options = RenderOptions(resolution=(width, height), spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
-                            frames=args.frames, fps=args.fps, variant=args.variant, seed=args.seed,
-                            progress=not args.no_progress, denoise=not args.no_denoise,
-                            lighting=args.lighting)  # checked before the ballistic table's work
+    options = _options(args, (width, height))  # checked before the ballistic table's work
     check_lighting(options.lighting, sides.get("R"))
     ballistic = args.ballistic
     if ballistic is None and "T" in sides:
@@ -132,10 +133,56 @@ def run(args) -> int:
     fabric, _ = _fabric(args.fabric, sides.get("T"), needed=is_colour_fit(sides.get("T")),
                         what="drawdown pattern")
     result = render_fabric(args.output, sides.get("T"), sides.get("R"), ballistic or "", options, fabric=fabric)
+    _rendered(result, args, (width, height))
+    return 0
+
+
+def _options(args, resolution):
+    """The curtain's :class:`RenderOptions` of the command line."""
+    from weave_sim.render.render_scene import RenderOptions
+    from weave_sim.render.scenes import Sun
+
+    return RenderOptions(resolution=resolution, spp=args.spp, sun=Sun(*args.sun) if args.sun else Sun(),
+                         frames=args.frames, fps=args.fps, variant=args.variant, seed=args.seed,
+                         progress=not args.no_progress, denoise=not args.no_denoise, lighting=args.lighting)
+
+
+def _rendered(result, args, resolution) -> None:
     frames = result.seconds["frames"]
     per_frame = f", {sum(frames) / len(frames):.1f} s per frame" if len(frames) > 1 else ""
-    print(f"rendered {width}x{height} at {args.spp} spp in {result.seconds['total']:.1f} s{per_frame} -> "
-          f"{', '.join(result.files)}")
+    print(f"rendered {resolution[0]}x{resolution[1]} at {args.spp} spp in {result.seconds['total']:.1f} s{per_frame} "
+          f"-> {', '.join(result.files)}")
+
+
+def _is_regions_json(path) -> bool:
+    """Whether ``path`` is the ``regions.json`` of ``run --region all`` (a JSON object with a ``regions`` list)."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as handle:
+            doc = json.load(handle)
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and isinstance(doc.get("regions"), list)
+
+
+def _regions(args, resolution) -> int:
+    """``render DIR/regions.json``: the curtain textured by region (:func:`weave_sim.render.regions.read_region_fits`;
+    ``--fabric`` the whole draft, default the one regions.json names; the evening needs every region's reflection
+    fit, which the day still then uses too)."""
+    from weave_sim.render.regions import read_region_fits
+    from weave_sim.render.render_scene import check_lighting, render_fabric
+
+    if args.scene != "curtain" or args.ballistic is not None:
+        raise InputError("a regions.json renders the curtain, each region's ballistic part from its own tile: give "
+                         "neither --scene swatch nor --ballistic", file=args.params[0], section="--scene/--ballistic")
+    options = _options(args, resolution)
+    fits = read_region_fits(args.params[0], None if args.fabric in (None, "none") else args.fabric,
+                            variant=args.variant or "llvm_ad_rgb")
+    check_lighting(options.lighting, fits.reflection or None)
+    names = ", ".join(f"{r.name} {r.weave}" for r in fits.regions)
+    print(f"the curtain textured by region: {names}, each its own fit where {fits.draft.source} has it")
+    _rendered(render_fabric(args.output, options=options, regions=fits), args, resolution)
     return 0
 
 

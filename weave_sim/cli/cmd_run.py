@@ -25,13 +25,19 @@ output folder is made.
 A draft of several weaves (a sampler; ``weave-sim info`` lists its regions) runs region by region with
 ``--region NAME`` or ``--region all``: each region's repeat alone (:func:`weave.regions.region_draft`) as
 ``DIR/regions/NAME/region.wif``, with the files above beside it, and ``DIR/regions.json`` giving each
-region's share of the cloth.
+region's share of the cloth. With ``--region all`` (and a transmission fit), a draft of several regions ends
+with the curtain textured by region, each region's fit where the draft has it
+(:func:`weave_sim.render.stage.regions_render_stage`, a still of :data:`REGION_CURTAIN`): ``DIR/curtain.png``
+(+ ``.exr``, ``.noisy.exr``), and with ``--side both`` ``DIR/evening.png``.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+#: The curtain textured by region of ``--region all``: (width, height) and samples per pixel (the catalogue's).
+REGION_CURTAIN = {"resolution": (320, 240), "spp": 16}
 
 EPILOG = """examples:
   weave-sim run wif_samples/plain.wif -o out/plain
@@ -91,6 +97,8 @@ def run(args) -> int:
         for name, region in done.regions.items():
             print(f"run: region {name} ({lines.shares[name]}) -> {region.folder}/")
         print(f"run: {done.files['regions']}: the regions' shares of the cloth and their folders")
+        if settings.region == "all" and len(done.regions) > 1 and "T" in settings.fit_sides:
+            _region_curtain(done.files["regions"], out, settings)
         return 0
     klems = "; klems.xml: the BSDF for WINDOW/pywincalc, Radiance, EnergyPlus" if "klems" in done.stages else ""
     print(f"run: all outputs in {out}/ (sweep.png: the sweep; fit.png: the fitted model; params.md: the table"
@@ -164,6 +172,25 @@ class _Lines:
         if name == "export":
             return f"export {params} --format md -o {out / 'params.md'}"
         return f"export {params} --format klems -o {out / 'klems.xml'} --fabric {fabric}"
+
+
+def _region_curtain(regions_json: Path, out: Path, settings) -> None:
+    """The curtain textured by region (:func:`weave_sim.render.stage.regions_render_stage`) into ``out``, with
+    the line of the subcommand that does the same."""
+    import time
+
+    from weave_sim.render.render_scene import RenderOptions
+    from weave_sim.render.stage import regions_render_stage
+
+    (width, height), spp = REGION_CURTAIN["resolution"], REGION_CURTAIN["spp"]
+    print(f"[render] weave-sim render {regions_json} -o {out / 'curtain.png'} --resolution {width}x{height} "
+          f"--spp {spp} --seed {settings.seed}: the curtain textured by region, each region's fit where the draft "
+          "has it", flush=True)
+    t0 = time.perf_counter()
+    options = RenderOptions(resolution=(width, height), spp=spp, seed=settings.seed)
+    done = regions_render_stage(regions_json, out, options)
+    print("\n".join(f"wrote {out / name}" for name in done.summary["files"]))
+    print(f"          ({time.perf_counter() - t0:.1f} s)", flush=True)
 
 
 def _sweep_report(result, fabric: Path) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -137,7 +138,8 @@ def _check_budget(draft, settings: PipelineSettings) -> None:
 def _run_regions(fabric: Path, out: Path, settings: PipelineSettings, before, after, region_start) -> PipelineResult:
     """:func:`run_pipeline` with ``settings.region``: each region chosen (:func:`weave.regions.select_regions`)
     checked against the budget first, then its repeat alone (:func:`weave.regions.region_draft`) written to
-    ``out/regions/NAME/region.wif`` and run into that folder; ``out/regions.json`` says each one's share."""
+    ``out/regions/NAME/region.wif`` and run into that folder; ``out/regions.json`` says each one's share and blocks,
+    and names the draft (``file``, relative to ``out``)."""
     from weave.regions import region_draft, select_regions
     from weave.wif_writer import write_wif
 
@@ -159,5 +161,6 @@ def _run_regions(fabric: Path, out: Path, settings: PipelineSettings, before, af
                         "fraction": region.fraction, "cells": [list(map(list, c)) for c in region.cells],
                         "folder": f"regions/{region.name}"})
     files = {"regions": out / "regions.json"}
-    write_text(files["regions"], json.dumps({"fabric": fabric.name, "regions": summary}, indent=1) + "\n")
+    wif = os.path.relpath(fabric.resolve(), out.resolve())  # the whole draft, from the folder (the curtain's map)
+    write_text(files["regions"], json.dumps({"fabric": fabric.name, "file": wif, "regions": summary}, indent=1) + "\n")
     return PipelineResult(out, {}, done, files)

@@ -18,7 +18,13 @@ number of regions (a handful). A colour fit's drawdown texture is normalised per
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
 import numpy as np
+
+from weave.errors import InputError
 
 PLUGIN_NAME = "weave_bsstdf_regions"
 
@@ -60,6 +66,97 @@ def regions_spec(region_map, fits: list, extent_mm, mm_per_pixel: float | None =
     spec = {"type": PLUGIN_NAME, "regions": len(fits), "map": map_texture(region_map.image(mm_per_pixel), extent_mm)}
     spec.update({f"region_{k}": fit for k, fit in enumerate(fits)})
     return spec
+
+
+@dataclass(frozen=True)
+class RegionFits:
+    """Each weave region's fits on one draft: what the curtain textured by region draws.
+
+    Attributes
+    ----------
+    draft : weave.draft.Draft
+        The whole draft (its cloth: where each region lies).
+    regions : tuple of weave.regions.Region
+        Its regions (:func:`weave.regions.weave_regions`).
+    fits : tuple of dict
+        Per region, in that order: ``transmission`` (a PARAMS.json path), ``reflection`` (one, or None) and
+        ``ballistic`` (the plugin's table, ``""`` for none): the region's own run.
+    """
+
+    draft: object
+    regions: tuple
+    fits: tuple
+
+    @property
+    def reflection(self) -> bool:
+        """Every region has a reflection fit (the evening needs them all)."""
+        return all(f.get("reflection") for f in self.fits)
+
+    def without_reflection(self) -> RegionFits:
+        """The same with the transmission fits only (the day still, as :func:`weave_sim.render.stage.render_stage`
+        draws one fit)."""
+        return replace(self, fits=tuple({**f, "reflection": None} for f in self.fits))
+
+    def spec(self, extent_mm) -> dict:
+        """The ``weave_bsstdf_regions`` dictionary over a mesh of ``extent_mm`` (a variant must be set): each
+        region's ``weave_bsstdf`` with its drawdown normalised over the region where a fit has colour channels."""
+        from weave.region_map import region_map
+        from weave_sim.render.model_terms import is_colour_fit
+        from weave_sim.render.render_scene import plugin_spec
+
+        rmap = region_map(self.draft, self.regions)
+        colour = any(is_colour_fit(f["transmission"]) for f in self.fits)
+        textures = region_textures(self.draft, rmap.index, extent_mm) if colour else [{}] * len(self.fits)
+        fits = [{**plugin_spec(f["transmission"], f.get("reflection"), f.get("ballistic", "")), **texture}
+                for f, texture in zip(self.fits, textures)]
+        return regions_spec(rmap, fits, extent_mm)
+
+
+def read_region_fits(regions_json, fabric=None, variant: str | None = None) -> RegionFits:
+    """The :class:`RegionFits` of a ``run --region all`` folder: its ``regions.json``, each region's folder's
+    ``params.json`` (and ``params.R.json`` where written) with the ballistic part of the region's own tile
+    (:func:`weave_sim.twin.klems_fabric.ballistic_table`, in ``variant``), and the whole draft, ``fabric`` or the
+    WIF ``regions.json`` names (its ``file``, relative to its folder).
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, a region without its transmission fit, or a draft whose regions are not those
+        of ``regions.json`` (one line naming the file).
+    """
+    from weave.regions import weave_regions
+    from weave.wif import read_wif
+    from weave_sim.pipeline.stages import params_name
+    from weave_sim.twin.klems_fabric import ballistic_table
+
+    path = Path(regions_json)
+    try:
+        doc = json.loads(path.read_text())
+        listed = doc["regions"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"not the regions.json of weave-sim run --region all ({exc.__class__.__name__})",
+                         file=str(path)) from None
+    wif = Path(fabric) if fabric else path.parent / str(doc.get("file", ""))
+    if not wif.is_file():
+        raise InputError("the draft of these regions was not found: give --fabric FABRIC.wif", file=str(path),
+                         section="file")
+    draft = read_wif(wif)
+    regions = weave_regions(draft.interlacement())
+    found = [(r.name, [list(map(list, c)) for c in r.cells]) for r in regions]
+    if found != [(r.get("name"), r.get("cells")) for r in listed]:
+        raise InputError(f"{wif} has {len(regions)} regions that are not those listed here: not the draft of this "
+                         "run", file=str(path), section="regions")
+    fits = []
+    for entry in listed:
+        folder = path.parent / str(entry.get("folder", ""))
+        transmission, reflection = folder / params_name("T"), folder / params_name("R")
+        if not transmission.is_file():
+            raise InputError(f"region {entry['name']} has no transmission fit ({transmission}): run it with "
+                             "--side T or both", file=str(path), section="regions")
+        fits.append({"transmission": str(transmission),
+                     "reflection": str(reflection) if reflection.is_file() else None,
+                     "ballistic": ballistic_table(transmission, variant=variant, wif=folder / "region.wif")})
+    return RegionFits(draft=draft, regions=tuple(regions), fits=tuple(fits))
 
 
 def plugin_class():

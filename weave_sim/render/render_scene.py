@@ -127,7 +127,8 @@ class RenderOptions:
 
 
 def render_fabric(output, transmission=None, reflection=None, ballistic: str = "",
-                  options: RenderOptions | None = None, *, bsdf: dict | None = None, fabric=None) -> RenderResult:
+                  options: RenderOptions | None = None, *, bsdf: dict | None = None, fabric=None,
+                  regions=None) -> RenderResult:
     """Render the curtain room lit through the fabric.
 
     Parameters
@@ -148,6 +149,10 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     fabric : weave.draft.Draft, str or Path, optional
         A draft (or its WIF file) whose drawdown colours the curtain at the fabric's real scale
         (:func:`weave_sim.render.texture.drawdown_textures`; nothing for a draft of one colour).
+    regions : weave_sim.render.regions.RegionFits, optional
+        A draft of several weave regions, each with its own fits: the curtain textured by region
+        (:mod:`weave_sim.render.regions`; its drawdown per region where the fits have colour), instead of
+        ``transmission``, ``reflection``, ``ballistic`` and ``fabric``.
     """
     from sim.variant import set_variant
 
@@ -157,15 +162,22 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
                          file=str(output), section="-o")
     o = options or RenderOptions()
     (width, height), spp, sun, frames = o.resolution, o.spp, o.sun, o.frames
-    if bsdf is None:
+    if regions is not None:
+        check_lighting(o.lighting, regions.reflection)
+    elif bsdf is None:
         check_lighting(o.lighting, reflection)
     clock = time.perf_counter()
     mi = set_variant(o.variant or DEFAULT_VARIANT)
     from weave_sim.render.bsdf import register
 
     register()
-    spec = bsdf or plugin_spec(transmission, reflection, ballistic)
-    if fabric is not None and bsdf is None:
+    if regions is not None:
+        from weave_sim.render.scenes import curtain_extent_mm
+
+        spec = regions.spec(curtain_extent_mm())
+    else:
+        spec = bsdf or plugin_spec(transmission, reflection, ballistic)
+    if fabric is not None and bsdf is None and regions is None:
         from weave_sim.render.scenes import curtain_extent_mm
         from weave_sim.render.texture import drawdown_textures
         from weave.draft import Draft

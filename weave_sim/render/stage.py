@@ -24,21 +24,44 @@ def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
     from weave_sim.render.model_terms import is_colour_fit
     from weave_sim.twin.klems_fabric import ballistic_table
 
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
     params = Path(fit) / params_name("T")
     ballistic = ballistic_table(params, variant=options.variant or DEFAULT_VARIANT, wif=fabric)
     colour = is_colour_fit(params)  # a colour sweep's fit: the drawdown as texture
-    day = dataclasses.replace(options, lighting="day")
-    result = render_fabric(folder / "curtain.png", params, None, ballistic, day, fabric=fabric if colour else None)
+    reflection = Path(fit) / params_name("R")
+
+    def draw(output, lighting: RenderOptions, evening: bool):
+        return render_fabric(output, params, reflection if evening else None, ballistic, lighting,
+                             fabric=fabric if colour else None)
+
+    return _stills(Path(folder), options, draw, reflection.is_file())
+
+
+def regions_render_stage(regions_json, folder, options: RenderOptions, *, fabric=None) -> StageResult:
+    """:func:`render_stage` for a draft of several weave regions run with ``--region all``: the curtain textured by
+    region (:mod:`weave_sim.render.regions`: each region's fit where the draft has that region), from the
+    ``regions.json`` of that run and its regions' folders (:func:`weave_sim.render.regions.read_region_fits`;
+    ``fabric``: the whole draft, default the one ``regions.json`` names); ``evening.png`` where every region has
+    a reflection fit."""
+    from weave_sim.render.regions import read_region_fits
+
+    fits = read_region_fits(regions_json, fabric, variant=options.variant or DEFAULT_VARIANT)
+
+    def draw(output, lighting: RenderOptions, evening: bool):
+        return render_fabric(output, options=lighting, regions=fits if evening else fits.without_reflection())
+
+    return _stills(Path(folder), options, draw, fits.reflection)
+
+
+def _stills(folder: Path, options: RenderOptions, draw, evening: bool) -> StageResult:
+    """``draw(output, options, evening)`` for ``curtain.png`` (day, ``options.frames``) and, with ``evening``,
+    ``evening.png`` (one frame); the stage's files keyed by what follows ``curtain.`` and by the evening's names."""
+    folder.mkdir(parents=True, exist_ok=True)
+    result = draw(folder / "curtain.png", dataclasses.replace(options, lighting="day"), False)
     # keyed by what follows "curtain.": png, exr, noisy.exr, mp4, webp; the evening's as "evening.png", ...
     files = {Path(f).name.split(".", 1)[1]: Path(f) for f in result.files}
     written = list(result.files)
-    reflection = Path(fit) / params_name("R")
-    if reflection.is_file():
-        evening = dataclasses.replace(options, lighting="evening", frames=1)
-        done = render_fabric(folder / "evening.png", params, reflection, ballistic, evening,
-                             fabric=fabric if colour else None)
+    if evening:
+        done = draw(folder / "evening.png", dataclasses.replace(options, lighting="evening", frames=1), True)
         files.update({Path(f).name: Path(f) for f in done.files})
         written += done.files
     return StageResult(files, {"files": sorted(Path(f).name for f in written)}, result)
