@@ -49,6 +49,10 @@ class YarnOptics:
     twist_deg : float
         With ``"sggx"``: the fibre axis turned from the yarn's direction about the cloth normal
         (:func:`fibre_axis`), degrees.
+    fibre_crimp : {"off", "on"}
+        With ``"sggx"``: ``"on"``, the fibre axis at a point follows the slope of the yarn's centreline
+        there (:func:`crimped_axis`: the tracer then samples flights by delta tracking); ``"off"``
+        (default), one axis per yarn in the cloth plane.
 
     Raises
     ------
@@ -62,6 +66,7 @@ class YarnOptics:
     fibre_model: str = "hg"
     fibre_roughness: float = 1.0
     twist_deg: float = 0.0
+    fibre_crimp: str = "off"
 
     def __post_init__(self):
         check_fields(self, "yarn", section="optics")
@@ -71,16 +76,36 @@ class YarnOptics:
         """Whether the medium is one of SGGX fibres."""
         return self.fibre_model == "sggx"
 
+    @property
+    def crimped(self) -> bool:
+        """Whether the medium is one of SGGX fibres whose axis follows the centreline's crimp."""
+        return self.fibres and self.fibre_crimp == "on"
+
 
 def fibre_axis(system: str, twist_deg: float) -> np.ndarray:
     """The fibre axis (3,) of a yarn of ``system``: the system's direction in the sample frame
     (docs/formats.md: warp along y, weft along x) turned by ``twist_deg`` about the cloth normal z,
-    counter-clockwise seen from the front. One axis per yarn: the tracer's media carry no frame
-    along the yarn (a yarn's crimp and a twisted yarn's helix are not followed)."""
+    counter-clockwise seen from the front. One axis per yarn, in the cloth plane; with ``fibre_crimp="on"``
+    it is tilted by the centreline's slope at each point (:func:`crimped_axis`). A twisted yarn's
+    helix is not followed."""
     t = np.radians(float(twist_deg))
     along = np.array([0.0, 1.0]) if system == "warp" else np.array([1.0, 0.0])
     c, s = np.cos(t), np.sin(t)
     return np.array([c * along[0] - s * along[1], s * along[0] + c * along[1], 0.0])
+
+
+def crimped_axis(axis, slope):
+    """The fibre axis where a yarn's centreline climbs with ``slope`` dz/ds along the yarn: the
+    normalised ``axis + slope · z`` (``axis``: :func:`fibre_axis`, in the cloth plane). That is the
+    centreline's tangent ``along + slope · z`` turned by the twist about the cloth normal, which
+    leaves z alone. numpy (axis (..., 3), slope (...)) or Dr.Jit (Vector3f, Float) arrays."""
+    if isinstance(axis, np.ndarray):
+        v = np.asarray(axis, dtype=float) + np.asarray(slope, dtype=float)[..., None] * np.array([0.0, 0.0, 1.0])
+        return v / np.linalg.norm(v, axis=-1, keepdims=True)
+    import drjit as dr
+    import mitsuba as mi
+
+    return dr.normalize(mi.Vector3f(axis.x, axis.y, axis.z + slope))
 
 
 @dataclass(frozen=True)
@@ -199,5 +224,6 @@ def optics_from_settings(config) -> dict:
     """``{"warp": YarnOptics, "weft": YarnOptics}`` from :class:`weave.private_settings.WeaveSimSettings`."""
     return {system: YarnOptics(getattr(config, system).sigma_t_per_mm, getattr(config, system).albedo,
                                getattr(config, system).g, getattr(config, system).fibre_model,
-                               getattr(config, system).fibre_roughness, getattr(config, system).twist_deg)
+                               getattr(config, system).fibre_roughness, getattr(config, system).twist_deg,
+                               getattr(config, system).fibre_crimp)
             for system in ("warp", "weft")}

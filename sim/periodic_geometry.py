@@ -41,6 +41,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from sim.optics import crimped_axis
 from sim.sggx import fibre_matrix, sigma_t
 
 #: Largest optical depth a photon may skip where it enters a yarn (σ_t × the surface offset):
@@ -109,24 +110,90 @@ class PeriodicGeometry:
         # SGGX fibre media (sim.scene.TracerScene.fibres), None where every medium is HG: the kernels
         # then read σ_t as a plain table and evaluate HG only
         self.fibres = getattr(scene, "fibres", None)
+        # SGGX media whose axis follows the crimp (sim.scene.TracerScene.fibre_crimp), None where every
+        # fibre axis is fixed: the kernels then draw flights and transmittances in closed form
+        self.crimp = getattr(scene, "fibre_crimp", None)
+        if self.crimp is not None:
+            count, length = (np.asarray(t.numpy(), dtype=float) for t in (self.crimp[3], self.crimp[5]))
+            crimped = self.crimp[0].numpy() != 0
+            # the quadrature's step along the yarn: the slope table's spacing (quadrature_depth)
+            self.quadrature_step = float(np.min((length / count)[crimped]))
 
-    def fibre_media(self, medium, active):
+    def crimped(self, medium, active):
+        """Whether the media ``medium`` are SGGX fibres whose axis follows the crimp (only with :attr:`crimp`)."""
+        return dr.gather(mi.UInt32, self.crimp[0], medium, active) != 0
+
+    def slope(self, medium, p, active):
+        """The centreline slope dz/ds of the yarns ``medium`` at the points ``p`` (central tile): its
+        table (:attr:`sim.scene.TracerScene.fibre_crimp`) interpolated linearly, periodic along the yarn."""
+        _, warp, offset, count, table, length = self.crimp
+        s = dr.select(dr.gather(mi.UInt32, warp, medium, active) != 0, p.y, p.x)
+        n = dr.gather(mi.UInt32, count, medium, active)
+        f = s * dr.rcp(dr.gather(mi.Float, length, medium, active)) * mi.Float(n)
+        i = mi.UInt32(dr.clip(dr.floor(f), 0.0, mi.Float(n - 1)))
+        frac = dr.clip(f - mi.Float(i), 0.0, 1.0)
+        j = dr.select(i + 1 >= n, 0, i + 1)
+        start = dr.gather(mi.UInt32, offset, medium, active)
+        return dr.lerp(dr.gather(mi.Float, table, start + i, active), dr.gather(mi.Float, table, start + j, active),
+                       frac)
+
+    def fibre_media(self, medium, active, p=None):
         """``(is_fibre, S)`` of the media ``medium``: whether each is SGGX fibres and its matrix
-        S (:func:`sim.sggx.fibre_matrix`; the identity for the others). Only with :attr:`fibres`."""
-        is_fibre, axis, roughness = self.fibres
+        S (:func:`sim.sggx.fibre_matrix`; the identity for the others). Only with :attr:`fibres`.
+        With :attr:`crimp` and the points ``p``: in a medium that follows the crimp, the axis there
+        (:func:`sim.optics.crimped_axis`)."""
+        is_fibre, _, roughness = self.fibres
         fibre = dr.gather(mi.UInt32, is_fibre, medium, active) != 0
-        S = fibre_matrix(dr.gather(mi.Vector3f, axis, medium, active), dr.gather(mi.Float, roughness, medium, active))
+        S = fibre_matrix(self.fibre_axis(medium, active, p), dr.gather(mi.Float, roughness, medium, active))
         return fibre, S
 
-    def extinction(self, medium, d, active):
+    def fibre_axis(self, medium, active, p=None):
+        """The fibre axes of the media ``medium`` (:attr:`fibres`): the yarn's, or with :attr:`crimp`
+        and the points ``p``, in a medium that follows the crimp the axis there (:func:`sim.optics.crimped_axis`)."""
+        a = dr.gather(mi.Vector3f, self.fibres[1], medium, active)
+        if self.crimp is not None and p is not None:
+            crimped = self.crimped(medium, active)
+            a = dr.select(crimped, crimped_axis(a, self.slope(medium, p, active & crimped)), a)
+        return a
+
+    def extinction(self, medium, d, active, p=None):
         """σ_t (1/mm) of the media ``medium`` along the unit directions ``d``: the table's, times the
-        fibres' projected area σ(d) ≤ 1 in SGGX fibre media (:func:`sim.sggx.sigma_t`). A medium's
-        fibre axis is one per yarn, so σ_t is constant along a straight segment in it."""
+        fibres' projected area σ(d) ≤ 1 in SGGX fibre media (:func:`sim.sggx.sigma_t`). Where the
+        axis is fixed (one per yarn) σ_t is constant along a straight segment; where it follows the
+        crimp (:attr:`crimp`) it is σ_t at the points ``p``, and the table's σ_t its majorant."""
         sigma = dr.gather(mi.Float, self.sigma_t, medium, active)
         if self.fibres is None:
             return sigma
-        fibre, S = self.fibre_media(medium, active)
+        fibre, S = self.fibre_media(medium, active, p)
         return dr.select(fibre, sigma_t(sigma, S, d), sigma)
+
+    def majorant(self, medium, active):
+        """The table's σ_t of the media ``medium``: ≥ σ_t(ω) in every direction (σ(ω) ≤ 1, :mod:`sim.sggx`)."""
+        return dr.gather(mi.Float, self.sigma_t, medium, active)
+
+    @dr.syntax
+    def quadrature_depth(self, o, d, t_end, medium, active):
+        """∫₀^t_end σ_t(d, o + t d) dt in media that follow the crimp, by the composite midpoint rule.
+
+        σ_t depends on the point only through its position s along the yarn, s(t) = s₀ + (d·e) t (e the
+        yarn's direction), so the rule takes m = max(1, ⌈|d·e| t_end / h⌉) equal steps, h
+        (:attr:`quadrature_step`) the slope table's spacing along the yarn: the steps are at most h
+        long in s. Its error is at most t_end h² max|∂²σ_t/∂s²| / 24 per segment (σ_t's curvature along the
+        yarn; where the ramps are resolved by the table, far below the walks' noise). Deterministic (no
+        random numbers): the exact T_b (:mod:`sim.ballistic`) and the shared lights' first-collision
+        densities (:func:`sim.tracer._first_vertex`), which divide by it, use it.
+        """
+        warp = dr.gather(mi.UInt32, self.crimp[1], medium, active) != 0
+        along = dr.abs(dr.select(warp, d.y, d.x))
+        m = dr.select(active, dr.maximum(dr.ceil(along * t_end * (1.0 / self.quadrature_step)), 1.0), 0.0)
+        step = t_end * dr.rcp(dr.maximum(m, 1.0))
+        depth = mi.Float(0.0)
+        i = mi.Float(0.0)
+        while dr.hint(i < m, label="crimp quadrature"):
+            x = self.wrap(o + d * ((i + 0.5) * step))
+            depth += self.extinction(medium, d, i < m, x) * step
+            i += 1.0
+        return depth
 
     def max_sigma_t(self) -> float:
         """Largest σ_t (1/mm) the walk resolves here: :data:`MAX_SKIPPED_DEPTH` / the surface offset.

@@ -49,6 +49,15 @@ from sim.optics import Coating, Fuzz, YarnOptics
 from weave.errors import InputError
 from weave.tile import Tile
 
+#: Samples per crossing of a yarn's centreline slope (:attr:`TracerScene.slopes`), read by linear
+#: interpolation where a fibre axis follows the crimp: a cosine ramp of length ℓ (at least a fifth
+#: of the crossing pitch, :data:`weave.centerline.MIN_RAMP_FRACTION`) then has at least 12.8 samples,
+#: and the interpolated slope is off by at most (π h / ℓ)² / 8 of its peak, h the spacing: 0.008
+#: there, 1.2e-3 on ramps half a pitch long.
+SLOPE_SAMPLES_PER_CROSSING = 64
+#: Fewest slope samples over a tile length (a repeat of few crossings).
+SLOPE_SAMPLES_MIN = 256
+
 
 @dataclass(frozen=True)
 class TracerScene:
@@ -87,6 +96,15 @@ class TracerScene:
         ``(is_fibre, axis, roughness)``: mitsuba.UInt32, Vector3f and Float tables (M + 1,) (1, the
         yarn's fibre axis, :func:`sim.optics.fibre_axis`, and its r; 0, +z and 1 for the others and the
         gap); None: every medium Henyey–Greenstein.
+    slopes : tuple or None
+        Per medium (yarn) ``(slope, samples)``: its centreline's slope dz/ds as a function of the
+        position s along it (:attr:`weave.tile.Yarn.slope`; None: straight) and how many samples of it
+        a crimped fibre axis reads over the tile length (:data:`SLOPE_SAMPLES_PER_CROSSING`).
+    fibre_crimp : tuple or None
+        Where an SGGX medium's axis follows the crimp (:class:`sim.optics.YarnOptics` ``fibre_crimp``),
+        ``(is_crimped, warp, offset, count, slope, length)``: per medium (M + 1,) UInt32 flags, whether
+        s is y (warp) rather than x, where its ``count`` slope samples at s = i L / count start in the
+        flat Float table ``slope``, and Float L; the others one sample 0. None: every fibre axis fixed.
     """
 
     mi_scene: object
@@ -103,6 +121,8 @@ class TracerScene:
     fuzz: Fuzz | None = None
     coating: Coating | None = None
     fibres: tuple | None = None
+    slopes: tuple | None = None
+    fibre_crimp: tuple | None = None
 
     @property
     def empty(self) -> int:
@@ -125,7 +145,8 @@ class TracerScene:
         yarns = np.asarray(self.z_range, dtype=float) - _margins(self.fuzz)
         return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels, fuzz=fuzz,
                        z_range=yarns + _margins(fuzz), coating=_checked_coating(coating),
-                       fibres=_fibre_tables(self.media, optics, per_thread))
+                       fibres=_fibre_tables(self.media, optics, per_thread),
+                       fibre_crimp=_crimp_tables(self.media, optics, per_thread, self.slopes, self.period))
 
 
 def _present(part, kind, name: str):
@@ -190,6 +211,45 @@ def _fibre_tables(media, optics, per_thread):
                      for (system, _), o in zip(media, chosen)] + [(0.0, 0.0, 1.0)])
     roughness = np.array([o.fibre_roughness if o.fibres else 1.0 for o in chosen] + [1.0], dtype=np.float32)
     return mi.UInt32(fibre.astype(np.uint32)), dirs_to_vector3f(axis), mi.Float(roughness)
+
+
+def _crimp_tables(media, optics, per_thread, slopes, period):
+    """:attr:`TracerScene.fibre_crimp` of the media (the gap last): None where no SGGX medium follows the crimp."""
+    import mitsuba as mi
+
+    per_thread = per_thread or {}
+    chosen = [per_thread.get(key) or optics.get(key[0]) for key in media]  # as _medium_tables checked them
+    if not any(o.crimped for o in chosen):
+        return None
+    crimped, warp, offset, count, tables, length = [], [], [], [], [], []
+    for k, ((system, _), o) in enumerate(zip(media, chosen)):
+        slope, samples = slopes[k] if slopes is not None else (None, 1)
+        L = float(period[1] if system == "warp" else period[0])
+        on = o.crimped and slope is not None
+        table = np.asarray(slope(np.arange(samples) * (L / samples)), dtype=float) if on else np.zeros(1)
+        crimped.append(o.crimped)
+        warp.append(system == "warp")
+        offset.append(sum(len(t) for t in tables))
+        count.append(len(table))
+        tables.append(table)
+        length.append(L)
+    crimped.append(False)  # the gap
+    warp.append(False)
+    offset.append(sum(len(t) for t in tables))
+    count.append(1)
+    tables.append(np.zeros(1))
+    length.append(float(period[0]))
+    u32 = lambda v: mi.UInt32(np.asarray(v, dtype=np.uint32))  # noqa: E731
+    return (u32(crimped), u32(warp), u32(offset), u32(count), mi.Float(np.concatenate(tables).astype(np.float32)),
+            mi.Float(np.asarray(length, dtype=np.float32)))
+
+
+def _slopes(tile: Tile):
+    """:attr:`TracerScene.slopes` of the tile's yarns: each one's slope function and samples."""
+    picks, ends = np.asarray(tile.interlacement).shape
+    return tuple((getattr(y, "slope", None),
+                  max(SLOPE_SAMPLES_MIN, SLOPE_SAMPLES_PER_CROSSING * (picks if y.system == "warp" else ends)))
+                 for y in tile.yarns)
 
 
 def _channel_tables(media, albedo, channel_albedo, fuzz=None):
@@ -304,6 +364,7 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     if not z_range[1] > z_range[0]:
         raise InputError(f"tile z_range must be increasing, got {z_range}", section="scene")
     media = [(y.system, int(y.thread)) for y in tile.yarns]
+    slopes = _slopes(tile)
     fuzz = _checked_fuzz(fuzz)
     sigma_t, albedo, g = _medium_tables(media, optics, per_thread, fuzz)
     albedo, albedo_channels = _channel_tables(media, albedo, channel_albedo, fuzz)
@@ -339,4 +400,5 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period,
                        z_range=z_range + _margins(fuzz), replicas=replicas,
                        albedo_channels=albedo_channels, fuzz=fuzz, coating=_checked_coating(coating),
-                       fibres=_fibre_tables(media, optics, per_thread))
+                       fibres=_fibre_tables(media, optics, per_thread), slopes=slopes,
+                       fibre_crimp=_crimp_tables(media, optics, per_thread, slopes, period))

@@ -40,14 +40,20 @@ first collision (:func:`_trace_shared`). A walk:
 (:meth:`sim.periodic_geometry.PeriodicGeometry.extinction`: in free flights, shadow rays and so the
 exact T_b) and the specular flakes' phase function, drawn by :func:`sim.sggx.specular_sample` (weight
 1) and evaluated by :func:`sim.sggx.specular_eval` in next-event estimates, with wi = −d_in and
-wo = d_out; the albedo weights the walk as in an HG medium. Each yarn has one fibre axis, its
-system's direction turned by its twist (:func:`sim.optics.fibre_axis`: the scene has no frame along
-the yarn, so crimp and a twisted yarn's helix are not followed). σ_t is then constant along a
-straight segment in one medium, so a flight draws its distance exactly from exp(−σ_t(ω) t), as in an
-HG medium (delta tracking against the majorant σ_t ≥ σ_t(ω) would be needed, and would do, once the
-axis varies along a segment). With shared lights the first-collision density of light j carries
-σ(l_j) and its phase values are the flakes' (:func:`_first_vertex`, :func:`_fibre_first_vertex`).
-A scene without fibre media traces the HG kernels unchanged.
+wo = d_out; the albedo weights the walk as in an HG medium. By default each yarn has one fibre axis,
+its system's direction turned by its twist (:func:`sim.optics.fibre_axis`); σ_t is then constant
+along a straight segment in one medium, so a flight draws its distance exactly from exp(−σ_t(ω) t),
+as in an HG medium. Where the axis follows the crimp (``fibre_crimp="on"``,
+:attr:`sim.scene.TracerScene.fibre_crimp`) it is the centreline's tangent at the point turned by the
+twist (:func:`sim.optics.crimped_axis`), and σ_t(ω, x) varies along a segment: a flight then draws
+tentative collisions from the majorant σ_t ≥ σ_t(ω, x) (σ(ω) ≤ 1, :mod:`sim.sggx`) and keeps each with
+probability σ_t(ω, x)/σ_t (delta tracking; a rejected one is a null collision the flight goes on
+from, :func:`_flight`), shadow rays weight by ratio tracking and the deterministic transmittances
+(the exact T_b, the shared lights' densities) integrate σ_t by quadrature (:mod:`sim.shadow`). With
+shared lights the first-collision density of light j carries σ(l_j) and its phase values are the
+flakes' (:func:`_first_vertex`, :func:`_fibre_first_vertex`: with crimp, each walk's own axis at x₁).
+A scene without fibre media traces the HG kernels unchanged, and one without crimped media the
+fixed-axis kernels.
 
 **Colour channels.** A scene with per-channel albedo tables
 (:attr:`sim.scene.TracerScene.albedo_channels`, K of them: an RGB variant's draft colours,
@@ -237,7 +243,9 @@ def _flight(geo, p, d, medium, rng, active):
     """Free flight from ``p`` along ``d`` to the next collision or out of the cloth.
 
     Across as many segments as it takes: a distance drawn per segment from its medium's σ_t
-    (gaps, σ_t = 0, are crossed without collision). With a coating (``geo.coating_index``), a
+    (gaps, σ_t = 0, are crossed without collision); in a medium whose fibre axis follows the crimp
+    from its majorant, a tentative collision kept with probability σ_t(d, x) / majorant, else the
+    flight goes on from that point (delta tracking). With a coating (``geo.coating_index``), a
     ray reaching a yarn surface is reflected there with the film's reflectance: a *surface
     event*, which ends the flight like a collision, on the side it came from and in its medium.
     Returns ``(p, medium, collide, escaped, surface, normal, segments)``: the collision point (or
@@ -255,13 +263,26 @@ def _flight(geo, p, d, medium, rng, active):
         t_end, seg_medium, next_medium, hit, esc, n_hit = geo.segment(p, d, medium, flying)
         segs += 1
         sigma = geo.extinction(seg_medium, d, flying)
+        crimped = mi.Bool(False)
+        if dr.hint(geo.crimp is not None, mode="scalar"):
+            # delta tracking where the fibre axis follows the crimp: a tentative collision drawn from the
+            # majorant, kept with probability σ_t(d, x) / majorant, else a null collision the flight goes on from
+            crimped = flying & geo.crimped(seg_medium, flying)
+            sigma = dr.select(crimped, geo.majorant(seg_medium, crimped), sigma)
         u = rng.next_float32(flying)
         t_coll = dr.select(sigma > 0, -dr.log(1.0 - u) * dr.rcp(sigma), dr.inf)
         here = t_coll < t_end
         gone = ~here & esc
+        reached = mi.Bool(here)
+        null = mi.Bool(False)
+        if dr.hint(geo.crimp is not None, mode="scalar"):
+            tentative = crimped & here
+            x = geo.wrap(p + d * t_coll)
+            null = tentative & (rng.next_float32(tentative) * sigma >= geo.extinction(seg_medium, d, tentative, x))
+            here &= ~null
         towards = d
         if dr.hint(geo.coating_index is not None, mode="scalar"):
-            at_surface = flying & ~here & hit
+            at_surface = flying & ~reached & hit
             cos_i = dr.dot(d, n_hit)
             reflect = at_surface & (rng.next_float32(at_surface)
                                     < film_reflectance(dr.abs(cos_i), geo.coating_index, dr.sqrt))
@@ -271,8 +292,9 @@ def _flight(geo, p, d, medium, rng, active):
             next_medium = dr.select(reflect, seg_medium, next_medium)
             surface |= reflect
             here |= reflect
-        p = dr.select(here & ~surface, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit, towards))
-        medium = dr.select(here & ~surface, seg_medium, next_medium)
+        inside = (here & ~surface) | null  # a collision in the medium, or a null one: the flight stops there
+        p = dr.select(inside, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit, towards))
+        medium = dr.select(inside, seg_medium, next_medium)
         collide |= flying & here
         escaped |= flying & gone
         flying &= ~here & ~gone
@@ -291,10 +313,10 @@ def _vertex_media(geo, medium, collide, surface):
     return albedo, channel_albedo, g
 
 
-def _vertex_fibres(geo, medium, collide):
-    """``(is_fibre, S)`` at the collisions (:meth:`sim.periodic_geometry.PeriodicGeometry.fibre_media`),
-    None where the scene has no SGGX fibre media."""
-    return None if geo.fibres is None else geo.fibre_media(medium, collide)
+def _vertex_fibres(geo, medium, collide, p):
+    """``(is_fibre, S)`` at the collisions ``p`` (:meth:`sim.periodic_geometry.PeriodicGeometry.fibre_media`:
+    the axis there where it follows the crimp), None where the scene has no SGGX fibre media."""
+    return None if geo.fibres is None else geo.fibre_media(medium, collide, p)
 
 
 def _phase(geo, d, o, g, surface, normal, fibre=None):
@@ -377,7 +399,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
         active &= collide
 
         albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
-        fibre = _vertex_fibres(geo, medium, collide)
+        fibre = _vertex_fibres(geo, medium, collide, p)
 
         if dr.hint(estimator == "nee", mode="scalar"):
             # Next-event estimation: the expected scattered radiance towards the cameras
@@ -525,7 +547,7 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
         value = tr / light.z
         if dr.hint(geo.fibres is not None, mode="scalar"):
             # in a fibre medium σ_t(x₁) along the beam is the density times σ(l_j): not common to the lights
-            fibre, S = geo.fibre_media(medium, collide)
+            fibre, S = geo.fibre_media(medium, collide, p)
             value = dr.select(fibre, value * projected_area(S, light), value)
         if dr.hint(geo.coating_index is not None, mode="scalar"):
             cos_l = dr.dot(light, normal)
@@ -748,7 +770,7 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
                                                                  dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
                                                                  walk_settings[4], density, tr_first)
     albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
-    fibre = _vertex_fibres(geo, medium, collide)
+    fibre = _vertex_fibres(geo, medium, collide, p)
     zero = tuple(mi.Float(0.0) for _ in range(K))
     w, ratio, depth, absorbed, cut, scatter = _absorb(mi.Float(1.0), tuple(mi.Float(1.0) for _ in range(K)),
                                                       mi.UInt32(0), zero, zero, collide, albedo, channel_albedo,
@@ -762,6 +784,11 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
             *outs)
     if geo.fibres is not None:
         dr.eval(medium)
+    axis_at = None
+    if geo.crimp is not None:  # the fibre axis at each x₁ (where the medium follows the crimp)
+        axis_at = geo.fibre_axis(medium, collide, p)
+        dr.eval(axis_at)
+        axis_at = np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in (axis_at.x, axis_at.y, axis_at.z)], axis=1)
 
     f64 = lambda a: np.asarray(a.numpy(), dtype=np.float64)  # noqa: E731
     q = f64(density).reshape(per, n_lights)
@@ -778,9 +805,10 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
                                   -normals @ light_dirs.T, geo.coating_gloss)
         surface_terms = (rows, normals, light_dirs, camera_dirs, geo.coating_gloss)
     at_medium = collided & ~at_surface
-    fibre_groups = []
+    fibre_groups, walk_lobes = [], []
     if geo.fibres is not None:  # x₁ in a fibre medium: its specular flakes for every light (wi = l_j)
-        fibre_groups, at_medium = _fibre_first_vertex(geo, medium.numpy(), at_medium, light_dirs, camera_dirs, d1, h)
+        fibre_groups, at_medium, walk_lobes = _fibre_first_vertex(geo, medium.numpy(), at_medium, light_dirs,
+                                                                  camera_dirs, d1, h, axis_at)
     U = _balance(q, collided)
     W = _balance(q * h, scattered)
     R, T, _, A, trunc = ([f64(o) for o in x] if isinstance(x, tuple) else f64(x) for x in outs[:5])
@@ -799,7 +827,8 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     absorbed, cut = [f64(a) for a in absorbed], [f64(c) for c in cut]
 
     def f_moments(first_k, rest_k):
-        return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms, fibre_groups)
+        return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms, fibre_groups,
+                                 walk_lobes)
 
     def per_light(later_k, at_first_k=None):
         """Moments per light of a walk's tally after x₁ (weighted by W) plus at x₁ (by U)."""
@@ -815,33 +844,49 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     return (overall, channels), segments
 
 
-def _fibre_first_vertex(geo, medium, at_medium, light_dirs, camera_dirs, d1, h):
-    """Shared walks whose x₁ is in an SGGX fibre medium: ``(groups, at_hg)``. Writes their rows of
-    ``h`` (per, L), the density of d₁ under light j's phase, as the specular flakes'
-    (:func:`sim.sggx.specular_eval` with wi = l_j, wo = d₁); ``groups`` holds per fibre medium the
-    walks at it and its phase values p_j(c) (L, C) towards the cameras, ``at_hg`` the medium
-    collisions that are not in one (HG's)."""
+def _fibre_first_vertex(geo, medium, at_medium, light_dirs, camera_dirs, d1, h, axis_at=None):
+    """Shared walks whose x₁ is in an SGGX fibre medium: ``(groups, at_hg, walk_lobes)``. Writes their
+    rows of ``h`` (per, L), the density of d₁ under light j's phase, as the specular flakes'
+    (:func:`sim.sggx.specular_eval` with wi = l_j, wo = d₁); ``groups`` holds per fibre medium of one
+    axis the walks at it and its phase values p_j(c) (L, C) towards the cameras, ``at_hg`` the medium
+    collisions that are not in one (HG's). Where the axis follows the crimp (``axis_at``: (per, 3),
+    the axis at each x₁) every walk has its own: ``walk_lobes`` then holds ``(rows, lobe)``, ``lobe(block)``
+    the (b, L, C) phase values of the walks ``rows[block]`` (:func:`_shared_f_moments`)."""
     is_fibre, axis, roughness = geo.fibres
     is_fibre, roughness = is_fibre.numpy(), np.asarray(roughness.numpy(), dtype=np.float64)
     axis = np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in (axis.x, axis.y, axis.z)], axis=1)
     at_fibre = at_medium & (is_fibre[medium] != 0)
+    walk_lobes = []
+    fixed = at_fibre
+    if axis_at is not None:
+        at_crimp = at_fibre & (geo.crimp[0].numpy()[medium] != 0)
+        fixed = at_fibre & ~at_crimp
+        rows = np.flatnonzero(at_crimp)
+    if axis_at is not None and rows.size:
+        S_walk = fibre_matrix(axis_at[rows], roughness[medium[rows]])  # (n, 3, 3)
+        h[rows] = specular_eval(S_walk[:, None], light_dirs[None, :, :], d1[rows][:, None, :])
+        walk_lobes.append((rows, lambda block: specular_eval(S_walk[block][:, None, None], light_dirs[None, :, None, :],
+                                                             camera_dirs[None, None, :, :])))
     groups = []
-    for m in np.unique(medium[at_fibre]):
-        at = at_fibre & (medium == m)
+    for m in np.unique(medium[fixed]):
+        at = fixed & (medium == m)
         S = fibre_matrix(axis[m], roughness[m])
         h[at] = specular_eval(S, light_dirs[None, :, :], d1[at][:, None, :])
         groups.append((at, specular_eval(S, light_dirs[:, None, :], camera_dirs[None, :, :])))
-    return groups, at_medium & ~at_fibre
+    return groups, at_medium & ~at_fibre, walk_lobes
 
 
-def _shared_f_moments(U, W, first, rest, g, at_medium, mu, per, surface_terms=None, fibre_groups=()):
+def _shared_f_moments(U, W, first, rest, g, at_medium, mu, per, surface_terms=None, fibre_groups=(),
+                      walk_lobes=()):
     """(mean, stderr) (L, C) of f over ``per`` shared walks: walk i gives light j and camera c
     ``U_ij p_ij(c) first_ic + W_ij rest_ic``; its sums and sums of squares as matrix products, per
     phase parameter g over the walks whose x₁ is an HG medium collision (``at_medium``: p_ij(c) =
     HG(mu_jc; g_i)), per SGGX fibre medium over the walks at it (``fibre_groups``: their mask and
-    p_j(c), :func:`_fibre_first_vertex`), and for those whose x₁ is a coating's surface event
-    (``surface_terms``: their rows, normals there, the lights, the cameras and the gloss) in blocks
-    of walks, with p_ij(c) the gloss lobe about light j's mirror direction (:func:`sim.phase.gloss_lobe_eval`)."""
+    p_j(c), :func:`_fibre_first_vertex`), and in blocks of walks where each has its own p_ij(c):
+    those whose x₁ is a coating's surface event (``surface_terms``: their rows, normals there, the
+    lights, the cameras and the gloss), with p_ij(c) the gloss lobe about light j's mirror direction
+    (:func:`sim.phase.gloss_lobe_eval`), and those in fibres whose axis follows the crimp
+    (``walk_lobes``: rows and their p_ij(c), :func:`_fibre_first_vertex`)."""
     total, square = W.T @ rest, np.square(W).T @ np.square(rest)
     groups = [(at_medium & (g == g_value), hg_eval(mu, g_value)) for g_value in np.unique(g[at_medium])]
     for at, phase in groups + list(fibre_groups):
@@ -849,14 +894,17 @@ def _shared_f_moments(U, W, first, rest, g, at_medium, mu, per, surface_terms=No
         total += phase * (Ua.T @ Fa)
         square += (np.square(phase) * (np.square(Ua).T @ np.square(Fa))
                    + 2.0 * phase * ((Ua * W[at]).T @ (Fa * rest[at])))
+    walk_lobes = list(walk_lobes)
     if surface_terms is not None:
         rows, normals, light_dirs, camera_dirs, gloss = surface_terms
         arrive = -light_dirs @ camera_dirs.T  # (L, C): o · d for arrival d = −l_j
+        walk_lobes.insert(0, (rows, lambda block: gloss_lobe_eval(  # (b, L, C)
+            arrive[None], (normals[block] @ camera_dirs.T)[:, None, :], (-normals[block] @ light_dirs.T)[:, :, None],
+            gloss)))
+    for rows, walk_lobe in walk_lobes:
         for block in np.array_split(np.arange(rows.size), max(1, rows.size // SURFACE_BLOCK)):
-            at, n = rows[block], normals[block]
-            lobe = gloss_lobe_eval(arrive[None], (n @ camera_dirs.T)[:, None, :], (-n @ light_dirs.T)[:, :, None],
-                                   gloss)  # (b, L, C)
-            x = U[at][:, :, None] * lobe * first[at][:, None, :]
+            at = rows[block]
+            x = U[at][:, :, None] * walk_lobe(block) * first[at][:, None, :]
             total += x.sum(axis=0)
             square += (x * (x + 2.0 * W[at][:, :, None] * rest[at][:, None, :])).sum(axis=0)
     f_mean = total / per

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tracer_checks import check_tally, z_scores
+from tracer_checks import check_tally, shared_against_separate_z, white_furnace_z
 from tracer_tiles import lumpy_tile
 from weave.frame import direction  # (elevation above the cloth plane, azimuth)
 
@@ -108,20 +108,10 @@ def test03_white_furnace(mi):
     standard errors, R's and T's added in quadrature (an upper bound: per walk they anticorrelate).
     Power: without the fibres' σ(l) in the shared walks' first-collision densities, z = −6.2 and 5.7
     (checked)."""
-    from sim.ballistic import ballistic_transmittance
-    from sim.tracer import trace
-
     lights = direction([70.0, 35.0], [0.0, 200.0])
     cams = direction([10.0, 50.0], [0.0, 90.0], back=True)
-    scene = slab(mi, fibre_optics(albedo=1.0))
-    sep = trace(scene, lights, cams, 20_000, seed=5)
-    np.testing.assert_allclose(sep.R + sep.T + sep.t_ballistic_sampled, 1.0, atol=1e-6)
-    assert np.all(sep.A == 0) and np.all(sep.truncated == 0)
-    shared = trace(scene, lights, cams, 20_000, seed=6, lights="shared")
-    t_b = ballistic_transmittance(scene, lights, rays_per_light=16)
-    z = (shared.R + shared.T - (1 - t_b)) / np.hypot(shared.R_stderr, shared.T_stderr)
+    z = white_furnace_z(slab(mi, fibre_optics(albedo=1.0)), lights, cams, 20_000, (5, 6), rays_per_light=16)
     assert np.all(np.abs(z) < Z_ONE), z
-    assert np.all(shared.A == 0)
 
 
 def test04_shared_lights_agree_with_separate_on_mixed_media(mi):
@@ -132,20 +122,12 @@ def test04_shared_lights_agree_with_separate_on_mixed_media(mi):
     balance is off by 4 standard errors (check_tally fails; checked)."""
     from sim.optics import YarnOptics
     from sim.scene import build_scene
-    from sim.tracer import trace
-
     scene = build_scene(lumpy_tile(), {"warp": YarnOptics(8.0, 0.9, 0.6),
                                        "weft": fibre_optics(sigma_t=12.0, roughness=0.2, twist=-35.0)})
     lights = direction([65.0, 20.0], [0.0, 325.0])  # polar 25°, and 70° along the weft fibres
     cams = np.concatenate([direction([15.0, 45.0, 75.0], [60.0, 180.0, 300.0]),
                            direction([20.0, 50.0, 80.0], [0.0, 120.0, 240.0], back=True)])
-    sep = trace(scene, lights, cams, 30_000, seed=7, nee_cameras=None)
-    shared = trace(scene, lights, cams, 30_000, seed=8, nee_cameras=None, lights="shared")
-    check_tally(sep)
-    check_tally(shared)
-    z = np.concatenate([z_scores(sep.f_scattered, sep.f_stderr, shared.f_scattered, shared.f_stderr).ravel(),
-                        z_scores(sep.R, sep.R_stderr, shared.R, shared.R_stderr),
-                        z_scores(sep.T, sep.T_stderr, shared.T, shared.T_stderr)])
+    z = shared_against_separate_z(scene, lights, cams, 30_000, (7, 8))
     assert np.all(np.abs(z) < Z_SHARED), z
 
 

@@ -98,3 +98,34 @@ def adding_doubling_totals(albedo: float, tau: float, g: float, incidence_deg: f
     j = int(np.argmin(np.abs(nu - mu0)))
     assert abs(nu[j] - mu0) < 1e-9
     return float((s.twonuw @ R)[j]), float((s.twonuw @ T)[j])
+
+
+def shared_against_separate_z(scene, lights, cams, photons: int, seeds) -> np.ndarray:
+    """z-scores of the shared walks' f (every camera at every collision), R and T against separate
+    beams' (seeds ``(separate, shared)``), both tallies checked by :func:`check_tally`."""
+    from sim.tracer import trace
+
+    sep = trace(scene, lights, cams, photons, seed=seeds[0], nee_cameras=None)
+    shared = trace(scene, lights, cams, photons, seed=seeds[1], nee_cameras=None, lights="shared")
+    check_tally(sep)
+    check_tally(shared)
+    return np.concatenate([z_scores(sep.f_scattered, sep.f_stderr, shared.f_scattered, shared.f_stderr).ravel(),
+                           z_scores(sep.R, sep.R_stderr, shared.R, shared.R_stderr),
+                           z_scores(sep.T, sep.T_stderr, shared.T, shared.T_stderr)])
+
+
+def white_furnace_z(scene, lights, cams, photons: int, seeds, rays_per_light: int) -> np.ndarray:
+    """A white (albedo 1) scene's energy balance: separate beams' R + T + T_b = 1 to float rounding
+    with A = 0 (asserted: no roulette at albedo 1); returns the z-scores of the shared walks'
+    R + T against 1 − the exact T_b, R's and T's errors added in quadrature (an upper bound: per
+    walk they anticorrelate); their A = 0 asserted."""
+    from sim.ballistic import ballistic_transmittance
+    from sim.tracer import trace
+
+    sep = trace(scene, lights, cams, photons, seed=seeds[0])
+    np.testing.assert_allclose(sep.R + sep.T + sep.t_ballistic_sampled, 1.0, atol=1e-6)
+    assert np.all(sep.A == 0) and np.all(sep.truncated == 0)
+    shared = trace(scene, lights, cams, photons, seed=seeds[1], lights="shared")
+    t_b = ballistic_transmittance(scene, lights, rays_per_light=rays_per_light)
+    assert np.all(shared.A == 0)
+    return (shared.R + shared.T - (1 - t_b)) / np.hypot(shared.R_stderr, shared.T_stderr)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -459,13 +460,20 @@ def _mesh_yarns(systems, tol: float, report: GeometryReport) -> list:
         meshes, m, along, error = tessellate(system, tol)
         for thread, (verts, faces, caps) in enumerate(meshes):
             mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False, validate=False)
-            yarns.append(Yarn(mesh=mesh, system=system.name, thread=thread, cap_faces=caps))
+            yarns.append(Yarn(mesh=mesh, system=system.name, thread=thread, cap_faces=caps,
+                              slope=functools.partial(_centreline_slope, system, thread)))
         report.segments_around[system.name] = m
         report.stations[system.name] = int(sum(len(s) for s in along))
         report.triangles[system.name] = int(sum(len(f) for _, f, _ in meshes))
         report.tolerance_reached_mm = max(report.tolerance_reached_mm, error)
     report.seconds["meshes"] = time.perf_counter() - clock
     return yarns
+
+
+def _centreline_slope(system: YarnSystem, thread: int, s) -> np.ndarray:
+    """The slope dz/ds of yarn ``thread``'s centreline at positions ``s`` along it (:attr:`weave.tile.Yarn.slope`)."""
+    s = np.asarray(s, dtype=float)
+    return system.evaluate(np.full(s.shape, thread), s)[1]
 
 
 def _lengths(values, n: int, name: str) -> np.ndarray:

@@ -52,6 +52,8 @@ class YarnSettings:
         ``"hg"`` or ``"sggx"`` (fibres; :class:`sim.optics.YarnOptics`).
     fibre_roughness, twist_deg : float
         With ``"sggx"``: the fibres' roughness r and the twist of their axis (degrees).
+    fibre_crimp : str
+        With ``"sggx"``: ``"on"``, the fibre axis follows the centreline's crimp; ``"off"`` (default), not.
     """
 
     sigma_t_per_mm: float = _YARN["sigma_t_per_mm"].default
@@ -65,6 +67,7 @@ class YarnSettings:
     fibre_model: str = _YARN["fibre_model"].default
     fibre_roughness: float = _YARN["fibre_roughness"].default
     twist_deg: float = _YARN["twist_deg"].default
+    fibre_crimp: str = _YARN["fibre_crimp"].default
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,7 @@ the tile drops them. Warp and weft volumes never overlap.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,12 +35,17 @@ class Yarn:
         0-based index of the end (warp) or pick (weft) within the repeat.
     cap_faces : (k,) int
         Indices into ``mesh.faces`` of the artificial caps on the tile edges.
+    slope : callable or None
+        ``slope(s)``: the centreline's slope dz/ds along the yarn at positions ``s`` (mm, an array;
+        s = y for warp, x for weft; periodic over the tile length), what a fibre axis that follows
+        the crimp reads (:func:`sim.optics.crimped_axis`). None: a straight yarn (slope 0).
     """
 
     mesh: trimesh.Trimesh
     system: str
     thread: int
     cap_faces: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    slope: Callable | None = None
 
 
 @dataclass

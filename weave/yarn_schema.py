@@ -111,6 +111,8 @@ def _choice(group, field, key, choices, default, meaning, note=""):
 INF = math.inf
 #: The yarn media's scattering models (``Fibre Model``): Henyey–Greenstein, SGGX fibres (:mod:`sim.sggx`).
 FIBRE_MODELS = ("hg", "sggx")
+#: Whether an SGGX yarn's fibre axis follows its centreline's crimp (``Fibre Crimp``).
+FIBRE_CRIMPS = ("off", "on")
 #: Every quantity, in the order the settings classes declare their fields.
 QUANTITIES = (
     _q("yarn", "sigma_t_per_mm", "Sigma_t", "1/mm", 0, INF, "[)", 4.0, "yarn extinction coefficient σ_t",
@@ -138,6 +140,9 @@ QUANTITIES = (
     _q("yarn", "twist_deg", "Twist", "deg", -90, 90, "[]", 0.0,
        "with sggx: the fibre axis turned from the yarn's direction about the cloth normal, counter-clockwise "
        "seen from the front", "0 = fibres along the yarn"),
+    _choice("yarn", "fibre_crimp", "Fibre Crimp", FIBRE_CRIMPS, "off",
+            "with sggx: on, the fibre axis follows the crimp of the yarn's centreline (its slope along the yarn, "
+            "then the twist); off, it lies in the cloth plane"),
     _q("fuzz", "sigma_t_per_mm", "Sigma_t", "1/mm", 0, INF, "[)", 0.0,
        "extinction coefficient of the cloth's fibre fuzz (hairiness: loose fibres between the yarns and over "
        "both faces)", "0 = no fuzz"),
@@ -165,15 +170,16 @@ def quantity(group: str, field: str) -> Quantity:
 
 
 #: The yarn fields of the fibre model: they change nothing where the model is ``hg``.
-FIBRE_FIELDS = ("fibre_model", "fibre_roughness", "twist_deg")
+FIBRE_FIELDS = ("fibre_model", "fibre_roughness", "twist_deg", "fibre_crimp")
 
 
 def yarn_record(fields: dict) -> dict:
     """A yarn's fields (a settings' or optics' ``dataclasses.asdict``) for records and digests: without
     :data:`FIBRE_FIELDS` where its fibre model is ``hg`` (so that HG yarns keep the fingerprints and
-    sidecars they had before the fibre model existed)."""
+    sidecars they had before the fibre model existed), and without ``fibre_crimp`` where it is off (so
+    do SGGX yarns whose axis does not follow the crimp)."""
     if fields.get("fibre_model", "hg") != "hg":
-        return dict(fields)
+        return {k: v for k, v in fields.items() if k != "fibre_crimp" or v != "off"}
     return {k: v for k, v in fields.items() if k not in FIBRE_FIELDS}
 
 
