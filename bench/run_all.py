@@ -26,6 +26,7 @@ def commands(out: Path, quick: bool) -> list:
                               "--csv", str(out / "bench_sweep.csv")]),
         ("against Mitsuba volpath", ["bench_volpath.py", "--csv", str(out / "bench_volpath.csv")]),
         ("shadow rays per collision", ["bench_nee_subsets.py", "--csv", str(out / "bench_nee_subsets.csv")]),
+        ("fibre axes that follow the crimp", ["bench_crimp.py", "--csv", str(out / "bench_crimp.csv")]),
         ("mesh tolerance against the sweep", ["bench_tolerance.py", "--csv", str(out / "bench_tolerance.csv")]),
         ("real drafts, weave-sim run's pipeline", ["bench_real_drafts.py", "--cli", "--out", str(out)]),
         ("calibration to measured fabrics", ["bench_calibrate.py", "--out", str(out)]),
