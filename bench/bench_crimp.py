@@ -79,21 +79,24 @@ def run(walks: int, variant: str | None) -> list[dict]:
     return rows
 
 
+def line(r: dict) -> str:
+    """One row of :func:`run` as a line of text."""
+    return (f"crimp {r['fibre_crimp']}: {r['seconds']:.2f} s, {r['us_per_walk']:.0f} us/walk, "
+            f"{r['segments_per_walk']:.0f} segments/walk, error {r['error']:.4f}, T_b {r['t_b_seconds']:.2f} s; "
+            f"cost x{r['cost_ratio']:.2f}, 1/FOM x{r['fom_ratio']:.2f} [{r['machine']}]")
+
+
 def main(argv=None) -> int:
+    from bench.results_io import write_records  # before the work: its stamp's load starts here
+
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--walks", type=int, default=4096, help="shared walks per setting (default 4096)")
     p.add_argument("--variant", default=None, help="Mitsuba variant (default llvm_ad_mono)")
     p.add_argument("--csv", default=str(REPO / "out" / "bench_crimp.csv"), help="CSV file to write")
     args = p.parse_args(argv)
-    from bench.results_io import write_records  # before the work: its stamp's load starts here
-
     rows = run(args.walks, args.variant)
-    for r in rows:
-        print(f"crimp {r['fibre_crimp']}: {r['seconds']:.2f} s, {r['us_per_walk']:.0f} us/walk, "
-              f"{r['segments_per_walk']:.0f} segments/walk, error {r['error']:.4f}, T_b {r['t_b_seconds']:.2f} s; "
-              f"cost x{r['cost_ratio']:.2f}, 1/FOM x{r['fom_ratio']:.2f} [{r['machine']}]")
-    write_records(args.csv, rows)
-    print(f"wrote {args.csv}")
+    print("\n".join(map(line, rows)))
+    print(f"wrote {write_records(args.csv, rows)}")
     return 0
 
 
