@@ -31,6 +31,7 @@ from weave.errors import InputError
 from weave.last_build import LastBuild, digest
 from weave.private_settings import WeaveSimSettings, override, settings
 from weave.tile import Tile
+from weave.turnover import FACES, turned_over
 from weave.wif import read_wif
 from weave.yarn_schema import quantity, yarn_record
 
@@ -106,10 +107,13 @@ def simulate_draft(draft_or_path, options: SweepOptions | None = None, *, preset
     if isinstance(draft_or_path, PreparedFabric):
         if optics is not None or variant is not None:
             raise InputError("a prepared fabric has its optics and variant already: give neither", section="optics")
+        if draft_or_path.face != options.face:
+            raise InputError(f"the prepared fabric is its {draft_or_path.face} face, the sweep asks for the "
+                             f"{options.face}: prepare it with face={options.face!r}", section="--face")
         fabric = draft_or_path
     else:
         fabric = prepare_fabric(draft_or_path, optics=optics, variant=variant, max_memory_gb=max_memory_gb,
-                                tolerance_mm=tolerance_mm)
+                                tolerance_mm=tolerance_mm, face=options.face)
     try:
         result = simulate_sweep(fabric.scene, layout, options, resume_from=resume_from,
                                 fabric_id=fabric.fingerprint())  # simulate_sweep checks it against the state's
@@ -144,6 +148,9 @@ class PreparedFabric:
     channel_albedo : dict of (str, int) -> (3,) float, or None
         In an RGB variant: every tile thread's albedo per colour channel, from the draft's
         colours (:func:`sim.colour.tile_channel_albedos`); the scene traces three channels.
+    face : {"front", "back"}
+        The face the light arrives at; for ``"back"``, ``draft`` is the file's draft turned over
+        (:func:`weave.turnover.turned_over`) and the tile and scene are in the turned-over frame.
     """
 
     draft: Draft
@@ -156,6 +163,7 @@ class PreparedFabric:
     defaults: dict = field(default_factory=dict)
     reused: bool = False
     channel_albedo: dict | None = None
+    face: str = "front"
 
     def fingerprint(self) -> str:
         """A digest of what fixes the traced numbers: the tile (every yarn's mesh, period, z range,
@@ -191,7 +199,7 @@ class PreparedFabric:
             SIDECAR_FABRIC: {"file": self.draft.source, "title": self.draft.title, "ends": self.draft.ends,
                              "picks": self.draft.picks, FABRIC_COVER: float(cover_factor(self.draft)["total"]),
                              FABRIC_OPTICAL_DEPTH: mean_optical_depth(self.draft, self.optics),
-                             "defaults": self.defaults},
+                             "defaults": self.defaults, **({} if self.face == "front" else {"face": self.face})},
             "parameters": {"optics": {s: yarn_record(dataclasses.asdict(o)) for s, o in self.optics.items()},
                            "settings": _settings_record(self.settings),
                            "tile": {"period_mm": [float(v) for v in tile.period],
@@ -227,7 +235,7 @@ def _channel_record(channel_albedo: dict) -> dict:
 
 def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str | None = None,
                    tolerance_mm: float | None = None,
-                   max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB) -> PreparedFabric:
+                   max_memory_gb: float | None = DEFAULT_MEMORY_BUDGET_GB, face: str = "front") -> PreparedFabric:
     """Read a draft (if given a path), apply optics overrides, build its yarn tile and tracer scene.
 
     Parameters
@@ -251,6 +259,9 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         are built (:mod:`sim.budget`): a default tolerance is coarsened to fit it (with a
         warning), a given one or a repeat that cannot fit is refused, a draft clearly over it at once
         (:func:`sim.budget.check_draft`: its weave regions are named in the message).
+    face : {"front", "back"}
+        The face the light arrives at (default front); ``"back"`` builds the draft turned over
+        (:func:`weave.turnover.turned_over`), in the turned-over frame of docs/formats.md.
 
     Returns
     -------
@@ -270,6 +281,8 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         (:func:`weave.defaults.default_warnings`).
     """
     overrides = _optics_overrides(optics)
+    if face not in FACES:
+        raise InputError(f"face must be one of {', '.join(FACES)}, not {face!r}", section="--face")
     if not isinstance(draft_or_path, Draft) and not Path(draft_or_path).is_file():
         raise InputError("no such WIF file", file=str(draft_or_path))
 
@@ -282,6 +295,8 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
 
     t0 = time.perf_counter()
     draft = draft_or_path if isinstance(draft_or_path, Draft) else read_wif(draft_or_path)
+    if face == "back":
+        draft = turned_over(draft)
     config = settings(draft)
     for system, fields in overrides.items():
         config = override(config, system, **fields)
@@ -319,7 +334,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         _LAST_SCENE.put(key, (tile, scene, channel_albedo))
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,
                           variant=variant, timings=timings, defaults=defaults, reused=cached is not None,
-                          channel_albedo=channel_albedo)
+                          channel_albedo=channel_albedo, face=face)
 
 
 def mean_optical_depth(draft: Draft, optics: Mapping) -> float:

@@ -72,6 +72,7 @@ from sim.truncation import check_truncated
 from sim.sweepfile import (CHANNEL_VALUES, CHANNELS, COLUMNS, SIDECAR_COLOUR, SweepFile, channel_column, read_sidecar,
                            sidecar, state_path, write_sweep)
 from weave.errors import InputError
+from weave.turnover import FACES
 
 MIN_BATCHES = 2  # fewest batches before the error control may stop (the 2nd gives a batch time free of JIT)
 SPLIT_BATCHES = 4  # a photon budget is split into at least this many batches (points to stop and resume at)
@@ -136,6 +137,11 @@ class SweepOptions:
         equal error (README, Benchmarks).
     ballistic_rays : int
         Rays per light direction of the exact ballistic transmittance.
+    face : {"front", "back"}
+        The face the light arrives at (default front). ``"back"`` traces the draft turned over
+        (:func:`weave.turnover.turned_over`), so a back sweep's angles are in the turned-over frame
+        (docs/formats.md); :func:`sim.pipeline.simulate_draft` turns the draft, :func:`simulate_sweep`
+        traces the scene it is given.
 
     Examples
     --------
@@ -160,12 +166,15 @@ class SweepOptions:
     estimator: str = "nee"
     lights: str = DEFAULT_LIGHTS
     ballistic_rays: int = DEFAULT_BALLISTIC_RAYS
+    face: str = "front"
 
     def __post_init__(self):
         if self.instrument is None:
             object.__setattr__(self, "instrument", Instrument())
         if self.side not in SIDES:
             raise InputError(f"side must be one of {', '.join(SIDES)}, not {self.side!r}", section="--side")
+        if self.face not in FACES:
+            raise InputError(f"face must be one of {', '.join(FACES)}, not {self.face!r}", section="--face")
         photons, rel_error = self.photons, self.rel_error
         if photons is not None and rel_error is not None:
             raise InputError("give either a photon budget or a relative-error target, not both",

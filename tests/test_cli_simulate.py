@@ -157,3 +157,32 @@ def test_limit_reached_writes_an_incomplete_sweep_with_a_warning(tmp_path, small
     assert (tmp_path / "s.resume.npz").exists()
     assert simulate(tmp_path / "none.csv", small, "--resume") == 2
     assert "no such sweep to resume" in capsys.readouterr().err
+
+
+def test_back_face_is_the_turned_drafts_front(tmp_path, small, mi, capsys):
+    """``--face back`` sweeps the draft turned over (weave.turnover): the same numbers, bit for bit, as
+    the front of a WIF file of the turned draft, and the sidecar says which face it is."""
+    from sim.sweepfile import read_sidecar, read_sweep
+    from weave.turnover import turned_over
+    from weave.wif import read_wif
+    from weave.wif_writer import save_wif
+
+    fabric = SAMPLES / "twill_3x1.wif"
+    turned = tmp_path / "turned.wif"
+    save_wif(turned_over(read_wif(fabric)), turned)
+    run = ["--preset", str(small), "--photons", "400", "--batch-photons", "100", "--seed", "2", "--no-progress"]
+    assert main(["simulate", str(fabric), "-o", str(tmp_path / "back.csv"), "--face", "back", *run]) == 0
+    assert main(["simulate", str(turned), "-o", str(tmp_path / "turned.csv"), *run]) == 0
+    assert main(["simulate", str(fabric), "-o", str(tmp_path / "front.csv"), *run]) == 0
+    capsys.readouterr()
+    back, turned_front, front = (read_sweep(tmp_path / f"{n}.csv").columns for n in ("back", "turned", "front"))
+    for name in back:
+        np.testing.assert_array_equal(back[name], turned_front[name], err_msg=name)
+    assert not np.array_equal(back["bsstdf"], front["bsstdf"])  # the 3/1 twill's back is weft-faced
+    assert read_sidecar(tmp_path / "back.csv")["fabric"]["face"] == "back"
+    assert "face" not in read_sidecar(tmp_path / "front.csv")["fabric"]
+    from sim.sweep import SweepOptions
+    from weave.errors import InputError
+
+    with pytest.raises(InputError, match="face must be one of front, back"):
+        SweepOptions(face="top")

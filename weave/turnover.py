@@ -35,6 +35,8 @@ from weave.draft import Draft
 from weave.wif_format import NUMBER
 from weave.yarn_schema import quantity
 
+#: The faces of the cloth a light may arrive at: ``"back"`` is traced as the draft :func:`turned_over`.
+FACES = ("front", "back")
 #: The lower-cased ``[PRIVATE WEAVE-SIM]`` keys of the two systems' twist.
 _TWIST_KEYS = tuple(quantity("yarn", "twist_deg").wif_key(system).lower() for system in ("warp", "weft"))
 

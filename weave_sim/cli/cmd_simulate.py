@@ -27,6 +27,7 @@ from pathlib import Path
 
 from weave.atomic import check_writable
 from weave.errors import InputError
+from weave.turnover import FACES
 
 EPILOG = """examples:
   weave-sim simulate wif_samples/plain.wif -o out/plain.csv --rel-error 0.02 --plot out/plain.png
@@ -74,6 +75,9 @@ def register(subparsers) -> None:
                                      "more than one thread colour, else llvm_ad_mono); an RGB variant "
                                      "(llvm_ad_rgb, cuda_ad_rgb) traces the draft's colours, one channel each")
     p.add_argument("--side", default="T", help="T (transmission), R (reflection) or both (default T)")
+    p.add_argument("--face", choices=FACES, default="front",
+                   help="the face the light arrives at (default front); back traces the draft turned over, "
+                        "angles in the turned-over frame (docs/formats.md)")
     for name, unit in (("sigma-t", "extinction, 1/mm"), ("albedo", "single-scattering albedo"),
                        ("g", "HG asymmetry")):
         p.add_argument(f"--{name}", type=float, nargs="+", metavar="X", help=f"{unit}: X or WARP WEFT")
@@ -195,7 +199,7 @@ def execute(args, draft=None):
     max_seconds = None if args.max_seconds == float("inf") else args.max_seconds
     options = SweepOptions(side=args.side, photons=args.photons, rel_error=args.rel_error, seed=args.seed,
                            batch_photons=args.batch_photons, instrument=instrument, max_seconds=max_seconds,
-                           progress=not args.no_progress, lights=args.lights)
+                           progress=not args.no_progress, lights=args.lights, face=args.face)
     from sim.variant import variant_for_draft
 
     fabric = args.fabric if draft is None else draft
