@@ -260,3 +260,38 @@ def test07_the_key_reads_and_refuses():
     assert yarn_record(dataclasses.asdict(crimp_optics()))["fibre_crimp"] == "on"
     config = WeaveSimSettings(weft=YarnSettings(fibre_model="sggx", fibre_crimp="on"))
     assert optics_from_settings(config)["weft"].crimped and not optics_from_settings(config)["warp"].crimped
+
+
+@pytest.mark.validate
+def test08_crimped_phase_function_against_volpath(mi, monkeypatch):
+    """The crimped slab (slope 1.2 sin(2π x / 4 mm), r 0.3, twist 30°, albedo 0.9, τ = 1, incidence 40°
+    along the slope's azimuth), the angular part as tests/test_tracer_fibres.py test06 checks it: the
+    tracer with σ_t = density in every direction (σ(ω) switched off: Mitsuba's homogeneous medium has
+    one σ_t) against volpath with Mitsuba's sggx evaluation of S(x) from a 256-voxel ``gridvolume``
+    repeated along x (its S at the voxel centres from the slope function itself, interpolated
+    linearly) and uniform directions, rays entering uniformly over a period: R and T + T_b within 3
+    combined standard errors (z = 2.5 in R and 1.3 in T at these seeds, 0.3 and 0.3 at seeds 5 and
+    6). Power (measured): the fixed axis (crimp off) against the same reference, z = 59 in R and −43
+    in T. Volpath cannot carry the crimped σ_t(ω, x) (its media's σ_t has no direction): tests 03
+    and 04 check that part against numpy."""
+    import drjit as dr
+    from test_tracer_fibres import mitsuba_slab, ours
+
+    from sim.optics import crimped_axis, fibre_axis
+    from sim.periodic_geometry import PeriodicGeometry
+    from sim.sggx import fibre_matrix
+    from sim.slab import PERIOD_MM
+
+    twist = 30.0
+    light = direction([50.0], [0.0])[0]  # incidence 40°
+    s = (np.arange(256) + 0.5) * (PERIOD_MM / 256)
+    slope = AMPLITUDE * np.sin(2.0 * np.pi * s / PERIOD_MM)
+    S = fibre_matrix(crimped_axis(np.tile(fibre_axis("weft", twist), (len(s), 1)), slope), ROUGHNESS)
+    mts = mitsuba_slab(mi, S, 1.0, 0.9, 1.0, light, 1_000_000, 3, uniform=True, period_mm=PERIOD_MM)
+    monkeypatch.setattr(PeriodicGeometry, "extinction",
+                        lambda self, medium, d, active, p=None: dr.gather(mi.Float, self.sigma_t, medium, active))
+    optics = crimp_optics(sigma_t=1.0, twist=twist)
+    monkeypatch.setattr("test_tracer_fibres.slab", lambda mi, o: crimped_slab(mi, o))
+    ref = ours(mi, optics, light, 200_000, 4)
+    for (a, ea), (b, eb) in zip(ref, mts):
+        assert abs(a - b) < Z_ONE * np.hypot(ea, eb), (ref, mts)

@@ -175,16 +175,22 @@ def uniform_sampled_sggx(mi):
     mi.register_phase("uniform_sggx", lambda props: UniformSampledSGGX(props))
 
 
-def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, uniform):
+def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, uniform, period_mm=None):
     """((R, stderr), (T + T_b, stderr)) of a homogeneous slab with Mitsuba's ``sggx`` phase function
     of S (sample frame) by ``volpath``: ``rays`` camera rays along −light under an environment of
-    radiance 1 over the front, then over the back (module docstring)."""
+    radiance 1 over the front, then over the back (module docstring). With ``period_mm``, S is (N, 3, 3):
+    its values at x = (i + ½) period / N, repeated along x (a ``gridvolume`` interpolated linearly), and
+    the rays start uniformly over a period in x (seeded by ``seed``)."""
     import drjit as dr
 
     from sim.sggx import mitsuba_parameters
 
-    data = mi.TensorXf(mitsuba_parameters(TO_MITSUBA @ S @ TO_MITSUBA.T).astype(np.float32), (1, 1, 1, 6))
-    phase = {"type": "sggx", "S": {"type": "gridvolume", "data": data}}
+    n = 1 if period_mm is None else len(S)
+    data = mi.TensorXf(np.ravel(mitsuba_parameters(TO_MITSUBA @ S @ TO_MITSUBA.T)).astype(np.float32), (1, 1, n, 6))
+    grid = {"type": "gridvolume", "data": data}
+    if period_mm is not None:
+        grid.update(wrap_mode="repeat", to_world=mi.ScalarTransform4f().scale([period_mm, 1.0, 1.0]))
+    phase = {"type": "sggx", "S": grid}
     if uniform:
         uniform_sampled_sggx(mi)
         phase = {"type": "uniform_sggx", "inner": phase}
@@ -203,7 +209,9 @@ def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, unifor
         integrator = mi.load_dict({"type": "volpath", "max_depth": -1})
         sampler = mi.load_dict({"type": "independent"})
         sampler.seed(seed, rays)
-        origin = mi.Point3f(dr.zeros(mi.Float, rays), dr.full(mi.Float, 1e-3, rays), dr.zeros(mi.Float, rays))
+        x0 = (dr.zeros(mi.Float, rays) if period_mm is None
+              else mi.Float(np.random.default_rng(seed).uniform(0.0, period_mm, rays).astype(np.float32)))
+        origin = mi.Point3f(x0, dr.full(mi.Float, 1e-3, rays), dr.zeros(mi.Float, rays))
         ray = mi.Ray3f(origin, mi.Vector3f(*(dr.full(mi.Float, float(x), rays) for x in d)))
         radiance, _, _ = integrator.sample(scene, sampler, ray, None, True)
         x = np.asarray(radiance, dtype=np.float64).reshape(-1)[:rays]
