@@ -117,3 +117,46 @@ def test03_run_region_all_ends_with_the_curtain_textured_by_region(tmp_path, mon
     doc = json.loads(regions_json.read_text())
     assert (out / doc["file"]).resolve() == (SAMPLES / "sampler_twill_plain.wif").resolve()
     assert np.isclose(sum(r["fraction"] for r in doc["regions"]), 1.0)
+
+
+def test04_the_catalogue_s_cloth_textured_by_region(tmp_path, monkeypatch):
+    """A ``region="all"`` catalogue: the draft of two regions gets its curtain textured by region from its region
+    entries' fits (in the store, addressed by them: a second build renders nothing), and each region's page shows
+    it as cloth.png; a region whose fit failed leaves it out, saying so."""
+    import weave_sim.render.stage as stage
+    from weave_sim.catalogue.engine import CatalogueResult, FabricEntry, region_curtains, region_fabrics, region_groups
+    from weave_sim.catalogue.site import _publish_fabric, _region_cloths
+    from weave_sim.catalogue.stages import Settings
+    from weave_sim.catalogue.store import Store
+
+    wif = tmp_path / "blocks.wif"
+    wif.write_text(write_wif(_big_blocks()))
+    store = Store(tmp_path / "site" / ".store")
+    groups = region_groups([wif, tmp_path / "missing.wif"], store.root / "regions")
+    assert len(groups) == 1 and region_fabrics([wif], "all", store.root / "regions") == groups[0].wifs
+    entries = []
+    for k, (path, values) in enumerate(zip(groups[0].wifs, (DARK, LIGHT))):
+        address = f"{k:064x}"
+        store.folder(address).mkdir(parents=True)
+        os.replace(write_params(store.folder(address), "two-lobe", values, name="fit"),
+                   store.folder(address) / "params.json")
+        entries.append(FabricEntry(path, f"r{k}", results={"fit": {"ok": True, "address": address, "summary": {}}}))
+    settings = Settings(resolution=(16, 12), spp=1, side="T").resolved()
+    (group,) = region_curtains(groups, entries, store, settings)
+    assert group.result["ok"] and "curtain.png" in group.result["files"]
+    assert (store.folder(group.result["address"]) / "curtain.png").is_file()
+    monkeypatch.setattr(stage, "regions_render_stage", lambda *a, **k: pytest.fail("rendered again"))
+    assert region_curtains(groups, entries, store, settings)[0].result == group.result
+    result = CatalogueResult(site=tmp_path / "site", fabrics=entries, computed=[], cached=[], seconds=0.0,
+                             region_curtains=groups)
+    (tmp_path / "site" / "fabrics").mkdir()
+    cloths = _region_cloths(result, store)
+    assert set(cloths) == set(groups[0].wifs)
+    folder = _publish_fabric(tmp_path / "site" / "fabrics", entries[1], store, cloths[groups[0].wifs[1]])
+    assert (folder / "cloth.png").read_bytes() == (store.folder(group.result["address"]) / "curtain.png").read_bytes()
+    from weave_sim.catalogue.site import card_data, fabric_page
+
+    assert "textured by region" in fabric_page(entries[1], card_data(entries[1]), folder, settings)
+    entries[0].results["fit"] = {"ok": False, "stage": "fit", "error": "boom"}
+    assert region_curtains(groups, entries, store, settings)[0].result == {"ok": False,
+                                                                           "error": "a region's fit did not finish"}

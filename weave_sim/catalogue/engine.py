@@ -14,6 +14,7 @@ fabric's later stages without running them; the other fabrics go on. Then
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import os
@@ -68,6 +69,9 @@ class CatalogueResult:
     computed: list
     cached: list
     seconds: float
+    #: With ``settings.region == "all"``: each draft of several regions's curtain textured by region
+    #: (:func:`region_curtains`).
+    region_curtains: list = field(default_factory=list)
 
     @property
     def failed(self) -> list:
@@ -181,12 +185,84 @@ def region_fabrics(paths, region: str, folder: Path) -> list:
             chosen.append((path, None))
             continue
         for one in select_regions(draft, region):
-            chosen.append((folder / digest[:16] / f"{path.stem}.{one.name}.wif", write_wif(region_draft(draft, one))))
+            chosen.append((_region_wif(folder, path, digest, one), write_wif(region_draft(draft, one))))
     for target, text in chosen:
         if text is not None:
             target.parent.mkdir(parents=True, exist_ok=True)
             write_text(target, text)
     return [target for target, _ in chosen]
+
+
+def _region_wif(folder: Path, path: Path, digest: str, region) -> Path:
+    """Where :func:`region_fabrics` writes ``region`` of the draft ``path`` (SHA-256 ``digest``)."""
+    return folder / digest[:16] / f"{path.stem}.{region.name}.wif"
+
+
+@dataclass
+class RegionCurtain:
+    """A draft of several weave regions in a ``region="all"`` catalogue: its regions' WIFs (the entries' drafts)
+    and the result of its curtain textured by region (:func:`region_curtains`; ``ok``, ``address``, ``files``
+    or ``error``)."""
+
+    path: Path
+    sha256: str
+    regions: list
+    wifs: list
+    result: dict = field(default_factory=dict)
+
+
+def region_groups(paths, folder: Path) -> list:
+    """The :class:`RegionCurtain` of each readable draft of ``paths`` with more than one weave region (their WIFs
+    where :func:`region_fabrics` writes them under ``folder``)."""
+    from weave.regions import weave_regions
+
+    groups = []
+    for path in map(Path, paths):
+        try:
+            draft, digest = read_wif(path), file_sha256(path)
+        except (OSError, InputError):
+            continue
+        regions = weave_regions(draft.interlacement())
+        if len(regions) > 1:
+            groups.append(RegionCurtain(path, digest, regions, [_region_wif(folder, path, digest, r) for r in regions]))
+    return groups
+
+
+def region_curtains(groups: list, entries: list, store: Store, settings: Settings) -> list:
+    """Render each group's curtain textured by region (:func:`weave_sim.render.stage.regions_render_stage`, a still
+    at the catalogue's size, day and evening) from its region entries' fits, into the store (addressed by those
+    fits and the render's settings: a second build takes it from there), in this process; a group whose region
+    failed, or whose render fails, says so in its ``result``. Returns ``groups``."""
+    from weave_sim.render.regions import region_fits
+    from weave_sim.render.render_scene import DEFAULT_VARIANT
+    from weave_sim.render.stage import regions_render_stage
+
+    by_path = {Path(e.path): e for e in entries}
+    for group in groups:
+        members = [by_path.get(Path(w)) for w in group.wifs]
+        fits = [m.results.get("fit") if m is not None else None for m in members]
+        if not all(f and f["ok"] for f in fits):
+            group.result = {"ok": False, "error": "a region's fit did not finish"}
+            continue
+        relevant = {k: v for k, v in settings.relevant("render").items() if k not in ("frames", "fps")}
+        address = stage_address("regions", group.sha256, relevant,
+                                {r.name: f["address"] for r, f in zip(group.regions, fits)})
+        summary = store.summary(address)
+        if summary is None:
+            scratch = store.scratch(address)
+            try:
+                options = dataclasses.replace(settings.render_options(), frames=1)
+                region_set = region_fits(read_wif(group.path), group.regions,
+                                         [store.folder(f["address"]) for f in fits], group.wifs,
+                                         variant=options.variant or DEFAULT_VARIANT, file=group.path)
+                summary = regions_render_stage(region_set, scratch, options).summary
+                store.publish(scratch, address, summary)
+            except Exception as exc:  # the catalogue goes on; the pages say what failed
+                shutil.rmtree(scratch, ignore_errors=True)
+                group.result = {"ok": False, "error": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}
+                continue
+        group.result = {"ok": True, "address": address, "files": summary["files"]}
+    return groups
 
 
 def build_catalogue(fabrics, site, *, settings: Settings | None = None, scheduler: str | None = None,
@@ -221,7 +297,10 @@ def build_catalogue(fabrics, site, *, settings: Settings | None = None, schedule
     check_workers(workers)
     site = Path(site)
     store = Store(site / STORE)
+    groups = []
     if settings.region is not None:  # every draft's regions chosen before anything is written
+        if settings.region == "all":
+            groups = region_groups(fabrics, store.root / "regions")
         fabrics = region_fabrics(fabrics, settings.region, store.root / "regions")
     store.root.mkdir(parents=True, exist_ok=True)
     store.clear_scratch()
@@ -250,8 +329,9 @@ def build_catalogue(fabrics, site, *, settings: Settings | None = None, schedule
         for stage, result in entry.results.items():
             if result["ok"]:
                 (computed if result.get("computed") else cached).append((entry.slug, stage))
+    region_curtains(groups, entries, store, settings)
     result = CatalogueResult(site=site, fabrics=entries, computed=computed, cached=cached,
-                             seconds=time.perf_counter() - clock)
+                             seconds=time.perf_counter() - clock, region_curtains=groups)
     write_site(result, store, settings)
     return result
 

@@ -5,7 +5,8 @@ Layout of ``SITE/``::
     index.html                 a card per fabric; sorting and filtering in the page's own script
     assets/catalogue.css, .js  (copied from the package: nothing is fetched at view time)
     fabrics/<slug>/index.html  the fabric's page: figures, parameter table, downloads
-    fabrics/<slug>/...         the stages' files (weave_sim.catalogue.stages)
+    fabrics/<slug>/...         the stages' files (weave_sim.catalogue.stages); a region's entry of a draft of
+                               several regions also its whole cloth textured by region, cloth.png (.exr)
     build.json                 this build: stages computed and taken from the store, seconds
     .store/                    the content-addressed stages (weave_sim.catalogue.store)
 
@@ -31,7 +32,9 @@ from weave.atomic import link_or_copy, write_text
 
 #: Files of each stage, in the order the fabric page lists them for download.
 DOWNLOADS = ("params.json", "params.R.json", "params.md", "klems.xml", "bsdf.xml", "sweep.csv", "sweep.json",
-             "sweep.exr", "info.json", "curtain.exr", "evening.exr", "curtain.mp4", "curtain.webp")
+             "sweep.exr", "info.json", "curtain.exr", "evening.exr", "curtain.mp4", "curtain.webp", "cloth.exr")
+#: A region entry's files of its draft's curtain textured by region: name in its folder -> the render's name.
+CLOTH_FILES = {"cloth.png": "curtain.png", "cloth.exr": "curtain.exr", "cloth.evening.png": "evening.png"}
 #: (file, caption) of the fabric page's figures.
 FIGURES = (("drawdown.png", "Draft: threading, tie-up, treadling and the drawdown"),
            ("tile.png", "The yarn-level tile the light is traced through"),
@@ -65,8 +68,9 @@ def write_site(result, store, settings) -> None:
     site = Path(result.site)
     (site / "fabrics").mkdir(parents=True, exist_ok=True)
     cards = []
+    cloth = _region_cloths(result, store)
     for entry in result.fabrics:
-        folder = _publish_fabric(site / "fabrics", entry, store)
+        folder = _publish_fabric(site / "fabrics", entry, store, cloth.get(Path(entry.path), {}))
         data = card_data(entry)
         cards.append(data)
         write_text(folder / "index.html", fabric_page(entry, data, folder, settings))
@@ -83,8 +87,23 @@ def write_site(result, store, settings) -> None:
     write_text(site / "build.json", json.dumps(log, indent=1) + "\n")
 
 
-def _publish_fabric(root: Path, entry, store) -> Path:
-    """The fabric's folder, rebuilt from the store by one rename (hard links where possible)."""
+def _region_cloths(result, store) -> dict:
+    """Region entry's draft -> {name in its folder: file}: the curtain textured by region of the draft it is a
+    region of (:func:`weave_sim.catalogue.engine.region_curtains`), as ``cloth.png``, ``cloth.exr`` and, with the
+    evening, ``cloth.evening.png``."""
+    out = {}
+    for group in getattr(result, "region_curtains", []):
+        if not group.result.get("ok"):
+            continue
+        folder = store.folder(group.result["address"])
+        files = {name: folder / stored for name, stored in CLOTH_FILES.items() if (folder / stored).is_file()}
+        out.update({Path(wif): files for wif in group.wifs})
+    return out
+
+
+def _publish_fabric(root: Path, entry, store, extra: dict | None = None) -> Path:
+    """The fabric's folder, rebuilt from the store by one rename (hard links where possible), with the ``extra``
+    files (name -> path) beside its stages'."""
     final, scratch = root / entry.slug, root / f".{entry.slug}.new"
     shutil.rmtree(scratch, ignore_errors=True)
     scratch.mkdir()
@@ -95,6 +114,8 @@ def _publish_fabric(root: Path, entry, store) -> Path:
         for path in sorted(store.folder(result["address"]).iterdir()):
             if path.name != SUMMARY and path.is_file() and not (scratch / path.name).exists():
                 link_or_copy(path, scratch / path.name)  # sweep.csv twice: the fit's is the same file
+    for name, path in (extra or {}).items():
+        link_or_copy(path, scratch / name)
     old = root / f".{entry.slug}.old"
     shutil.rmtree(old, ignore_errors=True)
     if final.exists():
@@ -198,6 +219,14 @@ def fabric_page(entry, c: dict, folder: Path, settings) -> str:
                     f'</figcaption></figure>{evening}'
                     f'{f"<figure>{video}<figcaption>Animated: the curtain sways, the sun moves</figcaption></figure>" if video else ""}'
                     "</section>")
+    if (folder / "cloth.png").exists():
+        evening = ('<figure><img src="cloth.evening.png" alt="the whole cloth in the evening"><figcaption>'
+                   "The whole cloth in the evening</figcaption></figure>") if (folder / "cloth.evening.png").exists() \
+            else ""
+        body.append('<section class="curtain"><figure><img src="cloth.png" alt="the curtain of the whole draft, '
+                    'textured by region"><figcaption>The whole draft this region is part of: the curtain textured '
+                    "by region, each weave region's fitted BSSTDF where the draft has it (not this region's fit "
+                    f"alone)</figcaption></figure>{evening}</section>")
     if (folder / "params.json").exists():
         from fit.export import export_text, load_records
 

@@ -12,6 +12,7 @@ EPILOG = """examples:
   weave-sim catalogue wif_samples/*.wif -o site/                     # a LocalCluster, one worker per CPU (<= 4)
   weave-sim catalogue --from drafts.txt -o site/ --workers 2 --frames 24
   weave-sim catalogue --from drafts.txt -o /shared/site --scheduler tcp://scheduler:8786
+  weave-sim catalogue wif_samples/sampler_twill_plain.wif -o site/ --region all   # + the cloth textured by region
 
 A rerun (or a run after an interruption) takes every finished stage from SITE/.store and traces
 nothing again. Exit status 0 when every fabric is complete, 2 when the failures are bad input
@@ -96,6 +97,11 @@ def run(args) -> int:
     for entry in result.failed:
         failure = entry.failure
         print(f"weave-sim: error: {entry.path}: {failure['stage']} stage: {failure['error']}", file=sys.stderr)
+    for group in result.region_curtains:  # --region all: each draft of several regions, its regions' fits at once
+        names = ", ".join(r.name for r in group.regions)
+        print(f"catalogue: {group.path.name}: the curtain textured by region ({names}) on each region's page as "
+              "cloth.png" if group.result.get("ok") else
+              f"catalogue: {group.path.name}: no curtain textured by region: {group.result.get('error')}")
     complete = len(result.fabrics) - len(result.failed)
     print(f"catalogue: {complete} of {len(result.fabrics)} fabrics complete -> {Path(args.output) / 'index.html'} "
           f"({len(result.computed)} stages computed, {len(result.cached)} from the store, {result.seconds:.0f} s)")

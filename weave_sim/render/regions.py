@@ -126,8 +126,6 @@ def read_region_fits(regions_json, fabric=None, variant: str | None = None) -> R
     """
     from weave.regions import weave_regions
     from weave.wif import read_wif
-    from weave_sim.pipeline.stages import params_name
-    from weave_sim.twin.klems_fabric import ballistic_table
 
     path = Path(regions_json)
     try:
@@ -146,16 +144,27 @@ def read_region_fits(regions_json, fabric=None, variant: str | None = None) -> R
     if found != [(r.get("name"), r.get("cells")) for r in listed]:
         raise InputError(f"{wif} has {len(regions)} regions that are not those listed here: not the draft of this "
                          "run", file=str(path), section="regions")
+    folders = [path.parent / str(entry.get("folder", "")) for entry in listed]
+    return region_fits(draft, regions, folders, [folder / "region.wif" for folder in folders], variant, file=path)
+
+
+def region_fits(draft, regions, folders, wifs, variant: str | None = None, file=None) -> RegionFits:
+    """The :class:`RegionFits` of ``draft``'s ``regions``, region ``k``'s fits in ``folders[k]`` (its
+    ``params.json``, and ``params.R.json`` where written), its ballistic part from the tile of ``wifs[k]`` (its repeat
+    alone; :func:`weave_sim.twin.klems_fabric.ballistic_table` in ``variant``). InputError (naming ``file``) for a
+    region without its transmission fit."""
+    from weave_sim.pipeline.stages import params_name
+    from weave_sim.twin.klems_fabric import ballistic_table
+
     fits = []
-    for entry in listed:
-        folder = path.parent / str(entry.get("folder", ""))
+    for region, folder, wif in zip(regions, map(Path, folders), wifs):
         transmission, reflection = folder / params_name("T"), folder / params_name("R")
         if not transmission.is_file():
-            raise InputError(f"region {entry['name']} has no transmission fit ({transmission}): run it with "
-                             "--side T or both", file=str(path), section="regions")
+            raise InputError(f"region {region.name} has no transmission fit ({transmission}): run it with "
+                             "--side T or both", file=str(file or folder), section="regions")
         fits.append({"transmission": str(transmission),
                      "reflection": str(reflection) if reflection.is_file() else None,
-                     "ballistic": ballistic_table(transmission, variant=variant, wif=folder / "region.wif")})
+                     "ballistic": ballistic_table(transmission, variant=variant, wif=wif)})
     return RegionFits(draft=draft, regions=tuple(regions), fits=tuple(fits))
 
 

@@ -36,15 +36,16 @@ def render_stage(fabric, folder, options: RenderOptions, *, fit) -> StageResult:
     return _stills(Path(folder), options, draw, reflection.is_file())
 
 
-def regions_render_stage(regions_json, folder, options: RenderOptions, *, fabric=None) -> StageResult:
+def regions_render_stage(regions, folder, options: RenderOptions, *, fabric=None) -> StageResult:
     """:func:`render_stage` for a draft of several weave regions run with ``--region all``: the curtain textured by
-    region (:mod:`weave_sim.render.regions`: each region's fit where the draft has that region), from the
-    ``regions.json`` of that run and its regions' folders (:func:`weave_sim.render.regions.read_region_fits`;
-    ``fabric``: the whole draft, default the one ``regions.json`` names); ``evening.png`` where every region has
-    a reflection fit."""
-    from weave_sim.render.regions import read_region_fits
+    region (:mod:`weave_sim.render.regions`: each region's fit where the draft has that region); ``evening.png``
+    where every region has a reflection fit. ``regions``: a :class:`weave_sim.render.regions.RegionFits`, or the
+    ``regions.json`` of that run, read with its regions' folders (:func:`weave_sim.render.regions.read_region_fits`;
+    ``fabric``: the whole draft, default the one ``regions.json`` names)."""
+    from weave_sim.render.regions import RegionFits, read_region_fits
 
-    fits = read_region_fits(regions_json, fabric, variant=options.variant or DEFAULT_VARIANT)
+    fits = regions if isinstance(regions, RegionFits) else \
+        read_region_fits(regions, fabric, variant=options.variant or DEFAULT_VARIANT)
 
     def draw(output, lighting: RenderOptions, evening: bool):
         return render_fabric(output, options=lighting, regions=fits if evening else fits.without_reflection())
