@@ -79,6 +79,18 @@ def test03_the_image_is_the_bytes_of_the_unwrapped_render(rgb, curtain):
     assert frame.clamp is None
 
 
+def test03b_the_separate_buffers_are_the_bytes_of_the_wrapped_ones(rgb, curtain):
+    """render_buffers on the plain scene (the aov integrator alone, given to mi.render) gives the albedo and
+    normal of render_with_buffers at the same seeds, byte for byte: the first hits are the same rays."""
+    from weave_sim.render.denoise import render_buffers, render_with_buffers, with_buffers
+
+    frame = render_with_buffers(rgb.load_dict(with_buffers(curtain)), spp=3, seed=40)
+    albedo, normal = render_buffers(rgb.load_dict(curtain), 3, seed=40)
+    assert np.array_equal(albedo, frame.albedo) and np.array_equal(normal, frame.normal)
+    with pytest.raises(ValueError, match="buffer_integrator"):
+        render_buffers(rgb.load_dict(curtain), 1, integrator=rgb.load_dict({"type": "aov", "aovs": "dd:depth"}))
+
+
 def _relative_rmse(x, reference, reference_var, delta):
     """sqrt(mean(((x − r)² − var r) / (r² + δ²))): the per-pixel relative RMSE against the truth,
     the reference's own noise (its variance, estimated) taken out, δ keeping dark pixels finite."""
@@ -87,14 +99,15 @@ def _relative_rmse(x, reference, reference_var, delta):
 
 @pytest.mark.validate
 def test04_denoising_halves_the_relative_rmse_of_16_spp(rgb, curtain):
-    """Curtain room, 64 × 48: the denoised 16-spp frame against a 512-spp reference.
+    """Curtain room, 64 × 48: the denoised 16-spp frame against a 512-spp reference, with the frame's own
+    guides and with those of :func:`weave_sim.render.denoise.render_buffers` (what render_fabric uses).
 
     The reference is two independent 256-spp renders; (a − b)²/4 estimates its variance per
     pixel, subtracted from each squared error so that its noise does not count as error. δ is a
     fifth of the reference's mean luminance. Seen (this seed): raw 0.77, denoised 0.20 (ratio 0.25;
     seeds 100 and 200: 0.20, 0.24). The RMSE over the frame's RMS instead, which the bright
     window dominates, falls to 0.42-0.46 of the raw's."""
-    from weave_sim.render.denoise import denoise, render_with_buffers, with_buffers
+    from weave_sim.render.denoise import BUFFER_SPP, denoise, render_buffers, render_with_buffers, with_buffers
 
     frame = render_with_buffers(rgb.load_dict(with_buffers(curtain)), spp=16, seed=0)
     plain = rgb.load_dict(curtain)
@@ -104,6 +117,11 @@ def test04_denoising_halves_the_relative_rmse_of_16_spp(rgb, curtain):
     raw = _relative_rmse(frame.image, reference, reference_var, delta)
     clean = _relative_rmse(denoise(*frame), reference, reference_var, delta)
     assert clean <= 0.5 * raw, (raw, clean)
+    # what render_fabric does: the guides from a render of their own, BUFFER_SPP passes of the aov integrator
+    # alone (seen: 0.196, the frame's own guides 0.196; 1 pass 0.204): within 10 % of the frame's own guides
+    albedo, normal = render_buffers(plain, BUFFER_SPP, seed=0)
+    separate = _relative_rmse(denoise(frame.image, albedo, normal), reference, reference_var, delta)
+    assert separate <= 1.1 * clean, (clean, separate)
 
 
 @pytest.mark.parametrize("radiance", [0.05, 1.0, 30.0])

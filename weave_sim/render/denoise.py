@@ -1,7 +1,12 @@
 """Clean frames: Intel Open Image Denoise on the linear render, guided by albedo and normal buffers.
 
-A frame and its guides come from one render: :func:`with_buffers` wraps a scene's integrator in
-Mitsuba's ``aov`` integrator (``"albedo:albedo,nn:sh_normal"``), whose film then holds the wrapped
+The curtain's frames take their guides from a render of their own: :func:`render_buffers` renders
+the scene with Mitsuba's ``aov`` integrator alone (:func:`buffer_integrator`, given to ``mi.render``
+in place of the scene's: no paths traced, the first hit only) at :data:`BUFFER_SPP` one-sample
+passes, beside the frame's own unchanged render; this costs about 3 % of the frame at 16 spp
+(docs/rendering.md), and the denoised frame is as close to the truth as with the guides of the
+frame's own samples (tests/test_denoise.py). A frame and its guides can also come from one
+render: :func:`with_buffers` wraps a scene's integrator in Mitsuba's ``aov`` integrator (``"albedo:albedo,nn:sh_normal"``), whose film then holds the wrapped
 integrator's image, then the ``albedo`` AOV (the BSDF's ``eval_diffuse_reflectance`` at the first
 hit: ``albedo.R, .G, .B``) and the ``sh_normal`` AOV (the world-space shading normal there:
 ``nn.X, .Y, .Z``), the two AOVs being the film's last six channels. :func:`render_with_buffers`
@@ -42,6 +47,9 @@ AOVS = "albedo:albedo,nn:sh_normal"
 BUFFER_CHANNELS = ("albedo.R", "albedo.G", "albedo.B", "nn.X", "nn.Y", "nn.Z")
 #: Luminance of linear RGB with the sRGB / Rec. 709 primaries (those of Mitsuba's RGB variants).
 LUMINANCE = (0.2126, 0.7152, 0.0722)
+#: One-sample passes of the albedo and normal buffers beside a frame (:func:`render_buffers`): the buffers
+#: need few (the first hit only; 4 gave the denoised curtain the RMSE of the frame's own 16 samples).
+BUFFER_SPP = 4
 #: Pixels of mirrored margin round a frame while OIDN denoises it (:func:`denoise`).
 MARGIN = 16
 #: The per-sample clamp suggested for the curtain room (luminance, the EXR's radiance units):
@@ -57,6 +65,39 @@ def with_buffers(scene: dict) -> dict:
     wrapped = dict(scene)
     wrapped["integrator"] = {"type": "aov", "aovs": AOVS, "image": scene["integrator"]}
     return wrapped
+
+
+def buffer_integrator() -> dict:
+    """The ``aov`` integrator alone, albedo and normal (:data:`AOVS`) and no image: a ``mi.load_dict``
+    dictionary whose integrator :func:`render_buffers` renders a scene with."""
+    return {"type": "aov", "aovs": AOVS}
+
+
+def render_buffers(scene, spp: int = BUFFER_SPP, seed: int = 0, *, integrator=None,
+                   params=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(albedo, normal)`` of ``scene`` (loaded, any integrator: it is not used) rendered by
+    ``integrator`` (loaded from :func:`buffer_integrator`; loaded here when None) in ``spp`` one-sample
+    passes, seeds ``seed``, ``seed + 1``, ..., summed in order (as :func:`render_with_buffers`: the
+    same bytes on every run). ``params``: the scene's ``mi.traverse`` after an update (an animation's
+    frame). Albedo clipped to [0, 1], float32 (h, w, 3) each; the normal the mean unit normal, 0 where
+    nothing was hit."""
+    import mitsuba as mi
+
+    if int(spp) != spp or spp < 1:
+        raise ValueError(f"spp must be an integer >= 1, not {spp!r}")
+    if mi.is_monochromatic:
+        raise ValueError(f"denoising needs an RGB variant (llvm_ad_rgb, cuda_ad_rgb), not {mi.variant()}")
+    integrator = integrator if integrator is not None else mi.load_dict(buffer_integrator())
+    if list(integrator.aov_names())[-len(BUFFER_CHANNELS):] != list(BUFFER_CHANNELS):
+        raise ValueError(f"render_buffers needs the integrator of buffer_integrator(), not one with AOVs "
+                         f"{list(integrator.aov_names())}")
+    total = None
+    for j in range(int(spp)):
+        sample = np.asarray(mi.render(scene, params, seed=seed + j, spp=1, integrator=integrator),
+                            dtype=np.float64)[..., -len(BUFFER_CHANNELS):]
+        total = sample if total is None else total + sample
+    mean = total / spp
+    return np.clip(mean[..., :3], 0.0, 1.0).astype(np.float32), mean[..., 3:].astype(np.float32)
 
 
 @dataclass(frozen=True)

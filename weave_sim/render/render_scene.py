@@ -102,7 +102,7 @@ class RenderOptions:
         window dark, a lamp and the ceiling light the room side, the curtain seen in its reflection
         fit (which it needs; :mod:`weave_sim.render.scenes`). An evening animation only sways.
     denoise : bool
-        Render the albedo and normal buffers with the frame and denoise it (OIDN; an RGB variant),
+        Render the albedo and normal buffers beside the frame and denoise it (OIDN; an RGB variant),
         every frame of an animation; OUT.noisy.exr keeps the first frame before denoising. False:
         the frame as rendered (the same bytes as the raw frame).
     """
@@ -186,13 +186,14 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
         draft = fabric if isinstance(fabric, Draft) else read_wif(fabric)
         spec.update(drawdown_textures(draft, curtain_extent_mm()) or {})
     scene_dict = curtain_scene(mi, spec, width=width, height=height, spp=spp, sun=sun, lighting=o.lighting)
+    buffers = None  # the integrator of the denoiser's albedo and normal buffers
     if o.denoise:
-        from weave_sim.render.denoise import with_buffers
+        from weave_sim.render.denoise import buffer_integrator
 
         if mi.is_monochromatic:
             raise InputError(f"denoising needs an RGB variant (llvm_ad_rgb, cuda_ad_rgb), not {mi.variant()}: "
                              "give --no-denoise", section="--variant")
-        scene_dict = with_buffers(scene_dict)
+        buffers = mi.load_dict(buffer_integrator())
     scene = mi.load_dict(scene_dict)
     result = RenderResult(frames=frames)
     result.seconds["load"] = time.perf_counter() - clock
@@ -213,7 +214,7 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
                 params["sun.to_world"] = mi.ScalarTransform4f().look_at(origin=[0, 0, 0],
                                                                          target=direction.tolist(), up=[0, 0, 1])
             params.update()
-        image, clean = render_frame(mi, scene, params, (o.seed + k) * spp, spp, o.denoise)
+        image, clean = render_frame(mi, scene, params, (o.seed + k) * spp, spp, buffers)
         if first is None:
             first = image, clean
         pixels.append(to_srgb8(image if clean is None else clean, EXPOSURE))
@@ -240,16 +241,19 @@ def render_fabric(output, transmission=None, reflection=None, ballistic: str = "
     return result
 
 
-def render_frame(mi, scene, params, first_seed: int, spp: int, clean: bool) -> tuple:
-    """``(raw, denoised)``: the frame of :func:`render_passes` and, where ``clean`` (a scene loaded
-    from :func:`weave_sim.render.denoise.with_buffers`), it denoised with its albedo and normal
-    buffers (:func:`weave_sim.render.denoise.denoise_keeping_raw`; the raw frame is the same bytes
-    as ``render_passes``'); else ``(raw, None)``."""
-    if not clean:
-        return render_passes(mi, scene, params, first_seed, spp), None
-    from weave_sim.render.denoise import denoise_keeping_raw, render_with_buffers
+def render_frame(mi, scene, params, first_seed: int, spp: int, buffers=None) -> tuple:
+    """``(raw, denoised)``: the frame of :func:`render_passes` and, given ``buffers`` (the integrator of
+    :func:`weave_sim.render.denoise.buffer_integrator`, loaded), it denoised with the albedo and normal
+    buffers of a render of its own (:func:`weave_sim.render.denoise.render_buffers`, ``min(spp,``
+    :data:`~weave_sim.render.denoise.BUFFER_SPP` ``)`` one-sample passes from the same seeds); else
+    ``(raw, None)``. The raw frame is the same bytes either way."""
+    raw = render_passes(mi, scene, params, first_seed, spp)
+    if buffers is None:
+        return raw, None
+    from weave_sim.render.denoise import BUFFER_SPP, denoise, render_buffers
 
-    return denoise_keeping_raw(render_with_buffers(scene, spp, first_seed))
+    albedo, normal = render_buffers(scene, min(spp, BUFFER_SPP), first_seed, integrator=buffers, params=params)
+    return raw, denoise(raw[..., :3], albedo, normal)
 
 
 def render_passes(mi, scene, params, first_seed: int, spp: int) -> np.ndarray:
