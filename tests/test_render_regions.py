@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-import pytest
 
 from render_models import write_params
+from test_render_colour import rgb  # noqa: F401 (the fixture: Mitsuba in llvm_ad_rgb for one test)
 from test_region_map import PICK_MM, PLAIN_MM, TWILL_MM, _two_blocks
 from weave.region_map import region_map
 from weave.regions import weave_regions
@@ -23,20 +23,6 @@ SPP = 4
 #: A dark and a light two-lobe fit (the same lobes, 12 × the weights).
 DARK = {"A_d": 0.05, "g_d": 0.1, "A_s": 0.025, "g_s": 0.85}
 LIGHT = {"A_d": 0.6, "g_d": 0.1, "A_s": 0.3, "g_s": 0.85}
-
-
-@pytest.fixture()
-def rgb(mi):
-    """Mitsuba in llvm_ad_rgb for one test (the session's variant restored afterwards)."""
-    from sim.variant import set_variant
-
-    previous = mi.variant()
-    mi_rgb = set_variant("llvm_ad_rgb")
-    from weave_sim import render
-
-    render.register()
-    yield mi_rgb
-    set_variant(previous)
 
 
 def _big_blocks():
@@ -64,7 +50,8 @@ def _pixel_regions(mi, scene, rmap, extent):
     neighbours all see the same region (its samples, anywhere in the pixel, then see it too)."""
     width, height = SIZE
     cols, rows = np.meshgrid(np.arange(width), np.arange(height))
-    film = mi.Point2f(((cols.ravel() + 0.5) / width).astype(np.float32), ((rows.ravel() + 0.5) / height).astype(np.float32))
+    film = mi.Point2f(((cols.ravel() + 0.5) / width).astype(np.float32),
+                      ((rows.ravel() + 0.5) / height).astype(np.float32))
     ray, _ = scene.sensors()[0].sample_ray(0.0, 0.0, film, mi.Point2f(0.5, 0.5))
     si = scene.ray_intersect(ray)
     p, uv, valid = np.array(si.p), np.array(si.uv), np.array(si.is_valid())

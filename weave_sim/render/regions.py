@@ -45,9 +45,10 @@ def map_texture(image, extent_mm) -> dict:
 
 
 def region_textures(draft, index: np.ndarray, extent_mm) -> list:
-    """For each region ``k`` (``index``: (picks, ends), the region of each crossing, :attr:`weave.region_map.RegionMap.index`),
-    the drawdown textures of :func:`weave_sim.render.texture.drawdown_textures` normalised over that region's
-    crossings (mean 1 per channel there, as its fit's colour is that region's mean); ``{}`` for a draft of one colour."""
+    """For each region ``k`` (``index``: (picks, ends), the region of each crossing,
+    :attr:`weave.region_map.RegionMap.index`), the drawdown textures of
+    :func:`weave_sim.render.texture.drawdown_textures` normalised over that region's crossings (mean 1 per channel
+    there, as its fit's colour is that region's mean); ``{}`` for a draft of one colour."""
     from weave_sim.render.texture import drawdown_textures
 
     return [drawdown_textures(draft, extent_mm, within=index == k) or {} for k in range(int(index.max()) + 1)]
