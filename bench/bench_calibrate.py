@@ -132,12 +132,11 @@ def _prediction_key(block: str) -> str:
 
 
 def held_out_score(result) -> dict:
-    """The held-out score of a calibration: per trained block (those with a ``held_out`` figure in
-    ``metrics["blocks"]``; a calibration without per-block metrics: the front transmission) the log₁₀ RMS of the
-    final simulation on the incidences above the training limit, with its standard error
-    (:func:`weave_sim.twin.calibrate.set_stderr`); the score is their RMS over the blocks (equal weight per block,
-    as the objective has), its standard error propagated (d score / d ρ_b = ρ_b / (B score)). Returns ``score``,
-    ``stderr``, ``blocks`` (block -> (ρ, SE))."""
+    """The held-out score of a calibration: per trained block (``trained`` in ``metrics["blocks"]``; a calibration
+    without per-block metrics: the front transmission) the log₁₀ RMS of the final simulation on the incidences
+    above the training limit, with its standard error (:func:`weave_sim.twin.calibrate.set_stderr`); the score is
+    their RMS over the blocks (equal weight per block, as the objective has), its standard error propagated
+    (d score / d ρ_b = ρ_b / (B score)). Returns ``score``, ``stderr``, ``blocks`` (block -> (ρ, SE))."""
     import math
 
     from fit.objective import ObjectiveOptions
@@ -145,7 +144,7 @@ def held_out_score(result) -> dict:
 
     m, prediction = result.measurement, result.final["prediction"]
     blocks = result.metrics.get("blocks") or {}
-    names = [b for b, figures in blocks.items() if (figures or {}).get("held_out")] or ["front T"]
+    names = [b for b, figures in blocks.items() if (figures or {}).get("trained")] or ["front T"]
     held = m.incidence_deg > result.settings.train_max_deg + 1e-9
     found = {}
     for block in names:

@@ -236,3 +236,63 @@ def test07_the_cross_validation_keeps_the_smaller_set_unless_the_larger_wins_bey
     assert [r["candidate"] for r in rows if r["chosen"] == "True"] == [picked]
     assert {"date", "machine"} <= set(rows[0])
     assert f"picks {picked!r}" in capsys.readouterr().out
+
+
+def test08_each_block_the_twin_was_not_trained_on_is_compared(mecho):
+    """Trained on the front blocks, the comparison has each block's untrained set: the front blocks' held-out
+    incidences and the back blocks' every incidence ("back T predicted": the face-to-face prediction), and drops
+    the front reflection over every incidence (trained on). A stand-in twin off the measurement by +-0.01 on every
+    block (1 % point noise) beats a stand-in baseline off by +-0.3 everywhere and ties with one equal to itself;
+    the baseline's per-block metrics come from baseline_scores, the twin's SE per block from twin_stderrs."""
+    from helpers import SAMPLES
+    from weave_sim.twin.baselines import Baseline
+    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, Prediction, baseline_scores,
+                                          block_scores, comparison, score_sets, twin_stderrs, value_key)
+
+    settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=50.0, train_blocks=("front T", "front R"))
+    ctx = CalibrationContext.prepare(mecho, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
+    assert set(mecho.blocks) == {"front T", "front R", "back T", "back R"}
+
+    def off(delta):
+        out = {}
+        for block, side in mecho.blocks.items():
+            value = side.data.value
+            out[value_key(block)] = value * 10.0 ** (delta * np.where(np.arange(value.size) % 2 == 0, 1.0, -1.0))
+        return out
+
+    twin = off(0.01)
+    metrics = {**score_sets(twin, ctx), "blocks": block_scores(twin, ctx)}
+    stderr = twin_stderrs(mecho, {k: Prediction(value=v, stderr=0.01 * v) for k, v in twin.items()}, settings)
+    baselines = baseline_scores(ctx, [Baseline("far", {}, off(0.3)), Baseline("same", {}, twin)])
+    found = comparison(metrics, baselines, stderr)
+    assert set(found) == {"held_out", "front T held_out", "front R held_out", "back T predicted", "back R predicted"}
+    for rows in found.values():
+        assert rows["far"]["verdict"] == "better" and rows["same"]["verdict"] == "tie"
+        assert rows["far"]["twin"] == pytest.approx(0.01, abs=1e-9) and rows["far"]["baseline"] == pytest.approx(0.3)
+    assert found["back T predicted"]["far"]["twin_stderr"] == stderr["back T predicted"] > 0
+
+
+def test09_the_cross_validation_scores_every_trained_block_and_no_other(mecho):
+    """held_out_score: the blocks the calibration trained on (metrics["blocks"][...]["trained"]), each block's
+    held-out log10 RMS, the score their RMS over blocks: front T off by 0.1 and front R by 0.2 give
+    sqrt((0.01 + 0.04) / 2); the back blocks (not trained on, off by 0.5) are left out."""
+    import math
+    import types
+
+    sys.path.insert(0, str(REPO))
+    from bench.bench_calibrate import held_out_score
+    from weave_sim.twin.calibrate import CalibrationSettings, Prediction, value_key
+
+    offsets = {"front T": 0.1, "front R": 0.2, "back T": 0.5, "back R": 0.5}
+    prediction = {}
+    for block, side in mecho.blocks.items():
+        value = side.data.value
+        twin = value * 10.0 ** (offsets[block] * np.where(np.arange(value.size) % 2 == 0, 1.0, -1.0))
+        prediction[value_key(block)] = Prediction(value=twin, stderr=0.01 * twin)
+    result = types.SimpleNamespace(
+        measurement=mecho, settings=CalibrationSettings(train_max_deg=30.0), final={"prediction": prediction},
+        metrics={"blocks": {b: {"trained": b.startswith("front")} for b in mecho.blocks}})
+    scored = held_out_score(result)
+    assert set(scored["blocks"]) == {"front T", "front R"}
+    assert scored["score"] == pytest.approx(math.sqrt((0.1 ** 2 + 0.2 ** 2) / 2), abs=1e-12)
+    assert 0 < scored["stderr"] < 1e-3

@@ -1269,7 +1269,7 @@ def _baselines(ctx: CalibrationContext) -> tuple[list, list]:
     fitted = []
     for name in which:  # one that cannot be fitted (one training light for the two-lobe model) is said, not fatal
         try:
-            fitted += fit_baselines(m, ctx.train, ctx.options, which=(name,))
+            fitted += fit_baselines(m, ctx.train, ctx.options, which=(name,), blocks=ctx.blocks)
         except InputError as error:
             notes.append(f"baseline {name} not fitted: {error}")
     return fitted, notes
@@ -1277,8 +1277,9 @@ def _baselines(ctx: CalibrationContext) -> tuple[list, list]:
 
 def baseline_scores(ctx: CalibrationContext, baselines: list) -> dict:
     """Each baseline's report entry: name -> ``parameters``, ``note``, ``metrics`` (the twin's keys, the same
-    points: :func:`score_sets`) and ``parts`` (:func:`score_parts`)."""
-    return {b.name: {"parameters": b.parameters, "note": b.note, "metrics": score_sets(b.values, ctx),
+    points: :func:`score_sets`, with ``blocks``: :func:`block_scores`) and ``parts`` (:func:`score_parts`)."""
+    return {b.name: {"parameters": b.parameters, "note": b.note,
+                     "metrics": {**score_sets(b.values, ctx), "blocks": block_scores(b.values, ctx)},
                      "parts": score_parts(b.values, ctx)} for b in baselines}
 
 
@@ -1323,8 +1324,9 @@ def set_stderr(prediction: Prediction, side: SideData, points: np.ndarray,
 
 def twin_stderrs(measurement: Measurement, prediction: dict, settings: CalibrationSettings,
                  options: ObjectiveOptions = ObjectiveOptions()) -> dict:
-    """The twin's standard error (:func:`set_stderr`) on each of :data:`SCORED_SETS`, from the final simulation's
-    ``prediction`` (side -> :class:`Prediction`): set -> SE (None: no points)."""
+    """The twin's standard error (:func:`set_stderr`) on each of :data:`SCORED_SETS`, and on each block's
+    ``held_out`` and ``predicted`` sets (keyed ``"back T predicted"``, :func:`comparison`), from the final
+    simulation's ``prediction`` (keyed by :func:`value_key`, of :class:`Prediction`): set -> SE (None: no points)."""
     train = measurement.incidence_deg <= settings.train_max_deg + 1e-9
     lights = {"train": np.flatnonzero(train), "held": np.flatnonzero(~train), "all": np.arange(len(measurement.lights))}
     out = {}
@@ -1333,6 +1335,11 @@ def twin_stderrs(measurement: Measurement, prediction: dict, settings: Calibrati
         if side is None or side_name not in prediction:
             continue
         out[name] = set_stderr(prediction[side_name], side, side.points_of(lights[which]), options)
+    for block, side in measurement.blocks.items():
+        if value_key(block) in prediction:
+            for name, which in (("held_out", "held"), ("predicted", "all")):
+                out[f"{block} {name}"] = set_stderr(prediction[value_key(block)], side, side.points_of(lights[which]),
+                                                    options)
     return out
 
 
@@ -1342,16 +1349,28 @@ def comparison(metrics: dict, baselines: dict, stderr: dict | None = None) -> di
     given, then taken as 0), ``verdict`` (``"better"`` where the twin's is lower by at least :data:`TIE_STDERRS`
     standard errors, ``"worse"`` where higher by that, else ``"tie"``) and ``twin_better`` (the verdict is
     ``"better"``); ``verdict`` and ``twin_better`` None where either has no figure. The baselines are
-    deterministic (fixed starts, no Monte Carlo), so the twin's noise is all the difference carries."""
+    deterministic (fixed starts, no Monte Carlo), so the twin's noise is all the difference carries.
+
+    With per-block metrics (``metrics["blocks"]``, the baselines' too) also each block's set the twin was not
+    trained on, keyed ``"<block> held_out"`` (a trained block's incidences above the training limit) or ``"<block>
+    predicted"`` (a block not trained on, every incidence: the face-to-face prediction); ``reflection`` (the front
+    reflection over every incidence) is then compared only where the front reflection was not trained on."""
+    blocks = metrics.get("blocks") or {}
+    sets = {name: (lambda figures, name=name: figures.get(name)) for name in HELD_OUT_SETS
+            if not (name == "reflection" and (blocks.get("front R") or {}).get("trained"))}
+    for block, entry in blocks.items():
+        part = "held_out" if entry.get("trained") else "predicted"
+        sets[f"{block} {part}"] = (lambda figures, block=block, part=part:
+                                   ((figures.get("blocks") or {}).get(block) or {}).get(part))
     out = {}
-    for name in HELD_OUT_SETS:
-        twin = (metrics.get(name) or {}).get("log10_rms")
+    for name, pick in sets.items():
+        twin = (pick(metrics) or {}).get("log10_rms")
         if twin is None:
             continue
         se = (stderr or {}).get(name)
         rows = {}
         for baseline, entry in baselines.items():
-            theirs = (entry["metrics"].get(name) or {}).get("log10_rms")
+            theirs = (pick(entry["metrics"]) or {}).get("log10_rms")
             verdict = None
             if theirs is not None:
                 margin = TIE_STDERRS * (se or 0.0)
