@@ -4,8 +4,9 @@ For each (measured file, draft) pair, :func:`weave_sim.twin.calibrate.calibrate`
 settings (a 600 s search limit) and the parameters :data:`FREE`, the fill included (dense screens
 are less open than the default 85 % fill allows) and the fibre fuzz (fitted after the bare yarns):
 log₁₀ RMS on the training incidences (<= 30°) and the held-out ones (<= 50°), hemispherical T per
-incidence against the measurement, the reflection predicted from the transmission-trained
-microstructure, time, evaluations and the stopping reason, with the machine's load. Writes per pair
+incidence against the measurement, the front reflection, the best baseline on the held-out
+incidences and the twin's figure over it, time, evaluations and the stopping reason, with the
+machine's load (the calibration trains on every block the file has: docs/calibration.md). Writes per pair
 ``bench/results/calibrate_<name>.wif`` / ``.json`` (the report without its point-by-point table) /
 ``.png`` and the table ``bench/results/bench_calibrate.csv``.
 
@@ -102,6 +103,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
            "held_out_log10_rms": result.metrics["held_out"].get("log10_rms"),
            "reflection_log10_rms": result.metrics.get("reflection", {}).get("log10_rms"),
            "worst_hemispherical_T": worst[0], "worst_at_deg": worst[1], "verdict": result.verdict(),
+           **best_baseline(result.comparison().get("held_out") or {}),
            **{k: result.values[k] for k in free},
            **{f"{k}_determined": result.determined(k) for k in free}}
     row.update(stamp(row))  # the date and the machine, per row: --only keeps the other pairs' rows
@@ -112,8 +114,22 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
     return row
 
 
+def best_baseline(rows: dict) -> dict:
+    """The table's columns of the best baseline on the held-out incidences (``rows``: one held-out set of
+    :meth:`CalibrationResult.comparison`): its name and figure, the twin's figure over it and the verdict (the
+    goal: at least 30 % below it, ratio <= 0.7)."""
+    scored = {name: row for name, row in rows.items() if row["baseline"] is not None}
+    if not scored:
+        return {"best_baseline": None, "best_baseline_held_out": None, "held_out_over_best": None,
+                "verdict_vs_best": None}
+    name, row = min(scored.items(), key=lambda item: item[1]["baseline"])
+    return {"best_baseline": name, "best_baseline_held_out": row["baseline"],
+            "held_out_over_best": row["twin"] / row["baseline"] if row["baseline"] > 0 else None,
+            "verdict_vs_best": row["verdict"]}
+
+
 def write_rows(path: Path, rows: list, order: list) -> None:
-    """The table, keeping the rows of other pairs from an earlier run (--only)."""
+    """The table, keeping the rows of other pairs from an earlier run (--only; columns it lacks left empty)."""
     from bench.results_io import write_records
 
     if path.is_file():
@@ -121,6 +137,8 @@ def write_rows(path: Path, rows: list, order: list) -> None:
         with open(path, newline="") as fh:
             rows = [r for r in csv.DictReader(fh) if r["pair"] not in done] + rows
         rows.sort(key=lambda r: order.index(r["pair"]) if r["pair"] in order else len(order))
+        keys = list(dict.fromkeys(k for r in rows for k in r))
+        rows = [{k: r.get(k, "") for k in keys} for r in rows]
     write_records(path, rows)
     print(f"wrote {path}")
 
@@ -206,8 +224,11 @@ def cross_validate(name: str, measured: str, draft: str, budget: dict = CLASS_BU
                      "stopped": result.stopped})
         print(f"{name} {candidate}: held out {scored['score']} +- {scored['stderr']} ({len(free)} free)", flush=True)
     chosen, why = choose(scores)
+    from bench.results_io import stamp
+
     for row in rows:
         row.update(chosen=row["candidate"] == chosen, why=why if row["candidate"] == chosen else "")
+        row.update(stamp(row))  # per row: --only keeps the other file's rows, with their own date
     print(f"{name}: the cross-validation picks {chosen!r}: {why}", flush=True)
     return rows
 

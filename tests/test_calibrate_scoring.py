@@ -296,3 +296,25 @@ def test09_the_cross_validation_scores_every_trained_block_and_no_other(mecho):
     assert set(scored["blocks"]) == {"front T", "front R"}
     assert scored["score"] == pytest.approx(math.sqrt((0.1 ** 2 + 0.2 ** 2) / 2), abs=1e-12)
     assert 0 < scored["stderr"] < 1e-3
+
+
+def test10_the_bench_row_names_the_best_baseline_and_keeps_old_rows(tmp_path):
+    """best_baseline picks the lowest baseline on the held-out set and the twin's ratio to it; write_rows keeps an
+    earlier run's rows of other pairs even where their columns differ (empty where they lack one)."""
+    import csv
+
+    sys.path.insert(0, str(REPO))
+    from bench.bench_calibrate import best_baseline, write_rows
+
+    rows = {"lambertian": {"twin": 0.2, "baseline": 0.36, "verdict": "better"},
+            "woven-shade": {"twin": 0.2, "baseline": 0.25, "verdict": "better"},
+            "two-lobe": {"twin": 0.2, "baseline": None, "verdict": None}}
+    found = best_baseline(rows)
+    assert found["best_baseline"] == "woven-shade" and found["held_out_over_best"] == pytest.approx(0.8)
+    assert best_baseline({})["best_baseline"] is None
+    path = tmp_path / "t.csv"
+    write_rows(path, [{"pair": "satine", "a": 1}], ["mecho", "satine"])
+    write_rows(path, [{"pair": "mecho", "a": 2, "b": 3}], ["mecho", "satine"])
+    with open(path, newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["pair"], r["a"], r["b"]) for r in table] == [("mecho", "2", "3"), ("satine", "1", "")]
