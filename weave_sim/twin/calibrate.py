@@ -147,8 +147,10 @@ PARAMETERS = {p.name: p for p in (
 #: flattening (flat yarns, whose openness holds at oblique incidence), and the fibre fuzz's depth and height
 #: (hairy cloths, whose scattered light holds out to grazing exits; isotropic: its g, free on Mecho 6216, was
 #: not determined). ``section_exponent`` (square-shouldered, coated yarns, whose openness falls from the first
-#: degrees of tilt), ``fuzz_g`` and ``coating_index`` (coated screen yarns, whose gaps pass light off their
-#: walls at oblique incidence) join with ``--free``.
+#: degrees of tilt), ``fuzz_g``, ``albedo_weft`` (a weft of its own albedo: faces that show different systems)
+#: and ``coating_index`` (coated screen yarns, whose gaps pass light off their walls at oblique incidence) join
+#: with ``--free``; ``bench/bench_calibrate.py --cross-validate`` compares the candidate sets on the held-out
+#: incidences.
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth",
                 "fuzz_height")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
