@@ -160,3 +160,21 @@ def test04_the_catalogue_s_cloth_textured_by_region(tmp_path, monkeypatch):
     entries[0].results["fit"] = {"ok": False, "stage": "fit", "error": "boom"}
     assert region_curtains(groups, entries, store, settings)[0].result == {"ok": False,
                                                                            "error": "a region's fit did not finish"}
+
+
+def test05_the_render_line_run_prints_does_the_same(tmp_path):
+    """``render DIR/regions.json`` (day, and ``--lighting evening``) writes the bytes of run's render stage
+    (:func:`weave_sim.render.stage.regions_render_stage`: the day through the transmission fits, the evening with
+    the reflection fits too)."""
+    from weave_sim.render.render_scene import RenderOptions
+    from weave_sim.render.stage import regions_render_stage
+
+    regions = _run_folder(tmp_path, reflection=True)
+    staged = tmp_path / "stage"
+    done = regions_render_stage(regions, staged, RenderOptions(resolution=(24, 16), spp=2, denoise=False))
+    assert done.summary["files"] == ["curtain.exr", "curtain.png", "evening.exr", "evening.png"]
+    common = ["--resolution", "24x16", "--spp", "2", "--no-denoise", "--no-progress"]
+    for name, lighting in (("curtain.png", "day"), ("evening.png", "evening")):
+        out = tmp_path / name
+        assert main(["render", str(regions), "-o", str(out), "--lighting", lighting, *common]) == 0
+        assert out.read_bytes() == (staged / name).read_bytes(), name

@@ -169,7 +169,7 @@ def _is_regions_json(path) -> bool:
 def _regions(args, resolution) -> int:
     """``render DIR/regions.json``: the curtain textured by region (:func:`weave_sim.render.regions.read_region_fits`;
     ``--fabric`` the whole draft, default the one regions.json names; the evening needs every region's reflection
-    fit, which the day still then uses too)."""
+    fit; the day still draws the transmission fits, as ``run --region all`` and the catalogue do)."""
     from weave_sim.render.regions import read_region_fits
     from weave_sim.render.render_scene import check_lighting, render_fabric
 
@@ -182,7 +182,9 @@ def _regions(args, resolution) -> int:
     check_lighting(options.lighting, fits.reflection or None)
     names = ", ".join(f"{r.name} {r.weave}" for r in fits.regions)
     print(f"the curtain textured by region: {names}, each its own fit where {fits.draft.source} has it")
-    _rendered(render_fabric(args.output, options=options, regions=fits), args, resolution)
+    day = options.lighting == "day"
+    _rendered(render_fabric(args.output, options=options, regions=fits.without_reflection() if day else fits), args,
+              resolution)
     return 0
 
 
