@@ -294,7 +294,8 @@ def test11_the_command_writes_the_twin_its_report_klems_file_and_figure(mi, tmp_
     assert set(report["baselines"]) == {"lambertian"} and "beat" in printed
     assert any(n.startswith("baseline two-lobe not fitted: ") for n in report["notes"]), report["notes"]
     for name, entry in report["baselines"].items():
-        assert set(entry["metrics"]) == set(report["metrics"]) - {"blocks"}, name  # train, held_out, reflection
+        assert set(entry["metrics"]) == set(report["metrics"]), name  # train, held_out, reflection, blocks
+        assert set(entry["metrics"]["blocks"]) == set(report["metrics"]["blocks"]), name
         assert entry["metrics"]["held_out"]["points"] == report["metrics"]["held_out"]["points"]
         assert report["comparison"]["held_out"][name]["baseline"] == entry["metrics"]["held_out"]["log10_rms"]
     header = out.with_suffix(".points.csv").read_text().splitlines()[0].split(",")
