@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 import numpy as np
 import pytest
@@ -536,3 +537,67 @@ def test17_train_blocks_errors_and_files_without_blocks(mi, tmp_path, capsys, mo
     assert list(report["metrics"]["blocks"]) == ["front T", "back T"] and report["face_to_face"] is None
     assert "the file has no front R, back R blocks: not trained on, not scored" in report["notes"]
     assert set(report["hemispherical"]) == {"T", "back T"}
+
+
+#: The face-to-face twin: the plain sample with warp and weft of unequal covers.
+FACES_TRUTH = {**TRUTH, "cover_warp": 0.5, "cover_weft": 0.4}
+
+
+def synthetic_blocks(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 6, walks: int = 32768):
+    """The Mecho layout (all four blocks, up to 40°) filled with the plain sample's simulation at ``truth``, each
+    face on its own draft (the back turned over), log-normal noise of ``noise_log10`` on every point."""
+    from weave_sim.twin.calibrate import CalibrationSettings, Simulator, calibrated_draft, value_key
+    from weave_sim.twin.measurement import BLOCKS, load_measurement
+    from weave.wif import read_wif
+
+    m = load_measurement(MEASURED, incidence_max_deg=SMALL["incidence_max_deg"])
+    draft = calibrated_draft(read_wif(SAMPLES / "plain.wif"), truth)
+    pred = Simulator(draft, m, CalibrationSettings()).simulate(truth, np.arange(len(m.lights)), walks, seed=78,
+                                                               blocks=BLOCKS)
+    rng = np.random.default_rng(seed)
+    sides = {}
+    for name, side in m.blocks.items():
+        p = pred[value_key(name)].value
+        value = np.maximum(p, 1e-6) * 10.0 ** rng.normal(0.0, noise_log10, p.size)
+        sides[name] = dataclasses.replace(side, data=dataclasses.replace(side.data, value=value))
+    return dataclasses.replace(m, transmission=sides["front T"], reflection=sides["front R"],
+                               back_transmission=sides["back T"], back_reflection=sides["back R"],
+                               source="synthetic plain, four blocks")
+
+
+@pytest.mark.validate
+def test18_trained_on_the_front_the_twin_predicts_the_back_transmission_within_the_noise(mi):
+    """A known twin (the plain sample, covers 0.5 / 0.4, σ_t 10, albedo 0.8, g 0.5) simulated for all four blocks
+    of the Klems basis (the back on the turned-over draft, 32768 walks) with 0.03 decades of noise, calibrated from
+    other optics (σ_t, albedo, g free) on the front blocks alone: its back transmission, never trained on, is
+    predicted within the noise, which the trained face's own fit measures: over 0-40° the back T scores no worse
+    than the front T's fit over the same lights, plus what a systematic 4.5 % (0.019 decades) would add; the back
+    R, reported, likewise against the front R. (Found: front T 0.049 trained, back T 0.043 predicted; front R 0.041,
+    back R 0.041. The truth itself scores 0.040 and 0.037 on the T blocks at the final simulation's 8192 walks:
+    a face's walks are shared, so its Monte Carlo noise moves a whole block by about 1 %.) Fails if the back were
+    simulated on the wrong side or frame (its cameras on the light's side: a decade off) or came out 7 % lower
+    throughout (0.064 against the bound 0.052); the twin's T already sits about 5 % low here (mean log10
+    residual -0.02: at this budget the fit trades T against R), so a 7 % excess would pass (0.038)."""
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+
+    measured = synthetic_blocks(FACES_TRUTH)
+    small = {**SMALL, "design_points": 6, "search_evaluations": 24, "refine_evaluations": 8, "seeds": 1,
+             "seed_evaluations": 6, "train_blocks": ("front T", "front R")}
+    start = {**FACES_TRUTH, "sigma_t": 6.0, "albedo": 0.65, "g": 0.35}
+    result = calibrate(measured, start_draft(start), free=("sigma_t", "albedo", "g"),
+                       settings=CalibrationSettings(**small))
+    blocks = result.metrics["blocks"]
+    assert [n for n, e in blocks.items() if e["trained"]] == ["front T", "front R"]
+    ftf = result.face_to_face
+    back = ftf["back T"]["predicted"]
+    front = blocks["front T"]
+    n_train, n_held = front["train"]["points"], front["held_out"]["points"]
+    assert ftf["back T"]["points"] == n_train + n_held
+
+    def over_all_lights(entry):  # the trained block's log10 RMS over its training and held-out points together
+        return math.sqrt((n_train * entry["train"]["log10_rms"] ** 2 + n_held * entry["held_out"]["log10_rms"] ** 2)
+                         / (n_train + n_held))
+
+    front_all, front_r_all = over_all_lights(front), over_all_lights(blocks["front R"])
+    assert back <= math.hypot(front_all, 0.019), (back, front_all, ftf)
+    assert ftf["back R"]["reported"] <= math.hypot(front_r_all, 0.019), (front_r_all, ftf)

@@ -5,9 +5,11 @@ simulated BSSTDF at the measured configurations (:mod:`weave_sim.twin.measuremen
 measured one, with the fitter's rules (:mod:`fit.objective`): log₁₀ residuals
 r = log₁₀ m − log₁₀ v, the measurement's noise floor and censoring, least squares; the loss
 adds to their mean square that of the straight-through points and that of the hemispherical
-transmittance per light (:func:`objective_residuals`). The ballistic part comes from the
-geometry (:func:`sim.ballistic.ballistic_transmittance`), so the straight-through peak pins
-the openness.
+transmittance (or reflectance) per light, for every block it trains on
+(:attr:`CalibrationSettings.train_blocks`: by default every block the file has, front and back,
+T and R, each weighing the same: :func:`block_groups`; the back face simulated on the draft
+turned over). The ballistic part comes from the geometry
+(:func:`sim.ballistic.ballistic_transmittance`), so the straight-through peak pins the openness.
 
 Parameters (:data:`PARAMETERS`): the cover of each yarn system (thickness / spacing), and
 σ_t, albedo and g shared by both systems; on request the fill, the flattening (the yarns'
@@ -39,8 +41,9 @@ the standard errors and the identifiability (:mod:`fit.identifiability`); short 
 with other seeds show how far the objective and the parameters move (the reported standard
 error combines both); a parameter the data do not determine is flagged and given no value in
 the report (the written draft keeps the value the search ended at); and one final simulation
-of every light up to ``incidence_max_deg`` (and the reflection, if the file has it) gives the
-training and held-out figures (:func:`_final_simulation`). Each stage is a function of the
+of every light up to ``incidence_max_deg`` and every block the file has gives the training and
+held-out figures, per block too, and, trained on the front alone, the back face predicted
+(:func:`_final_simulation`, :func:`block_scores`, :func:`face_to_face`). Each stage is a function of the
 :class:`CalibrationContext` (the simulator, the measurement, the coordinates, the settings and
 the evaluation log), which :func:`calibrate` drives. The searches are :func:`fit.optimizer.minimize`,
 the parameters :class:`fit.parameters.Parameter`, their boxes the ranges of
@@ -1139,7 +1142,8 @@ def block_scores(values: dict, ctx: CalibrationContext) -> dict:
         pred = Prediction(value=np.asarray(values[value_key(name)], dtype=float), stderr=np.zeros(side.data.value.size))
         trained = name in ctx.blocks
         scored = {k: side.points_of(lights) for k, lights in sets.items() if trained is False or k != "predicted"}
-        entry = {"trained": trained, **{k: side_metrics(pred, side, points, ctx.options) for k, points in scored.items()}}
+        entry = {"trained": trained,
+                 **{k: side_metrics(pred, side, points, ctx.options) for k, points in scored.items()}}
         labels = point_parts(m, name)
         entry["parts"] = {part: {k: side_metrics(pred, side, points & (labels == part), ctx.options).get("log10_rms")
                                  for k, points in scored.items()} for part in ("peak", "halo", "rest")}
