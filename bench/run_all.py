@@ -33,7 +33,7 @@ def commands(out: Path, quick: bool) -> list:
         ("openness of the calibrated twins by incidence", ["bench_openness.py", "--results", str(out)]),
         ("speed against accuracy", ["bench_speed_accuracy.py", "--out", str(out), *q]),
         ("fitting", ["bench_fit.py", str(out), *q]),
-        ("curtain render", ["bench_render.py", "--out", str(out)]),
+        ("curtain render", ["bench_render.py", "--baselines", "--out", str(out)]),
         ("yarn-level against the fitted model by distance", ["bench_closeup.py", "--out", str(out)]),
         ("curtain catalogue on Dask", ["bench_catalogue.py", "--out", str(out)]),
     ]

@@ -232,6 +232,11 @@ TABLES = {
         *CALIBRATION_COLUMNS, ("fuzz depth", "fuzz_depth", ".2f")]),
     "bench_calibrate_classes": rows_table("bench_calibrate_classes.csv", CALIBRATION_COLUMNS),
     "bench_openness": openness_table("bench_openness.csv"),
+    "bench_render_goal": rows_table("bench_render_goal.csv", [
+        ("case", "case", None), ("resolution", "resolution", None), ("spp", "spp", None),
+        ("s (goal ≤ 40)", "total_s", ".1f"), ("met", "met", None),
+        ("rel. RMSE denoised", "rel_rmse_denoised", ".3f"), ("rel. RMSE raw", "rel_rmse_raw", ".3f"),
+        ("reference spp", "reference_spp", None)]),
     "bench_render": rows_table("bench_render.csv", [
         ("case", "case", None), ("resolution", "resolution", None), ("spp", "spp", None),
         ("frames", "frames", None), ("total s", "total_s", ".1f"), ("first frame s", "first_frame_s", ".1f"),
