@@ -29,9 +29,15 @@ albedo), each under :data:`CLASS_BUDGET`, scored on what it was not trained on, 
 the winner (:func:`choose`) is the lowest held-out score, the smaller set kept unless a larger one is lower
 by more than twice the difference's standard error (the twins' own Monte Carlo noise).
 
+``--only mecho_front`` and ``--only mecho_twill`` run the experiments of :data:`EXPERIMENTS`: the front
+blocks alone trained and the back predicted (face to face), and a 3/1 twill with the weft's own albedo.
+Each row carries every block's train / held-out / predicted log₁₀ RMS and the worst hemispherical
+difference over every block.
+
 Usage::
 
-    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine] [--classes | --cross-validate]
+    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine|mecho_front|mecho_twill]
+        [--classes | --cross-validate]
         [--max-seconds 600] [--free cover_warp,...] [--out bench/results]
 """
 
@@ -53,8 +59,15 @@ if str(REPO) not in sys.path:
 from weave_sim.twin.calibrate import DEFAULT_FREE  # noqa: E402
 
 DATA = REPO.parent / "shared" / "data" / "bsdf"
-PAIRS = {"mecho": ("mecho_6216_measured_klems_aniso_high.xml", "plain.wif"),
-         "satine": ("cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml", "plain.wif")}
+MECHO, SATINE = "mecho_6216_measured_klems_aniso_high.xml", "cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml"
+#: name -> (measured file, draft); every block the file has is trained (the command's default).
+PAIRS = {"mecho": (MECHO, "plain.wif"), "satine": (SATINE, "plain.wif")}
+#: name -> (measured file, draft, settings, extra free parameters): the experiments beside the default pairs.
+#: ``mecho_front``: the front blocks alone trained, the back predicted (the face-to-face test);
+#: ``mecho_twill``: a 3/1 twill, which shows mostly warp on the front and weft on the back, with the weft's own
+#: albedo, the one structure that can reflect differently from its two faces (Mecho: R 0.40 front, 0.22 back).
+EXPERIMENTS = {"mecho_front": (MECHO, "plain.wif", {"train_blocks": ("front T", "front R")}, ()),
+               "mecho_twill": (MECHO, "twill_3x1.wif", {}, ("albedo_weft",))}
 #: Every parameter of the bare yarns, the fill and the flattening, and the fibre fuzz (isotropic: its g,
 #: free on Mecho 6216, was not determined); the section exponent stays the ellipse's (README). One place: the
 #: command's default (weave-sim calibrate without --free), so the figures here are what a user gets.
@@ -96,6 +109,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
     plot_calibration(result, path.with_suffix(".png"), title=f"{measured} with {draft}")
     hemi = result.hemispherical.get("T", {})
     worst = max((abs(v["relative_difference"]), k) for k, v in hemi.items()) if hemi else (None, None)
+    blocks = result.metrics.get("blocks") or {}
     row = {"pair": name, "measured": measured, "draft": draft, "seconds": round(seconds, 1),
            "evaluations": len(result.trace), "stopped": result.stopped, "load_start": round(load, 2),
            "load_end": round(os.getloadavg()[0], 2),
@@ -104,6 +118,10 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
            "reflection_log10_rms": result.metrics.get("reflection", {}).get("log10_rms"),
            "worst_hemispherical_T": worst[0], "worst_at_deg": worst[1], "verdict": result.verdict(),
            **best_baseline(result.comparison().get("held_out") or {}),
+           **{f"{block} {which}": (figures.get(which) or {}).get("log10_rms")
+              for block, figures in blocks.items() for which in ("train", "held_out", "predicted")
+              if figures.get(which)},
+           "worst_hemispherical_any": worst_hemispherical(result.hemispherical),
            **{k: result.values[k] for k in free},
            **{f"{k}_determined": result.determined(k) for k in free}}
     row.update(stamp(row))  # the date and the machine, per row: --only keeps the other pairs' rows
@@ -112,6 +130,17 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
           f"{seconds:.0f} s ({row['evaluations']} evaluations, {result.stopped}); load {load:.1f}; "
           f"{result.verdict()}", flush=True)
     return row
+
+
+def worst_hemispherical(hemispherical: dict) -> str | None:
+    """The largest |relative difference| of the twin's hemispherical T or R from the measured one over every block
+    and incidence, as "block at incidence: difference" (None: no hemispherical figures)."""
+    found = [(abs(v["relative_difference"]), key, inc) for key, rings in hemispherical.items()
+             for inc, v in rings.items() if v.get("relative_difference") is not None]
+    if not found:
+        return None
+    diff, key, inc = max(found)
+    return f"{key} at {inc} deg: {diff:.1%}"
 
 
 def best_baseline(rows: dict) -> dict:
@@ -143,12 +172,6 @@ def write_rows(path: Path, rows: list, order: list) -> None:
     print(f"wrote {path}")
 
 
-def _prediction_key(block: str) -> str:
-    """A block's key in the final simulation's predictions: a front block's by its side (``"T"``), a back one's
-    by its name (``"back T"``)."""
-    return block.split()[1] if block.startswith("front") else block
-
-
 def held_out_score(result) -> dict:
     """The held-out score of a calibration: per trained block (``trained`` in ``metrics["blocks"]``; a calibration
     without per-block metrics: the front transmission) the log₁₀ RMS of the final simulation on the incidences
@@ -158,7 +181,7 @@ def held_out_score(result) -> dict:
     import math
 
     from fit.objective import ObjectiveOptions
-    from weave_sim.twin.calibrate import set_stderr, side_metrics
+    from weave_sim.twin.calibrate import set_stderr, side_metrics, value_key
 
     m, prediction = result.measurement, result.final["prediction"]
     blocks = result.metrics.get("blocks") or {}
@@ -166,7 +189,7 @@ def held_out_score(result) -> dict:
     held = m.incidence_deg > result.settings.train_max_deg + 1e-9
     found = {}
     for block in names:
-        key = _prediction_key(block)
+        key = value_key(block)
         side = m.side(key)
         if side is None or key not in prediction:
             continue
@@ -238,7 +261,7 @@ def main(argv=None) -> int:
     from weave_sim.twin.calibrate import CalibrationSettings
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--only", choices=sorted(PAIRS))
+    parser.add_argument("--only", choices=sorted(PAIRS) + sorted(EXPERIMENTS))
     parser.add_argument("--classes", action="store_true", help="every weave class against each file")
     parser.add_argument("--cross-validate", action="store_true",
                         help="each candidate free set (CANDIDATES) on each file, scored on the held-out incidences")
@@ -270,6 +293,11 @@ def main(argv=None) -> int:
             order.append(f"{name}_{weave}")
             rows.append(calibrate_pair(f"{name}_{weave}", measured, sample, CLASS_BUDGET, args.out,
                                        f"calibrate_{name}_{weave}", free))
+    for name, (measured, draft, budget, extra) in EXPERIMENTS.items():
+        if args.only == name:
+            order.append(name)
+            rows.append(calibrate_pair(name, measured, draft, {"max_seconds": args.max_seconds, **budget}, args.out,
+                                       f"calibrate_{name}", free + extra))
     if rows:
         write_rows(args.out / ("bench_calibrate_classes.csv" if args.classes else "bench_calibrate.csv"), rows,
                    order)

@@ -166,6 +166,42 @@ CALIBRATION_COLUMNS = [
     ("hemispherical T, worst (≤ 10 %)", _worst_t, None), ("flattening", "flattening", ".1f"),
     ("s (≤ 600)", "seconds", ".0f"), ("evaluations", "evaluations", None), ("verdict", _verdict, None)]
 
+#: The columns of the rows written before the calibration scored each block: the front's two.
+_FRONT_ONLY = {"front T": ("held_out_log10_rms", ""), "front R": ("reflection_log10_rms", " (predicted)")}
+
+
+def _block_figure(block: str):
+    """A cell of one block's figure: where it was not trained, its ``predicted`` log₁₀ RMS over every incidence
+    (marked), else its held-out one; a row without per-block figures: the front's own columns."""
+    def figure(row: dict) -> str:
+        found = [(row.get(f"{block} {which}"), mark) for which, mark in (("predicted", " (predicted)"),
+                                                                         ("held_out", ""))]
+        value, mark = next(((v, m) for v, m in found if v), (None, ""))
+        if value is None and not row.get(f"{block} train") and block in _FRONT_ONLY:
+            key, mark = _FRONT_ONLY[block]
+            value = row.get(key)
+        return f"{float(value):.3f}{mark}" if value else ""
+    return figure
+
+
+def _best_baseline(row: dict) -> str:
+    if not row.get("best_baseline"):
+        return ""
+    return (f"{row['best_baseline']} {float(row['best_baseline_held_out']):.3f} "
+            f"(twin ×{float(row['held_out_over_best']):.2f}, {row['verdict_vs_best']})")
+
+
+#: The calibration benchmark's table: one row per pair (what it trained on in ``pair``), every block's held-out
+#: (or predicted) figure, the best baseline on the front transmission's held-out incidences.
+CALIBRATE_PAIRS_COLUMNS = [
+    ("pair", "pair", None), ("draft", "draft", None),
+    ("front T training (goal ≤ 0.20)", "train_log10_rms", ".3f"),
+    *((f"{b} held out (≤ 0.25) or predicted", _block_figure(b), None)
+      for b in ("front T", "front R", "back T", "back R")),
+    ("best baseline on front T held out (goal: twin ×0.70)", _best_baseline, None),
+    ("hemispherical, worst (≤ 10 %)", lambda r: r.get("worst_hemispherical_any") or _worst_t(r), None),
+    ("s (≤ 600)", "seconds", ".0f"), ("evaluations", "evaluations", None), ("verdict", _verdict, None)]
+
 #: name -> a function of the results folder giving the table's Markdown lines.
 TABLES = {
     "bench_parse_geometry": rows_table("bench_parse_geometry.csv", [
@@ -228,8 +264,7 @@ TABLES = {
         ("Klems", "klems_s", ".0f"), ("rest", _rest_s, None),
         ("`weave-sim run` s (goal ≤ 60)", "run_cli_s", ".0f"), ("peak GB", "peak_gb", ".2f"),
         ("model", "model", None), ("status", _status, None)]),
-    "bench_calibrate": rows_table("bench_calibrate.csv", [
-        *CALIBRATION_COLUMNS, ("fuzz depth", "fuzz_depth", ".2f")]),
+    "bench_calibrate": rows_table("bench_calibrate.csv", CALIBRATE_PAIRS_COLUMNS),
     "bench_calibrate_classes": rows_table("bench_calibrate_classes.csv", CALIBRATION_COLUMNS),
     "bench_openness": openness_table("bench_openness.csv"),
     "bench_render_goal": rows_table("bench_render_goal.csv", [

@@ -30,6 +30,10 @@ on the held-out incidences and the reflection. CALIBRATED.points.csv holds every
 part, measured, twin and each baseline, to rescore."""
 
 
+#: How the summary says a comparison's verdict (:meth:`weave_sim.twin.calibrate.CalibrationResult.comparison`:
+#: the difference beyond two of the twin's standard errors, or a tie within them).
+VERDICT_WORDS = {"better": "beats", "worse": "does not beat", "tie": "ties (within 2 SE) with"}
+
 def register(subparsers) -> None:
     from weave_sim.twin.calibrate import DEFAULT_FREE, PARAMETERS, CalibrationSettings
 
@@ -197,8 +201,8 @@ def _summary(result, output, report_path) -> str:
         lines.append(f"  hemispherical T: worst {value:.1%} off at {inc}° incidence")
     for held, rows in result.comparison().items():
         lines.append(f"  {held.replace('_', '-')}: " + ", ".join(
-            f"{'beats' if row['twin_better'] else 'does not beat'} {name} ({row['twin']:.3f} against "
-            f"{row['baseline']:.3f})" for name, row in rows.items() if row["baseline"] is not None))
+            f"{VERDICT_WORDS[row['verdict']]} {name} ({row['twin']:.3f} against {row['baseline']:.3f})"
+            for name, row in rows.items() if row["verdict"] is not None))
     lines.append(f"  {len(result.trace)} evaluations in {result.seconds:.0f} s; stopped: {result.stopped}")
     lines.append(f"  verdict: {result.verdict()}")
     return "\n".join(lines)

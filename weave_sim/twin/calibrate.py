@@ -690,21 +690,23 @@ class CalibrationResult:
         return comparison(self.metrics, self.baselines, stderr)
 
     def verdict(self) -> str:
-        """``"match"``, or ``"misfit: ..."`` with what is off (training log₁₀ RMS above
-        :data:`MATCH_LOG10_RMS`, hemispherical T off by more than :data:`MATCH_ENERGY` at a
-        training incidence)."""
+        """``"match"``, or ``"misfit: ..."`` with what is off, on every trained block (the front transmission
+        where the metrics hold no blocks): its training log₁₀ RMS above :data:`MATCH_LOG10_RMS`, its hemispherical
+        T or R off by more than :data:`MATCH_ENERGY` at a training incidence."""
         problems = []
-        rms = self.metrics.get("train", {}).get("log10_rms")
-        if rms is None or not rms <= MATCH_LOG10_RMS:
-            problems.append(f"training log10 RMS {rms:.3f} > {MATCH_LOG10_RMS}" if rms is not None
-                            else "no training points")
-        off = [(abs(v["relative_difference"]), k) for k, v in self.hemispherical.get("T", {}).items()
-               if v["relative_difference"] is not None and float(k) <= self.settings.train_max_deg + 1e-9]
-        if off and max(off)[0] > MATCH_ENERGY:
-            value, inc = max(off)
-            ring = self.hemispherical["T"][inc]
-            problems.append(f"hemispherical T {ring['simulated']:.4f} against {ring['measured']:.4f} measured at "
-                            f"{inc}° ({value:.0%} off)")
+        blocks = {b: f for b, f in (self.metrics.get("blocks") or {}).items() if f.get("trained")}
+        for block, figures in (blocks or {"front T": self.metrics}).items():
+            rms = (figures.get("train") or {}).get("log10_rms")
+            if rms is None or not rms <= MATCH_LOG10_RMS:
+                problems.append(f"training log10 RMS of {block} {rms:.3f} > {MATCH_LOG10_RMS}" if rms is not None
+                                else f"no training points in {block}")
+            rings = self.hemispherical.get(value_key(block), {})
+            off = [(abs(v["relative_difference"]), k) for k, v in rings.items()
+                   if v["relative_difference"] is not None and float(k) <= self.settings.train_max_deg + 1e-9]
+            if off and max(off)[0] > MATCH_ENERGY:
+                value, inc = max(off)
+                problems.append(f"hemispherical {block} {rings[inc]['simulated']:.4f} against "
+                                f"{rings[inc]['measured']:.4f} measured at {inc}° ({value:.0%} off)")
         return "match" if not problems else "misfit: " + "; ".join(problems) + (
             ": this draft's weave and yarn parameters cannot reproduce the measurement within the bounds")
 
