@@ -175,13 +175,14 @@ def write_rows(path: Path, rows: list, order: list) -> None:
 def held_out_score(result) -> dict:
     """The held-out score of a calibration: per trained block (``trained`` in ``metrics["blocks"]``; a calibration
     without per-block metrics: the front transmission) the log₁₀ RMS of the final simulation on the incidences
-    above the training limit, with its standard error (:func:`weave_sim.twin.calibrate.set_stderr`); the score is
+    above the training limit, with its standard error (:func:`weave_sim.twin.scores.set_stderr`); the score is
     their RMS over the blocks (equal weight per block, as the objective has), its standard error propagated
     (d score / d ρ_b = ρ_b / (B score)). Returns ``score``, ``stderr``, ``blocks`` (block -> (ρ, SE))."""
     import math
 
     from fit.objective import ObjectiveOptions
-    from weave_sim.twin.calibrate import set_stderr, side_metrics, value_key
+    from weave_sim.twin.objective import value_key
+    from weave_sim.twin.scores import set_stderr, side_metrics
 
     m, prediction = result.measurement, result.final["prediction"]
     blocks = result.metrics.get("blocks") or {}

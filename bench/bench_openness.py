@@ -3,7 +3,7 @@
 For each measured file of :data:`bench_calibrate.PAIRS` and its calibrated twin
 (``bench/results/calibrate_<name>.wif``, written by ``bench/bench_calibrate.py``): the measured T_b
 per light (:meth:`weave_sim.twin.measurement.Measurement.straight_through`: the straight-through patch less the
-scattered floor) and the twin's (:meth:`weave_sim.twin.calibrate.Simulator.ballistic`, with its calibrated
+scattered floor) and the twin's (:meth:`weave_sim.twin.objective.Simulator.ballistic`, with its calibrated
 optics, and with opaque yarns: the gaps alone, through the twin's fuzz if it has any), against
 incidence, each azimuth a point, and at the largest incidence against azimuth. What it shows:
 whether the twin's gaps close with incidence as fast as the fabric's and where the training
@@ -31,7 +31,9 @@ from bench_calibrate import DATA, PAIRS  # noqa: E402
 
 def openness(measured: Path, twin_wif: Path, incidence_max_deg: float = 50.0) -> dict:
     """Measured and twin T_b per light of ``measured`` up to ``incidence_max_deg``: columns of arrays."""
-    from weave_sim.twin.calibrate import PARAMETERS, CalibrationSettings, Simulator, draft_values
+    from weave_sim.twin.calibrate import CalibrationSettings
+    from weave_sim.twin.objective import Simulator
+    from weave_sim.twin.parameters import PARAMETERS, draft_values
     from weave_sim.twin.measurement import load_measurement
     from weave.wif import read_wif
 

@@ -1,7 +1,7 @@
 """One fitted quantity: its name, physical box, scale and the coordinates an optimiser moves it in.
 
 Both the macroscopic model fits (:mod:`fit.models`) and the calibration of a draft's yarns
-(:mod:`weave_sim.twin.calibrate`) describe what they fit with :class:`Parameter`:
+(:mod:`weave_sim.twin.parameters`) describe what they fit with :class:`Parameter`:
 
 - the *internal* coordinate (:meth:`Parameter.to_internal`, :meth:`Parameter.to_physical`,
   :meth:`Parameter.dphysical`): ``log`` (value = eˣ), ``tanh`` (value = G_MAX · tanh x) or

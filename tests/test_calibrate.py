@@ -38,7 +38,9 @@ TRAIN_LIGHTS, HELD_OUT_LIGHTS, PATCHES = 1 + 8 + 16 + 20, 24, 145
 
 def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
     """The Mecho layout (T front alone, up to 40°) filled with the plain sample's simulation at ``truth``."""
-    from weave_sim.twin.calibrate import CalibrationSettings, Simulator, calibrated_draft
+    from weave_sim.twin.calibrate import CalibrationSettings
+    from weave_sim.twin.objective import Simulator
+    from weave_sim.twin.parameters import calibrated_draft
     from weave_sim.twin.measurement import load_measurement
     from weave.wif import read_wif
 
@@ -53,7 +55,7 @@ def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
 
 
 def start_draft(values: dict):
-    from weave_sim.twin.calibrate import calibrated_draft
+    from weave_sim.twin.parameters import calibrated_draft
     from weave.wif import read_wif
 
     return calibrated_draft(read_wif(SAMPLES / "plain.wif"), values)
@@ -311,8 +313,8 @@ def test12_the_baselines_are_scored_on_the_twins_points_and_in_parts(mi):
     import csv
     import io
 
-    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, _baselines, baseline_scores,
-                                          comparison, point_table, points_csv, score_parts, score_sets)
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings, _baselines
+    from weave_sim.twin.scores import baseline_scores, comparison, point_table, points_csv, score_parts, score_sets
 
     settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=40.0, baselines=("lambertian", "two-lobe"))
     ctx = CalibrationContext.prepare(MEASURED, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
@@ -351,7 +353,8 @@ def test13_a_model_file_is_fitted_on_what_its_blocks_hold(mi):
     point; the measured Mecho file keeps its points, and its measured R adds its points and energy. A "twin"
     equal to the model file has loss 0 (each group compares like with like)."""
     from helpers import SATINE
-    from weave_sim.twin.calibrate import ObjectiveOptions, Prediction, objective_groups
+    from fit.objective import ObjectiveOptions
+    from weave_sim.twin.objective import Prediction, objective_groups
     from weave_sim.twin.measurement import load_measurement
 
     satine = load_measurement(SHARED_DATA / SATINE, incidence_max_deg=40.0)
@@ -410,7 +413,7 @@ def test14_a_model_file_without_reflection_calibrates_on_t_and_says_both(mi, tmp
 def _measured_as_twin(m, off: dict = {}):
     """A stand-in for ``Simulator.simulate`` that returns the measurement itself for the blocks asked, each block of
     ``off`` (name -> log10 offset) that many decades off at every point, and records the blocks asked."""
-    from weave_sim.twin.calibrate import Prediction, value_key
+    from weave_sim.twin.objective import Prediction, value_key
 
     calls = []
 
@@ -461,8 +464,9 @@ def test16_the_blocks_are_scored_and_the_back_predicted_face_to_face(mi):
     ``face_to_face`` gives the back T predicted and the back R reported over 0-40 deg, and the measured faces'
     hemispherical T and R at normal incidence (R 0.401 front, 0.218 back). Trained on every block there is no
     face-to-face entry. The per-point table has a block column, ``predicted`` for the blocks not trained."""
-    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, block_scores, face_to_face,
-                                          _hemispherical, point_table, Prediction, value_key)
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings
+    from weave_sim.twin.objective import Prediction, value_key
+    from weave_sim.twin.scores import block_scores, face_to_face, _hemispherical, point_table
 
     settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=40.0, train_blocks=("front T", "front R"))
     ctx = CalibrationContext.prepare(MEASURED, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
@@ -546,7 +550,9 @@ FACES_TRUTH = {**TRUTH, "cover_warp": 0.5, "cover_weft": 0.4}
 def synthetic_blocks(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 6, walks: int = 32768):
     """The Mecho layout (all four blocks, up to 40°) filled with the plain sample's simulation at ``truth``, each
     face on its own draft (the back turned over), log-normal noise of ``noise_log10`` on every point."""
-    from weave_sim.twin.calibrate import CalibrationSettings, Simulator, calibrated_draft, value_key
+    from weave_sim.twin.calibrate import CalibrationSettings
+    from weave_sim.twin.objective import Simulator, value_key
+    from weave_sim.twin.parameters import calibrated_draft
     from weave_sim.twin.measurement import BLOCKS, load_measurement
     from weave.wif import read_wif
 

@@ -19,7 +19,8 @@ def test01_the_commands_default_free_set_is_the_benchmarks(capsys):
     sys.path.insert(0, str(REPO))
     from bench import bench_calibrate
     from weave_sim.cli.main import main
-    from weave_sim.twin.calibrate import DEFAULT_FREE, calibrate
+    from weave_sim.twin.calibrate import calibrate
+    from weave_sim.twin.parameters import DEFAULT_FREE
 
     assert bench_calibrate.FREE is DEFAULT_FREE
     assert {"fill", "flattening", "fuzz_depth", "fuzz_height"} <= set(DEFAULT_FREE)
@@ -34,7 +35,7 @@ def test02_the_log10_rms_standard_error_matches_the_spread_of_noisy_simulations(
     independent noisy simulations of the same points (fixed seed). The spread's own relative error is
     1/sqrt(2 x 399) = 3.5 %: they agree within 4 of it (14 %); dropping the 1/ln 10 of the propagation is 2.3x off,
     propagating e_i without the weight r_i / (n rho) is several times off."""
-    from weave_sim.twin.calibrate import log10_rms_stderr
+    from weave_sim.twin.scores import log10_rms_stderr
 
     rng = np.random.default_rng(11)
     n = 300
@@ -68,8 +69,9 @@ def test03_the_twins_noise_decides_a_tie(mecho):
     import math
 
     from helpers import SAMPLES
-    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, Prediction, comparison,
-                                          score_sets, twin_stderrs)
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings
+    from weave_sim.twin.objective import Prediction
+    from weave_sim.twin.scores import comparison, score_sets, twin_stderrs
 
     settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=50.0)
     ctx = CalibrationContext.prepare(mecho, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
@@ -112,7 +114,7 @@ def test04_the_wefts_own_albedo_is_written_and_read_back(tmp_path):
     from helpers import SAMPLES
     from weave.wif import read_wif
     from weave.wif_writer import save_wif
-    from weave_sim.twin.calibrate import PARAMETERS, Coordinates, calibrated_draft, draft_values
+    from weave_sim.twin.parameters import PARAMETERS, Coordinates, calibrated_draft, draft_values
 
     plain = read_wif(SAMPLES / "plain.wif")
     two = calibrated_draft(plain, {"albedo": 0.7, "albedo_weft": 0.4})
@@ -141,7 +143,8 @@ def test05_a_calibration_with_the_wefts_albedo_free_moves_the_weft_alone(mecho):
     value; its own figures are not judged here (too small a budget)."""
     from helpers import SAMPLES
     from weave.wif import read_wif
-    from weave_sim.twin.calibrate import CalibrationSettings, calibrate, calibrated_draft
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.parameters import calibrated_draft
 
     start = calibrated_draft(read_wif(SAMPLES / "plain.wif"), {"albedo": 0.8})
     tiny = CalibrationSettings(train_max_deg=5.0, incidence_max_deg=10.0, geometry_evaluations=0,
@@ -162,7 +165,8 @@ def mecho_points(mecho):
     (x 0.8), as a calibration writes it."""
     from helpers import SAMPLES
     from weave_sim.twin.baselines import Baseline
-    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings, point_table
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings
+    from weave_sim.twin.scores import point_table
 
     settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=50.0, baselines=())
     ctx = CalibrationContext.prepare(mecho, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
@@ -216,6 +220,7 @@ def test07_the_cross_validation_keeps_the_smaller_set_unless_the_larger_wins_bey
     sys.path.insert(0, str(REPO))
     from bench import bench_calibrate
     from weave_sim.twin import calibrate as calibration
+    from weave_sim.twin.objective import Prediction
 
     deltas = dict(zip([len(f) for f in bench_calibrate.CANDIDATES.values()], (0.30, 0.20, 0.195, 0.194)))
     value = mecho.transmission.data.value
@@ -225,7 +230,7 @@ def test07_the_cross_validation_keeps_the_smaller_set_unless_the_larger_wins_bey
         twin = value * 10.0 ** (deltas[len(free)] * signs)
         return types.SimpleNamespace(
             measurement=mecho, settings=settings, metrics={"train": {"log10_rms": 0.1}}, trace=[], stopped="stand-in",
-            final={"prediction": {"T": calibration.Prediction(value=twin, stderr=relative * twin)}})
+            final={"prediction": {"T": Prediction(value=twin, stderr=relative * twin)}})
 
     monkeypatch.setattr(calibration, "calibrate", stand_in)
     assert bench_calibrate.main(["--cross-validate", "--only", "mecho", "--out", str(tmp_path)]) == 0
@@ -246,8 +251,9 @@ def test08_each_block_the_twin_was_not_trained_on_is_compared(mecho):
     the baseline's per-block metrics come from baseline_scores, the twin's SE per block from twin_stderrs."""
     from helpers import SAMPLES
     from weave_sim.twin.baselines import Baseline
-    from weave_sim.twin.calibrate import (CalibrationContext, CalibrationSettings, Prediction, baseline_scores,
-                                          block_scores, comparison, score_sets, twin_stderrs, value_key)
+    from weave_sim.twin.calibrate import CalibrationContext, CalibrationSettings
+    from weave_sim.twin.objective import Prediction, value_key
+    from weave_sim.twin.scores import baseline_scores, block_scores, comparison, score_sets, twin_stderrs
 
     settings = CalibrationSettings(train_max_deg=30.0, incidence_max_deg=50.0, train_blocks=("front T", "front R"))
     ctx = CalibrationContext.prepare(mecho, SAMPLES / "plain.wif", ("albedo",), settings, None, None, 0.0)
@@ -281,7 +287,8 @@ def test09_the_cross_validation_scores_every_trained_block_and_no_other(mecho):
 
     sys.path.insert(0, str(REPO))
     from bench.bench_calibrate import held_out_score
-    from weave_sim.twin.calibrate import CalibrationSettings, Prediction, value_key
+    from weave_sim.twin.calibrate import CalibrationSettings
+    from weave_sim.twin.objective import Prediction, value_key
 
     offsets = {"front T": 0.1, "front R": 0.2, "back T": 0.5, "back R": 0.5}
     prediction = {}

@@ -245,7 +245,7 @@ def test08_prepare_fabric_info_and_the_calibrated_draft_carry_the_coating(mi, ca
     import json
 
     from sim.pipeline import prepare_fabric
-    from weave_sim.twin.calibrate import calibrated_draft, draft_values
+    from weave_sim.twin.parameters import calibrated_draft, draft_values
     from weave.private_settings import settings
     from weave.wif_writer import write_wif
     from weave_sim.cli.main import main

@@ -130,7 +130,7 @@ def test05_prepare_fabric_reads_the_fuzz_and_fingerprints_it(mi):
 
 
 def test06_the_calibrated_draft_carries_the_fuzz_in_yarn_thicknesses():
-    from weave_sim.twin.calibrate import calibrated_draft, draft_values
+    from weave_sim.twin.parameters import calibrated_draft, draft_values
     from weave.private_settings import settings
 
     plain = read_wif(SAMPLES / "plain.wif")

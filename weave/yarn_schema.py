@@ -4,7 +4,7 @@
 ``coating``), field name (the attribute of :class:`weave.private_settings.YarnSettings` and
 :class:`sim.optics.YarnOptics` alike), WIF key, unit, range (lower and upper bound, each open or
 closed), default and meaning. The draft reader (:mod:`weave.private_settings`), the tracer's media
-(:mod:`sim.optics`) and the calibration's parameter boxes (:mod:`weave_sim.twin.calibrate`) read
+(:mod:`sim.optics`) and the calibration's parameter boxes (:mod:`weave_sim.twin.parameters`) read
 it, and :func:`check_fields` is their one validation: a value out of range is one line naming the
 file, the section and line, the key, the value and the allowed range. ``docs/formats.md`` lists
 the same keys for users (a test holds it to this table).

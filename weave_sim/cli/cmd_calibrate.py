@@ -35,7 +35,8 @@ part, measured, twin and each baseline, to rescore."""
 VERDICT_WORDS = {"better": "beats", "worse": "does not beat", "tie": "ties (within 2 SE) with"}
 
 def register(subparsers) -> None:
-    from weave_sim.twin.calibrate import DEFAULT_FREE, PARAMETERS, CalibrationSettings
+    from weave_sim.twin.calibrate import CalibrationSettings
+    from weave_sim.twin.parameters import DEFAULT_FREE, PARAMETERS
 
     defaults = CalibrationSettings()
     p = subparsers.add_parser("calibrate", help="fit a draft's yarns to a measured fabric (Klems XML or sweep CSV)",
@@ -75,7 +76,8 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import dataclasses
 
-    from weave_sim.twin.calibrate import CalibrationSettings, calibrate, points_csv
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+    from weave_sim.twin.scores import points_csv
     from weave_sim.twin.twin_klems import macroscopic_pair, twin_klems_xml
     from weave.atomic import check_writable, write_text
     from weave.wif_writer import write_wif

@@ -35,7 +35,7 @@ over every free parameter from the best point, with more walks and a smaller ste
 (:func:`_refinement`; :attr:`CalibrationSettings.hold_geometry`). While searching, only a subset
 of the training lights is simulated (the normal and four azimuths per training ring:
 :func:`search_lights`). σ_t moves as the optical depth across a mean yarn
-(:data:`OPTICAL_DEPTH_BOX`), which keeps it from trading with the covers. At the optimum
+(:data:`~weave_sim.twin.parameters.OPTICAL_DEPTH_BOX`), which keeps it from trading with the covers. At the optimum
 (:func:`_uncertainty`): the residual Jacobian (forward differences, common random numbers) gives
 the standard errors and the identifiability (:mod:`fit.identifiability`); short re-optimisations
 with other seeds show how far the objective and the parameters move (the reported standard
@@ -47,7 +47,14 @@ held-out figures, per block too, and, trained on the front alone, the back face 
 :class:`CalibrationContext` (the simulator, the measurement, the coordinates, the settings and
 the evaluation log), which :func:`calibrate` drives. The searches are :func:`fit.optimizer.minimize`,
 the parameters :class:`fit.parameters.Parameter`, their boxes the ranges of
-:data:`weave.yarn_schema.QUANTITIES` (narrowed where :data:`NARROWED` says why).
+:data:`weave.yarn_schema.QUANTITIES` (narrowed where :data:`~weave_sim.twin.parameters.NARROWED` says why).
+
+The parts live in modules of their own: the parameters, their boxes and the draft they are written into in
+:mod:`weave_sim.twin.parameters` (:data:`PARAMETERS`, :data:`DEFAULT_FREE`, :func:`draft_values`,
+:func:`calibrated_draft`, :class:`Coordinates`); the simulation at the measured configurations and the loss's
+residuals in :mod:`weave_sim.twin.objective` (:class:`Simulator`, :func:`block_groups`); the scores, the
+comparison with the baselines and the per-point table in :mod:`weave_sim.twin.scores`. This module holds the
+settings (:class:`CalibrationSettings`), the stages, the result (:class:`CalibrationResult`) and :func:`calibrate`.
 """
 
 from __future__ import annotations
@@ -55,125 +62,25 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from fit.identifiability import analyse, covariance
-from fit.metrics import metrics
-from fit.objective import ObjectiveOptions, log10_residual, usable_points
+from fit.objective import ObjectiveOptions
 from fit.optimizer import OptimizerRun, minimize
-from fit.parameters import Parameter
-from weave_sim.twin.measurement import BLOCKS, Measurement, SideData, block_name, load_measurement
+from weave_sim.twin.measurement import BLOCKS, Measurement, load_measurement
+from weave_sim.twin.objective import Simulator, block_groups, peak_residuals, value_key
+from weave_sim.twin.parameters import (DEFAULT_FREE, FUZZ, GEOMETRY, PARAMETERS, SURFACE, Coordinates,
+                                       calibrated_draft, draft_values)
+from weave_sim.twin.scores import (_hemispherical, _table, baseline_scores, block_scores, comparison, face_to_face,
+                                   point_table, score_parts, score_sets, twin_stderrs)
 from weave.draft import Draft
 from weave.errors import InputError
-from weave.private_settings import settings as draft_settings
 from weave.wif import read_wif
-from weave.yarn_schema import quantity
 
 
-#: Calibrated parameter -> the schema quantity it sets (:data:`weave.yarn_schema.QUANTITIES`: its unit and
-#: range), the yarns' shared by warp and weft.
-SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "albedo_weft": ("yarn", "albedo"),
-          "g": ("yarn", "g"),
-          "fill": ("yarn", "fill"), "flattening": ("yarn", "flattening"),
-          "section_exponent": ("yarn", "section_exponent"), "fuzz_g": ("fuzz", "g"),
-          "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss")}
-#: Where the search's box is narrower than the schema's range: parameter -> (lower, upper, why).
-NARROWED = {
-    "sigma_t": (0.05, 400.0, "a log box needs a lower bound above 0; the upper is the opaque yarn of the geometry "
-                "stage (σ_t moves as the optical depth, OPTICAL_DEPTH_BOX, and is clipped into this box)"),
-    "albedo": (0.02, 0.995, "fibres that absorb all or nothing are left out"),
-    "albedo_weft": (0.02, 0.995, "as albedo"),
-    "g": (-0.5, 0.95, "fibre media scatter forwards: strong back-scattering and near-delta lobes are left out"),
-    "fuzz_g": (-0.5, 0.95, "as g"),
-    "fill": (0.6, 0.985, "a loose cloth's gaps are the covers' to open, not the fill's; above it the gaps close"),
-    "coating_index": (1.0, 2.0, "clear polymer films (PVC about 1.54) lie well inside it"),
-    "coating_gloss": (0.0, 0.99, "a sharper lobe is narrower than a measured patch: a mirror to the loss"),
-}
-#: The fuzz in lengths of the mean yarn thickness (so that it scales with the cloth): parameter -> (the schema
-#: quantity it is made from, the upper bound; the lower is the quantity's, 0: none).
-RELATIVE = {"fuzz_depth": (("fuzz", "sigma_t_per_mm"), 2.0), "fuzz_height": (("fuzz", "height_mm"), 1.0)}
-
-
-def _parameter(name: str, transform: str, description: str) -> Parameter:
-    """The calibrated parameter ``name`` with its box: the schema's range of its quantity, or that range
-    narrowed (:data:`NARROWED`); a fuzz length's from :data:`RELATIVE`."""
-    if name in RELATIVE:
-        (group, field), upper = RELATIVE[name]
-        return Parameter(name, quantity(group, field).lower, upper, transform, description=description)
-    q = quantity(*SCHEMA[name])
-    lower, upper = NARROWED.get(name, (q.lower, q.upper))[:2]
-    if not (q.contains(lower) and q.contains(upper)):
-        raise ValueError(f"the box of {name} [{lower}, {upper}] lies outside {q.wif_key()}'s range {q.range_text()}")
-    return Parameter(name, lower, upper, transform, unit=q.unit, description=description)
-
-
-PARAMETERS = {p.name: p for p in (
-    # above 1 the yarns, held within their fill of the cell, flatten and grow taller (the area is kept);
-    # the thickness is no [PRIVATE WEAVE-SIM] quantity: this box is the calibration's own
-    Parameter("cover_warp", 0.3, 1.6, "linear", description="warp thickness / warp spacing"),
-    Parameter("cover_weft", 0.3, 1.6, "linear", description="weft thickness / weft spacing"),
-    _parameter("sigma_t", "log", "yarn extinction coefficient (both systems)"),
-    _parameter("albedo", "linear", "single-scattering albedo (both systems; the warp's alone where albedo_weft is "
-               "free)"),
-    # one structure, two faces: a weave whose faces show different systems (a 3/1 twill: warp in front, weft
-    # behind) differs face to face where the systems' optics do
-    _parameter("albedo_weft", "linear", "single-scattering albedo of the weft alone (free: its own; else the weft "
-               "shares albedo, and the report gives no value of its own)"),
-    _parameter("g", "linear", "Henyey-Greenstein asymmetry (both systems)"),
-    _parameter("fill", "linear", "fraction of the room between yarn centres a flattened yarn may fill (both "
-               "systems): the gaps of a dense cloth"),
-    _parameter("flattening", "log", "width-to-height ratio of a yarn's free span (both systems): how deep the gaps "
-               "are for their width, so how the openness falls with incidence"),
-    # an elliptical edge blocks a tilted sight-line by a width growing as θ² at first, a square one as tan θ
-    _parameter("section_exponent", "log", "power-ellipse exponent of the yarn sections (both systems; 2 = "
-               "ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
-    # the fuzz (sim.optics.Fuzz)
-    _parameter("fuzz_depth", "linear", "optical depth of the fibre fuzz across a mean yarn thickness (fuzz sigma_t x "
-               "mean yarn thickness; 0 = none): light it scatters out of the gaps' straight path and into grazing "
-               "exits"),
-    _parameter("fuzz_height", "linear", "height of the fuzz layer beyond the yarns on each face, in mean yarn "
-               "thicknesses"),
-    _parameter("fuzz_g", "linear", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the yarns')"),
-    # the coating (sim.optics.Coating): a thin film that reflects light off the yarn surfaces
-    _parameter("coating_index", "linear", "refractive index of a thin clear film over the yarns (1 = none): it "
-               "reflects light off the gap walls, so that the gaps pass more at oblique incidence, around the "
-               "straight-through direction"),
-    _parameter("coating_gloss", "linear", "asymmetry of the coating's reflection lobe about the mirror direction "
-               "(towards 1 a mirror)"),
-)}
-#: Free unless told otherwise, the free set the benchmark reports (``bench/bench_calibrate.py`` takes it from
-#: here): the bare yarns (covers, σ_t, albedo, g), the fill (cloths denser than the default 85 % fill) and the
-#: flattening (flat yarns, whose openness holds at oblique incidence), and the fibre fuzz's depth and height
-#: (hairy cloths, whose scattered light holds out to grazing exits; isotropic: its g, free on Mecho 6216, was
-#: not determined). ``section_exponent`` (square-shouldered, coated yarns, whose openness falls from the first
-#: degrees of tilt), ``fuzz_g``, ``albedo_weft`` (a weft of its own albedo: faces that show different systems)
-#: and ``coating_index`` (coated screen yarns, whose gaps pass light off their walls at oblique incidence) join
-#: with ``--free``; ``bench/bench_calibrate.py --cross-validate`` compares the candidate sets on the held-out
-#: incidences.
-DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth",
-                "fuzz_height")
-#: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
-#: (calibrated value -> lower-cased key after the system's name).
-#: ``albedo`` is written for both systems, then ``albedo_weft`` over the weft's where it is given
-#: (:func:`calibrated_draft`).
-PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items()
-                if group == "yarn" and name != "albedo_weft"}
-#: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
-FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
-#: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
-#: (written as ``Coating Index`` and ``Coating Gloss``).
-SURFACE = FUZZ + ("coating_index", "coating_gloss")
-#: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
-#: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
-#: covers along a long curved valley.
-OPTICAL_DEPTH_BOX = (0.05, 40.0)
-#: What the gaps depend on: the parameters of the geometry stage (those of them that are free), which
-#: fits the openness with opaque yarns (σ_t at its upper bound); the optics then say what the yarns add.
-GEOMETRY = ("cover_warp", "cover_weft", "fill", "flattening", "section_exponent")
 #: A calibration matches when its training log₁₀ RMS is at most this ...
 MATCH_LOG10_RMS = 0.25
 #: ... and its hemispherical T is within this fraction of the measured one at every training incidence.
@@ -268,14 +175,6 @@ class CalibrationSettings:
     train_blocks: tuple | None = None
 
 
-def value_key(block: str) -> str:
-    """The key of a block in per-point value dicts (predictions, baselines' values, the report's ``simulated`` and
-    ``hemispherical``): a front block's by its side alone (``"T"``, ``"R"``, as they were keyed before the back
-    blocks were read), a back block's by its name (``"back T"``)."""
-    name = block_name(block)
-    return name.split()[1] if name.startswith("front") else name
-
-
 def trained_blocks(measurement: Measurement, train_blocks) -> tuple[tuple, list]:
     """The blocks a calibration trains on (:attr:`CalibrationSettings.train_blocks`) and what the report says of
     those skipped: (names in :data:`BLOCKS` order, notes).
@@ -316,329 +215,9 @@ def search_lights(measurement: Measurement, train_max_deg: float, per_ring: int 
     return np.array(sorted(chosen), dtype=int)
 
 
-def mean_thickness(values: dict, spacing: tuple) -> float:
-    """The mean yarn thickness of warp and weft, mm, with the covers of ``values`` and the mean
-    ``spacing`` (warp, weft) in mm: the length that σ_t's optical depth and the fuzz are measured in."""
-    return 0.5 * (values["cover_warp"] * spacing[0] + values["cover_weft"] * spacing[1])
-
-
-def _mean_spacing(draft: Draft) -> tuple:
-    return float(np.mean(draft.warp_spacing_mm)), float(np.mean(draft.weft_spacing_mm))
-
-
-def draft_values(draft: Draft) -> dict:
-    """The draft's own values of every calibrated parameter (means over threads and systems; ``albedo`` the warp's
-    and ``albedo_weft`` the weft's)."""
-    config = draft_settings(draft)
-    covers = {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
-              "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm))}
-    thickness = mean_thickness(covers, _mean_spacing(draft))
-    return {**covers,
-            "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
-            "albedo": float(config.warp.albedo), "albedo_weft": float(config.weft.albedo),
-            "g": float(np.mean([config.warp.g, config.weft.g])),
-            "fill": float(np.mean([config.warp.fill, config.weft.fill])),
-            "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
-            "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
-            "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
-            "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss}
-
-
-def calibrated_draft(draft: Draft, values: dict) -> Draft:
-    """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
-    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
-    it has them (the fuzz's albedo the warp's, ``albedo``; a parameter ``values`` leaves out keeps the draft's
-    value). The weft's albedo is ``values["albedo_weft"]`` where given (not None), else ``values["albedo"]`` where
-    given (the weft shares it, as both systems did before the weft had its own), else the draft's weft's."""
-    given, values = values, {**draft_values(draft), **values}
-    weft_albedo = given.get("albedo_weft")
-    if weft_albedo is None:
-        weft_albedo = values["albedo"] if "albedo" in given else values["albedo_weft"]
-    private = dict(draft.private)
-    for system in ("warp", "weft"):
-        for name, key in PRIVATE_KEYS.items():
-            private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
-    private[f"weft {PRIVATE_KEYS['albedo']}"] = (f"{weft_albedo:.6g}", 0)
-    thickness = mean_thickness(values, _mean_spacing(draft))
-    # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
-    _write_or_drop(private, values["fuzz_depth"] > 0,
-                   {_key("fuzz", "sigma_t_per_mm"): values["fuzz_depth"] / thickness,
-                    _key("fuzz", "height_mm"): values["fuzz_height"] * thickness,
-                    _key("fuzz", "albedo"): values["albedo"], _key("fuzz", "g"): values["fuzz_g"]})
-    _write_or_drop(private, values["coating_index"] > 1,
-                   {_key("coating", "index"): values["coating_index"],
-                    _key("coating", "gloss"): values["coating_gloss"]})
-    defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
-    return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
-                               weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
-                               private=private, meta={**draft.meta, "defaults": defaults})
-
-
-def _key(group: str, field: str) -> str:
-    """The lower-cased ``[PRIVATE WEAVE-SIM]`` key of a fuzz or coating quantity (``"fuzz sigma_t"``)."""
-    return quantity(group, field).wif_key().lower()
-
-
-def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
-    """Set the ``[PRIVATE WEAVE-SIM]`` ``keys`` (lower-cased key -> value) in ``private`` where the part
-    they describe is ``present``, else remove them all."""
-    for key, value in keys.items():
-        if present:
-            private[key] = (f"{value:.6g}", 0)
-        else:
-            private.pop(key, None)
-
-
-class Coordinates:
-    """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth; ``albedo_weft`` None
-    unless free: the weft shares ``albedo``, :func:`calibrated_draft`)."""
-
-    def __init__(self, params: list, base: dict, draft: Draft):
-        if "albedo_weft" not in {p.name for p in params}:
-            base = {**base, "albedo_weft": None}
-        self.params, self.base = params, base
-        self.spacing = _mean_spacing(draft)
-        self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", description="σ_t × mean yarn thickness")
-
-    def thickness(self, values: dict) -> float:
-        return mean_thickness(values, self.spacing)
-
-    def values(self, x) -> dict:
-        out = dict(self.base)
-        for p, u in zip(self.params, x):
-            if p.name != "sigma_t":
-                out[p.name] = p.from_unit(u)
-        for p, u in zip(self.params, x):
-            if p.name == "sigma_t":
-                sigma = self.depth.from_unit(u) / self.thickness(out)
-                out["sigma_t"] = min(max(sigma, p.lower), p.upper)
-        return out
-
-    def unit(self, values: dict) -> np.ndarray:
-        return np.array([self.depth.to_unit(values["sigma_t"] * self.thickness(values)) if p.name == "sigma_t"
-                         else p.to_unit(values[p.name]) for p in self.params])
-
-
-@dataclass
-class Prediction:
-    """Simulated values at a side's measured points (NaN where the light was not simulated)."""
-
-    value: np.ndarray
-    stderr: np.ndarray
-
-
-class Simulator:
-    """Simulates a draft, with parameter values, at a measurement's configurations."""
-
-    def __init__(self, draft: Draft, measurement: Measurement, settings: CalibrationSettings,
-                 variant: str | None = None):
-        self.draft, self.measurement, self.settings, self.variant = draft, measurement, settings, variant
-
-    def simulate(self, values: dict, lights: np.ndarray, walks: int, seed: int,
-                 reflection: bool = False, blocks=None) -> dict:
-        """``{"T": Prediction, "R": Prediction}`` (R only when asked and measured) for ``lights`` (indices): the
-        front's; with ``blocks`` (names, :data:`weave_sim.twin.measurement.BLOCKS`) those of them the measurement
-        holds, keyed by :func:`value_key` (``"T"``, ``"R"``, ``"back T"``, ``"back R"``). Each face is one trace
-        with its T and R cameras together: the front on the draft with ``values``, the back on that draft
-        turned over (:func:`weave.turnover.turned_over`), each built anew for these values."""
-        m = self.measurement
-        if blocks is None:
-            blocks = ("front T", "front R") if reflection else ("front T",)
-        wanted = [name for name in BLOCKS if name in {block_name(b) for b in blocks} and m.side(name) is not None]
-        out = {}
-        for face in ("front", "back"):
-            sides = {value_key(name): m.side(name) for name in wanted if name.startswith(face)}
-            if sides:
-                out.update(self._simulate_face(values, face, sides, lights, walks, seed))
-        return out
-
-    def _simulate_face(self, values: dict, face: str, sides: dict, lights: np.ndarray, walks: int,
-                       seed: int) -> dict:
-        """One trace of ``face`` (its fabric: :meth:`_fabric`) with the cameras of ``sides`` (key -> SideData):
-        key -> :class:`Prediction`."""
-        from sim.ballistic import ballistic_transmittance
-        from sim.tracer import trace  # loads Dr.Jit: here, so that `weave-sim calibrate --help` does not
-
-        m = self.measurement
-        fabric = self._fabric(values, face)
-        samples = {name: side.samples() for name, side in sides.items()}
-        cams = np.concatenate([directions for directions, _ in samples.values()])
-        tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed), lights="shared",
-                      nee_cameras=min(self.settings.nee_cameras, len(cams)))
-        t_b = np.asarray(ballistic_transmittance(fabric.scene, m.lights[lights], self.settings.ballistic_rays))
-        local = np.full(len(m.lights), -1)
-        local[lights] = np.arange(len(lights))
-        out, offset = {}, 0
-        for name, side in sides.items():
-            directions, weights = samples[name]
-            n_cams, q = weights.shape
-            block = slice(offset, offset + n_cams * q)
-            offset += n_cams * q
-            # the patch average: weighted mean of its sample directions (their errors taken as independent)
-            f = np.einsum("lcq,cq->lc", tally.f_scattered[:, block].reshape(-1, n_cams, q), weights)
-            e = np.sqrt(np.einsum("lcq,cq->lc", tally.f_stderr[:, block].reshape(-1, n_cams, q) ** 2, weights ** 2))
-            li = local[side.light_index]
-            ok = li >= 0
-            value, err = np.full(li.size, np.nan), np.full(li.size, np.nan)
-            value[ok] = f[li[ok], side.camera_index[ok]] + side.ballistic_weight[ok] * t_b[li[ok]]
-            err[ok] = e[li[ok], side.camera_index[ok]]
-            out[name] = Prediction(value=value, stderr=err)
-        return out
-
-    def ballistic(self, values: dict, lights: np.ndarray, face: str = "front") -> np.ndarray:
-        """T_b (the unscattered transmittance) of the tile with ``values`` for ``lights`` (indices), (len(lights),),
-        light arriving at ``face``."""
-        from sim.ballistic import ballistic_transmittance
-
-        return np.asarray(ballistic_transmittance(self._fabric(values, face).scene, self.measurement.lights[lights],
-                                                  self.settings.ballistic_rays))
-
-    def _fabric(self, values: dict, face: str = "front"):
-        """The draft with ``values`` (for the back, turned over: light on +z in the turned-over frame), prepared
-        (tile and tracer scene; its default warnings silenced). Nothing is cached: the fabric depends on the values."""
-        from sim.pipeline import prepare_fabric
-
-        draft = calibrated_draft(self.draft, values)
-        if face == "back":
-            from weave.turnover import turned_over
-
-            draft = turned_over(draft)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return prepare_fabric(draft, variant=self.variant)
-
-
-def peak_residuals(t_b: np.ndarray, measurement: Measurement, lights: np.ndarray,
-                   options: ObjectiveOptions, block: str = "front T") -> np.ndarray:
-    """log₁₀ residuals of the ballistic part alone at each light's straight-through points (those
-    where the ballistic weight is at least half its largest for that light) of a T ``block``: the
-    geometry stage's.
-
-    The scattered light there is left out: on a screen's straight-through patch it is a few per
-    cent of the ballistic part's T_b / Λ, so this fits the openness and how it falls with incidence.
-    """
-    side = measurement.side(block)
-    local = np.full(len(measurement.lights), -1)
-    local[lights] = np.arange(len(lights))
-    li = local[side.light_index]
-    top = np.zeros(len(measurement.lights))
-    np.maximum.at(top, side.light_index, side.ballistic_weight)
-    points = (li >= 0) & (side.ballistic_weight > 0) & (side.ballistic_weight >= 0.5 * top[side.light_index])
-    value = np.full(li.size, np.nan)
-    value[points] = side.ballistic_weight[points] * t_b[li[points]]
-    r = residuals(Prediction(value=value, stderr=np.zeros(li.size)), side, points, options)
-    return r / math.sqrt(max(r.size, 1))
-
-
-def residuals(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> np.ndarray:
-    """log₁₀ residuals, simulated against measured, at ``points`` (a mask of measured points with
-    a simulated value) above the measurement's noise floor.
-
-    Unweighted, as the log₁₀ RMS the calibration is judged by: weighting by the simulation's own
-    error would reward parameters whose simulation is noisier. A simulated value below its own
-    standard error counts as that error (one photon's worth of evidence, not zero: its log stays
-    finite). Censored measured points only count on their open side (:mod:`fit.objective`).
-    """
-    data = side.data
-    use = points & usable_points(data, options)
-    v = data.value[use]
-    m, e = prediction.value[use], np.nan_to_num(prediction.stderr[use])
-    floor = max(float(np.nanmax(prediction.value[points])) * 1e-9, 1e-300) if points.any() else 1e-300
-    r = log10_residual(np.maximum(np.maximum(m, e), floor), v)
-    r = np.where(data.clipped[use], np.minimum(r, 0.0), r)
-    if data.below_floor is not None:
-        r = np.where(data.below_floor[use], np.maximum(r, 0.0), r)
-    return r
-
-
 #: A parameter whose Jacobian column differs between two seeds by more than this fraction of its
 #: size has an effect below the Monte Carlo noise: not determined.
 NOISE_RATIO = 0.5
-
-
-def objective_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
-                        options: ObjectiveOptions, reflection: Prediction | None = None) -> np.ndarray:
-    """The calibration's residual vector on ``lights`` (:func:`objective_groups`, concatenated)."""
-    return np.concatenate(list(objective_groups(prediction, measurement, lights, options, reflection).values()))
-
-
-def objective_groups(prediction: Prediction, measurement: Measurement, lights: np.ndarray,
-                     options: ObjectiveOptions, reflection: Prediction | None = None) -> dict:
-    """:func:`block_groups` of the front transmission ``prediction`` and, where given, the front ``reflection``
-    (trained as :func:`block_groups` says: a measured R block on its points and energy, a model one on its
-    energy)."""
-    predictions = {"T": prediction, **({"R": reflection} if reflection is not None else {})}
-    blocks = ("front T",) + (("front R",) if reflection is not None and measurement.reflection is not None else ())
-    return block_groups(predictions, measurement, lights, options, blocks)
-
-
-#: Every trained block weighs this many groups' worth in the loss, shared equally by its groups: what the front
-#: transmission's three (points, peak, energy) weigh, so that a file with a front transmission alone has the loss
-#: it had before the other blocks were trained on.
-BLOCK_WEIGHT = 3.0
-
-
-def block_groups(predictions: dict, measurement: Measurement, lights: np.ndarray, options: ObjectiveOptions,
-                 blocks) -> dict:
-    """The calibration's residual vector on ``lights``, group by group (name -> residuals): ½ Σ of
-    their squares is the loss.
-
-    Per trained block (``blocks``, :data:`weave_sim.twin.measurement.BLOCKS`; ``predictions`` keyed by
-    :func:`value_key`), each group divided by √(its size), so a mean square: ``points``, the point
-    residuals (:func:`residuals`); for a T block ``peak``, those of the straight-through points alone
-    (where the ballistic part lands: the peak that pins the openness, a few points among the ~145 of
-    each light); and, for a Klems file, ``energy``, the log₁₀ ratio of simulated to measured
-    hemispherical T or R per light. The front transmission's groups are named ``points``, ``peak``,
-    ``energy``, another block's after it (``"back T points"``, ``"front R energy"``). Each block
-    weighs the same (:data:`BLOCK_WEIGHT`), its groups equally, so the loss is
-    ½ Σ_blocks (3 / groups) Σ_groups mean square. Where a block is a model
-    (:attr:`Measurement.model_blocks`: a straight-through term plus uniform diffuse light) its
-    angular points say nothing and are left out (no ``points``): a model T block keeps its peak and
-    energy, a model R block its energy.
-    """
-    groups = {}
-    for name in (block_name(b) for b in blocks):
-        side, pred = measurement.side(name), predictions.get(value_key(name))
-        if side is None or pred is None:
-            continue
-        points = side.points_of(lights)
-        own = {}
-        model = name in measurement.model_blocks or (name.startswith("front") and name[-1] in measurement.model_sides)
-        if not model:
-            r = residuals(pred, side, points, options)
-            own["points"] = r / math.sqrt(max(r.size, 1))
-        if name.endswith("T"):
-            peak = residuals(pred, side, points & (side.ballistic_weight > 0), options)
-            if peak.size:
-                own["peak"] = peak / math.sqrt(peak.size)
-        energy = _energy_residuals(pred, measurement, lights, name)
-        if energy is not None:
-            own["energy"] = energy
-        scale = math.sqrt(BLOCK_WEIGHT / max(len(own), 1))
-        for group, r in own.items():
-            groups[group if name == "front T" else f"{name} {group}"] = r if scale == 1.0 else r * scale
-    return groups
-
-
-def _energy_residuals(prediction: Prediction, measurement: Measurement, lights: np.ndarray, side: str):
-    """log₁₀ (simulated / measured) hemispherical T or R per light of ``lights`` (those measured above 0) of a
-    side or block, divided by √(their number); None without patch solid angles (a sweep)."""
-    measured = measurement.hemispherical(measurement.side(side).data.value, side)
-    if measured is None:
-        return None
-    simulated = measurement.hemispherical(np.nan_to_num(prediction.value), side)
-    m, s_ = measured[lights], simulated[lights]
-    ok = m > 0
-    return log10_residual(s_[ok], m[ok]) / math.sqrt(max(int(ok.sum()), 1))
-
-
-def side_metrics(prediction: Prediction, side: SideData, points: np.ndarray, options: ObjectiveOptions) -> dict:
-    """:func:`fit.metrics.metrics` of the simulated values over ``points`` (log₁₀ RMS, ...)."""
-    if not points.any():
-        return {}
-    data = side.data.subset(points)
-    figures = metrics(np.maximum(prediction.value[points], 1e-300), data, options)
-    return {k: v for k, v in figures.items() if not isinstance(v, dict) or k.startswith("log10_rms_by")}
 
 
 @dataclass
@@ -1129,129 +708,8 @@ def _final_simulation(ctx: CalibrationContext, values: dict) -> dict:
             "face_to_face": face_to_face(ctx, figures["blocks"], hemispherical)}
 
 
-def block_scores(values: dict, ctx: CalibrationContext) -> dict:
-    """Each block's scores (``metrics["blocks"]``) from per-point ``values`` (keyed by :func:`value_key`): block ->
-    ``trained`` (bool), ``train`` (lights up to ``train_max_deg``) and ``held_out`` (above it, up to
-    ``incidence_max_deg``), each :func:`side_metrics` (``log10_rms``, ``points``, ...); for a block not trained
-    also ``predicted`` (every light up to ``incidence_max_deg``); and ``parts``: part (:func:`point_parts`) -> set
-    (``train``, ``held_out``, ``predicted``) -> log10 RMS (None: no usable point)."""
-    m, out = ctx.measurement, {}
-    sets = {"train": ctx.train, "held_out": np.flatnonzero(m.incidence_deg > ctx.settings.train_max_deg + 1e-9),
-            "predicted": np.arange(len(m.lights))}
-    for name, side in m.blocks.items():
-        if value_key(name) not in values:
-            continue
-        pred = Prediction(value=np.asarray(values[value_key(name)], dtype=float), stderr=np.zeros(side.data.value.size))
-        trained = name in ctx.blocks
-        scored = {k: side.points_of(lights) for k, lights in sets.items() if trained is False or k != "predicted"}
-        entry = {"trained": trained,
-                 **{k: side_metrics(pred, side, points, ctx.options) for k, points in scored.items()}}
-        labels = point_parts(m, name)
-        entry["parts"] = {part: {k: side_metrics(pred, side, points & (labels == part), ctx.options).get("log10_rms")
-                                 for k, points in scored.items()} for part in ("peak", "halo", "rest")}
-        out[name] = entry
-    return out
-
-
-def face_to_face(ctx: CalibrationContext, blocks: dict, hemispherical: dict) -> dict | None:
-    """Trained on the front's blocks alone, with back blocks measured (else None): the back predicted. Keys:
-    ``trained`` (the blocks), ``"back T"`` (``predicted``: its log10 RMS over every light up to
-    ``incidence_max_deg``, and its ``points``: the face-to-face prediction, which reciprocity ties to the front's
-    transmission) and ``"back R"`` (the same, ``reported``: a face finished otherwise reflects otherwise, which
-    the front cannot say), and ``faces``: the hemispherical T and R at normal incidence per face, ``measured`` and
-    ``twin`` (``front``, ``back``, ``back_over_front``): how different the faces are."""
-    m = ctx.measurement
-    front = tuple(n for n in m.blocks if n.startswith("front"))
-    back = [n for n in m.blocks if n.startswith("back")]
-    if not back or ctx.blocks != front:
-        return None
-    out = {"trained": list(front)}
-    for name in back:
-        figures = blocks.get(name, {}).get("predicted", {})
-        out[name] = {"predicted" if name.endswith("T") else "reported": figures.get("log10_rms"),
-                     "points": figures.get("points"), "incidence_max_deg": ctx.settings.incidence_max_deg}
-    normal = f"{float(np.min(np.round(m.incidence_deg, 6))):g}"
-    faces = {}
-    for side in ("T", "R"):
-        rings = [hemispherical.get(value_key(f"{face} {side}"), {}).get(normal) for face in ("front", "back")]
-        if None in rings:
-            continue
-        faces[side] = {
-            who: {"front": rings[0][key], "back": rings[1][key],
-                  "back_over_front": rings[1][key] / rings[0][key] if rings[0][key] > 0 else None}
-            for who, key in (("measured", "measured"), ("twin", "simulated"))}
-    out["faces"] = {"incidence_deg": float(normal), **faces}
-    return out
-
-
-#: The sets the twin (and each baseline) is scored on: name -> (side, which lights: "train", "held" or "all").
-SCORED_SETS = {"train": ("T", "train"), "held_out": ("T", "held"), "reflection": ("R", "all")}
-#: The sets a baseline is compared with the twin on: what the twin was not trained on.
-HELD_OUT_SETS = ("held_out", "reflection")
-
-
-def _set_points(ctx: CalibrationContext, which: str, side: SideData) -> np.ndarray:
-    """Mask of ``side``'s points on the lights of ``which`` (:data:`SCORED_SETS`)."""
-    m = ctx.measurement
-    lights = {"train": ctx.train, "held": np.flatnonzero(m.incidence_deg > ctx.settings.train_max_deg + 1e-9),
-              "all": np.arange(len(m.lights))}[which]
-    return side.points_of(lights)
-
-
-def score_sets(values: dict, ctx: CalibrationContext, within: dict | None = None) -> dict:
-    """:func:`side_metrics` of per-point ``values`` (side -> (n,), sr⁻¹) on each of :data:`SCORED_SETS` the
-    measurement and ``values`` have, restricted to the points of ``within`` (side -> mask) where given:
-    the same points and metric for the twin and the baselines."""
-    out = {}
-    for name, (side_name, which) in SCORED_SETS.items():
-        side = ctx.measurement.side(side_name)
-        if side is None or side_name not in values:
-            continue
-        points = _set_points(ctx, which, side) & (within[side_name] if within else True)
-        pred = Prediction(value=np.asarray(values[side_name], dtype=float), stderr=np.zeros(side.data.value.size))
-        out[name] = side_metrics(pred, side, points, ctx.options)
-    return out
-
-
-#: Outgoing directions within this angle of the straight-through direction (T) or the mirror direction (R), the
-#: peak's own patch aside, are the halo in the scores by part (:func:`point_parts`).
-HALO_DEG = 15.0
 #: Baselines that are fitted from the Klems file itself (not only from the measurement read from it).
 FROM_FILE = ("two-lobe",)
-
-
-def point_parts(measurement: Measurement, side_name: str) -> np.ndarray:
-    """Each point's part of the outgoing hemisphere, (n,) str: ``"peak"`` (T: the straight-through patch, where the
-    ballistic part lands; R: the patch nearest the mirror direction), ``"halo"`` (other patches within
-    :data:`HALO_DEG` of that direction) or ``"rest"``. ``side_name``: a side (the front's) or a block (a back
-    block's directions are in the turned-over frame, its lights too)."""
-    side = measurement.side(side_name)
-    transmission = block_name(side_name).endswith("T")
-    light = measurement.lights[side.light_index]
-    if transmission:
-        centre = -light
-    else:
-        centre = light * np.array([-1.0, -1.0, 1.0])
-    cos = np.clip(np.einsum("nk,nk->n", side.cameras[side.camera_index], centre), -1.0, 1.0)
-    if transmission:
-        peak = side.ballistic_weight > 0
-    else:
-        nearest = np.full(len(measurement.lights), -np.inf)
-        np.maximum.at(nearest, side.light_index, cos)
-        peak = cos >= nearest[side.light_index]
-    halo = ~peak & (cos >= math.cos(math.radians(HALO_DEG)))
-    return np.where(peak, "peak", np.where(halo, "halo", "rest"))
-
-
-def score_parts(values: dict, ctx: CalibrationContext) -> dict:
-    """:func:`score_sets` of ``values`` in each part (:func:`point_parts`): part -> set -> log10 RMS (None: no
-    usable point there)."""
-    parts = {name: point_parts(ctx.measurement, name) for name in ("T", "R") if ctx.measurement.side(name) is not None}
-    out = {}
-    for part in ("peak", "halo", "rest"):
-        figures = score_sets(values, ctx, within={name: labels == part for name, labels in parts.items()})
-        out[part] = {k: v.get("log10_rms") for k, v in figures.items()}
-    return out
 
 
 def _baselines(ctx: CalibrationContext) -> tuple[list, list]:
@@ -1281,158 +739,6 @@ def _baselines(ctx: CalibrationContext) -> tuple[list, list]:
         except InputError as error:
             notes.append(f"baseline {name} not fitted: {error}")
     return fitted, notes
-
-
-def baseline_scores(ctx: CalibrationContext, baselines: list) -> dict:
-    """Each baseline's report entry: name -> ``parameters``, ``note``, ``metrics`` (the twin's keys, the same
-    points: :func:`score_sets`, with ``blocks``: :func:`block_scores`) and ``parts`` (:func:`score_parts`)."""
-    return {b.name: {"parameters": b.parameters, "note": b.note,
-                     "metrics": {**score_sets(b.values, ctx), "blocks": block_scores(b.values, ctx)},
-                     "parts": score_parts(b.values, ctx)} for b in baselines}
-
-
-#: A comparison is a tie when the twin's and the baseline's log10 RMS differ by less than this many of the twin's
-#: standard errors (its own Monte Carlo noise: :func:`log10_rms_stderr`).
-TIE_STDERRS = 2.0
-
-
-def log10_rms_stderr(simulated, stderr, measured) -> float:
-    """The standard error of the log₁₀ RMS of ``simulated`` against ``measured`` (same points, (n,), sr⁻¹) that the
-    simulation's own noise (each point's Monte Carlo standard error ``stderr``) gives, by first-order propagation:
-    r_i = log₁₀ s_i − log₁₀ m_i carries e_i / (s_i ln 10), the RMS ρ = √(Σ r_i² / n) moves by r_i / (n ρ) per unit
-    of r_i, so SE(ρ) = √(Σ (r_i e_i / (s_i ln 10))²) / (n ρ). A point simulated below its own standard error counts
-    s_i = e_i (its log error then 1 / ln 10, about 0.43 decades, not unbounded). Points are independent (the final
-    simulation's walks are shared between cameras, whose correlation this leaves out). 0 for no point or ρ = 0."""
-    s, e, m = (np.asarray(a, dtype=float) for a in (simulated, stderr, measured))
-    if s.size == 0:
-        return 0.0
-    e = np.nan_to_num(e)
-    r = log10_residual(np.maximum(s, 1e-300), m)
-    rho = float(np.sqrt(np.mean(r ** 2)))
-    if rho == 0.0:
-        return 0.0
-    log_err = e / (np.maximum(np.maximum(s, e), 1e-300) * math.log(10.0))
-    return float(np.sqrt(np.sum((r * log_err) ** 2)) / (s.size * rho))
-
-
-def set_stderr(prediction: Prediction, side: SideData, points: np.ndarray,
-               options: ObjectiveOptions = ObjectiveOptions()) -> float | None:
-    """:func:`log10_rms_stderr` over the points :func:`side_metrics` scores on ``points`` (the same usable,
-    uncensored points); None where it scores none."""
-    from fit.objective import censored_points
-
-    if not points.any():
-        return None
-    data = side.data.subset(points)
-    use = usable_points(data, options) & ~censored_points(data)
-    if not use.any():
-        return None
-    return log10_rms_stderr(prediction.value[points][use], prediction.stderr[points][use], data.value[use])
-
-
-def twin_stderrs(measurement: Measurement, prediction: dict, settings: CalibrationSettings,
-                 options: ObjectiveOptions = ObjectiveOptions()) -> dict:
-    """The twin's standard error (:func:`set_stderr`) on each of :data:`SCORED_SETS`, and on each block's
-    ``held_out`` and ``predicted`` sets (keyed ``"back T predicted"``, :func:`comparison`), from the final
-    simulation's ``prediction`` (keyed by :func:`value_key`, of :class:`Prediction`): set -> SE (None: no points)."""
-    train = measurement.incidence_deg <= settings.train_max_deg + 1e-9
-    lights = {"train": np.flatnonzero(train), "held": np.flatnonzero(~train), "all": np.arange(len(measurement.lights))}
-    out = {}
-    for name, (side_name, which) in SCORED_SETS.items():
-        side = measurement.side(side_name)
-        if side is None or side_name not in prediction:
-            continue
-        out[name] = set_stderr(prediction[side_name], side, side.points_of(lights[which]), options)
-    for block, side in measurement.blocks.items():
-        if value_key(block) in prediction:
-            for name, which in (("held_out", "held"), ("predicted", "all")):
-                out[f"{block} {name}"] = set_stderr(prediction[value_key(block)], side, side.points_of(lights[which]),
-                                                    options)
-    return out
-
-
-def comparison(metrics: dict, baselines: dict, stderr: dict | None = None) -> dict:
-    """Per held-out set (:data:`HELD_OUT_SETS`) and baseline: ``twin`` and ``baseline`` (their log10 RMS),
-    ``twin_stderr`` (the twin's own Monte Carlo noise on it, ``stderr[set]``: :func:`twin_stderrs`; None where not
-    given, then taken as 0), ``verdict`` (``"better"`` where the twin's is lower by at least :data:`TIE_STDERRS`
-    standard errors, ``"worse"`` where higher by that, else ``"tie"``) and ``twin_better`` (the verdict is
-    ``"better"``); ``verdict`` and ``twin_better`` None where either has no figure. The baselines are
-    deterministic (fixed starts, no Monte Carlo), so the twin's noise is all the difference carries.
-
-    With per-block metrics (``metrics["blocks"]``, the baselines' too) also each block's set the twin was not
-    trained on, keyed ``"<block> held_out"`` (a trained block's incidences above the training limit) or ``"<block>
-    predicted"`` (a block not trained on, every incidence: the face-to-face prediction); ``reflection`` (the front
-    reflection over every incidence) is then compared only where the front reflection was not trained on."""
-    blocks = metrics.get("blocks") or {}
-    sets = {name: (lambda figures, name=name: figures.get(name)) for name in HELD_OUT_SETS
-            if not (name == "reflection" and (blocks.get("front R") or {}).get("trained"))}
-    for block, entry in blocks.items():
-        part = "held_out" if entry.get("trained") else "predicted"
-        sets[f"{block} {part}"] = (lambda figures, block=block, part=part:
-                                   ((figures.get("blocks") or {}).get(block) or {}).get(part))
-    out = {}
-    for name, pick in sets.items():
-        twin = (pick(metrics) or {}).get("log10_rms")
-        if twin is None:
-            continue
-        se = (stderr or {}).get(name)
-        rows = {}
-        for baseline, entry in baselines.items():
-            theirs = (pick(entry["metrics"]) or {}).get("log10_rms")
-            verdict = None
-            if theirs is not None:
-                margin = TIE_STDERRS * (se or 0.0)
-                verdict = "better" if twin < theirs - margin else "worse" if twin > theirs + margin else "tie"
-            rows[baseline] = {"twin": twin, "twin_stderr": se, "baseline": theirs, "verdict": verdict,
-                              "twin_better": None if verdict is None else verdict == "better"}
-        out[name] = rows
-    return out
-
-
-def point_table(ctx: CalibrationContext, twin: dict, baselines: list) -> list:
-    """Every scored point of every block the twin predicts (``twin`` keyed by :func:`value_key`), a row each
-    (CALIBRATED.points.csv): ``side``, ``block`` (``"front T"``, ...), the light (incidence, azimuth, Klems incident
-    patch; a back block's azimuths in the turned-over frame), the camera (elevation, azimuth, Klems outgoing patch),
-    ``part`` (:func:`point_parts`), ``set`` (a trained block's ``train`` or ``held_out``; a block not trained:
-    ``predicted``), ``measured``, ``twin`` and one column per baseline, sr⁻¹ (``nan`` where a baseline has no
-    value: the baselines are the front's)."""
-    m, rows = ctx.measurement, []
-    held = m.incidence_deg > ctx.settings.train_max_deg + 1e-9
-    for side_name, value in twin.items():
-        side, block = m.side(side_name), block_name(side_name)
-        d, parts = side.data, point_parts(m, side_name)
-        incident = d.meta.get("incident_patch", side.light_index)
-        outgoing = d.meta.get("outgoing_patch", side.camera_index)
-        for k in range(d.value.size):
-            light = side.light_index[k]
-            row = {"side": block[-1], "block": block,
-                   "light_incidence_deg": round(float(m.incidence_deg[light]), 4),
-                   "light_azimuth_deg": round(float(d.light_azimuth_deg[k]), 4), "incident_patch": int(incident[k]),
-                   "camera_elevation_deg": round(float(d.camera_elevation_deg[k]), 4),
-                   "camera_azimuth_deg": round(float(d.camera_azimuth_deg[k]), 4), "outgoing_patch": int(outgoing[k]),
-                   "part": str(parts[k]),
-                   "set": ("held_out" if held[light] else "train") if block in ctx.blocks else "predicted",
-                   "measured": float(d.value[k]), "twin": float(value[k])}
-            row.update({b.name: float(b.values[side_name][k]) if side_name in b.values else math.nan
-                        for b in baselines})
-            rows.append(row)
-    return rows
-
-
-def points_csv(rows: list) -> str:
-    """The per-point table (:func:`point_table`) as CSV text, a header line first (values to 6 significant
-    digits; ``nan`` where a light was not simulated)."""
-    import csv
-    import io
-
-    if not rows:
-        return ""
-    out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: f"{v:.6g}" if isinstance(v, float) else v for k, v in row.items()})
-    return out.getvalue()
 
 
 def _notes(ctx: CalibrationContext) -> list:
@@ -1614,40 +920,3 @@ def _seed_spread(ctx: CalibrationContext, x_best: np.ndarray) -> dict:
     losses = [r["loss"] for r in rows]
     return {"runs": rows, "loss_mean": float(np.mean(losses)), "loss_std": float(np.std(losses, ddof=1))
             if len(rows) > 1 else None, "parameter_std": spread, "at_optimum": ctx.coords.values(x_best)}
-
-
-def _hemispherical(measurement: Measurement, final: dict) -> dict:
-    """Hemispherical T and R per incidence ring of every block simulated (keyed by :func:`value_key`: ``"T"``,
-    ``"R"``, ``"back T"``, ``"back R"``), measured against simulated (Klems files): ring -> ``measured``,
-    ``simulated``, ``relative_difference``."""
-    out = {}
-    for side in final:
-        data = measurement.side(side)
-        if data is None or side not in final:
-            continue
-        measured = measurement.hemispherical(data.data.value, side)
-        simulated = measurement.hemispherical(final[side].value, side)
-        if measured is None:
-            continue
-        rings = {}
-        for inc in np.unique(np.round(measurement.incidence_deg, 6)):
-            sel = np.isclose(measurement.incidence_deg, inc)
-            mv, sv = float(np.nanmean(measured[sel])), float(np.nanmean(simulated[sel]))
-            rings[f"{inc:g}"] = {"measured": mv, "simulated": sv,
-                                 "relative_difference": sv / mv - 1 if mv > 0 else None}
-        out[side] = rings
-    return out
-
-
-def _table(measurement: Measurement, final: dict) -> dict:
-    """The final simulated values per side, point by point beside the measured ones."""
-    out = {}
-    for side, pred in final.items():
-        d = measurement.side(side).data
-        out[side] = {"light_incidence_deg": (90.0 - d.light_elevation_deg).round(4).tolist(),
-                     "light_azimuth_deg": d.light_azimuth_deg.round(4).tolist(),
-                     "camera_elevation_deg": d.camera_elevation_deg.round(4).tolist(),
-                     "camera_azimuth_deg": d.camera_azimuth_deg.round(4).tolist(),
-                     "measured": d.value.tolist(), "simulated": np.nan_to_num(pred.value).tolist(),
-                     "stderr": np.nan_to_num(pred.stderr).tolist()}
-    return out

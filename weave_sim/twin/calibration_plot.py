@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: The per-point table's columns that are not a model's values (:func:`weave_sim.twin.calibrate.point_table`).
+#: The per-point table's columns that are not a model's values (:func:`weave_sim.twin.scores.point_table`).
 POINT_COLUMNS = ("side", "block", "light_incidence_deg", "light_azimuth_deg", "incident_patch",
                  "camera_elevation_deg", "camera_azimuth_deg", "outgoing_patch", "part", "set", "measured", "twin")
 #: The blocks in the order the figure draws them (names as the table's ``block`` column writes them).

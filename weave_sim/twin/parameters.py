@@ -1,0 +1,226 @@
+"""The calibrated parameters: their boxes, the free set by default, the draft's own values, the draft
+with calibrated values, and the optimiser's unit box.
+
+:data:`PARAMETERS` (each a :class:`fit.parameters.Parameter`, its box the range of its quantity in
+:data:`weave.yarn_schema.QUANTITIES`, narrowed where :data:`NARROWED` says why), :data:`DEFAULT_FREE`, the
+groups of names the stages treat apart (:data:`FUZZ`, :data:`SURFACE`, :data:`GEOMETRY`), :func:`draft_values`
+and :func:`calibrated_draft` (the values written into the draft and its ``[PRIVATE WEAVE-SIM]`` section),
+:func:`mean_thickness` and :class:`Coordinates` (σ_t through the optical depth, :data:`OPTICAL_DEPTH_BOX`).
+The calibration that fits them: :mod:`weave_sim.twin.calibrate`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from fit.parameters import Parameter
+from weave.draft import Draft
+from weave.private_settings import settings as draft_settings
+from weave.yarn_schema import quantity
+
+
+#: Calibrated parameter -> the schema quantity it sets (:data:`weave.yarn_schema.QUANTITIES`: its unit and
+#: range), the yarns' shared by warp and weft.
+SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "albedo_weft": ("yarn", "albedo"),
+          "g": ("yarn", "g"),
+          "fill": ("yarn", "fill"), "flattening": ("yarn", "flattening"),
+          "section_exponent": ("yarn", "section_exponent"), "fuzz_g": ("fuzz", "g"),
+          "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss")}
+#: Where the search's box is narrower than the schema's range: parameter -> (lower, upper, why).
+NARROWED = {
+    "sigma_t": (0.05, 400.0, "a log box needs a lower bound above 0; the upper is the opaque yarn of the geometry "
+                "stage (σ_t moves as the optical depth, OPTICAL_DEPTH_BOX, and is clipped into this box)"),
+    "albedo": (0.02, 0.995, "fibres that absorb all or nothing are left out"),
+    "albedo_weft": (0.02, 0.995, "as albedo"),
+    "g": (-0.5, 0.95, "fibre media scatter forwards: strong back-scattering and near-delta lobes are left out"),
+    "fuzz_g": (-0.5, 0.95, "as g"),
+    "fill": (0.6, 0.985, "a loose cloth's gaps are the covers' to open, not the fill's; above it the gaps close"),
+    "coating_index": (1.0, 2.0, "clear polymer films (PVC about 1.54) lie well inside it"),
+    "coating_gloss": (0.0, 0.99, "a sharper lobe is narrower than a measured patch: a mirror to the loss"),
+}
+#: The fuzz in lengths of the mean yarn thickness (so that it scales with the cloth): parameter -> (the schema
+#: quantity it is made from, the upper bound; the lower is the quantity's, 0: none).
+RELATIVE = {"fuzz_depth": (("fuzz", "sigma_t_per_mm"), 2.0), "fuzz_height": (("fuzz", "height_mm"), 1.0)}
+
+
+def _parameter(name: str, transform: str, description: str) -> Parameter:
+    """The calibrated parameter ``name`` with its box: the schema's range of its quantity, or that range
+    narrowed (:data:`NARROWED`); a fuzz length's from :data:`RELATIVE`."""
+    if name in RELATIVE:
+        (group, field), upper = RELATIVE[name]
+        return Parameter(name, quantity(group, field).lower, upper, transform, description=description)
+    q = quantity(*SCHEMA[name])
+    lower, upper = NARROWED.get(name, (q.lower, q.upper))[:2]
+    if not (q.contains(lower) and q.contains(upper)):
+        raise ValueError(f"the box of {name} [{lower}, {upper}] lies outside {q.wif_key()}'s range {q.range_text()}")
+    return Parameter(name, lower, upper, transform, unit=q.unit, description=description)
+
+
+PARAMETERS = {p.name: p for p in (
+    # above 1 the yarns, held within their fill of the cell, flatten and grow taller (the area is kept);
+    # the thickness is no [PRIVATE WEAVE-SIM] quantity: this box is the calibration's own
+    Parameter("cover_warp", 0.3, 1.6, "linear", description="warp thickness / warp spacing"),
+    Parameter("cover_weft", 0.3, 1.6, "linear", description="weft thickness / weft spacing"),
+    _parameter("sigma_t", "log", "yarn extinction coefficient (both systems)"),
+    _parameter("albedo", "linear", "single-scattering albedo (both systems; the warp's alone where albedo_weft is "
+               "free)"),
+    # one structure, two faces: a weave whose faces show different systems (a 3/1 twill: warp in front, weft
+    # behind) differs face to face where the systems' optics do
+    _parameter("albedo_weft", "linear", "single-scattering albedo of the weft alone (free: its own; else the weft "
+               "shares albedo, and the report gives no value of its own)"),
+    _parameter("g", "linear", "Henyey-Greenstein asymmetry (both systems)"),
+    _parameter("fill", "linear", "fraction of the room between yarn centres a flattened yarn may fill (both "
+               "systems): the gaps of a dense cloth"),
+    _parameter("flattening", "log", "width-to-height ratio of a yarn's free span (both systems): how deep the gaps "
+               "are for their width, so how the openness falls with incidence"),
+    # an elliptical edge blocks a tilted sight-line by a width growing as θ² at first, a square one as tan θ
+    _parameter("section_exponent", "log", "power-ellipse exponent of the yarn sections (both systems; 2 = "
+               "ellipse): how square the gaps' edges are, so how soon the openness falls with incidence"),
+    # the fuzz (sim.optics.Fuzz)
+    _parameter("fuzz_depth", "linear", "optical depth of the fibre fuzz across a mean yarn thickness (fuzz sigma_t x "
+               "mean yarn thickness; 0 = none): light it scatters out of the gaps' straight path and into grazing "
+               "exits"),
+    _parameter("fuzz_height", "linear", "height of the fuzz layer beyond the yarns on each face, in mean yarn "
+               "thicknesses"),
+    _parameter("fuzz_g", "linear", "Henyey-Greenstein asymmetry of the fuzz (its albedo is the yarns')"),
+    # the coating (sim.optics.Coating): a thin film that reflects light off the yarn surfaces
+    _parameter("coating_index", "linear", "refractive index of a thin clear film over the yarns (1 = none): it "
+               "reflects light off the gap walls, so that the gaps pass more at oblique incidence, around the "
+               "straight-through direction"),
+    _parameter("coating_gloss", "linear", "asymmetry of the coating's reflection lobe about the mirror direction "
+               "(towards 1 a mirror)"),
+)}
+#: Free unless told otherwise, the free set the benchmark reports (``bench/bench_calibrate.py`` takes it from
+#: here): the bare yarns (covers, σ_t, albedo, g), the fill (cloths denser than the default 85 % fill) and the
+#: flattening (flat yarns, whose openness holds at oblique incidence), and the fibre fuzz's depth and height
+#: (hairy cloths, whose scattered light holds out to grazing exits; isotropic: its g, free on Mecho 6216, was
+#: not determined). ``section_exponent`` (square-shouldered, coated yarns, whose openness falls from the first
+#: degrees of tilt), ``fuzz_g``, ``albedo_weft`` (a weft of its own albedo: faces that show different systems)
+#: and ``coating_index`` (coated screen yarns, whose gaps pass light off their walls at oblique incidence) join
+#: with ``--free``; ``bench/bench_calibrate.py --cross-validate`` compares the candidate sets on the held-out
+#: incidences.
+DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth",
+                "fuzz_height")
+#: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
+#: (calibrated value -> lower-cased key after the system's name).
+#: ``albedo`` is written for both systems, then ``albedo_weft`` over the weft's where it is given
+#: (:func:`calibrated_draft`).
+PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items()
+                if group == "yarn" and name != "albedo_weft"}
+#: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
+FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
+#: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
+#: (written as ``Coating Index`` and ``Coating Gloss``).
+SURFACE = FUZZ + ("coating_index", "coating_gloss")
+#: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
+#: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
+#: covers along a long curved valley.
+OPTICAL_DEPTH_BOX = (0.05, 40.0)
+#: What the gaps depend on: the parameters of the geometry stage (those of them that are free), which
+#: fits the openness with opaque yarns (σ_t at its upper bound); the optics then say what the yarns add.
+GEOMETRY = ("cover_warp", "cover_weft", "fill", "flattening", "section_exponent")
+
+
+def mean_thickness(values: dict, spacing: tuple) -> float:
+    """The mean yarn thickness of warp and weft, mm, with the covers of ``values`` and the mean
+    ``spacing`` (warp, weft) in mm: the length that σ_t's optical depth and the fuzz are measured in."""
+    return 0.5 * (values["cover_warp"] * spacing[0] + values["cover_weft"] * spacing[1])
+
+
+def _mean_spacing(draft: Draft) -> tuple:
+    return float(np.mean(draft.warp_spacing_mm)), float(np.mean(draft.weft_spacing_mm))
+
+
+def draft_values(draft: Draft) -> dict:
+    """The draft's own values of every calibrated parameter (means over threads and systems; ``albedo`` the warp's
+    and ``albedo_weft`` the weft's)."""
+    config = draft_settings(draft)
+    covers = {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
+              "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm))}
+    thickness = mean_thickness(covers, _mean_spacing(draft))
+    return {**covers,
+            "sigma_t": float(np.mean([config.warp.sigma_t_per_mm, config.weft.sigma_t_per_mm])),
+            "albedo": float(config.warp.albedo), "albedo_weft": float(config.weft.albedo),
+            "g": float(np.mean([config.warp.g, config.weft.g])),
+            "fill": float(np.mean([config.warp.fill, config.weft.fill])),
+            "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
+            "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
+            "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
+            "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss}
+
+
+def calibrated_draft(draft: Draft, values: dict) -> Draft:
+    """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
+    it has them (the fuzz's albedo the warp's, ``albedo``; a parameter ``values`` leaves out keeps the draft's
+    value). The weft's albedo is ``values["albedo_weft"]`` where given (not None), else ``values["albedo"]`` where
+    given (the weft shares it, as both systems did before the weft had its own), else the draft's weft's."""
+    given, values = values, {**draft_values(draft), **values}
+    weft_albedo = given.get("albedo_weft")
+    if weft_albedo is None:
+        weft_albedo = values["albedo"] if "albedo" in given else values["albedo_weft"]
+    private = dict(draft.private)
+    for system in ("warp", "weft"):
+        for name, key in PRIVATE_KEYS.items():
+            private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
+    private[f"weft {PRIVATE_KEYS['albedo']}"] = (f"{weft_albedo:.6g}", 0)
+    thickness = mean_thickness(values, _mean_spacing(draft))
+    # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
+    _write_or_drop(private, values["fuzz_depth"] > 0,
+                   {_key("fuzz", "sigma_t_per_mm"): values["fuzz_depth"] / thickness,
+                    _key("fuzz", "height_mm"): values["fuzz_height"] * thickness,
+                    _key("fuzz", "albedo"): values["albedo"], _key("fuzz", "g"): values["fuzz_g"]})
+    _write_or_drop(private, values["coating_index"] > 1,
+                   {_key("coating", "index"): values["coating_index"],
+                    _key("coating", "gloss"): values["coating_gloss"]})
+    defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
+    return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
+                               weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
+                               private=private, meta={**draft.meta, "defaults": defaults})
+
+
+def _key(group: str, field: str) -> str:
+    """The lower-cased ``[PRIVATE WEAVE-SIM]`` key of a fuzz or coating quantity (``"fuzz sigma_t"``)."""
+    return quantity(group, field).wif_key().lower()
+
+
+def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
+    """Set the ``[PRIVATE WEAVE-SIM]`` ``keys`` (lower-cased key -> value) in ``private`` where the part
+    they describe is ``present``, else remove them all."""
+    for key, value in keys.items():
+        if present:
+            private[key] = (f"{value:.6g}", 0)
+        else:
+            private.pop(key, None)
+
+
+class Coordinates:
+    """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth; ``albedo_weft`` None
+    unless free: the weft shares ``albedo``, :func:`calibrated_draft`)."""
+
+    def __init__(self, params: list, base: dict, draft: Draft):
+        if "albedo_weft" not in {p.name for p in params}:
+            base = {**base, "albedo_weft": None}
+        self.params, self.base = params, base
+        self.spacing = _mean_spacing(draft)
+        self.depth = Parameter("optical_depth", *OPTICAL_DEPTH_BOX, "log", description="σ_t × mean yarn thickness")
+
+    def thickness(self, values: dict) -> float:
+        return mean_thickness(values, self.spacing)
+
+    def values(self, x) -> dict:
+        out = dict(self.base)
+        for p, u in zip(self.params, x):
+            if p.name != "sigma_t":
+                out[p.name] = p.from_unit(u)
+        for p, u in zip(self.params, x):
+            if p.name == "sigma_t":
+                sigma = self.depth.from_unit(u) / self.thickness(out)
+                out["sigma_t"] = min(max(sigma, p.lower), p.upper)
+        return out
+
+    def unit(self, values: dict) -> np.ndarray:
+        return np.array([self.depth.to_unit(values["sigma_t"] * self.thickness(values)) if p.name == "sigma_t"
+                         else p.to_unit(values[p.name]) for p in self.params])
