@@ -29,14 +29,14 @@ albedo), each under :data:`CLASS_BUDGET`, scored on what it was not trained on, 
 the winner (:func:`choose`) is the lowest held-out score, the smaller set kept unless a larger one is lower
 by more than twice the difference's standard error (the twins' own Monte Carlo noise).
 
-``--only mecho_front`` and ``--only mecho_twill`` run the experiments of :data:`EXPERIMENTS`: the front
+``--only mecho_front`` and ``--only mecho_faces`` run the experiments of :data:`EXPERIMENTS`: the front
 blocks alone trained and the back predicted (face to face), and a 3/1 twill with the weft's own albedo.
 Each row carries every block's train / held-out / predicted log₁₀ RMS and the worst hemispherical
 difference over every block.
 
 Usage::
 
-    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine|mecho_front|mecho_twill]
+    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine|mecho_front|mecho_faces]
         [--classes | --cross-validate]
         [--max-seconds 600] [--free cover_warp,...] [--out bench/results]
 """
@@ -64,10 +64,10 @@ MECHO, SATINE = "mecho_6216_measured_klems_aniso_high.xml", "cgdb_2011-SA1_Satin
 PAIRS = {"mecho": (MECHO, "plain.wif"), "satine": (SATINE, "plain.wif")}
 #: name -> (measured file, draft, settings, extra free parameters): the experiments beside the default pairs.
 #: ``mecho_front``: the front blocks alone trained, the back predicted (the face-to-face test);
-#: ``mecho_twill``: a 3/1 twill, which shows mostly warp on the front and weft on the back, with the weft's own
+#: ``mecho_faces``: a 3/1 twill, which shows mostly warp on the front and weft on the back, with the weft's own
 #: albedo, the one structure that can reflect differently from its two faces (Mecho: R 0.40 front, 0.22 back).
 EXPERIMENTS = {"mecho_front": (MECHO, "plain.wif", {"train_blocks": ("front T", "front R")}, ()),
-               "mecho_twill": (MECHO, "twill_3x1.wif", {}, ("albedo_weft",))}
+               "mecho_faces": (MECHO, "twill_3x1.wif", {}, ("albedo_weft",))}
 #: Every parameter of the bare yarns, the fill and the flattening, and the fibre fuzz (isotropic: its g,
 #: free on Mecho 6216, was not determined); the section exponent stays the ellipse's (README). One place: the
 #: command's default (weave-sim calibrate without --free), so the figures here are what a user gets.
@@ -301,7 +301,7 @@ def main(argv=None) -> int:
                                        f"calibrate_{name}", free + extra))
     if rows:
         write_rows(args.out / ("bench_calibrate_classes.csv" if args.classes else "bench_calibrate.csv"), rows,
-                   order)
+                   order if args.classes else [*PAIRS, *EXPERIMENTS])
     return 0
 
 
