@@ -137,7 +137,7 @@ def test04_a_draft_that_cannot_match_ends_in_a_misfit_report(mi):
     result = calibrate(synthetic(open_cloth), start_draft(opaque), free=("albedo", "g"),
                        settings=CalibrationSettings(**small))
     verdict = result.verdict()
-    assert verdict.startswith("misfit") and "hemispherical T" in verdict, verdict
+    assert verdict.startswith("misfit") and "hemispherical front T" in verdict, verdict
     assert result.metrics["train"]["log10_rms"] > 0.25
 
 
@@ -607,3 +607,34 @@ def test18_trained_on_the_front_the_twin_predicts_the_back_transmission_within_t
     front_all, front_r_all = over_all_lights(front), over_all_lights(blocks["front R"])
     assert back <= math.hypot(front_all, 0.019), (back, front_all, ftf)
     assert ftf["back R"]["reported"] <= math.hypot(front_r_all, 0.019), (front_r_all, ftf)
+
+
+#: The issue's bounds on a joint recovery: how close each parameter must come to the truth (σ_t as a fraction of it).
+JOINT_BOUNDS = {"sigma_t": 0.15, "albedo": 0.02, "g": 0.05, "cover_warp": 0.03, "cover_weft": 0.03}
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="a known defect: at this budget the joint search ends far from the truth "
+                   "with standard errors that do not cover it (found: sigma_t 14.1 +- 0.21 against 10, cover_warp "
+                   "0.404 +- 0.003 against 0.5, albedo 0.838 +- 0.002 against 0.8, g 0.543 +- 0.002 against 0.5); "
+                   "strict, so that the fix shows as a pass to be unmarked")
+def test19_trained_on_every_block_the_covers_and_optics_are_recovered(mi):
+    """The known twin of test18 (all four blocks of the Klems basis, 0.03 decades of noise), calibrated on every
+    block from other covers and optics with the covers, σ_t, albedo and g free: each parameter within 3 of its
+    standard errors of the truth (the sandwich covariance combined with the seed-to-seed spread of two seeds) and
+    within :data:`JOINT_BOUNDS` of it (σ_t 15 %, albedo 0.02, g 0.05, covers 0.03), so that the errors mean
+    something; the reflection is what pins the albedo that the transmission alone trades against the covers."""
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+
+    measured = synthetic_blocks(FACES_TRUTH)
+    small = {**SMALL, "design_points": 8, "search_evaluations": 30, "refine_evaluations": 10, "seeds": 2,
+             "seed_evaluations": 8}
+    free = tuple(JOINT_BOUNDS)
+    start = {**FACES_TRUTH, "cover_warp": 0.42, "cover_weft": 0.47, "sigma_t": 6.0, "albedo": 0.65, "g": 0.35}
+    result = calibrate(measured, start_draft(start), free=free, settings=CalibrationSettings(**small))
+    assert [n for n, e in result.metrics["blocks"].items() if e["trained"]] == list(measured.blocks)
+    found = {n: (result.values[n], result.stderr[n], FACES_TRUTH[n]) for n in free}
+    for name, (value, err, truth) in found.items():
+        bound = JOINT_BOUNDS[name] * (truth if name == "sigma_t" else 1.0)
+        assert abs(value - truth) <= bound, (name, found)
+        assert abs(value - truth) <= 3 * err, (name, found)
