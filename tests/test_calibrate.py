@@ -54,6 +54,12 @@ def synthetic(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 5):
                                source="synthetic plain")
 
 
+def own_values(x: list) -> list:
+    """A trace point's values without the None of a parameter that has no value of its own (``albedo_weft`` not
+    free: the weft shares ``albedo``)."""
+    return [v for v in x if v is not None]
+
+
 def start_draft(values: dict):
     from weave_sim.twin.parameters import calibrated_draft
     from weave.wif import read_wif
@@ -207,7 +213,7 @@ def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
     assert found["flattening"] == pytest.approx(4.0, rel=0.3)
     assert found["cover_warp"] == pytest.approx(0.3, abs=0.05) and found["cover_weft"] == pytest.approx(0.3, abs=0.05)
     first_design = next(t for t in result.trace if t["stage"] == "design")
-    np.testing.assert_allclose(first_design["x"], geometry["x"])
+    np.testing.assert_allclose(own_values(first_design["x"]), own_values(geometry["x"]))
 
 
 @pytest.mark.validate
@@ -227,7 +233,7 @@ def test09_the_optics_search_keeps_the_gaps_the_geometry_stage_found(recovered):
     for stage in recovered.stages:
         if stage.name.startswith("search"):
             first = next(t for t in recovered.trace if t["stage"] == stage.name)
-            assert any(np.allclose(first["x"], x, rtol=1e-5) for x in design)
+            assert any(np.allclose(own_values(first["x"]), own_values(x), rtol=1e-5) for x in design)
     assert recovered.stages[-1].name == "refine"
 
 
