@@ -84,9 +84,9 @@ from fit.hemisphere import KLEMS_CLOSURE_NODES
 from fit.klems_basis import FULL, FULL_NAME, KlemsBasis
 from weave.errors import InputError
 from weave.frame import angles, polar_deg
+from weave.turnover import FACES
 
 SIDES = {"Transmission": "T", "Reflection": "R"}
-FACES = ("front", "back")
 NAMESPACE = "http://windows.lbl.gov"
 
 

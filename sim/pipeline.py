@@ -31,7 +31,7 @@ from weave.errors import InputError
 from weave.last_build import LastBuild, digest
 from weave.private_settings import WeaveSimSettings, override, settings
 from weave.tile import Tile
-from weave.turnover import FACES, turned_over
+from weave.turnover import check_face, turned_over
 from weave.wif import read_wif
 from weave.yarn_schema import quantity, yarn_record
 
@@ -281,8 +281,7 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         (:func:`weave.defaults.default_warnings`).
     """
     overrides = _optics_overrides(optics)
-    if face not in FACES:
-        raise InputError(f"face must be one of {', '.join(FACES)}, not {face!r}", section="--face")
+    check_face(face)
     if not isinstance(draft_or_path, Draft) and not Path(draft_or_path).is_file():
         raise InputError("no such WIF file", file=str(draft_or_path))
 

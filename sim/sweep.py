@@ -72,7 +72,7 @@ from sim.truncation import check_truncated
 from sim.sweepfile import (CHANNEL_VALUES, CHANNELS, COLUMNS, SIDECAR_COLOUR, SweepFile, channel_column, read_sidecar,
                            sidecar, state_path, write_sweep)
 from weave.errors import InputError
-from weave.turnover import FACES
+from weave.turnover import check_face
 
 MIN_BATCHES = 2  # fewest batches before the error control may stop (the 2nd gives a batch time free of JIT)
 SPLIT_BATCHES = 4  # a photon budget is split into at least this many batches (points to stop and resume at)
@@ -173,8 +173,7 @@ class SweepOptions:
             object.__setattr__(self, "instrument", Instrument())
         if self.side not in SIDES:
             raise InputError(f"side must be one of {', '.join(SIDES)}, not {self.side!r}", section="--side")
-        if self.face not in FACES:
-            raise InputError(f"face must be one of {', '.join(FACES)}, not {self.face!r}", section="--face")
+        check_face(self.face)
         photons, rel_error = self.photons, self.rel_error
         if photons is not None and rel_error is not None:
             raise InputError("give either a photon budget or a relative-error target, not both",

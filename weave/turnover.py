@@ -32,11 +32,21 @@ from __future__ import annotations
 from dataclasses import replace
 
 from weave.draft import Draft
+from weave.errors import InputError
 from weave.wif_format import NUMBER
 from weave.yarn_schema import quantity
 
 #: The faces of the cloth a light may arrive at: ``"back"`` is traced as the draft :func:`turned_over`.
 FACES = ("front", "back")
+
+
+def check_face(face: str) -> str:
+    """``face`` if it is one of :data:`FACES`; else an :class:`weave.errors.InputError` naming ``--face``."""
+    if face not in FACES:
+        raise InputError(f"face must be one of {', '.join(FACES)}, not {face!r}", section="--face")
+    return face
+
+
 #: The lower-cased ``[PRIVATE WEAVE-SIM]`` keys of the two systems' twist.
 _TWIST_KEYS = tuple(quantity("yarn", "twist_deg").wif_key(system).lower() for system in ("warp", "weft"))
 
