@@ -138,9 +138,10 @@ def test04_the_wefts_own_albedo_is_written_and_read_back(tmp_path):
 
 
 def test05_a_calibration_with_the_wefts_albedo_free_moves_the_weft_alone(mecho):
-    """A tiny calibration (a few evaluations, 512 walks) with albedo_weft the only free parameter: the written
-    draft's warp keeps the start's albedo to the digit, the weft's moves from it, and the report has albedo_weft's
-    value; its own figures are not judged here (too small a budget)."""
+    """A tiny calibration (one design point, a few evaluations, 256 walks, the front transmission alone) with
+    albedo_weft the only free parameter: the written draft's warp keeps the start's albedo to the digit, the weft's
+    moves from it, and the report has albedo_weft's value; its own figures are not judged here (too small a
+    budget)."""
     from helpers import SAMPLES
     from weave.wif import read_wif
     from weave_sim.twin.calibrate import CalibrationSettings, calibrate
@@ -148,8 +149,9 @@ def test05_a_calibration_with_the_wefts_albedo_free_moves_the_weft_alone(mecho):
 
     start = calibrated_draft(read_wif(SAMPLES / "plain.wif"), {"albedo": 0.8})
     tiny = CalibrationSettings(train_max_deg=5.0, incidence_max_deg=10.0, geometry_evaluations=0,
-                               walks=(512, 512, 512), final_walks=512, design_points=2, starts=1, search_evaluations=4,
-                               refine_evaluations=3, seeds=0, max_seconds=None, baselines=())
+                               walks=(256, 256, 256), final_walks=512, design_points=1, starts=1, search_evaluations=2,
+                               refine_evaluations=1, seeds=0, max_seconds=None, baselines=(), nee_cameras=4,
+                               ballistic_rays=256, train_blocks=("front T",))
     from weave_sim.twin.measurement import load_measurement
 
     result = calibrate(load_measurement(mecho.source, incidence_max_deg=10.0), start, free=("albedo_weft",),

@@ -42,8 +42,9 @@ def test_streak_cone_profile_integrates_to_one(t0, w):
                                                                              (0.8, "x")))])
 def test_streak_integrates_to_one_over_the_sphere_and_matches_its_hemispherical_rule(axis, r):
     """Brute-force quadrature of S over the sphere (total 1) and over the back hemisphere
-    with the |cos θ|^power weight (against :func:`hemispherical_streak`)."""
-    dirs, weights = sphere_grid(600, 1200)
+    with the |cos θ|^power weight (against :func:`hemispherical_streak`). A 200 x 400 grid: the worst of the six
+    cases is 1.2e-4 off there and 1.0e-4 at 600 x 1200 (the rule's own error), far inside the 2e-3 checked."""
+    dirs, weights = sphere_grid(200, 400)
     s = -direction(50.0, 30.0)[None]
     k = {"x": 0, "y": 1}[axis]
     straight = np.repeat(s, len(dirs), 0)

@@ -111,11 +111,13 @@ def test06_truncated_walks_warn_or_refuse(mi, capsys):
     from sim.slab import run_slab
     from sim.truncation import TruncationWarning
 
-    with pytest.warns(TruncationWarning):  # 3000 collisions: about 5e-3 of the weight cut
-        res = run_slab(1e3, ALBEDO, G, 0.0, photons=20_000, seed=1, max_collisions=3000)
+    # 3000 collisions: about 5e-3 of the weight cut (seeds 1-3: 0.0047-0.0049 at 5000 photons, 0.0047-0.0051 at
+    # 20000; about 25 photons' worth of 5000, so either bound lies over 4 Poisson errors away)
+    with pytest.warns(TruncationWarning):
+        res = run_slab(1e3, ALBEDO, G, 0.0, photons=5000, seed=1, max_collisions=3000)
     assert 1e-4 < res["truncated"] < 1e-2
     with pytest.raises(InputError, match="max-collisions"):  # 200 collisions: 30 % cut
-        run_slab(1e3, ALBEDO, G, 0.0, photons=20_000, seed=1, max_collisions=200)
+        run_slab(1e3, ALBEDO, G, 0.0, photons=5000, seed=1, max_collisions=200)
     rc = main(["slab", "--optical-depth", "1e3", "--albedo", "0.999", "--g", "0.9", "--photons", "5000",
                "--max-collisions", "200"])
     err = capsys.readouterr().err.strip()
