@@ -57,6 +57,7 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from weave_sim.twin.calibrate import DEFAULT_FREE  # noqa: E402
+from weave_sim.twin.scores import worst_ring  # noqa: E402
 
 DATA = REPO.parent / "shared" / "data" / "bsdf"
 MECHO, SATINE = "mecho_6216_measured_klems_aniso_high.xml", "cgdb_2011-SA1_Satine5500_5pct_WhitePearl.xml"
@@ -107,8 +108,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
     path.with_suffix(".json").write_text(json.dumps(report, indent=1, allow_nan=False) + "\n")
     save_wif(result.draft, path.with_suffix(".wif"))
     plot_calibration(result, path.with_suffix(".png"), title=f"{measured} with {draft}")
-    hemi = result.hemispherical.get("T", {})
-    worst = max((abs(v["relative_difference"]), k) for k, v in hemi.items()) if hemi else (None, None)
+    worst = worst_ring(result.hemispherical.get("T", {})) or (None, None)
     blocks = result.metrics.get("blocks") or {}
     row = {"pair": name, "measured": measured, "draft": draft, "seconds": round(seconds, 1),
            "evaluations": len(result.trace), "stopped": result.stopped, "load_start": round(load, 2),
@@ -135,8 +135,7 @@ def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path
 def worst_hemispherical(hemispherical: dict) -> str | None:
     """The largest |relative difference| of the twin's hemispherical T or R from the measured one over every block
     and incidence, as "block at incidence: difference" (None: no hemispherical figures)."""
-    found = [(abs(v["relative_difference"]), key, inc) for key, rings in hemispherical.items()
-             for inc, v in rings.items() if v.get("relative_difference") is not None]
+    found = [(worst[0], key, worst[1]) for key, rings in hemispherical.items() if (worst := worst_ring(rings))]
     if not found:
         return None
     diff, key, inc = max(found)

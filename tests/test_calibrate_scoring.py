@@ -327,3 +327,40 @@ def test10_the_bench_row_names_the_best_baseline_and_keeps_old_rows(tmp_path):
     with open(path, newline="") as fh:
         table = list(csv.DictReader(fh))
     assert [(r["pair"], r["a"], r["b"]) for r in table] == [("mecho", "2", "3"), ("satine", "1", "")]
+
+
+def test11_the_worst_hemispherical_ring_is_picked_alike_by_the_verdict_the_summary_and_the_bench():
+    """One helper (worst_ring) picks the ring farthest from the measurement: the verdict among the training
+    incidences alone (a 90 % miss held out at 40 deg does not count, the 50 % one at 13 deg does), the command's
+    summary and the bench's worst over every ring and block; a ring measured 0 (no difference) is never picked.
+    Constructed figures, no calibration."""
+    import types
+
+    sys.path.insert(0, str(REPO))
+    from bench.bench_calibrate import worst_hemispherical
+    from weave_sim.cli.cmd_calibrate import _summary
+    from weave_sim.twin.calibrate import CalibrationResult, CalibrationSettings
+    from weave_sim.twin.scores import worst_ring
+
+    def ring(measured, simulated):
+        return {"measured": measured, "simulated": simulated,
+                "relative_difference": simulated / measured - 1 if measured > 0 else None}
+
+    t = {"0": ring(0.1, 0.105), "13": ring(0.1, 0.05), "40": ring(0.1, 0.19), "50": ring(0.0, 0.2)}
+    hemi = {"T": t, "R": {"0": ring(0.4, 0.5)}}
+    assert worst_ring(t) == (pytest.approx(0.9), "40") and worst_ring(t, 30.0) == (pytest.approx(0.5), "13")
+    assert worst_ring(t, 10.0) == (pytest.approx(0.05), "0") and worst_ring({"50": t["50"]}) is None
+    assert worst_ring({}) is None
+    result = types.SimpleNamespace(metrics={"train": {"log10_rms": 0.05}}, hemispherical=hemi,
+                                   settings=CalibrationSettings(train_max_deg=30.0))
+    verdict = CalibrationResult.verdict(result)
+    assert verdict.startswith("misfit: hemispherical front T 0.0500 against 0.1000 measured at 13° (50% off)"), verdict
+    at_normal = types.SimpleNamespace(**{**vars(result), "settings": CalibrationSettings(train_max_deg=5.0)})
+    assert CalibrationResult.verdict(at_normal) == "match"  # 5 % off at 0 deg: within MATCH_ENERGY
+    source = types.SimpleNamespace(source="m.xml", model_note=None, reflection=object())
+    summary = types.SimpleNamespace(measurement=source, draft=types.SimpleNamespace(source="d.wif"), free=(),
+                                    metrics={}, face_to_face=None, hemispherical=hemi, comparison=lambda: {},
+                                    trace=[], seconds=0.0, stopped="done", verdict=lambda: "match")
+    assert "  hemispherical T: worst 90.0% off at 40° incidence" in _summary(summary, "o.wif", "o.json").splitlines()
+    assert worst_hemispherical(hemi) == "T at 40 deg: 90.0%"
+    assert worst_hemispherical({"T": {"50": t["50"]}}) is None

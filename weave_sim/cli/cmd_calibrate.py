@@ -167,6 +167,8 @@ class _progress:
 
 
 def _summary(result, output, report_path) -> str:
+    from weave_sim.twin.scores import worst_ring
+
     lines = [f"calibrated {Path(result.measurement.source).name} with {Path(result.draft.source).name or 'the draft'}"
              f" -> {output}, {report_path}"]
     if result.measurement.model_note:
@@ -196,10 +198,9 @@ def _summary(result, output, report_path) -> str:
             for name in ("back T", "back R") if name in ftf)
             + (f"; measured hemispherical R at normal incidence front {faces['front']:.3f}, back {faces['back']:.3f}"
                if faces else ""))
-    worst = [(abs(v["relative_difference"]), k) for k, v in result.hemispherical.get("T", {}).items()
-             if v["relative_difference"] is not None]
+    worst = worst_ring(result.hemispherical.get("T", {}))
     if worst:
-        value, inc = max(worst)
+        value, inc = worst
         lines.append(f"  hemispherical T: worst {value:.1%} off at {inc}° incidence")
     for held, rows in result.comparison().items():
         lines.append(f"  {held.replace('_', '-')}: " + ", ".join(

@@ -75,7 +75,7 @@ from weave_sim.twin.objective import Simulator, block_groups, peak_residuals, va
 from weave_sim.twin.parameters import (DEFAULT_FREE, FUZZ, GEOMETRY, PARAMETERS, SURFACE, Coordinates,
                                        calibrated_draft, draft_values)
 from weave_sim.twin.scores import (_hemispherical, _table, baseline_scores, block_scores, comparison, face_to_face,
-                                   point_table, score_parts, score_sets, twin_stderrs)
+                                   point_table, score_parts, score_sets, twin_stderrs, worst_ring)
 from weave.draft import Draft
 from weave.errors import InputError
 from weave.wif import read_wif
@@ -280,10 +280,9 @@ class CalibrationResult:
                 problems.append(f"training log10 RMS of {block} {rms:.3f} > {MATCH_LOG10_RMS}" if rms is not None
                                 else f"no training points in {block}")
             rings = self.hemispherical.get(value_key(block), {})
-            off = [(abs(v["relative_difference"]), k) for k, v in rings.items()
-                   if v["relative_difference"] is not None and float(k) <= self.settings.train_max_deg + 1e-9]
-            if off and max(off)[0] > MATCH_ENERGY:
-                value, inc = max(off)
+            worst = worst_ring(rings, self.settings.train_max_deg)
+            if worst and worst[0] > MATCH_ENERGY:
+                value, inc = worst
                 problems.append(f"hemispherical {block} {rings[inc]['simulated']:.4f} against "
                                 f"{rings[inc]['measured']:.4f} measured at {inc}° ({value:.0%} off)")
         return "match" if not problems else "misfit: " + "; ".join(problems) + (

@@ -329,6 +329,16 @@ def _hemispherical(measurement: Measurement, final: dict) -> dict:
     return out
 
 
+def worst_ring(rings: dict, max_deg: float | None = None) -> tuple[float, str] | None:
+    """The ring of one block's hemispherical figures (``rings``: one entry of :func:`_hemispherical`, incidence key
+    -> ``relative_difference``, ...) farthest from the measurement, as (|relative difference|, its incidence key):
+    the rings without a difference (nothing measured) left out, and those above ``max_deg`` degrees where it is
+    given; of equal differences, the larger key. None where no ring is left."""
+    off = [(abs(v["relative_difference"]), k) for k, v in rings.items()
+           if v.get("relative_difference") is not None and (max_deg is None or float(k) <= max_deg + 1e-9)]
+    return max(off) if off else None
+
+
 def _table(measurement: Measurement, final: dict) -> dict:
     """The final simulated values per side, point by point beside the measured ones."""
     out = {}
