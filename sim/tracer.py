@@ -692,9 +692,18 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
 
 
 def _mean_err(x, axis: int = 1):
-    """Mean over photons and its standard error (photons independent; NaN entries: not samples)."""
+    """Mean over photons and its standard error (photons independent; NaN entries: not samples).
+
+    Without NaN (a C-ordered array) the sums :func:`numpy.nanmean` and :func:`numpy.nanstd` make,
+    in their order, without their masked copies: the same numbers, in a third of the passes."""
     n = np.sum(~np.isnan(x), axis=axis)
-    return np.nanmean(x, axis=axis), np.nanstd(x, axis=axis, ddof=1) / np.sqrt(n)
+    if not (x.flags.c_contiguous and x.size and n.min() == x.shape[axis]):
+        return np.nanmean(x, axis=axis), np.nanstd(x, axis=axis, ddof=1) / np.sqrt(n)
+    count = x.shape[axis]
+    mean = np.sum(x, axis=axis, keepdims=True) / count
+    deviation = x - mean
+    np.multiply(deviation, deviation, out=deviation)
+    return np.squeeze(mean, axis=axis), np.sqrt(np.sum(deviation, axis=axis) / (count - 1)) / np.sqrt(n)
 
 
 def _channel_mean(xs):

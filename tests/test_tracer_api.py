@@ -142,3 +142,22 @@ def test07_replica_count_does_not_change_the_answer(mi):
     tbs = [ballistic_transmittance(build_scene(crossed_cylinders(0.4, 1.0, 64), {"warp": o, "weft": o},
                                                replicas=k), L, rays_per_light=8192) for k in (3, 5)]
     np.testing.assert_allclose(tbs[0], tbs[1], rtol=1e-4)  # float32 surface offsets differ
+
+
+def test08_photon_moments_equal_numpys_nan_moments_bit_for_bit():
+    """The per-photon mean and standard error: numpy's nanmean / nanstd numbers, with and without NaN
+    (a NaN is not a sample), along either axis."""
+    import warnings
+
+    from sim.tracer import _mean_err
+
+    rng = np.random.default_rng(8)
+    for shape, axis in (((4096, 12), 0), ((12, 4096), 1), ((3, 7), 0)):
+        x = rng.exponential(0.3, shape) * (rng.random(shape) < 0.4)
+        for values in (x, np.where(rng.random(shape) < 0.1, np.nan, x)):
+            n = np.sum(~np.isnan(values), axis=axis)
+            with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a column of one sample has no spread
+                mean, err = _mean_err(values, axis)
+                assert np.array_equal(mean, np.nanmean(values, axis=axis), equal_nan=True)
+                assert np.array_equal(err, np.nanstd(values, axis=axis, ddof=1) / np.sqrt(n), equal_nan=True)
