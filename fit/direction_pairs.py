@@ -17,7 +17,7 @@ from functools import cached_property
 import numpy as np
 
 from fit.lobes import lobe_frame
-from fit.streaks import azimuth_cosine
+from fit.streaks import axis_normal_length, azimuth_cosine
 
 
 class DirectionPairs:
@@ -34,6 +34,24 @@ class DirectionPairs:
         self.outgoing = np.array(outgoing, dtype=float, ndmin=2)
         self._frames: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._yarn: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._factors = None  # (incident (p, 3), outgoing (m, 3)) of a product()
+
+    @classmethod
+    def product(cls, incident, outgoing) -> "DirectionPairs":
+        """Every pair of ``incident`` (p, 3) with ``outgoing`` (m, 3), incident-major (pair k: incident
+        k // m, outgoing k % m), as ``DirectionPairs(np.repeat(incident, m, 0), np.tile(outgoing, (p, 1)))``
+        with the same numbers, but the lobe frames and the lengths off the yarn axes computed once per
+        direction, not per pair (row-wise arithmetic: a row's result does not depend on its neighbours)."""
+        incident = np.array(incident, dtype=float, ndmin=2)
+        outgoing = np.array(outgoing, dtype=float, ndmin=2)
+        pairs = cls(np.repeat(incident, len(outgoing), axis=0), np.tile(outgoing, (len(incident), 1)))
+        pairs._factors = (incident, outgoing)
+        return pairs
+
+    def _expand(self, per_incident, per_outgoing):
+        """Per-direction arrays of a product() as per-pair ones: incident rows repeated, outgoing rows tiled."""
+        p, m = len(self._factors[0]), len(self._factors[1])
+        return np.repeat(per_incident, m, axis=0), np.tile(per_outgoing, (p,) + (1,) * (per_outgoing.ndim - 1))
 
     def __len__(self) -> int:
         return len(self.outgoing)
@@ -63,9 +81,14 @@ class DirectionPairs:
         along the coordinate axis k (0: weft x, 1: warp y) and the cosine of the azimuth
         between them about that axis (:func:`fit.streaks.azimuth_cosine`)."""
         if k not in self._yarn:
+            norms = None
+            if self._factors is not None:
+                incident, outgoing = self._factors
+                straight, out = self._expand(axis_normal_length(-incident, k), axis_normal_length(outgoing, k))
+                norms = (out, straight)
             self._yarn[k] = (np.ascontiguousarray(self.outgoing[:, k]),
                              np.ascontiguousarray(self.straight_through[:, k]),
-                             azimuth_cosine(self.outgoing, self.straight_through, k))
+                             azimuth_cosine(self.outgoing, self.straight_through, k, norms))
         return self._yarn[k]
 
     def axis(self, name: str) -> np.ndarray:
@@ -80,7 +103,12 @@ class DirectionPairs:
         """(a, b, c) = (ω_o·e₁, ω_o·e₂, ω_o·axis), each (n,), in the lobe frame of the named axis."""
         if name not in self._frames:
             axis = self.axis(name)
-            e1, e2 = lobe_frame(axis)
+            if self._factors is None:
+                e1, e2 = lobe_frame(axis)
+            else:
+                incident = self._factors[0]
+                e1, e2 = (np.repeat(e, len(self._factors[1]), axis=0)
+                          for e in lobe_frame(-incident if name == "straight" else incident))
             out = self.outgoing
             self._frames[name] = (np.einsum("ij,ij->i", out, e1), np.einsum("ij,ij->i", out, e2),
                                   np.einsum("ij,ij->i", out, axis))

@@ -80,6 +80,7 @@ from pathlib import Path
 import numpy as np
 
 from fit.sweep_data import SweepData
+from fit.direction_pairs import DirectionPairs
 from fit.hemisphere import KLEMS_CLOSURE_NODES
 from fit.klems_basis import FULL, FULL_NAME, KlemsBasis
 from weave.errors import InputError
@@ -492,7 +493,7 @@ def model_matrix(model, params, side: str = "T", face: str = "front", basis: Kle
     Parameters
     ----------
     model : fit.models.Model
-        ``model.evaluate(params, incident (n, 3), outgoing (n, 3))`` with the light on +z.
+        ``model.evaluate_geometry(params, DirectionPairs, jacobian=False)`` with the light on +z.
     params : (p,) float
         Its physical parameters.
     side : {"T", "R"}
@@ -513,11 +514,12 @@ def model_matrix(model, params, side: str = "T", face: str = "front", basis: Kle
     incident = patch_vectors(it, ip, "incident", side, face, turned)    # (n, p, 3)
     outgoing = patch_vectors(ot, op, "outgoing", side, face, turned)    # (n, q, 3)
     n, p, q = basis.size, it.shape[1], ot.shape[1]
-    out_flat = np.tile(outgoing.reshape(-1, 3), (p, 1))
+    out_flat = outgoing.reshape(-1, 3)
     weights = iw[:, :, None, None] * ow[None, None, :, :]                # (n_in, p, n_out, q)
     matrix = np.empty((n, n))
     for i in range(n):  # one incident patch at a time keeps memory at n·p·q points
-        f = model.evaluate(params, np.repeat(incident[i], n * q, axis=0), out_flat)
+        # its p points each with every outgoing point; the lobe frames once per direction, not per pair
+        f = model.evaluate_geometry(params, DirectionPairs.product(incident[i], out_flat), jacobian=False)[0]
         matrix[:, i] = np.einsum("pnq,pnq->n", weights[i], f.reshape(p, n, q))
     # energy closure on the diagonal (see above)
     total = (model.hemispherical(params, incident.reshape(-1, 3), warn=False, nodes=KLEMS_CLOSURE_NODES)

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from fit.hemisphere import HEMISPHERE_NODES, hemisphere_sum, unit_gauss_legendre
-from sim.hg import hg_derivatives, hg_inverse_cdf
+from sim.hg import hg, hg_derivatives, hg_inverse_cdf
 
 
 def lobe_frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,21 +62,26 @@ def lobe(outgoing, axis, g, eta=None):
     return lobe_in_frame(np.einsum("ij,ij->i", outgoing, e1), np.einsum("ij,ij->i", outgoing, e2), c, g, eta)
 
 
-def lobe_in_frame(a, b, c, g, eta=None):
+def lobe_in_frame(a, b, c, g, eta=None, derivatives: bool = True):
     """:func:`lobe` from the outgoing direction's components (a, b, c) in the lobe frame.
 
     ``a`` and ``b`` may be None for an isotropic lobe (``eta`` None); see
     :class:`fit.direction_pairs.DirectionPairs`, which computes the components once per sweep.
+    ``derivatives=False``: the value alone (the same numbers), the derivatives None.
     """
     if eta is None:
+        if not derivatives:
+            return hg(c, g), None, None
         p, _, dp_dg = hg_derivatives(c, g)
         return p, dp_dg, None
     ka, kb = np.exp(-2.0 * eta), np.exp(2.0 * eta)
     q = a * a * ka + b * b * kb + c * c
-    dq = -2.0 * a * a * ka + 2.0 * b * b * kb
     rq = 1.0 / np.sqrt(q)
     mu = c * rq
     jac = rq ** 3
+    if not derivatives:
+        return hg(mu, g) * jac, None, None
+    dq = -2.0 * a * a * ka + 2.0 * b * b * kb
     p, dp_dmu, dp_dg = hg_derivatives(mu, g)
     dmu = -0.5 * mu / q * dq
     djac = -1.5 * jac / q * dq

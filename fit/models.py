@@ -235,8 +235,8 @@ class _LobePair(Model):
         eta = self._eta(params)
         w_d, w_s, dw_d, dw_s = self.weights(params, geometry.cos_incident)
         a, b, c = geometry.frame_coordinates("straight")
-        p_d, dpd_dg, dpd_deta = lobe_in_frame(a, b, c, float(params[i["g_d"]]), eta)
-        p_s, dps_dg, dps_deta = lobe_in_frame(a, b, c, float(params[i["g_s"]]), eta)
+        p_d, dpd_dg, dpd_deta = lobe_in_frame(a, b, c, float(params[i["g_d"]]), eta, jacobian)
+        p_s, dps_dg, dps_deta = lobe_in_frame(a, b, c, float(params[i["g_s"]]), eta, jacobian)
         f = w_d * p_d + w_s * p_s
         if not jacobian:
             return f, None
@@ -423,11 +423,11 @@ class TwoLobeStreak(Model):
         a, b, c = geometry.frame_coordinates("straight")
         parts = []  # (amplitude index, value, [(index, ∂value/∂parameter)])
         for amp, g, eta in self._LOBES:
-            value, d_g, d_eta = lobe_in_frame(a, b, c, float(params[i[g]]), float(params[i[eta]]))
+            value, d_g, d_eta = lobe_in_frame(a, b, c, float(params[i[g]]), float(params[i[eta]]), jacobian)
             parts.append((i[amp], value, [(i[g], d_g), (i[eta], d_eta)]))
         for amp, width, forward, axis in self._STREAKS:
             t, t0, cos_dpsi = geometry.yarn_coordinates(YARN_AXES[axis])
-            value, d_w, d_r = streak(t, t0, float(params[i[width]]), cos_dpsi, float(params[i[forward]]))
+            value, d_w, d_r = streak(t, t0, float(params[i[width]]), cos_dpsi, float(params[i[forward]]), jacobian)
             parts.append((i[amp], value, [(i[width], d_w), (i[forward], d_r)]))
         log_cos = geometry.log_cos_outgoing
         mask = np.exp(params[i["kappa"]] * log_cos)
@@ -486,7 +486,7 @@ class ReflectLobe(Model):
 
     def evaluate_geometry(self, params, geometry: DirectionPairs, jacobian: bool = True):
         v = self.unpack(params)
-        p, dp_dg, _ = lobe_in_frame(None, None, geometry.frame_coordinates("incident")[2], v["g_r"])
+        p, dp_dg, _ = lobe_in_frame(None, None, geometry.frame_coordinates("incident")[2], v["g_r"], None, jacobian)
         f = v["A_l"] / np.pi + v["A_r"] * p
         if not jacobian:
             return f, None

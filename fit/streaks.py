@@ -33,17 +33,30 @@ def _phi(z):
     return np.exp(-0.5 * z * z) / SQRT_2PI
 
 
-def azimuth_cosine(outgoing, straight, k: int) -> np.ndarray:
-    """cos(ψ − ψ_s) (n,): the angle about the coordinate axis k between ω_o and s."""
+def azimuth_cosine(outgoing, straight, k: int, norms=None) -> np.ndarray:
+    """cos(ψ − ψ_s) (n,): the angle about the coordinate axis k between ω_o and s.
+
+    ``norms``: the lengths (n,) of ω_o and s off the axis k where the caller has them
+    (:func:`axis_normal_length`, as :meth:`fit.direction_pairs.DirectionPairs.product` does once per direction).
+    """
     o, s = np.array(outgoing, dtype=float), np.array(straight, dtype=float)
     o[:, k] = 0.0
     s[:, k] = 0.0
-    norm = np.linalg.norm(o, axis=1) * np.linalg.norm(s, axis=1)
+    norm = np.linalg.norm(o, axis=1) * np.linalg.norm(s, axis=1) if norms is None else norms[0] * norms[1]
     return np.clip(np.einsum("ij,ij->i", o, s) / np.maximum(norm, 1e-12), -1.0, 1.0)
 
 
-def streak(t, t0, w, cos_dpsi, r):
-    """Streak density S (sr⁻¹) and its derivatives in w and r.
+def axis_normal_length(vectors, k: int) -> np.ndarray:
+    """|v| off the coordinate axis k (n,) of vectors (n, 3) (row by row: each row's length is the same
+    whatever rows stand beside it)."""
+    v = np.array(vectors, dtype=float)
+    v[:, k] = 0.0
+    return np.linalg.norm(v, axis=1)
+
+
+def streak(t, t0, w, cos_dpsi, r, derivatives: bool = True):
+    """Streak density S (sr⁻¹) and its derivatives in w and r (``derivatives=False``: the value
+    alone, the same numbers, and None for each derivative).
 
     Parameters
     ----------
@@ -67,6 +80,8 @@ def streak(t, t0, w, cos_dpsi, r):
     d = 1.0 + r * r - 2.0 * r * cos_dpsi
     azimuth = (1.0 - r * r) / d
     value = _phi(u) * azimuth / (2.0 * np.pi * w * z)
+    if not derivatives:
+        return value, None, None
     # ∂/∂w ln S = u²/w − 1/w − (∂Z/∂w)/Z,  ∂Z/∂w = −(φ(hi)·hi − φ(lo)·lo)/w
     dz = -(_phi(hi) * hi - _phi(lo) * lo) / w
     # ∂/∂r ln N = −2r/(1 − r²) − (2r − 2 cos)/d

@@ -85,6 +85,24 @@ def test_jacobian_matches_finite_differences(name, extreme):
 
 
 @pytest.mark.parametrize("name", MODEL_NAMES)
+def test_value_alone_and_product_pairs_give_the_same_numbers(name):
+    """Without the Jacobian, and on DirectionPairs.product (the Klems export's patch pairs, lobe frames
+    per direction), a model's values equal those of the full evaluation on the repeated pairs, bit for bit."""
+    from fit.direction_pairs import DirectionPairs
+
+    model = get_model(name)
+    theta = np.array(THETA[name], dtype=float)
+    inc, _ = _directions(n=7, side=model.side, seed=5)
+    _, out = _directions(n=40, side=model.side, seed=6, camera_elevation=(0.5, 89.5))
+    inc[0] = [0.0, 0.0, 1.0]  # normal incidence: the lobe frame's fallback axis
+    pairs = DirectionPairs(np.repeat(inc, len(out), axis=0), np.tile(out, (len(inc), 1)))
+    full, _ = model.evaluate_geometry(theta, pairs, jacobian=True)
+    alone, none = model.evaluate_geometry(theta, DirectionPairs.product(inc, out), jacobian=False)
+    assert none is None and np.array_equal(alone, full)
+    assert np.array_equal(model.evaluate(theta, pairs.incident, pairs.outgoing), full)
+
+
+@pytest.mark.parametrize("name", MODEL_NAMES)
 def test_hemispherical_matches_brute_force_quadrature(name):
     model = get_model(name)
     theta = np.array(THETA[name], dtype=float)
