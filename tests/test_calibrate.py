@@ -380,8 +380,10 @@ def test13_a_model_file_is_fitted_on_what_its_blocks_hold(mi):
 
 def test14_a_model_file_without_reflection_calibrates_on_t_and_says_both(mi, tmp_path, capsys, monkeypatch):
     """The Satiné with its reflection blocks taken out: ``weave-sim calibrate`` (tiny budget) says in one line that
-    the file is a model and what the loss keeps, and that there is no reflection (no reflection figure); a file whose
-    front transmission is all zero is refused in one line, exit 2, nothing written."""
+    the file is a model and what the loss keeps, and that there is no reflection (no reflection figure); it trains
+    on the transmission of both faces and says that the reflection blocks were skipped (test17's file without
+    reflection: one tiny calibration for both); a file whose front transmission is all zero is refused in one line,
+    exit 2, nothing written."""
     import re
 
     import weave_sim.twin.calibrate as calibration
@@ -405,6 +407,10 @@ def test14_a_model_file_without_reflection_calibrates_on_t_and_says_both(mi, tmp
     assert printed.count("straight-through term plus one constant") == 1
     assert any("angular points are left out of the loss" in n for n in report["notes"]), report["notes"]
     assert any(n.startswith("the measurement has no front reflection") for n in report["notes"])
+    assert report["blocks"] == {"measured": ["front T", "back T"], "trained": ["front T", "back T"]}
+    assert list(report["metrics"]["blocks"]) == ["front T", "back T"] and report["face_to_face"] is None
+    assert "the file has no front R, back R blocks: not trained on, not scored" in report["notes"]
+    assert set(report["hemispherical"]) == {"T", "back T"}
 
     dark = tmp_path / "dark.xml"
     dark.write_text(re.sub(r"<ScatteringData>([^<]*)</ScatteringData>", lambda block: "<ScatteringData>" + re.sub(
@@ -513,12 +519,10 @@ def _without_blocks(tmp_path, name: str, pattern: str) -> str:
     return str(path)
 
 
-def test17_train_blocks_errors_and_files_without_blocks(mi, tmp_path, capsys, monkeypatch):
+def test17_train_blocks_errors_and_files_without_blocks(mi, tmp_path, capsys):
     """``--train-blocks``: an unknown name, or one the file does not hold, is refused in one line (exit 2, nothing
-    written); a file with neither a transmission nor a reflection block is refused in one line; a measured file
-    without reflection calibrates on its transmission (front and back: tiny budget) and says so, and that the
-    reflection blocks were skipped."""
-    import weave_sim.twin.calibrate as calibration
+    written); a file with neither a transmission nor a reflection block is refused in one line. (A file without
+    reflection calibrating on its transmission, front and back, and saying so: test14.)"""
     from weave_sim.cli.main import main
 
     draft = str(SAMPLES / "plain.wif")
@@ -534,19 +538,6 @@ def test17_train_blocks_errors_and_files_without_blocks(mi, tmp_path, capsys, mo
     assert main(["calibrate", neither, "--draft", draft, "-o", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and neither in err[0] and not out.exists()
-
-    full = calibration.CalibrationSettings
-    monkeypatch.setattr(calibration, "CalibrationSettings", lambda **kw: full(**{**TINY, **kw}))
-    t_only = _without_blocks(tmp_path, "t_only.xml", "Reflection")
-    assert main(["calibrate", t_only, "--draft", draft, "-o", str(out), "--free", "albedo", "--train-max", "5",
-                 "--incidence-max", "13", "--baselines", "none", "--no-progress"]) == 0
-    printed = capsys.readouterr().out
-    report = json.loads(out.with_suffix(".json").read_text())
-    assert "no front reflection" in printed and "reflection" not in report["metrics"]
-    assert report["blocks"] == {"measured": ["front T", "back T"], "trained": ["front T", "back T"]}
-    assert list(report["metrics"]["blocks"]) == ["front T", "back T"] and report["face_to_face"] is None
-    assert "the file has no front R, back R blocks: not trained on, not scored" in report["notes"]
-    assert set(report["hemispherical"]) == {"T", "back T"}
 
 
 #: The face-to-face twin: the plain sample with warp and weft of unequal covers.
