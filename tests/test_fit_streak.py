@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.special import roots_legendre
 
 from fit.direction_pairs import DirectionPairs
 from fit.model_fit import fit_model
@@ -22,7 +23,9 @@ from fit.synthetic import synthetic_sweep
 from fit_helpers import STREAK_TRUTH as TRUTH, patch_quadrature, sphere_grid
 from weave.frame import direction
 
-T_NODES, T_WEIGHTS = np.polynomial.legendre.leggauss(2000)
+#: The 2000-node Gauss-Legendre rule on [-1, 1], scipy's: a fraction of a second, where numpy's leggauss solves a
+#: dense eigenproblem, seconds at every collection (the two rules agree to 3e-8 in the weights)
+T_NODES, T_WEIGHTS = roots_legendre(2000)
 
 
 @pytest.mark.parametrize("t0", [0.0, 0.5, -0.95])
