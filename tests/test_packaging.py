@@ -4,6 +4,7 @@ no top-level package but the layered ones (a generic name such as ``catalogue`` 
 from __future__ import annotations
 
 import ast
+import functools
 import importlib.util
 import re
 import sys
@@ -24,7 +25,8 @@ def _requirement_names(requirements) -> set:
     return {re.split(r"[\[<>=!~; ]", r, maxsplit=1)[0].lower().replace("_", "-") for r in requirements}
 
 
-def _third_party_imports(folders) -> dict:
+@functools.cache  # parsed once per folder set: the parametrisations and test03 share it
+def _third_party_imports(folders: tuple) -> dict:
     """Top-level module -> one file importing it, for every absolute import of a non-stdlib, non-project module."""
     local = {*LIBRARY, "bench", *(p.stem for folder in ("tests", "bench") for p in (REPO / folder).glob("*.py"))}
     found = {}
@@ -40,6 +42,7 @@ def _third_party_imports(folders) -> dict:
     return found
 
 
+@functools.cache  # test01 and test03 ask for the same modules
 def _distributions(module: str) -> set:
     """The installed distributions that provide ``module`` (an extension module such as ``OpenEXR``'s ``.so`` is
     found through the distributions' file lists)."""
@@ -59,7 +62,7 @@ def test01_library_imports_are_runtime_dependencies(module, where):
     assert _distributions(module) & declared, f"{where} imports {module}, not in [project] dependencies"
 
 
-@pytest.mark.parametrize("module, where", sorted(_third_party_imports(["tests", "bench"]).items()))
+@pytest.mark.parametrize("module, where", sorted(_third_party_imports(("tests", "bench")).items()))
 def test02_test_and_bench_imports_are_declared(module, where):
     """What tests and benchmarks import is a dependency or in the ``test`` extra."""
     declared = _requirement_names(PROJECT["project"]["dependencies"] + PROJECT["project"]["optional-dependencies"]["test"])
