@@ -18,9 +18,16 @@ the memory guard). A watchdog kills a child whose resident memory passes ``--kil
 Goals: each draft <= 60 s on the 2-core machine (30 s aimed for), peak <= 4 GB.
 Writes ``bench/results/bench_real_drafts.csv`` and a chart ``bench_real_drafts.png``.
 
+With ``--baseline REV`` each draft is also run, just before, on the code of the commit REV
+(``git archive`` into a temporary folder, imported ahead of the working tree), so that a change's
+before and after meet the same load; the ``code`` column says which code made a row (``baseline
+REV`` or ``HEAD SHA``, the working tree at that commit). With ``--append`` the CSV keeps the rows of
+earlier runs (each with its date) and gains this run's; the chart shows this run's.
+
 Usage::
 
     .venv/bin/python bench/bench_real_drafts.py [--rel-error 0.03] [--only NAME ...] [--cli] [--out bench/results]
+                                                [--baseline REV] [--append]
 """
 
 from __future__ import annotations
@@ -47,11 +54,11 @@ def drafts(only=()) -> list[Path]:
     return [p for p in paths if not only or any(o in p.name for o in only)]
 
 
-def one(path: Path, rel_error: float, max_seconds: float | None) -> dict:
-    """Run one draft in this process; the figures as a dict (the child's side)."""
+def one(path: Path, rel_error: float, max_seconds: float | None, code: Path = REPO) -> dict:
+    """Run one draft in this process on the packages in ``code``; the figures as a dict (the child's side)."""
     import warnings
 
-    sys.path.insert(0, str(REPO))
+    sys.path.insert(0, str(code))
     import fit
     from sim import simulate_draft
     from fit.selection import MACHINE_WORKERS
@@ -132,12 +139,12 @@ def _rss_gb(pid: int) -> float:
     return 0.0
 
 
-def run_child(path: Path, rel_error: float, max_seconds, kill_gb: float, timeout_s: float) -> dict:
-    """One draft in a child process under a memory watchdog; its row with ``peak_gb``."""
+def run_child(path: Path, rel_error: float, max_seconds, kill_gb: float, timeout_s: float, code: Path = REPO) -> dict:
+    """One draft in a child process (on the packages in ``code``) under a memory watchdog; its row with ``peak_gb``."""
     with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as tmp:
         out = Path(tmp.name)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--child", str(path), "--rel-error", str(rel_error),
-           "--json", str(out)] + (["--max-seconds", str(max_seconds)] if max_seconds is not None else [])
+           "--json", str(out), "--code", str(code)] + (["--max-seconds", str(max_seconds)] if max_seconds is not None else [])
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     start, killed = time.perf_counter(), ""
     while True:  # wait4, not poll: it reaps the child with its own resource usage (peak RSS)
@@ -167,17 +174,18 @@ def run_child(path: Path, rel_error: float, max_seconds, kill_gb: float, timeout
     return row
 
 
-def time_cli(path: Path, rel_error: float, timeout_s: float) -> float | None:
-    """Wall seconds of ``weave-sim run`` on ``path`` (its whole output, pictures included); None if it failed."""
+def time_cli(path: Path, rel_error: float, timeout_s: float, code: Path = REPO) -> float | None:
+    """Wall seconds of ``weave-sim run`` on ``path`` (its whole output, pictures included) on the packages in
+    ``code``; None if it failed."""
     import shutil
 
     folder = Path(tempfile.mkdtemp())
-    exe = Path(sys.executable).with_name("weave-sim")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(code), *filter(None, [os.environ.get("PYTHONPATH")])]))
     t0 = time.perf_counter()
     try:
-        done = subprocess.run([str(exe), "run", str(path), "-o", str(folder / "run"), "--rel-error", str(rel_error),
-                               "--no-progress"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              timeout=timeout_s)
+        done = subprocess.run([sys.executable, "-m", "weave_sim.cli.main", "run", str(path.resolve()), "-o",
+                               str(folder / "run"), "--rel-error", str(rel_error), "--no-progress"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout_s, env=env)
     except subprocess.TimeoutExpired:
         return None
     finally:
@@ -192,7 +200,8 @@ def chart(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = [r["draft"].removesuffix(".wif") for r in rows]
+    several = len({r.get("code") for r in rows}) > 1  # a baseline beside this tree: say which row is which
+    names = [r["draft"].removesuffix(".wif") + (f" ({r['code']})" if several else "") for r in rows]
     fig, (ax, am) = plt.subplots(1, 2, figsize=(13, 0.38 * len(rows) + 1.6), sharey=True,
                                  gridspec_kw={"width_ratios": [3, 1]})
     y = list(range(len(rows)))
@@ -241,41 +250,50 @@ def main(argv=None) -> int:
     p.add_argument("--cli", action="store_true",
                    help="also time `weave-sim run` itself per draft (its pictures and tables included)")
     p.add_argument("--out", type=Path, default=REPO / "bench" / "results")
+    p.add_argument("--baseline", metavar="REV", help="also run each draft on the code of this commit, just before")
+    p.add_argument("--append", action="store_true", help="keep the CSV's earlier rows and add this run's")
     p.add_argument("--child", type=Path, help=argparse.SUPPRESS)
     p.add_argument("--json", type=Path, help=argparse.SUPPRESS)
+    p.add_argument("--code", type=Path, default=REPO, help=argparse.SUPPRESS)
     args = p.parse_args(argv)
     if args.child:
         kw = {} if args.max_seconds is None else {"max_seconds": args.max_seconds}
-        row = one(args.child, args.rel_error, kw.get("max_seconds", _library_default()))
+        row = one(args.child, args.rel_error, kw.get("max_seconds", _library_default()), args.code)
         args.json.write_text(json.dumps(row))
         return 0
 
     sys.path.insert(0, str(REPO))
-    from bench.results_io import machine, write_rows
+    from bench.results_io import machine, stamp, write_rows
 
-    rows = []
-    for path in drafts(args.only):
-        row = run_child(path, args.rel_error, args.max_seconds, args.kill_gb, args.timeout)
-        rows.append(row)
-        if args.cli and row["status"] in ("ok", "incomplete"):
-            row["run_cli_s"] = time_cli(path, args.rel_error, args.timeout)
-        if row["status"] in ("ok", "incomplete"):
-            parts = ", ".join(f"{k} {row[f'{k}_s']:.1f}" for k in STAGES)
-            if row.get("run_cli_s"):
-                parts += f"; weave-sim run {row['run_cli_s']:.1f} s"
-            print(f"{row['draft']}: {row['repeat']}, {row['triangles']} triangles, {row['total_s']:.1f} s ({parts}); "
-                  f"peak {row['peak_gb']:.2f} GB (estimated {row['estimated_peak_gb']:.2f}); error "
-                  f"{row['median_rel_error']:.4f}; load {row['load_start']:.1f}", flush=True)
-        else:
-            print(f"{row['draft']}: {row['status']}: {row.get('message', '')} (peak {row['peak_gb']:.2f} GB)",
-                  flush=True)
+    head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True).stdout.strip()
+    codes = [(f"HEAD {head}", REPO)]
+    with tempfile.TemporaryDirectory() as scratch:
+        if args.baseline:
+            base = Path(scratch) / "baseline"
+            base.mkdir()
+            archive = subprocess.run(["git", "-C", str(REPO), "archive", args.baseline], capture_output=True, check=True)
+            subprocess.run(["tar", "-x", "-C", str(base)], input=archive.stdout, check=True)
+            codes.insert(0, (f"baseline {args.baseline}", base))
+        rows = []
+        for path in drafts(args.only):
+            for label, code in codes:
+                row = run_child(path, args.rel_error, args.max_seconds, args.kill_gb, args.timeout, code)
+                row["code"] = label
+                rows.append(row)
+                if args.cli and row["status"] in ("ok", "incomplete"):
+                    row["run_cli_s"] = time_cli(path, args.rel_error, args.timeout, code)
+                _print_row(row)
     header = ["draft", "source", "status", "repeat", "triangles", "tolerance_mm", "thinnest_mm", "cover",
               "optical_depth", "total_s", *(f"{k}_s" for k in STAGES), "run_cli_s", "peak_gb", "estimated_peak_gb",
               "median_rel_error", "batches", "photons", "segments", "model", "fit_success", "load_start",
-              "load_end", "message", "warnings"]
+              "load_end", "message", "warnings", "code"]
     args.out.mkdir(parents=True, exist_ok=True)
-    write_rows(args.out / "bench_real_drafts.csv", [*header, "machine"],
-               ([r.get(k, "") for k in header] + [machine()] for r in rows), float_format=".4g")
+    csv_path = args.out / "bench_real_drafts.csv"
+    earlier = _earlier_rows(csv_path, header) if args.append else []
+    date = stamp(["load"])["date"]  # one date for the whole run (the docs table shows the latest run's rows)
+    write_rows(csv_path, [*header, "machine", "date"],
+               [*earlier, *([r.get(k, "") for k in header] + [machine(), date] for r in rows)], float_format=".4g")
     chart(rows, args.out / "bench_real_drafts.png")
     ok = [r for r in rows if r["status"] == "ok"]
     print(f"wrote {args.out / 'bench_real_drafts.csv'} and .png: {len(ok)}/{len(rows)} finished; "
@@ -284,6 +302,30 @@ def main(argv=None) -> int:
           + (f"; weave-sim run within {GOAL_S:g} s on {sum((r.get('run_cli_s') or 1e9) <= GOAL_S for r in ok)}"
              if args.cli else ""))
     return 0
+
+
+def _print_row(row: dict) -> None:
+    """One draft's line on stdout."""
+    if row["status"] in ("ok", "incomplete"):
+        parts = ", ".join(f"{k} {row[f'{k}_s']:.1f}" for k in STAGES)
+        if row.get("run_cli_s"):
+            parts += f"; weave-sim run {row['run_cli_s']:.1f} s"
+        print(f"{row['draft']} ({row['code']}): {row['repeat']}, {row['triangles']} triangles, {row['total_s']:.1f} s "
+              f"({parts}); peak {row['peak_gb']:.2f} GB (estimated {row['estimated_peak_gb']:.2f}); error "
+              f"{row['median_rel_error']:.4f}; load {row['load_start']:.1f}", flush=True)
+    else:
+        print(f"{row['draft']} ({row['code']}): {row['status']}: {row.get('message', '')} (peak {row['peak_gb']:.2f} GB)",
+              flush=True)
+
+
+def _earlier_rows(path: Path, header: list) -> list:
+    """The rows of an earlier CSV at ``path`` in ``header`` + machine, date order (a column it lacks: empty)."""
+    import csv
+
+    if not path.is_file():
+        return []
+    with open(path, newline="") as fh:
+        return [[r.get(k) or "" for k in [*header, "machine", "date"]] for r in csv.DictReader(fh)]
 
 
 def _library_default():
