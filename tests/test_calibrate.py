@@ -60,11 +60,12 @@ def own_values(x: list) -> list:
     return [v for v in x if v is not None]
 
 
-def start_draft(values: dict):
+def start_draft(values: dict, base=None):
+    """``base`` (a draft; default the plain sample) with ``values`` (:func:`calibrated_draft`)."""
     from weave_sim.twin.parameters import calibrated_draft
     from weave.wif import read_wif
 
-    return calibrated_draft(read_wif(SAMPLES / "plain.wif"), values)
+    return calibrated_draft(read_wif(SAMPLES / "plain.wif") if base is None else base, values)
 
 
 @pytest.fixture(scope="module")
@@ -544,17 +545,16 @@ def test17_train_blocks_errors_and_files_without_blocks(mi, tmp_path, capsys):
 FACES_TRUTH = {**TRUTH, "cover_warp": 0.5, "cover_weft": 0.4}
 
 
-def synthetic_blocks(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 6, walks: int = 32768):
-    """The Mecho layout (all four blocks, up to 40°) filled with the plain sample's simulation at ``truth``, each
-    face on its own draft (the back turned over), log-normal noise of ``noise_log10`` on every point."""
+def synthetic_blocks(truth: dict, noise_log10: float = NOISE_LOG10, seed: int = 6, walks: int = 32768, base=None):
+    """The Mecho layout (all four blocks, up to 40°) filled with the simulation of ``base`` (a draft; default the
+    plain sample) at ``truth``, each face on its own draft (the back turned over), log-normal noise of
+    ``noise_log10`` on every point."""
     from weave_sim.twin.calibrate import CalibrationSettings
     from weave_sim.twin.objective import Simulator, value_key
-    from weave_sim.twin.parameters import calibrated_draft
     from weave_sim.twin.measurement import BLOCKS, load_measurement
-    from weave.wif import read_wif
 
     m = load_measurement(MEASURED, incidence_max_deg=SMALL["incidence_max_deg"])
-    draft = calibrated_draft(read_wif(SAMPLES / "plain.wif"), truth)
+    draft = start_draft(truth, base)
     pred = Simulator(draft, m, CalibrationSettings()).simulate(truth, np.arange(len(m.lights)), walks, seed=78,
                                                                blocks=BLOCKS)
     rng = np.random.default_rng(seed)

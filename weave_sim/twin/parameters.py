@@ -3,7 +3,8 @@ with calibrated values, and the optimiser's unit box.
 
 :data:`PARAMETERS` (each a :class:`fit.parameters.Parameter`, its box the range of its quantity in
 :data:`weave.yarn_schema.QUANTITIES`, narrowed where :data:`NARROWED` says why), :data:`DEFAULT_FREE`, the
-groups of names the stages treat apart (:data:`FUZZ`, :data:`SURFACE`, :data:`GEOMETRY`), :func:`draft_values`
+groups of names the stages treat apart (:data:`FUZZ`, :data:`SURFACE`, :data:`GEOMETRY`; :data:`FIBRES`, the SGGX
+yarns' fibre roughness and twist, are optics, free only on SGGX drafts: :func:`check_fibres`), :func:`draft_values`
 and :func:`calibrated_draft` (the values written into the draft and its ``[PRIVATE WEAVE-SIM]`` section),
 :func:`mean_thickness` and :class:`Coordinates` (σ_t through the optical depth, :data:`OPTICAL_DEPTH_BOX`).
 The calibration that fits them: :mod:`weave_sim.twin.calibrate`.
@@ -17,6 +18,7 @@ import numpy as np
 
 from fit.parameters import Parameter
 from weave.draft import Draft
+from weave.errors import InputError
 from weave.private_settings import settings as draft_settings
 from weave.yarn_schema import quantity
 
@@ -27,7 +29,8 @@ SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "
           "g": ("yarn", "g"),
           "fill": ("yarn", "fill"), "flattening": ("yarn", "flattening"),
           "section_exponent": ("yarn", "section_exponent"), "fuzz_g": ("fuzz", "g"),
-          "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss")}
+          "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss"),
+          "fibre_roughness": ("yarn", "fibre_roughness"), "twist": ("yarn", "twist_deg")}
 #: Where the search's box is narrower than the schema's range: parameter -> (lower, upper, why).
 NARROWED = {
     "sigma_t": (0.05, 400.0, "a log box needs a lower bound above 0; the upper is the opaque yarn of the geometry "
@@ -39,6 +42,8 @@ NARROWED = {
     "fill": (0.6, 0.985, "a loose cloth's gaps are the covers' to open, not the fill's; above it the gaps close"),
     "coating_index": (1.0, 2.0, "clear polymer films (PVC about 1.54) lie well inside it"),
     "coating_gloss": (0.0, 0.99, "a sharper lobe is narrower than a measured patch: a mirror to the loss"),
+    "fibre_roughness": (0.02, 1.0, "a log box needs a lower bound above 0; at 0.02 the fibres' specular cone (about "
+                        "2r rad wide) is already far narrower than a Klems patch (about 0.2 rad)"),
 }
 #: The fuzz in lengths of the mean yarn thickness (so that it scales with the cloth): parameter -> (the schema
 #: quantity it is made from, the upper bound; the lower is the quantity's, 0: none).
@@ -91,6 +96,21 @@ PARAMETERS = {p.name: p for p in (
                "straight-through direction"),
     _parameter("coating_gloss", "linear", "asymmetry of the coating's reflection lobe about the mirror direction "
                "(towards 1 a mirror)"),
+    # the fibres of SGGX yarns (Fibre Model = sggx, sim.sggx): free only where both systems have them
+    # (check_fibres); log: r spans decades from a sharp fibre lobe (r -> 0) to the isotropic medium (1)
+    _parameter("fibre_roughness", "log", "SGGX fibre roughness r (both systems): the fibres' projected area along "
+               "their axis over that across it (small: well-aligned fibres, light scattered on a narrow cone about "
+               "the axis; 1: isotropic)"),
+    # one value for both systems, each axis turned from its own yarn's direction by the same angle
+    # counter-clockwise seen from the front (sim.optics.fibre_axis): yarns of one twist direction in both
+    # systems, as most cloths have; the weft does not mirror the warp. The fibres on a Z-twisted yarn's front
+    # surface lean clockwise from the yarn (negative), an S yarn's counter-clockwise (positive); the back half
+    # of the helix, leaning the other way, is not modelled (one axis per yarn). A plain weave mirrored in y
+    # is itself, with the twist negated: only light off the mirror planes (Klems patches at all azimuths)
+    # tells the sign
+    _parameter("twist", "linear", "SGGX fibre twist (both systems, the same angle): the fibre axis turned from "
+               "the yarn's direction about the cloth normal, counter-clockwise seen from the front (Z-twisted yarns' "
+               "front fibres negative, S positive)"),
 )}
 #: Free unless told otherwise, the free set the benchmark reports (``bench/bench_calibrate.py`` takes it from
 #: here): the bare yarns (covers, σ_t, albedo, g), the fill (cloths denser than the default 85 % fill) and the
@@ -103,12 +123,16 @@ PARAMETERS = {p.name: p for p in (
 #: incidences.
 DEFAULT_FREE = ("cover_warp", "cover_weft", "sigma_t", "albedo", "g", "fill", "flattening", "fuzz_depth",
                 "fuzz_height")
+#: The fibre parameters of SGGX yarns: written per system (``Warp Fibre Roughness``, ``Warp Twist``, ...)
+#: where that system's ``Fibre Model`` is ``sggx`` (an HG draft is written as before), and free only where both
+#: systems' are (:func:`check_fibres`). Optics, not gaps: the stages fit them with σ_t, albedo and g.
+FIBRES = ("fibre_roughness", "twist")
 #: Optics, fill, flattening and section exponent written per yarn system into ``[PRIVATE WEAVE-SIM]``
 #: (calibrated value -> lower-cased key after the system's name).
 #: ``albedo`` is written for both systems, then ``albedo_weft`` over the weft's where it is given
 #: (:func:`calibrated_draft`).
 PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field) in SCHEMA.items()
-                if group == "yarn" and name != "albedo_weft"}
+                if group == "yarn" and name != "albedo_weft" and name not in FIBRES}
 #: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
 FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
 #: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
@@ -135,7 +159,7 @@ def _mean_spacing(draft: Draft) -> tuple:
 
 def draft_values(draft: Draft) -> dict:
     """The draft's own values of every calibrated parameter (means over threads and systems; ``albedo`` the warp's
-    and ``albedo_weft`` the weft's)."""
+    and ``albedo_weft`` the weft's; an HG system's fibre roughness and twist are the schema's defaults, 1 and 0)."""
     config = draft_settings(draft)
     covers = {"cover_warp": float(np.mean(draft.warp_thickness_mm) / np.mean(draft.warp_spacing_mm)),
               "cover_weft": float(np.mean(draft.weft_thickness_mm) / np.mean(draft.weft_spacing_mm))}
@@ -148,15 +172,19 @@ def draft_values(draft: Draft) -> dict:
             "flattening": float(np.mean([config.warp.flattening, config.weft.flattening])),
             "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
             "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
-            "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss}
+            "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss,
+            "fibre_roughness": float(np.mean([config.warp.fibre_roughness, config.weft.fibre_roughness])),
+            "twist": float(np.mean([config.warp.twist_deg, config.weft.twist_deg]))}
 
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
     """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
     flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
     it has them (the fuzz's albedo the warp's, ``albedo``; a parameter ``values`` leaves out keeps the draft's
-    value). The weft's albedo is ``values["albedo_weft"]`` where given (not None), else ``values["albedo"]`` where
-    given (the weft shares it, as both systems did before the weft had its own), else the draft's weft's."""
+    value), and :data:`FIBRES` for each system whose fibre model is ``sggx`` (none for an HG system, whose draft
+    is written as before). The weft's albedo is ``values["albedo_weft"]`` where given (not None), else
+    ``values["albedo"]`` where given (the weft shares it, as both systems did before the weft had its own), else the
+    draft's weft's."""
     given, values = values, {**draft_values(draft), **values}
     weft_albedo = given.get("albedo_weft")
     if weft_albedo is None:
@@ -166,6 +194,9 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
         for name, key in PRIVATE_KEYS.items():
             private[f"{system} {key}"] = (f"{values[name]:.6g}", 0)
     private[f"weft {PRIVATE_KEYS['albedo']}"] = (f"{weft_albedo:.6g}", 0)
+    for system in _fibre_systems(draft_settings(draft)):
+        for name in FIBRES:
+            private[f"{system} {quantity(*SCHEMA[name]).key.lower()}"] = (f"{values[name]:.6g}", 0)
     thickness = mean_thickness(values, _mean_spacing(draft))
     # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
     _write_or_drop(private, values["fuzz_depth"] > 0,
@@ -179,6 +210,24 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
                                weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
                                private=private, meta={**draft.meta, "defaults": defaults})
+
+
+def _fibre_systems(config) -> list:
+    """The yarn systems (``"warp"``, ``"weft"``) of the settings ``config`` whose fibre model is ``sggx``."""
+    return [system for system in ("warp", "weft") if getattr(config, system).fibre_model == "sggx"]
+
+
+def check_fibres(free, draft: Draft) -> None:
+    """Refuse (:class:`weave.errors.InputError`, one line naming the draft's file) freeing a fibre parameter
+    (:data:`FIBRES`) on a draft one of whose yarn systems is not ``sggx``: HG yarns have no fibres, and the
+    calibration does not change the draft's model unasked."""
+    wanted = [name for name in FIBRES if name in free]
+    hg = [s for s in ("warp", "weft") if s not in _fibre_systems(draft_settings(draft))]
+    if wanted and hg:
+        keys = " and ".join(f"{quantity('yarn', 'fibre_model').wif_key(s)} = sggx" for s in hg)
+        whose = "" if len(hg) == 2 else f"{hg[0]} "
+        raise InputError(f"{wanted[0]} is free but the draft's {whose}yarns are hg; set {keys}",
+                         file=draft.source or None, section="--free")
 
 
 def _key(group: str, field: str) -> str:
@@ -198,9 +247,11 @@ def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
 
 class Coordinates:
     """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth; ``albedo_weft`` None
-    unless free: the weft shares ``albedo``, :func:`calibrated_draft`)."""
+    unless free: the weft shares ``albedo``, :func:`calibrated_draft`). A fibre parameter free on a draft with HG
+    yarns is refused here (:func:`check_fibres`)."""
 
     def __init__(self, params: list, base: dict, draft: Draft):
+        check_fibres([p.name for p in params], draft)
         if "albedo_weft" not in {p.name for p in params}:
             base = {**base, "albedo_weft": None}
         self.params, self.base = params, base

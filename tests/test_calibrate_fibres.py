@@ -1,0 +1,100 @@
+"""The calibration's fibre parameters (SGGX yarns, ``Fibre Model = sggx``): the fibre roughness and the twist,
+written into the draft and read back, refused on HG yarns, fitted with the optics; and a synthetic twin with
+fibres whose roughness and twist the calibration finds again (``validate``)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from helpers import SAMPLES
+
+
+def sggx_draft(systems=("warp", "weft")):
+    """The plain sample with SGGX fibre yarns in ``systems`` (the schema's default roughness 1 and twist 0)."""
+    from weave.wif import read_wif
+
+    plain = read_wif(SAMPLES / "plain.wif")
+    return dataclasses.replace(plain, private={**plain.private,
+                                               **{f"{s} fibre model": ("sggx", 0) for s in systems}})
+
+
+def _fibres(draft) -> dict:
+    from weave.private_settings import settings
+
+    config = settings(draft)
+    return {s: (getattr(config, s).fibre_roughness, getattr(config, s).twist_deg) for s in ("warp", "weft")}
+
+
+def test01_the_fibre_parameters_are_written_and_read_back(tmp_path):
+    """fibre_roughness and twist: calibrated_draft writes them into both systems of an SGGX draft (the same twist
+    in both: each axis turned from its own yarn by it), draft_values reads them back, through a WIF file too; a
+    value left out keeps the draft's. An HG draft gets no fibre key: it is written as before (its draft_values
+    are the schema's defaults, 1 and 0)."""
+    from weave.wif import read_wif
+    from weave.wif_writer import save_wif
+    from weave_sim.twin.parameters import calibrated_draft, draft_values
+
+    twin = calibrated_draft(sggx_draft(), {"fibre_roughness": 0.25, "twist": -30.0, "albedo": 0.7})
+    assert _fibres(twin) == {"warp": pytest.approx((0.25, -30.0)), "weft": pytest.approx((0.25, -30.0))}
+    save_wif(twin, tmp_path / "twin.wif")
+    back = draft_values(read_wif(tmp_path / "twin.wif"))
+    assert (back["fibre_roughness"], back["twist"], back["albedo"]) == pytest.approx((0.25, -30.0, 0.7))
+    assert _fibres(calibrated_draft(twin, {"g": 0.3})) == _fibres(twin)  # left out: the draft's
+    assert _fibres(calibrated_draft(twin, {"twist": 12.5}))["weft"] == pytest.approx((0.25, 12.5))
+
+    plain = read_wif(SAMPLES / "plain.wif")
+    hg = calibrated_draft(plain, {"fibre_roughness": 0.25, "twist": -30.0, "albedo": 0.7})
+    assert not [k for k in hg.private if "fibre" in k or "twist" in k]
+    assert hg.private == calibrated_draft(plain, {"albedo": 0.7}).private
+    assert (draft_values(plain)["fibre_roughness"], draft_values(plain)["twist"]) == (1.0, 0.0)
+
+
+def test02_the_fibre_parameters_boxes_and_stage(tmp_path):
+    """The boxes: the roughness log over [0.02, 1] (the schema's (0, 1], a sharp lobe at small r), the twist
+    linear over the schema's [-90, 90] degrees; neither free by default; both optics (fitted with σ_t, albedo and
+    g, not in the geometry or surface stages); the search's coordinates map them to the unit box and back."""
+    from weave.yarn_schema import quantity
+    from weave_sim.twin.calibrate import DEFAULT_FREE, _partition
+    from weave_sim.twin.parameters import PARAMETERS, Coordinates, draft_values
+
+    r, t = PARAMETERS["fibre_roughness"], PARAMETERS["twist"]
+    assert (r.lower, r.upper, r.transform) == (0.02, 1.0, "log")
+    assert (t.lower, t.upper, t.transform, t.unit) == (-90.0, 90.0, "linear", "deg")
+    assert quantity("yarn", "fibre_roughness").contains(r.lower) and not quantity("yarn", "fibre_roughness").contains(0)
+    assert not {"fibre_roughness", "twist"} & set(DEFAULT_FREE)
+    params = [PARAMETERS[n] for n in ("cover_warp", "sigma_t", "fibre_roughness", "fuzz_depth", "twist")]
+    assert _partition(params) == ([0], [1, 2, 4], [3])
+    draft = sggx_draft()
+    coords = Coordinates(params, draft_values(draft), draft)
+    values = coords.values([0.5, 0.5, 0.5, 0.0, 0.25])
+    assert values["fibre_roughness"] == pytest.approx(np.sqrt(0.02)) and values["twist"] == pytest.approx(-45.0)
+    np.testing.assert_allclose(coords.unit(values), [0.5, 0.5, 0.5, 0.0, 0.25], atol=1e-12)
+
+
+def test03_freeing_a_fibre_parameter_on_hg_yarns_is_refused_in_one_line(mi, tmp_path, capsys):
+    """``--free fibre_roughness`` (or twist) on a draft whose yarns are HG: one line naming the draft and the key
+    to set, exit 2, nothing written (the draft's model is not changed unasked); an SGGX warp with an HG weft names
+    the weft alone."""
+    from helpers import MECHO, SHARED_DATA
+    from weave.errors import InputError
+    from weave_sim.cli.main import main
+    from weave_sim.twin.parameters import PARAMETERS, Coordinates, draft_values
+
+    out = tmp_path / "twin.wif"
+    draft = str(SAMPLES / "plain.wif")
+    for free in ("fibre_roughness", "albedo,twist"):
+        assert main(["calibrate", str(SHARED_DATA / MECHO), "--draft", draft, "-o", str(out), "--free", free]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and draft in err[0], err
+        assert (f"{free.split(',')[-1]} is free but the draft's yarns are hg; set Warp Fibre Model = sggx and "
+                "Weft Fibre Model = sggx") in err[0], err
+        assert not out.exists() and not out.with_suffix(".json").exists()
+    half = sggx_draft(("warp",))
+    with pytest.raises(InputError, match=r"twist is free but the draft's weft yarns are hg; set Weft Fibre Model = "
+                       r"sggx$"):
+        Coordinates([PARAMETERS["twist"]], draft_values(half), half)
+    Coordinates([PARAMETERS["albedo"]], draft_values(half), half)  # the other parameters are free as before
+
