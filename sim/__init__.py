@@ -14,11 +14,23 @@ SweepResult.write(path)
     The sweep CSV, its sidecar JSON and the EXR image (:mod:`sim.sweepfile`).
 read_sweep(path) -> SweepFile
     A sweep CSV (simulated or measured) and its sidecar, as ``fit`` reads it.
+
+They are loaded on first use, so that a light submodule (``sim.hg``, which ``fit`` and the fit's
+worker processes import) does not load the pipeline, the geometry and scipy with it.
 """
 
-from sim.pipeline import PreparedFabric, prepare_fabric, simulate_draft
-from sim.sweep import SweepOptions, SweepResult
-from sim.sweepfile import SweepFile, read_sweep
+from __future__ import annotations
 
-__all__ = ["simulate_draft", "prepare_fabric", "PreparedFabric", "SweepOptions", "SweepResult", "SweepFile",
-           "read_sweep"]
+import importlib
+
+#: Each library call by the module that holds it.
+_HOMES = {"simulate_draft": "sim.pipeline", "prepare_fabric": "sim.pipeline", "PreparedFabric": "sim.pipeline",
+          "SweepOptions": "sim.sweep", "SweepResult": "sim.sweep", "SweepFile": "sim.sweepfile",
+          "read_sweep": "sim.sweepfile"}
+__all__ = list(_HOMES)
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        return getattr(importlib.import_module(_HOMES[name]), name)
+    raise AttributeError(f"module 'sim' has no attribute {name!r}")
