@@ -265,9 +265,7 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(REPO))
     from bench.results_io import machine, stamp, write_rows
 
-    head = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True).stdout.strip()
-    codes = [(f"HEAD {head}", REPO)]
+    codes = [("HEAD", REPO)]  # the tree's commit is read as each of its runs starts (work may land meanwhile)
     with tempfile.TemporaryDirectory() as scratch:
         if args.baseline:
             base = Path(scratch) / "baseline"
@@ -278,6 +276,9 @@ def main(argv=None) -> int:
         rows = []
         for path in drafts(args.only):
             for label, code in codes:
+                if code == REPO:
+                    label = "HEAD " + subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"],
+                                                     capture_output=True, text=True).stdout.strip()
                 row = run_child(path, args.rel_error, args.max_seconds, args.kill_gb, args.timeout, code)
                 row["code"] = label
                 rows.append(row)

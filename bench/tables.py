@@ -88,15 +88,11 @@ def source_line(files: list[str], shared: dict) -> str:
     return f"From {links}" + (f"; {'; '.join(facts)}." if facts else ".")
 
 
-def rows_table(file: str, columns: list, where=None, latest_run: bool = False):
-    """A table of one CSV: a row per CSV row (those ``where(row)`` keeps; with ``latest_run`` only those of
-    the CSV's latest date, a CSV that keeps earlier runs' rows), ``columns`` as in :func:`cell`;
+def rows_table(file: str, columns: list, where=None):
+    """A table of one CSV: a row per CSV row (those ``where(row)`` keeps), ``columns`` as in :func:`cell`;
     date, machine and load as columns where the rows differ, else once under the table."""
     def make(results: Path) -> list[str]:
         data = [r for r in read_csv(results / file) if where is None or where(r)]
-        if latest_run and data:
-            last = max(r.get("date", "") for r in data)
-            data = [r for r in data if r.get("date", "") == last]
         runs = [run_values(r) for r in data]
         varying = [k for k in RUN_COLUMNS if len({r[k] for r in runs}) > 1]
         shared = {k: runs[0][k] for k in RUN_COLUMNS if k not in varying} if runs else {}
@@ -268,7 +264,7 @@ TABLES = {
         ("library pipeline s", "total_s", ".0f"), ("tracing", "tracing_s", ".0f"), ("fit", "fit_s", ".0f"),
         ("Klems", "klems_s", ".0f"), ("rest", _rest_s, None),
         ("`weave-sim run` s (goal ≤ 60)", "run_cli_s", ".0f"), ("peak GB", "peak_gb", ".2f"),
-        ("model", "model", None), ("status", _status, None)], latest_run=True),
+        ("model", "model", None), ("status", _status, None)]),
     "bench_calibrate": rows_table("bench_calibrate.csv", CALIBRATE_PAIRS_COLUMNS),
     "bench_calibrate_classes": rows_table("bench_calibrate_classes.csv", CALIBRATION_COLUMNS),
     "bench_openness": openness_table("bench_openness.csv"),
