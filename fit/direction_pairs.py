@@ -49,9 +49,9 @@ class DirectionPairs:
         return pairs
 
     def _expand(self, per_incident, per_outgoing):
-        """Per-direction arrays of a product() as per-pair ones: incident rows repeated, outgoing rows tiled."""
+        """Per-direction values (p,) and (m,) of a product() as per-pair ones (n,): repeated, tiled."""
         p, m = len(self._factors[0]), len(self._factors[1])
-        return np.repeat(per_incident, m, axis=0), np.tile(per_outgoing, (p,) + (1,) * (per_outgoing.ndim - 1))
+        return np.repeat(per_incident, m), np.tile(per_outgoing, p)
 
     def __len__(self) -> int:
         return len(self.outgoing)
