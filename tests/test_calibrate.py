@@ -218,17 +218,26 @@ def test08_the_geometry_stage_finds_flat_yarns_from_how_the_openness_falls(mi):
 
 
 @pytest.mark.validate
-def test09_the_optics_search_keeps_the_gaps_the_geometry_stage_found(recovered):
-    """With the optics free, the design and the searches move σ_t, albedo and g only, at gap
-    geometries the geometry stage evaluated (here the fill), its best point's first; the
-    refinement frees them all. Each search's start is evaluated as given (BOBYQA moves a start
-    near a bound before it evaluates)."""
+def test09_the_optics_search_keeps_the_gaps_on_the_straight_through_valley(recovered):
+    """With the optics free, the design and the searches move σ_t, albedo and g only; the gaps (here the
+    fill) ride the straight-through valley the valley stage fitted from the geometry stage's best point
+    (weave_sim.twin.gap_valley): each held point's fill is the valley's at its optical depth (the covers are
+    held, so the depth goes as σ_t), interpolated between the nodes the report lists; the refinement frees
+    them all. Each search's start is evaluated as given (BOBYQA moves a start near a bound before it
+    evaluates)."""
     names = list(recovered.values)
     fill = names.index("fill")
     geometry = [t for t in recovered.trace if t["stage"] == "geometry"]
+    valley = [t for t in recovered.trace if t["stage"] == "valley"]
+    # from it (BOBYQA nudges a start on a bound inwards by a hair: the fill found here is its lower bound)
+    assert valley[0]["x"][fill] == pytest.approx(min(geometry, key=lambda t: t["loss"])["x"][fill], abs=1e-6)
+    (table,) = recovered.report()["search"]["valleys"]
+    assert len(table["sigma_t"]) >= 2 and np.all(np.diff(table["sigma_t"]) > 0)
     held = [t for t in recovered.trace if t["stage"] == "design" or t["stage"].startswith("search")]
-    assert held[0]["x"][fill] == min(geometry, key=lambda t: t["loss"])["x"][fill]
-    assert all(any(t["x"][fill] == g["x"][fill] for g in geometry) for t in held)
+    for t in held:
+        sigma = t["x"][names.index("sigma_t")]
+        expected = np.interp(math.log(sigma), np.log(table["sigma_t"]), table["fill"])
+        assert t["x"][fill] == pytest.approx(expected, rel=1e-6), (sigma, t["x"][fill], table)
     assert len({t["x"][names.index("albedo")] for t in held}) > 10
     design = [t["x"] for t in recovered.trace if t["stage"] == "design"]
     for stage in recovered.stages:
@@ -611,10 +620,14 @@ JOINT_BOUNDS = {"sigma_t": 0.15, "albedo": 0.02, "g": 0.05, "cover_warp": 0.03, 
 
 
 @pytest.mark.validate
-@pytest.mark.xfail(strict=True, reason="a known defect: at this budget the joint search ends far from the truth "
-                   "with standard errors that do not cover it (found: sigma_t 14.1 +- 0.21 against 10, cover_warp "
-                   "0.404 +- 0.003 against 0.5, albedo 0.838 +- 0.002 against 0.8, g 0.543 +- 0.002 against 0.5); "
-                   "strict, so that the fix shows as a pass to be unmarked")
+@pytest.mark.xfail(strict=True, reason="a known defect: at this budget the joint search ends off the truth with "
+                   "standard errors that do not cover it (found, the gaps riding the straight-through valley: "
+                   "sigma_t 8.02 +- 0.07 against 10, cover_warp 0.411 +- 0.003 against 0.5, albedo 0.783 +- 0.001 "
+                   "against 0.8, g 0.477 +- 0.001 against 0.5; with the gaps held at the opaque-yarn fit it was "
+                   "sigma_t 14.1, cover_warp 0.404, albedo 0.838, g 0.543). The straight-through points do not "
+                   "split the openness between warp and weft at this noise, and the full loss hardly does: "
+                   "covers 0.40 / 0.51 at sigma_t 9.9 score 0.0069 against the truth's 0.0063 (4096 walks, two "
+                   "seeds 0.0003 apart); strict, so that the fix shows as a pass to be unmarked")
 def test19_trained_on_every_block_the_covers_and_optics_are_recovered(mi):
     """The known twin of test18 (all four blocks of the Klems basis, 0.03 decades of noise), calibrated on every
     block from other covers and optics with the covers, σ_t, albedo and g free: each parameter within 3 of its

@@ -26,8 +26,11 @@ says so).
 The objective is stochastic. Every evaluation of one stage uses the same seed (common random
 numbers, so the optimiser sees a function, not noise), and the photon budget rises as the
 search narrows: first, deterministic, the geometry stage (:func:`_geometry_stage`: the gap
-parameters fitted to the straight-through points by the ballistic part of opaque yarns), then a
-quasi-random design of the optics at each gap geometry it carried on (:func:`_design_stage`), then
+parameters fitted to the straight-through points by the ballistic part of opaque yarns), with σ_t free
+the gaps along the straight-through valley (:func:`weave_sim.twin.gap_valley.valley_stage`: the gaps that fit
+those points at each optical depth of the yarns, which the points alone do not fix), then a
+quasi-random design of the optics at each gap geometry it carried on, the gaps riding its valley
+(:func:`_design_stage`), then
 BOBYQA over the optics from each of the design's best few points (:func:`_local_searches`: the
 loss can have more than one basin), with the fuzz or the coating free BOBYQA over them alone from
 the best of them (:func:`_surface_stage`: the bare yarns first, which they extend), then BOBYQA
@@ -70,6 +73,7 @@ import numpy as np
 from fit.identifiability import analyse, covariance
 from fit.objective import ObjectiveOptions
 from fit.optimizer import OptimizerRun, minimize
+from weave_sim.twin.gap_valley import valley_stage
 from weave_sim.twin.measurement import BLOCKS, Measurement, load_measurement
 from weave_sim.twin.objective import Simulator, block_groups, peak_residuals, value_key
 from weave_sim.twin.parameters import (DEFAULT_FREE, FUZZ, GEOMETRY, PARAMETERS, SURFACE, Coordinates,
@@ -130,8 +134,9 @@ class CalibrationSettings:
         Time limit of the search (the final simulation and the report come after it).
     hold_geometry : bool
         After the geometry stage, the design and the searches move the optics only (σ_t, albedo,
-        g), at the gap geometries it carried on (:data:`GEOMETRY_CARRIED`); the refinement frees
-        every parameter. Otherwise they span the whole box. Held, the twin keeps the openness the
+        g), at the gap geometries it carried on (:data:`GEOMETRY_CARRIED`), the gaps riding each one's
+        valley where σ_t is free (:mod:`weave_sim.twin.gap_valley`: the straight-through points kept at
+        every optical depth); the refinement frees every parameter. Otherwise they span the whole box. Held, the twin keeps the openness the
         straight-through points fix, and the optics fit the scattered light: free, the search trades
         the gaps against the optics (denser gaps, darker yarns) for a closer scattered profile on the
         training lights, a twin whose
@@ -261,6 +266,7 @@ class CalibrationResult:
     baselines: dict = field(default_factory=dict)
     points: list = field(default_factory=list)
     face_to_face: dict | None = None
+    valleys: list = field(default_factory=list)  # GapValley.table of each carried gap geometry
 
     def comparison(self) -> dict:
         """Whether the twin beats each baseline on each held-out set, beyond its own Monte Carlo noise
@@ -315,6 +321,7 @@ class CalibrationResult:
                 n for n, entry in self.metrics.get("blocks", {}).items() if entry.get("trained")]},
             "face_to_face": self.face_to_face, "seeds": self.seeds,
             "search": {"stages": [dataclasses.asdict(s) for s in self.stages], "trace": self.trace,
+                       "valleys": self.valleys,
                        "lights": _light_list(self.measurement, self.final["search_lights"])},
             "evaluations": len(self.trace), "seconds": self.seconds, "stopped": self.stopped,
             "settings": dataclasses.asdict(self.settings), "notes": self.notes, "simulated": self.final["table"]})
@@ -431,6 +438,9 @@ class CalibrationContext:
         The blocks the loss trains on (:func:`trained_blocks`).
     block_notes : list of str
         What the report says of the blocks skipped.
+    valleys : list of GapValley
+        The gaps along the straight-through valley of each carried gap geometry
+        (:func:`weave_sim.twin.gap_valley.valley_stage`; none where σ_t is not free or no geometry stage ran).
     """
 
     settings: CalibrationSettings
@@ -448,6 +458,7 @@ class CalibrationContext:
     stages: list = field(default_factory=list)
     blocks: tuple = ("front T",)
     block_notes: list = field(default_factory=list)
+    valleys: list = field(default_factory=list)
 
     @classmethod
     def prepare(cls, measured, draft, free: tuple, settings: CalibrationSettings, variant: str | None, progress,
@@ -492,11 +503,14 @@ class CalibrationContext:
         pred = self.simulator.simulate(values, lights, walks, seed, blocks=self.blocks)
         return block_groups(pred, self.measurement, lights, self.options, self.blocks)
 
-    def geometry_loss(self, x) -> float:
+    def geometry_loss(self, x, through_yarns: bool = False) -> float:
         """The geometry stage's loss at ``x``: the ballistic part of opaque yarns (σ_t at its upper
-        bound) at the straight-through points (:func:`peak_residuals`) of the trained T blocks (the front
-        transmission where none is trained)."""
-        values = {**self.coords.values(x), "sigma_t": PARAMETERS["sigma_t"].upper}
+        bound; ``through_yarns``: with ``x``'s own σ_t, the valley's, :mod:`weave_sim.twin.gap_valley`) at the
+        straight-through points (:func:`peak_residuals`) of the trained T blocks (the front transmission where
+        none is trained)."""
+        values = self.coords.values(x)
+        if not through_yarns:
+            values["sigma_t"] = PARAMETERS["sigma_t"].upper
         blocks = [b for b in self.blocks if b.endswith("T")] or ["front T"]
         r = [peak_residuals(self.simulator.ballistic(values, self.lights, b.split()[0]), self.measurement,
                             self.lights, self.options, b) for b in blocks]
@@ -507,9 +521,9 @@ class CalibrationContext:
         self.stages.append(stage)
         return stage
 
-    def evaluate(self, stage: Stage, x, seed: int, geometry: bool = False) -> float:
-        """One evaluation of ``stage`` at ``x`` (the :meth:`geometry_loss` if ``geometry``, else the
-        :meth:`loss` on the search lights with the stage's walks), logged.
+    def evaluate(self, stage: Stage, x, seed: int, geometry: bool = False, through_yarns: bool = False) -> float:
+        """One evaluation of ``stage`` at ``x`` (the :meth:`geometry_loss` if ``geometry``, with
+        ``through_yarns``, else the :meth:`loss` on the search lights with the stage's walks), logged.
 
         Raises
         ------
@@ -519,7 +533,7 @@ class CalibrationContext:
         limit = self.settings.max_seconds
         if limit is not None and time.perf_counter() - self.started > limit:
             raise TimeUp
-        loss = self.geometry_loss(x) if geometry else self.loss(x, stage.walks, seed, self.lights)
+        loss = self.geometry_loss(x, through_yarns) if geometry else self.loss(x, stage.walks, seed, self.lights)
         stage.evaluations += 1
         if loss < stage.best_loss:
             stage.best_loss, stage.best_x = loss, [float(u) for u in x]
@@ -531,13 +545,16 @@ class CalibrationContext:
         return loss
 
     def search(self, stage: Stage, x0: np.ndarray, moving: list, evaluations: int, step: float,
-               geometry: bool = False) -> tuple[OptimizerRun, np.ndarray]:
-        """BOBYQA over the coordinates ``moving`` of ``x0`` (the others held), every evaluation one of
+               geometry: bool = False, through_yarns: bool = False,
+               ride: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[OptimizerRun, np.ndarray]:
+        """BOBYQA over the coordinates ``moving`` of ``x0`` (the others held, or set from the moving ones by
+        ``ride``: a :meth:`GapValley.ride <weave_sim.twin.gap_valley.GapValley.ride>`), every evaluation one of
         ``stage`` (:meth:`evaluate`, the settings' seed): the run and its best point in full."""
         seed = self.settings.seed
-        run = _search(lambda u: self.evaluate(stage, _with(x0, moving, u), seed, geometry), np.asarray(x0)[moving],
-                      evaluations, step)
-        return run, _with(x0, moving, run.x)
+        ride = ride or (lambda x: x)
+        run = _search(lambda u: self.evaluate(stage, ride(_with(x0, moving, u)), seed, geometry, through_yarns),
+                      np.asarray(x0)[moving], evaluations, step)
+        return run, ride(_with(x0, moving, run.x))
 
 
 def _search_stages(ctx: CalibrationContext) -> tuple[np.ndarray, str]:
@@ -554,14 +571,16 @@ def _search_stages(ctx: CalibrationContext) -> tuple[np.ndarray, str]:
         ran = bool(geometric) and settings.geometry_evaluations > 0
         if ran:
             geometries = _geometry_stage(ctx, geometries[0], geometric)
-        candidates, losses, moving = _design_stage(ctx, geometries, best if ran else None)
-        loss, best = _local_searches(ctx, candidates, losses, moving)
+            if settings.hold_geometry:
+                ctx.valleys = valley_stage(ctx, geometries, geometric)
+        candidates, losses, moving, rides = _design_stage(ctx, geometries, best if ran else None)
+        loss, best = _local_searches(ctx, candidates, losses, moving, rides)
         loss, best = _surface_stage(ctx, loss, best)
         return _refinement(ctx, best)
     except TimeUp:
         last = ctx.stages[-1]
         last.stopped = "time limit"
-        if last.best_x is not None and last.name != "geometry":
+        if last.best_x is not None and last.name not in ("geometry", "valley"):
             best = np.array(last.best_x)
         return best, "time limit"
 
@@ -578,14 +597,18 @@ def _partition(params: list) -> tuple[list, list, list]:
     return geometric, optics, []
 
 
-def _design_stage(ctx: CalibrationContext, geometries: list, draft_x: np.ndarray | None) -> tuple[list, list, list]:
-    """The quasi-random design: (its points, their losses, the coordinates it moved).
+def _design_stage(ctx: CalibrationContext, geometries: list, draft_x: np.ndarray | None) -> tuple[list, list, list,
+                                                                                                     list]:
+    """The quasi-random design: (its points, their losses, the coordinates it moved, each point's
+    ride: the :meth:`GapValley.ride <weave_sim.twin.gap_valley.GapValley.ride>` its searches keep, or None).
 
     Held (:attr:`CalibrationSettings.hold_geometry`, after a geometry stage), it moves the optics
     only, the whole design at each gap geometry carried on (the full loss chooses among them; the
     optics have more than one basin, Mecho 6216: albedo 0.46 and 0.86, which half a design can
-    miss); else the whole box but the surface, from the geometry stage's gaps, also evaluating the
-    draft's own values (``draft_x``, where a geometry stage ran)."""
+    miss), the gaps riding that geometry's valley (:attr:`CalibrationContext.valleys`, where σ_t is free:
+    the gaps that fit the straight-through points at each point's optical depth); else the whole box
+    but the surface, from the geometry stage's gaps, also evaluating the draft's own values
+    (``draft_x``, where a geometry stage ran)."""
     settings = ctx.settings
     stage = ctx.new_stage("design", settings.walks[0])
     geometric, optics, surface = _partition(ctx.params)
@@ -593,29 +616,38 @@ def _design_stage(ctx: CalibrationContext, geometries: list, draft_x: np.ndarray
     if held:
         moving = optics
         design_u = _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)
-        candidates = [x for g in geometries for x in [g] + [_with(g, moving, u) for u in design_u]]
+        rides = [v.ride for v in ctx.valleys] if ctx.valleys else [None] * len(geometries)
+        candidates, point_rides = [], []
+        for g, ride in zip(geometries, rides):
+            for x in [g] + [_with(g, moving, u) for u in design_u]:
+                candidates.append(ride(x) if ride else x)
+                point_rides.append(ride)
     else:
         moving = [k for k in range(len(ctx.params)) if k not in surface]
         candidates = geometries[:1] + ([draft_x] if draft_x is not None else []) + [
             _with(geometries[0], moving, u)
             for u in _halton(len(moving), settings.design_points or 4 * len(moving) + 2, settings.seed)]
+        point_rides = [None] * len(candidates)
     losses = [ctx.evaluate(stage, x, settings.seed) for x in candidates]
     stage.stopped = "design evaluated" + (f" (optics only, at the geometry stage's {len(geometries)} gap "
-                                          "geometries)" if held else "")
-    return candidates, losses, moving
+                                          f"geometries{', the gaps along their valleys' if ctx.valleys else ''})"
+                                          if held else "")
+    return candidates, losses, moving, point_rides
 
 
-def _local_searches(ctx: CalibrationContext, candidates: list, losses: list, moving: list) -> tuple[float, np.ndarray]:
+def _local_searches(ctx: CalibrationContext, candidates: list, losses: list, moving: list,
+                    rides: list) -> tuple[float, np.ndarray]:
     """BOBYQA over the design's coordinates from each of its best :attr:`CalibrationSettings.starts`
-    points (the loss may have more than one basin), sharing the search evaluations: the lowest
-    (loss, unit point) found."""
+    points (the loss may have more than one basin), sharing the search evaluations, each point's gaps
+    riding as its design point's (``rides``, :func:`_design_stage`): the lowest (loss, unit point) found."""
     settings = ctx.settings
     order = np.argsort(losses)[:max(1, settings.starts)]
     found = []
     for rank, k in enumerate(order):
         stage = ctx.new_stage(f"search {rank + 1}", settings.walks[1])
         run, x = ctx.search(stage, candidates[k], moving,
-                            max(2 * len(moving) + 2, settings.search_evaluations // len(order)), 0.15)
+                            max(2 * len(moving) + 2, settings.search_evaluations // len(order)), 0.15,
+                            ride=rides[k])
         stage.stopped = run.reason
         found.append((run.loss, x))
     return min(found, key=lambda item: item[0])
@@ -795,7 +827,8 @@ def _result(ctx: CalibrationContext, values: dict, errors: dict, final: dict, st
                              seconds=time.perf_counter() - ctx.started, stopped=stopped, settings=ctx.settings,
                              measurement=ctx.measurement, notes=_notes(ctx) + list(baseline_notes),
                              parts=score_parts(twin, ctx), baselines=baseline_scores(ctx, baselines),
-                             points=point_table(ctx, twin, baselines), face_to_face=final["face_to_face"])
+                             points=point_table(ctx, twin, baselines), face_to_face=final["face_to_face"],
+                             valleys=[v.table(ctx.coords) for v in ctx.valleys])
 
 
 #: Flattenings the geometry stage profiles over (unit coordinates of its log box): a thin flat yarn
