@@ -98,3 +98,65 @@ def test03_freeing_a_fibre_parameter_on_hg_yarns_is_refused_in_one_line(mi, tmp_
         Coordinates([PARAMETERS["twist"]], draft_values(half), half)
     Coordinates([PARAMETERS["albedo"]], draft_values(half), half)  # the other parameters are free as before
 
+
+#: The synthetic twin with fibres: the plain sample's covers and optics of tests/test_calibrate.py, SGGX yarns with
+#: fibres of roughness 0.3 twisted 25° (counter-clockwise seen from the front, both systems).
+FIBRE_TRUTH = {"cover_warp": 0.45, "cover_weft": 0.45, "sigma_t": 10.0, "albedo": 0.8, "fill": 0.85,
+               "fibre_roughness": 0.3, "twist": 25.0}
+#: How close the recovery must come to the truth, so that its 3-standard-error windows mean something.
+FIBRE_BOUNDS = {"fibre_roughness": 0.05, "twist": 5.0}
+
+
+@pytest.fixture(scope="module")
+def fibre_twin(mi):
+    """The plain sample with SGGX fibre yarns (:data:`FIBRE_TRUTH`) simulated for the Klems basis (16384 walks)
+    with 0.03 decades of noise, calibrated on its front T and R from other fibres and optics (roughness 0.6,
+    twist 5°, σ_t 6, albedo 0.65) with σ_t, albedo, fibre roughness and twist free (σ_t and albedo trade with the
+    fibres' spread of the light; the gaps are held, g is no SGGX quantity). About 8.5 minutes at load 3 to 5.
+
+    Both fibre parameters are identifiable from the sweep: on the same data (search lights, 8192 walks) the loss
+    is 0.0027 at the truth, 0.0051 and 0.0038 at roughness 0.25 and 0.35, 0.0047 and 0.0043 at twist 20° and 30°,
+    and 0.054 at the twist's mirror (-25°): Klems exits at every azimuth tell its sign. At SMALL's budget
+    (refinement at 8192 walks, 10 evaluations) every stage stopped at its limit at roughness 0.37, twist 27.0
+    (loss 0.0063 at 8192 walks against the truth's 0.0027), the fibres' Jacobian columns below the noise between
+    two seeds (0.67 and 0.55 of their size): this budget (refinement at 16384 walks, 20 evaluations) converges."""
+    from test_calibrate import NOISE_LOG10, SMALL, start_draft, synthetic_blocks
+    from weave_sim.twin.calibrate import CalibrationSettings, calibrate
+
+    base = sggx_draft()
+    measured = synthetic_blocks(FIBRE_TRUTH, NOISE_LOG10, walks=16384, base=base)
+    small = {**SMALL, "design_points": 6, "search_evaluations": 30, "refine_evaluations": 20,
+             "walks": (2048, 4096, 16384), "seeds": 2, "seed_evaluations": 6, "train_blocks": ("front T", "front R")}
+    start = {**FIBRE_TRUTH, "sigma_t": 6.0, "albedo": 0.65, "fibre_roughness": 0.6, "twist": 5.0}
+    return calibrate(measured, start_draft(start, base), free=("sigma_t", "albedo", "fibre_roughness", "twist"),
+                     settings=CalibrationSettings(**small))
+
+
+def _found(result) -> dict:
+    return {n: (result.values[n], result.stderr[n], FIBRE_TRUTH[n]) for n in FIBRE_BOUNDS}
+
+
+@pytest.mark.validate
+def test04_a_synthetic_twin_with_fibres_gives_back_its_roughness_and_twist(fibre_twin):
+    """:func:`fibre_twin`: roughness and twist determined and each within :data:`FIBRE_BOUNDS` of the truth
+    (roughness 0.05, twist 5°; found 0.311 and 25.76°: fails for the SMALL budget's 0.37, or a twist of the
+    wrong sign); the written twin carries them in both systems."""
+    found = _found(fibre_twin)
+    for name, (value, err, truth) in found.items():
+        assert fibre_twin.determined(name), (name, found, fibre_twin.identifiability)
+        assert abs(value - truth) <= FIBRE_BOUNDS[name], (name, found)
+    assert _fibres(fibre_twin.draft) == {s: pytest.approx((fibre_twin.values["fibre_roughness"],
+                                                           fibre_twin.values["twist"]), rel=1e-5)
+                                         for s in ("warp", "weft")}
+
+
+@pytest.mark.validate
+@pytest.mark.xfail(strict=True, reason="a known defect: the twin's own Monte Carlo noise moves the optimum by more "
+                   "than the standard errors say (found: fibre_roughness 0.311 +- 0.0008 against 0.3, twist 25.76 +- "
+                   "0.06 against 25, sigma_t 9.84 +- 0.09 against 10, albedo 0.799 +- 0.0006 against 0.8: within "
+                   "FIBRE_BOUNDS, 13-14 standard errors off; the two seeds' re-optimisations did not move, so the "
+                   "errors are the Jacobian's alone); strict, so that the fix shows as a pass to be unmarked")
+def test05_the_fibres_standard_errors_cover_the_truth(fibre_twin):
+    """:func:`fibre_twin`: roughness and twist each within 3 of its standard errors of the truth."""
+    for name, (value, err, truth) in _found(fibre_twin).items():
+        assert abs(value - truth) <= 3 * err, (name, value, err, truth)
