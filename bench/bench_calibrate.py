@@ -29,14 +29,16 @@ albedo), each under :data:`CLASS_BUDGET`, scored on what it was not trained on, 
 the winner (:func:`choose`) is the lowest held-out score, the smaller set kept unless a larger one is lower
 by more than twice the difference's standard error (the twins' own Monte Carlo noise).
 
-``--only mecho_front`` and ``--only mecho_faces`` run the experiments of :data:`EXPERIMENTS`: the front
-blocks alone trained and the back predicted (face to face), and a 3/1 twill with the weft's own albedo.
+``--only mecho_front``, ``--only mecho_faces`` and ``--only mecho_fibres`` run the experiments of
+:data:`EXPERIMENTS`: the front blocks alone trained and the back predicted (face to face), a 3/1 twill with
+the weft's own albedo, and the plain weave with SGGX fibre yarns (:data:`EXPERIMENT_YARNS`) whose fibre
+roughness and twist are free beside the default set.
 Each row carries every block's train / held-out / predicted log₁₀ RMS and the worst hemispherical
 difference over every block.
 
 Usage::
 
-    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine|mecho_front|mecho_faces]
+    .venv/bin/python bench/bench_calibrate.py [--only mecho|satine|mecho_front|mecho_faces|mecho_fibres]
         [--classes | --cross-validate]
         [--max-seconds 600] [--free cover_warp,...] [--out bench/results]
 """
@@ -68,7 +70,12 @@ PAIRS = {"mecho": (MECHO, "plain.wif"), "satine": (SATINE, "plain.wif")}
 #: ``mecho_faces``: a 3/1 twill, which shows mostly warp on the front and weft on the back, with the weft's own
 #: albedo, the one structure that can reflect differently from its two faces (Mecho: R 0.40 front, 0.22 back).
 EXPERIMENTS = {"mecho_front": (MECHO, "plain.wif", {"train_blocks": ("front T", "front R")}, ()),
-               "mecho_faces": (MECHO, "twill_3x1.wif", {}, ("albedo_weft",))}
+               "mecho_faces": (MECHO, "twill_3x1.wif", {}, ("albedo_weft",)),
+               "mecho_fibres": (MECHO, "plain.wif", {}, ("fibre_roughness", "twist"))}
+#: Experiment -> the ``[PRIVATE WEAVE-SIM]`` keys set on its draft before the calibration: ``mecho_fibres``'s
+#: yarns are SGGX fibres (their roughness and twist start at the schema's 1 and 0; g, in the default set, does
+#: nothing there and is reported undetermined).
+EXPERIMENT_YARNS = {"mecho_fibres": {"warp fibre model": ("sggx", 0), "weft fibre model": ("sggx", 0)}}
 #: Every parameter of the bare yarns, the fill and the flattening, and the fibre fuzz (isotropic: its g,
 #: free on Mecho 6216, was not determined); the section exponent stays the ellipse's (README). One place: the
 #: command's default (weave-sim calibrate without --free), so the figures here are what a user gets.
@@ -89,18 +96,24 @@ CV_STDERRS = 2.0
 
 
 def calibrate_pair(name: str, measured: str, draft: str, budget: dict, out: Path, stem: str,
-                   free: tuple = FREE) -> dict:
+                   free: tuple = FREE, yarns: dict | None = None) -> dict:
     """Calibrate one draft to one measured file with the settings ``budget`` changes and the parameters
-    ``free``; write its report, draft and figure; the table row."""
+    ``free``, the draft's ``[PRIVATE WEAVE-SIM]`` keys ``yarns`` set (:data:`EXPERIMENT_YARNS`); write its
+    report, draft and figure; the table row."""
     from bench.results_io import stamp
     from weave_sim.twin.calibrate import CalibrationSettings, calibrate
     from weave_sim.twin.calibration_plot import plot_calibration
+    from weave.wif import read_wif
     from weave.wif_writer import save_wif
 
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     settings = dataclasses.replace(CalibrationSettings(), **budget)
-    result = calibrate(DATA / measured, REPO / "wif_samples" / draft, free=free, settings=settings)
+    source = REPO / "wif_samples" / draft
+    if yarns:
+        base = read_wif(source)
+        source = dataclasses.replace(base, private={**base.private, **yarns})
+    result = calibrate(DATA / measured, source, free=free, settings=settings)
     seconds = time.perf_counter() - t0
     report = result.report()
     path = out / stem
@@ -297,7 +310,7 @@ def main(argv=None) -> int:
         if args.only == name:
             order.append(name)
             rows.append(calibrate_pair(name, measured, draft, {"max_seconds": args.max_seconds, **budget}, args.out,
-                                       f"calibrate_{name}", free + extra))
+                                       f"calibrate_{name}", free + extra, EXPERIMENT_YARNS.get(name)))
     if rows:
         write_rows(args.out / ("bench_calibrate_classes.csv" if args.classes else "bench_calibrate.csv"), rows,
                    order if args.classes else [*PAIRS, *EXPERIMENTS])
