@@ -12,9 +12,16 @@ the cluster's start, task shipping, a fresh worker's imports and kernel loads, a
 pages (which the baseline also writes). Prints each figure and writes
 ``bench/results/bench_catalogue.csv`` and ``bench_catalogue.png``.
 
+With ``--goal`` it measures the catalogue goal instead: every draft in ``wif_samples/`` (white and
+coloured), at the catalogue's default settings (:class:`weave_sim.catalogue.Settings`: its error, frames,
+resolution and samples per pixel) on the default LocalCluster, in at most :data:`GOAL_SECONDS`; it prints
+the time, each stage's seconds summed over the fabrics and the load, and writes
+``bench/results/bench_catalogue_goal.csv`` (a row per run, kept beside the earlier ones).
+
 Usage::
 
     .venv/bin/python bench/bench_catalogue.py [--fabrics wif_samples/plain.wif ...] [--frames 6]
+    .venv/bin/python bench/bench_catalogue.py --goal
 """
 
 from __future__ import annotations
@@ -28,6 +35,8 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_FABRICS = ("plain.wif", "twill_2x2.wif", "basket_2x2.wif", "satin_5.wif")
+#: The catalogue goal: every sample at the default settings in this many seconds or less.
+GOAL_SECONDS = 1200.0
 
 
 def stage_seconds(entries) -> dict:
@@ -93,6 +102,29 @@ def chart(rows: list, path: Path, load: tuple) -> None:
     plt.close(fig)
 
 
+def goal(out: Path) -> int:
+    """The catalogue goal (module docstring): every sample, default settings, default cluster; a CSV row."""
+    from bench.results_io import LOAD_AT_START, earlier_rows, load_average, machine, stamp, write_rows
+    from weave_sim.catalogue import Settings
+    from weave_sim.catalogue.stages import STAGES
+
+    fabrics = sorted((REPO / "wif_samples").glob("*.wif"))
+    with tempfile.TemporaryDirectory() as tmp:
+        seconds, stages = on_dask(fabrics, Path(tmp) / "site", Settings(), None)
+    met = "yes" if seconds <= GOAL_SECONDS else "no"
+    load = f"{LOAD_AT_START:.1f}-{load_average():.1f}"
+    print(f"catalogue of {len(fabrics)} samples at the default settings: {seconds:.0f} s (goal <= "
+          f"{GOAL_SECONDS:.0f} s: {met}; load {load}); inside the stages: "
+          + ", ".join(f"{k} {v:.0f}" for k, v in stages.items()), flush=True)
+    path = out / "bench_catalogue_goal.csv"
+    header = ["fabrics", "seconds", "goal_s", "met", *(f"{k}_s" for k in STAGES), "load", "machine", "date"]
+    row = [len(fabrics), seconds, GOAL_SECONDS, met, *(stages[k] for k in STAGES), load, machine(),
+           stamp()["date"]]
+    write_rows(path, header, [*earlier_rows(path, header), row], float_format=".4g")
+    print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--fabrics", nargs="*", type=Path,
@@ -100,8 +132,13 @@ def main(argv=None) -> int:
     p.add_argument("--frames", type=int, default=6)
     p.add_argument("--rel-error", type=float, default=0.03)
     p.add_argument("--out", type=Path, default=REPO / "bench" / "results")
+    p.add_argument("--goal", action="store_true",
+                   help=f"every sample at the default settings, against the goal of {GOAL_SECONDS:.0f} s")
     args = p.parse_args(argv)
     sys.path.insert(0, str(REPO))
+    if args.goal:
+        args.out.mkdir(parents=True, exist_ok=True)
+        return goal(args.out)
     from bench.results_io import machine, write_rows
     from weave_sim.catalogue import Settings
 

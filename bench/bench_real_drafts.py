@@ -263,7 +263,7 @@ def main(argv=None) -> int:
         return 0
 
     sys.path.insert(0, str(REPO))
-    from bench.results_io import machine, stamp, write_rows
+    from bench.results_io import earlier_rows, machine, stamp, write_rows
 
     codes = [("HEAD", REPO)]  # the tree's commit is read as each of its runs starts (work may land meanwhile)
     with tempfile.TemporaryDirectory() as scratch:
@@ -291,7 +291,7 @@ def main(argv=None) -> int:
               "load_end", "message", "warnings", "code"]
     args.out.mkdir(parents=True, exist_ok=True)
     csv_path = args.out / "bench_real_drafts.csv"
-    earlier = _earlier_rows(csv_path, header) if args.append else []
+    earlier = earlier_rows(csv_path, [*header, "machine", "date"]) if args.append else []
     date = stamp(["load"])["date"]  # one date for the whole run (the docs table shows the latest run's rows)
     write_rows(csv_path, [*header, "machine", "date"],
                [*earlier, *([r.get(k, "") for k in header] + [machine(), date] for r in rows)], float_format=".4g")
@@ -317,16 +317,6 @@ def _print_row(row: dict) -> None:
     else:
         print(f"{row['draft']} ({row['code']}): {row['status']}: {row.get('message', '')} (peak {row['peak_gb']:.2f} GB)",
               flush=True)
-
-
-def _earlier_rows(path: Path, header: list) -> list:
-    """The rows of an earlier CSV at ``path`` in ``header`` + machine, date order (a column it lacks: empty)."""
-    import csv
-
-    if not path.is_file():
-        return []
-    with open(path, newline="") as fh:
-        return [[r.get(k) or "" for k in [*header, "machine", "date"]] for r in csv.DictReader(fh)]
 
 
 def _library_default():

@@ -66,6 +66,17 @@ def write_rows(path, header, rows, float_format: str | None = None) -> Path:
     return Path(path)
 
 
+def earlier_rows(path, header) -> list:
+    """The rows of an earlier CSV at ``path`` in ``header`` order (a column it lacks: empty); none without the
+    file. For benchmarks that keep their earlier runs' rows beside a new run's (``header`` then names the stamp
+    columns too)."""
+    path = Path(path)
+    if not path.is_file():
+        return []
+    with open(path, newline="") as fh:
+        return [[r.get(k) or "" for k in header] for r in csv.DictReader(fh)]
+
+
 def write_records(path, records: list[dict], float_format: str | None = None, **extra) -> Path:
     """Write dicts sharing the first one's keys as a CSV, one row each; ``extra`` columns end every row."""
     keys = list(records[0])
