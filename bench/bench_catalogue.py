@@ -14,7 +14,9 @@ pages (which the baseline also writes). Prints each figure and writes
 
 With ``--goal`` it measures the catalogue goal instead: every draft in ``wif_samples/`` (white and
 coloured), at the catalogue's default settings (:class:`weave_sim.catalogue.Settings`: its error, frames,
-resolution and samples per pixel) on the default LocalCluster, in at most :data:`GOAL_SECONDS`; it prints
+resolution and samples per pixel) but ``region="all"`` (``--region all``: the sampler of two weaves, whose
+whole repeat is over the memory budget, as one entry per region; a draft of one weave as it stands) on the
+default LocalCluster, in at most :data:`GOAL_SECONDS`; it prints
 the time, each stage's seconds summed over the fabrics and the load, and writes
 ``bench/results/bench_catalogue_goal.csv`` (a row per run, kept beside the earlier ones).
 
@@ -35,8 +37,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_FABRICS = ("plain.wif", "twill_2x2.wif", "basket_2x2.wif", "satin_5.wif")
-#: The catalogue goal: every sample at the default settings in this many seconds or less.
+#: The catalogue goal: every sample at the default settings in this many seconds or less ...
 GOAL_SECONDS = 1200.0
+#: ... each draft region by region (the samples include a sampler of two weaves).
+GOAL_REGION = "all"
 
 
 def stage_seconds(entries) -> dict:
@@ -110,15 +114,16 @@ def goal(out: Path) -> int:
 
     fabrics = sorted((REPO / "wif_samples").glob("*.wif"))
     with tempfile.TemporaryDirectory() as tmp:
-        seconds, stages = on_dask(fabrics, Path(tmp) / "site", Settings(), None)
+        seconds, stages = on_dask(fabrics, Path(tmp) / "site", Settings(region=GOAL_REGION), None)
     met = "yes" if seconds <= GOAL_SECONDS else "no"
     load = f"{LOAD_AT_START:.1f}-{load_average():.1f}"
-    print(f"catalogue of {len(fabrics)} samples at the default settings: {seconds:.0f} s (goal <= "
-          f"{GOAL_SECONDS:.0f} s: {met}; load {load}); inside the stages: "
+    print(f"catalogue of {len(fabrics)} samples at the default settings, --region {GOAL_REGION}: {seconds:.0f} s "
+          f"(goal <= {GOAL_SECONDS:.0f} s: {met}; load {load}); inside the stages: "
           + ", ".join(f"{k} {v:.0f}" for k, v in stages.items()), flush=True)
     path = out / "bench_catalogue_goal.csv"
-    header = ["fabrics", "seconds", "goal_s", "met", *(f"{k}_s" for k in STAGES), "load", "machine", "date"]
-    row = [len(fabrics), seconds, GOAL_SECONDS, met, *(stages[k] for k in STAGES), load, machine(),
+    header = ["fabrics", "region", "seconds", "goal_s", "met", *(f"{k}_s" for k in STAGES), "load", "machine",
+              "date"]
+    row = [len(fabrics), GOAL_REGION, seconds, GOAL_SECONDS, met, *(stages[k] for k in STAGES), load, machine(),
            stamp()["date"]]
     write_rows(path, header, [*earlier_rows(path, header), row], float_format=".4g")
     print(f"wrote {path}")

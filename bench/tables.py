@@ -286,6 +286,11 @@ TABLES = {
         ("distance m", "distance_m", None), ("--close-up", "close_up", None), ("level", "level", None),
         ("tiles per pixel", "tiles_per_pixel", ".3f"), ("s", "seconds", ".1f"), ("triangles", "triangles", None),
         ("mean radiance", "mean_radiance", ".4f")]),
+    "bench_catalogue_goal": rows_table("bench_catalogue_goal.csv", [
+        ("samples", "fabrics", None), ("--region", "region", None), ("s (goal ≤ 1200)", "seconds", ".0f"),
+        ("met", "met", None), ("render s", "render_s", ".0f"), ("fit s", "fit_s", ".0f"),
+        ("Klems s", "klems_s", ".0f"), ("sweep s", "sweep_s", ".0f"),
+        ("tile + draft s", lambda r: f"{float(r['tile_s']) + float(r['draft_s']):.0f}", None)]),
     "bench_catalogue": rows_table("bench_catalogue.csv", [
         ("engine", "engine", None), ("fabrics", "fabrics", None), ("s", "seconds", ".0f"),
         ("fabrics per hour", "fabrics_per_hour", ".0f"),
