@@ -118,6 +118,7 @@ def valley_stage(ctx: CalibrationContext, geometries: list, geometric: list) -> 
         fitted.reverse()
         valleys.append(GapValley(depth, gaps, np.array([u for u, _ in fitted]), np.array([g for _, g in fitted]),
                                  np.array(geometry, dtype=float)))
-    stage.stopped = (f"gaps fitted at {VALLEY_NODES} optical depths for each of {len(geometries)} gap "
-                     f"geometr{'y' if len(geometries) == 1 else 'ies'}")
+    stage.stopped = (f"gaps fitted at {', '.join(str(v.nodes.size) for v in valleys)} of {VALLEY_NODES} optical "
+                     f"depths, from the most opaque down, for the {len(geometries)} gap "
+                     f"geometr{'y' if len(geometries) == 1 else 'ies'} carried on")
     return valleys
