@@ -73,8 +73,11 @@ class GapValley:
         """The valley in physical values (``coords``: the calibration's
         :class:`~weave_sim.twin.parameters.Coordinates`): name -> one value per node, the optical depth, σ_t
         (mm⁻¹) and the riding gap parameters; the report's ``search.valleys``."""
-        rows = [coords.values(self.ride(np.where(np.arange(self.geometry.size) == self.depth, u, self.geometry)))
-                for u in self.nodes]
+        rows = []
+        for u in self.nodes:
+            x = np.array(self.geometry, dtype=float)
+            x[self.depth] = u
+            rows.append(coords.values(self.ride(x)))
         names = [coords.params[k].name for k in self.gaps]
         return {"optical_depth": [float(coords.depth.from_unit(u)) for u in self.nodes],
                 **{name: [float(r[name]) for r in rows] for name in ["sigma_t"] + names}}
