@@ -7,6 +7,9 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEMO   := demo_out
 SAMPLE := wif_samples/gingham.wif
+# pytest workers (pytest-xdist): one per core; a file's tests stay on one worker (its module fixtures run once)
+WORKERS ?= auto
+PYTEST := $(BIN)/python -m pytest -q -n $(WORKERS) --dist loadfile --durations=15
 
 .PHONY: setup demo test validate bench bench-tables clean
 
@@ -21,10 +24,10 @@ demo: $(STAMP)
 	$(BIN)/weave-sim run $(SAMPLE) -o $(DEMO)/gingham   # coloured: the sweep runs in llvm_ad_rgb
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not validate" --durations=15
+	$(PYTEST) -m "not validate"
 
 validate: $(STAMP)
-	$(BIN)/python -m pytest -q -m validate --durations=15
+	$(PYTEST) -m validate
 
 bench: $(STAMP)
 	$(BIN)/python bench/run_all.py --out bench/results
