@@ -272,14 +272,15 @@ def test07_the_key_reads_and_refuses():
 def test08_crimped_phase_function_against_volpath(mi, monkeypatch):
     """The crimped slab (slope 1.2 sin(2π x / 4 mm), r 0.3, twist 30°, albedo 0.9, τ = 1, incidence 40°
     along the slope's azimuth), the angular part as tests/test_tracer_fibres.py test06 checks it: the
-    tracer with σ_t = density in every direction (σ(ω) switched off: Mitsuba's homogeneous medium has
-    one σ_t) against volpath with Mitsuba's sggx evaluation of S(x) from a 256-voxel ``gridvolume``
+    tracer with σ_t = density in every direction (σ(ω) switched off: Mitsuba's homogeneous medium with
+    an unflagged phase function has one σ_t) against volpath with Mitsuba's sggx evaluation of S(x) from a 256-voxel ``gridvolume``
     repeated along x (its S at the voxel centres from the slope function itself, interpolated
     linearly) and uniform directions, rays entering uniformly over a period: R and T + T_b within 3
     combined standard errors (z = 2.5 in R and 1.3 in T at these seeds, 0.3 and 0.3 at seeds 5 and
     6). Power (measured): the fixed axis (crimp off) against the same reference, z = 59 in R and −43
-    in T. Volpath cannot carry the crimped σ_t(ω, x) (its media's σ_t has no direction): tests 03
-    and 04 check that part against numpy."""
+    in T. Volpath's heterogeneous media take σ_t(ω) only from a ``Microflake`` phase function's projected
+    area at the point, which this reference does not use: tests 03 and 04 check the crimped σ_t(ω, x)
+    against numpy."""
     import drjit as dr
     from test_tracer_fibres import mitsuba_slab, ours
 

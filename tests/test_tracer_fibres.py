@@ -7,13 +7,15 @@ turned by the twist about z), so σ_t is constant along a straight segment in it
 exact exponential draws; the tests pin that σ_t's direction dependence with the exact ballistic
 transmittance exp(−τ σ(l) / cos θ).
 
-Mitsuba (tests 05, 06; ``validate``): its ``homogeneous`` medium has one σ_t for every direction,
-and its ``sggx`` sampler is right only for wi = +z (tests/test_sggx.py), so the fair independent
-comparisons are
+Mitsuba (tests 05, 06; ``validate``): its ``homogeneous`` medium scales σ_t by the phase function's
+projected area only for a phase function flagged ``Microflake`` (the close-up's plugin,
+:mod:`weave_sim.render.fibre_media`, checked in tests/test_render_fibres.py), which these tests' reference
+is not, and its ``sggx`` sampler is right only for wi = +z (tests/test_sggx.py), so the fair independent
+comparisons here are
 * r = 1 (S = I): every part of the fibre path (σ_t, specular sampling and evaluation) against
   ``volpath`` with the ``sggx`` phase function;
 * r = 0.3, the angular part: the tracer with its σ(ω) factor switched off (σ_t = density in every
-  direction, as Mitsuba's medium has it) against ``volpath`` with Mitsuba's ``sggx`` evaluation
+  direction, as Mitsuba's medium has it for an unflagged phase function) against ``volpath`` with Mitsuba's ``sggx`` evaluation
   and directions drawn uniformly on the sphere, weighted by eval / pdf (:class:`UniformSampledSGGX`):
   neither our sampler nor our evaluation is in the reference.
 Mitsuba traces from the camera: its walk from direction l with the phase function normalised over
@@ -175,13 +177,15 @@ def uniform_sampled_sggx(mi):
     mi.register_phase("uniform_sggx", lambda props: UniformSampledSGGX(props))
 
 
-def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, uniform, period_mm=None, phase=None):
+def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, uniform, period_mm=None, phase=None,
+                 bsdf=None):
     """((R, stderr), (T + T_b, stderr)) of a homogeneous slab with Mitsuba's ``sggx`` phase function
     of S (sample frame) by ``volpath``: ``rays`` camera rays along −light under an environment of
     radiance 1 over the front, then over the back (module docstring). With ``period_mm``, S is (N, 3, 3):
     its values at x = (i + ½) period / N, repeated along x (a ``gridvolume`` interpolated linearly), and
     the rays start uniformly over a period in x (seeded by ``seed``). ``phase``: another phase function
-    (a ``mi.load_dict`` dictionary) in place of the ``sggx`` one (S then unused)."""
+    (a ``mi.load_dict`` dictionary) in place of the ``sggx`` one (S then unused); ``bsdf``: the slab's
+    boundary (a dictionary; default ``null``, index-matched)."""
     import drjit as dr
 
     from sim.sggx import mitsuba_parameters
@@ -205,7 +209,7 @@ def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, unifor
         env[slice(0, ENV_ROWS // 2) if front else slice(ENV_ROWS // 2, None)] = 1.0
         scene = mi.load_dict({
             "type": "scene",
-            "slab": {"type": "cube", "bsdf": {"type": "null"}, "interior": medium,
+            "slab": {"type": "cube", "bsdf": bsdf or {"type": "null"}, "interior": medium,
                      "to_world": mi.ScalarTransform4f().translate([0.0, -thickness_mm / 2, 0.0]).scale(
                          [HALF_WIDTH_MM, thickness_mm / 2, HALF_WIDTH_MM])},
             "env": {"type": "envmap", "bitmap": mi.Bitmap(env)}})
@@ -258,7 +262,7 @@ def test05_isotropic_fibres_against_volpath(mi, lights):
 def test06_fibre_phase_function_against_volpath(mi, monkeypatch):
     """r = 0.3, fibres along the weft turned by 30°, albedo 0.9, τ = 1, incidence 40°: the tracer with
     σ_t = density in every direction (its σ(ω) factor switched off, as Mitsuba's homogeneous medium
-    has it) against volpath with Mitsuba's sggx evaluation and uniform directions (module
+    has it for this unflagged phase function) against volpath with Mitsuba's sggx evaluation and uniform directions (module
     docstring): R and T + T_b within 3 combined standard errors (about 0.002; Mitsuba's, 0.0016,
     dominate). Power (measured): the isotropic lobe (r = 1) gives an R 0.055 lower, 29 standard
     errors; the tracer with its σ(ω) back differs from this reference by 13 in R and 24 in T (the
