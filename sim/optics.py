@@ -9,7 +9,9 @@ Gaps between yarns are empty (σ_t = 0) unless the cloth has *fuzz* (:class:`Fuz
 fibres (hairiness) that fill the space between the yarns with a dilute medium and reach a given
 height beyond the yarns' envelope on each face. A *coating* (:class:`Coating`) puts a thin clear
 film over every yarn: the ray still crosses unbent, but part of the light reaching a yarn surface
-is reflected off it (:func:`film_reflectance`), into a gloss lobe about the mirror direction.
+is reflected off it (:func:`film_reflectance`), into a gloss lobe about the mirror direction. A
+*surface* (:class:`Surface`) instead gives the yarns a refractive index: a rough dielectric boundary
+that reflects and refracts the light crossing it (:mod:`sim.dielectric`).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ import numpy as np
 
 from weave.yarn_schema import check_fields, quantities
 
-_FUZZ, _COATING = quantities("fuzz"), quantities("coating")
+_FUZZ, _COATING, _SURFACE = quantities("fuzz"), quantities("coating"), quantities("surface")
 #: Largest gloss-lobe asymmetry of a coating (HG's float32 sampling stays exact below it).
 MAX_GLOSS = _COATING["gloss"].upper
 
@@ -267,6 +269,40 @@ class Coating:
         return self.index > 1.0
 
 
+@dataclass(frozen=True)
+class Surface:
+    """The yarns' rough dielectric surface: the boundary between the air (or the fibre fuzz), index 1,
+    and every yarn, of refractive index ``index`` and GGX roughness ``roughness``.
+
+    A ray reaching a yarn surface, from outside or inside, is reflected or refracted there by the
+    microfacet BSDF of :mod:`sim.dielectric` (Fresnel, total internal reflection from inside); the
+    surface absorbs nothing. Unlike a :class:`Coating` the ray is bent where it crosses. A perfectly
+    smooth surface is outside the range: next-event estimates need a lobe of finite density. The
+    tracer (:mod:`sim.tracer`) and what it feeds see it.
+
+    Parameters
+    ----------
+    index : float
+        Refractive index of the yarns relative to the air (1: no surface).
+    roughness : float
+        GGX α of the microfacets.
+
+    The ``surface`` quantities of :data:`weave.yarn_schema.QUANTITIES` (ranges and defaults there);
+    a value out of range is an :class:`weave.errors.InputError`.
+    """
+
+    index: float = _SURFACE["index"].default
+    roughness: float = _SURFACE["roughness"].default
+
+    def __post_init__(self):
+        check_fields(self, "surface", section="optics")
+
+    @property
+    def present(self) -> bool:
+        """Whether there is a surface (index > 1)."""
+        return self.index > 1.0
+
+
 def film_reflectance(cos_i, index, sqrt=np.sqrt):
     """Reflectance of a thin non-absorbing film of refractive index ``index`` in air, at incidence
     cosine ``cos_i`` in [0, 1]: numpy arrays, or Dr.Jit arrays with ``sqrt=dr.sqrt`` (inside a
@@ -289,6 +325,12 @@ def coating_from_settings(config) -> Coating | None:
     """The :class:`Coating` of :class:`weave.private_settings.WeaveSimSettings`, or None where it has none."""
     coating = Coating(config.coating.index, config.coating.gloss)
     return coating if coating.present else None
+
+
+def surface_from_settings(config) -> Surface | None:
+    """The :class:`Surface` of :class:`weave.private_settings.WeaveSimSettings`, or None where it has none."""
+    surface = Surface(config.surface.index, config.surface.roughness)
+    return surface if surface.present else None
 
 
 def fuzz_from_settings(config) -> Fuzz | None:

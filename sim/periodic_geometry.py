@@ -104,6 +104,11 @@ class PeriodicGeometry:
         coating = getattr(scene, "coating", None)
         self.coating_index = None if coating is None else float(coating.index)
         self.coating_gloss = None if coating is None else float(coating.gloss)
+        # the yarns' rough dielectric surface (sim.optics.Surface), None where there is none: the kernels
+        # scatter at every yarn boundary and stop shadow rays there only where they are set
+        surface = getattr(scene, "surface", None)
+        self.surface_index = None if surface is None else float(surface.index)
+        self.surface_roughness = None if surface is None else float(surface.roughness)
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
         # per colour channel albedo tables (one channel: the albedo itself; sim.tracer's weights)
         self.albedo_channels = tuple(getattr(scene, "albedo_channels", None) or (scene.albedo,))
@@ -341,6 +346,12 @@ class PeriodicGeometry:
         x = dr.clip(p.x - lx * dr.floor(p.x * (1.0 / lx)), 0.0, lx)
         y = dr.clip(p.y - ly * dr.floor(p.y * (1.0 / ly)), 0.0, ly)
         return mi.Point3f(x, y, p.z)
+
+    def cross(self, p, normal):
+        """``p``, a point pushed off a surface to the side of ``normal`` (:meth:`advance`), pushed through it
+        to the same offset on the other side, wrapped: where a photon refracted there goes on from."""
+        eps = dr.maximum(self.surface_eps, self._z_eps * dr.abs(p.z))
+        return self.wrap(p - normal * (2.0 * eps))
 
     def advance(self, o, d, t_end, hit, n_hit, towards=None):
         """End point of a segment, pushed off the surface it hit (to the side ``towards`` points

@@ -20,7 +20,8 @@ import numpy as np
 from sim.budget import DEFAULT_MEMORY_BUDGET_GB
 from sim.budget import check_draft, tile_limits
 from sim.colour import CHANNELS, COLOUR_METHOD, tile_channel_albedos
-from sim.optics import YarnOptics, coating_from_settings, fuzz_from_settings, optics_from_settings
+from sim.optics import (YarnOptics, coating_from_settings, fuzz_from_settings, optics_from_settings,
+                        surface_from_settings)
 from sim.presets import Preset, load_preset
 from sim.sweep import SweepInterrupted, SweepOptions, SweepResult, resumable_state, simulate_sweep, sweep_settings
 from sim.sweepfile import FABRIC_COVER, FABRIC_OPTICAL_DEPTH, SIDECAR_COLOUR, SIDECAR_FABRIC
@@ -212,7 +213,7 @@ class PreparedFabric:
 
 
 def _settings_record(config: WeaveSimSettings) -> dict:
-    """The settings as a dict, without the fuzz and the coating where there are none and without an HG
+    """The settings as a dict, without the fuzz, the coating and the surface where there are none and without an HG
     yarn's fibre fields (:func:`weave.yarn_schema.yarn_record`), so that fabrics without them keep the
     fingerprints and sidecars they had before any existed."""
     record = dataclasses.asdict(config)
@@ -222,6 +223,8 @@ def _settings_record(config: WeaveSimSettings) -> dict:
         record.pop("fuzz")
     if coating_from_settings(config) is None:
         record.pop("coating")
+    if surface_from_settings(config) is None:
+        record.pop("surface")
     return record
 
 
@@ -311,13 +314,14 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
     check_draft(draft, max_memory_gb, tolerance_mm=tolerance_mm)  # at once, before anything is built
     repeat, tile_options = draft_tile_inputs(draft, tolerance_mm=tolerance_mm, **tile_limits(max_memory_gb))
     yarn_optics = optics_from_settings(config)
-    fuzz, coating = fuzz_from_settings(config), coating_from_settings(config)
+    fuzz, coating, surface = fuzz_from_settings(config), coating_from_settings(config), surface_from_settings(config)
     colour = variant.endswith("_rgb")  # the variant is the setting: RGB variants trace the draft's colours
     key = digest(repeat._asdict(), dataclasses.asdict(tile_options),
                  {s: dataclasses.asdict(o) for s, o in yarn_optics.items()}, variant,
                  *((draft.warp_colors, draft.weft_colors) if colour else ()),
                  *(() if fuzz is None else (dataclasses.asdict(fuzz),)),
-                 *(() if coating is None else (dataclasses.asdict(coating),)))
+                 *(() if coating is None else (dataclasses.asdict(coating),)),
+                 *(() if surface is None else ({"surface": dataclasses.asdict(surface)},)))
     cached = _LAST_SCENE.get(key)  # drops a different fabric's scene before this one is built
     if cached is not None:
         tile, scene, channel_albedo = cached
@@ -328,7 +332,8 @@ def prepare_fabric(draft_or_path, *, optics: Mapping | None = None, variant: str
         timings["geometry"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         channel_albedo = tile_channel_albedos(draft, tile, yarn_optics) if colour else None
-        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo, fuzz=fuzz, coating=coating)
+        scene = build_scene(tile, yarn_optics, channel_albedo=channel_albedo, fuzz=fuzz, coating=coating,
+                            surface=surface)
         timings["scene"] = time.perf_counter() - t0
         _LAST_SCENE.put(key, (tile, scene, channel_albedo))
     return PreparedFabric(draft=draft, settings=config, optics=yarn_optics, tile=tile, scene=scene,

@@ -29,7 +29,9 @@ group's). Each triangle carries the index of its yarn's medium
 ``TracerScene.empty`` (the last table entry, σ_t = 0) is the empty space between yarns.
 Boundaries are index-matched (no refraction, no Fresnel reflection) unless the scene has a
 coating (:class:`sim.optics.Coating`), whose thin film reflects part of the light reaching a yarn
-surface (:mod:`sim.tracer`); the face normals are the surface normals there.
+surface (:mod:`sim.tracer`), or a surface (:class:`sim.optics.Surface`), a rough dielectric boundary that
+reflects and refracts the light crossing it (:mod:`sim.dielectric`); the face normals are the surface
+normals there.
 
 Fuzz
 ----
@@ -46,7 +48,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from sim.optics import Coating, Fuzz, YarnOptics
+from sim.optics import Coating, Fuzz, Surface, YarnOptics
 from weave.errors import InputError
 from weave.tile import Tile
 
@@ -118,6 +120,8 @@ class TracerScene:
         The fibre fuzz between and over the yarns (module docstring); None: empty gaps.
     coating : sim.optics.Coating or None
         The thin film over the yarns (module docstring); None: index-matched yarn surfaces.
+    surface : sim.optics.Surface or None
+        The yarns' rough dielectric surface (module docstring; never with a coating); None: index-matched.
     fibres : tuple or None
         Where a yarn medium is one of SGGX fibres (:class:`sim.optics.YarnOptics` ``fibre_model``),
         ``(is_fibre, axis, roughness)``: mitsuba.UInt32, Vector3f and Float tables (M + 1,) (1, the
@@ -159,6 +163,7 @@ class TracerScene:
     albedo_channels: tuple | None = None
     fuzz: Fuzz | None = None
     coating: Coating | None = None
+    surface: Surface | None = None
     fibres: tuple | None = None
     slopes: tuple | None = None
     fibre_crimp: tuple | None = None
@@ -178,15 +183,16 @@ class TracerScene:
 
     def with_optics(self, optics: dict, per_thread: dict | None = None,
                     channel_albedo: dict | None = None, fuzz: Fuzz | None = None,
-                    coating: Coating | None = None) -> "TracerScene":
-        """The same geometry (and Mitsuba scene) with other media (``channel_albedo``, ``fuzz`` and
-        ``coating``: as in :func:`build_scene`; the z range follows the fuzz)."""
+                    coating: Coating | None = None, surface: Surface | None = None) -> "TracerScene":
+        """The same geometry (and Mitsuba scene) with other media (``channel_albedo``, ``fuzz``, ``coating``
+        and ``surface``: as in :func:`build_scene`; the z range follows the fuzz)."""
         fuzz = _checked_fuzz(fuzz)
         sigma_t, albedo, g = _medium_tables(self.media, optics, per_thread, fuzz)
         albedo, channels = _channel_tables(self.media, albedo, channel_albedo, fuzz)
         yarns = np.asarray(self.z_range, dtype=float) - _margins(self.fuzz)
         return replace(self, sigma_t=sigma_t, albedo=albedo, g=g, albedo_channels=channels, fuzz=fuzz,
                        z_range=yarns + _margins(fuzz), coating=_checked_coating(coating),
+                       surface=_checked_surface(surface, coating),
                        fibres=_fibre_tables(self.media, optics, per_thread),
                        fibre_diffuse=_diffuse_table(self.media, optics, per_thread),
                        **_axis_tables(self.media, optics, per_thread, self.slopes, self.sections, self.period))
@@ -210,6 +216,16 @@ def _checked_fuzz(fuzz):
 def _checked_coating(coating):
     """``coating`` if it is a :class:`Coating` with a film (index > 1), None for None or index 1."""
     return _present(coating, Coating, "coating")
+
+
+def _checked_surface(surface, coating):
+    """``surface`` if it is a :class:`Surface` of index > 1, None for None or index 1; refused beside a
+    coating (:func:`_checked_coating`): a yarn has one or the other."""
+    surface = _present(surface, Surface, "surface")
+    if surface is not None and _checked_coating(coating) is not None:
+        raise InputError(f"a surface (index {surface.index:g}) and a coating (index {coating.index:g}): a yarn has "
+                         "a thin coating or a refracting surface, not both", section="optics")
+    return surface
 
 
 def _margins(fuzz) -> np.ndarray:
@@ -404,7 +420,7 @@ def _reaches_past_edges(tile: Tile) -> bool:
 
 def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replicas: int = 1,
                 instanced: bool = True, channel_albedo: dict | None = None, fuzz: Fuzz | None = None,
-                coating: Coating | None = None) -> TracerScene:
+                coating: Coating | None = None, surface: Surface | None = None) -> TracerScene:
     """Build the tracer scene of a periodic tile.
 
     Parameters
@@ -430,6 +446,9 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
     coating : sim.optics.Coating, optional
         A thin film over the yarns that reflects part of the light at their surfaces (module
         docstring); None or index 1: index-matched surfaces.
+    surface : sim.optics.Surface, optional
+        The yarns' rough dielectric surface, reflecting and refracting (module docstring; refused with a
+        coating); None or index 1: index-matched surfaces.
 
     Returns
     -------
@@ -492,6 +511,7 @@ def build_scene(tile: Tile, optics: dict, per_thread: dict | None = None, replic
                        sigma_t=sigma_t, albedo=albedo, g=g, media=media, period=period,
                        z_range=z_range + _margins(fuzz), replicas=replicas,
                        albedo_channels=albedo_channels, fuzz=fuzz, coating=_checked_coating(coating),
+                       surface=_checked_surface(surface, coating),
                        fibres=_fibre_tables(media, optics, per_thread), slopes=slopes, sections=sections,
                        fibre_diffuse=_diffuse_table(media, optics, per_thread),
                        **_axis_tables(media, optics, per_thread, slopes, sections, period))

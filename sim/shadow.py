@@ -6,7 +6,8 @@ plane. Used by next-event estimation (shadow rays to each camera) and by the
 exact ballistic transmittance. The transmittance is a product of exp(−σ_t × segment length),
 each factor in [0, 1], so it lies in [0, 1]. With a coating (:class:`sim.optics.Coating`) each
 yarn surface the ray crosses multiplies it by the film's transmission 1 − R(cos) as well: the
-straight path is the one that was reflected nowhere.
+straight path is the one that was reflected nowhere. With a dielectric surface
+(:class:`sim.optics.Surface`) a ray that reaches a yarn surface carries 0: light crossing it is bent.
 
 Where an SGGX medium's fibre axis follows the crimp (:attr:`sim.scene.TracerScene.fibre_crimp`) or
 its fibres wind on helices (:attr:`sim.scene.TracerScene.fibre_helix`, flagged in the crimp's tables),
@@ -99,6 +100,11 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
         if dr.hint(geo.coating_index is not None, mode="scalar"):
             # the straight path crosses the film where it is not reflected
             tr *= dr.select(hit, 1.0 - film_reflectance(dr.abs(dr.dot(d, n_hit)), geo.coating_index, dr.sqrt), 1.0)
+        if dr.hint(geo.surface_index is not None, mode="scalar"):
+            # a dielectric surface bends the light crossing it: no straight path goes through (the walk
+            # carries that light, and its surface events' estimates count it)
+            tr = dr.select(hit, 0.0, tr)
+            alive &= ~hit
         segments += 1
         p_next = geo.advance(p, d, t_end, hit, n_hit)
         if dr.hint(geo.crimp is not None and rng is not None, mode="scalar"):

@@ -11,8 +11,9 @@ first collision (:func:`_trace_shared`). A walk:
    (:mod:`sim.periodic_geometry`): per segment a distance is drawn from the segment medium's
    σ_t (memoryless, so a fresh draw per segment is exact); gaps (σ_t = 0) are
    crossed without collision. Yarn boundaries are index-matched: a ray crosses
-   them unbent. Keeping the flight apart from step 2 means every lane that reaches
-   the next-event estimation has collided (SIMD lanes stay busy).
+   them unbent (unless the yarns have a coating or a surface: below). Keeping the flight
+   apart from step 2 means every lane that reaches the next-event estimation has collided
+   (SIMD lanes stay busy).
 2. **Next-event estimation** (``estimator="nee"``): at every collision, for every
    camera direction ω_o, the expected scattered radiance
    ``w · albedo · p(d · ω_o) · Tr(x → out along ω_o) / |cos(polar_o)|`` is added to the
@@ -86,6 +87,19 @@ shadow ray as in a medium. A shadow ray's transmittance carries 1 − R at each 
 scattered in a medium is scattered light T, not T_b. With shared lights a surface event at the first
 collision is weighted for every light by its density and gloss lobe (:func:`_first_vertex`).
 
+**Surface.** A scene whose yarns have a dielectric surface (:class:`sim.optics.Surface`) ends every
+flight that reaches a yarn surface there, from outside or inside, in a surface event (:func:`_flight`):
+albedo 1, its "phase function" the rough dielectric BSDF's f |o · n| (:func:`sim.dielectric.evaluate`,
+wi = −d), its scattering the BSDF's sample (:func:`_surface_scatter`: reflected on the photon's side or
+refracted into the medium across, the weight times the sample's G1 ≤ 1, the rest booked as absorbed:
+the masking loss of the single-scattering microfacet model). Its next-event estimate starts each
+shadow ray on the side the camera direction leaves into (:func:`_shadow_start`), and a shadow ray
+that reaches a yarn surface carries 0 (:mod:`sim.shadow`: light crossing it is bent). So a
+collision inside a yarn sends nothing straight out: the light leaves through the estimates of the
+surface events at which it exits, and T_b is the light through the gaps. Shared lights are refused
+(their first surface events would need each light's refracted density): such scenes are traced with
+``lights="separate"`` (the sweep picks it, :func:`sim.sweep.simulate_sweep`).
+
 Walks are bounded: a photon still alive after ``max_collisions`` collisions is
 booked as absorbed and reported in :attr:`Tally.truncated` (the results that carry it judge
 it with :func:`sim.truncation.check_truncated`: a warning above 1e-4, an error above 1e-2).
@@ -117,6 +131,7 @@ import drjit as dr
 import mitsuba as mi
 import numpy as np
 
+from sim import dielectric
 from sim.optics import film_reflectance
 from sim.phase import gloss_lobe_eval, gloss_lobe_sample, hg_eval, hg_sample
 from sim.periodic_geometry import PeriodicGeometry
@@ -261,16 +276,20 @@ def _flight(geo, p, d, medium, rng, active):
     flight goes on from that point (delta tracking). With a coating (``geo.coating_index``), a
     ray reaching a yarn surface is reflected there with the film's reflectance: a *surface
     event*, which ends the flight like a collision, on the side it came from and in its medium.
-    Returns ``(p, medium, collide, escaped, surface, normal, segments)``: the collision point (or
-    the point of escape) and its medium, whether the lane collided or left through an escape
-    plane, whether its collision is a surface event and, for one, the surface normal on the
-    photon's side, and the segments traced.
+    With a dielectric surface (``geo.surface_index``) every ray reaching a yarn surface ends its
+    flight there in a surface event (on its side, in its medium; the walk then reflects or refracts it).
+    Returns ``(p, medium, collide, escaped, surface, normal, segments, across)``: the collision point
+    (or the point of escape) and its medium, whether the lane collided or left through an escape
+    plane, whether its collision is a surface event and, for one, the surface normal (the coating's:
+    on the photon's side; the dielectric surface's: the outward one, out of the yarn), the segments
+    traced and, at a dielectric surface event, the medium on the surface's other side (else ``medium``).
     """
     collide = mi.Bool(False)
     escaped = mi.Bool(False)
     surface = mi.Bool(False)
     normal = mi.Vector3f(0.0)
     segs = mi.UInt32(0)
+    across = mi.UInt32(medium)
     flying = mi.Bool(active)
     while dr.hint(flying, label="free flight"):
         t_end, seg_medium, next_medium, hit, esc, n_hit = geo.segment(p, d, medium, flying)
@@ -305,22 +324,32 @@ def _flight(geo, p, d, medium, rng, active):
             next_medium = dr.select(reflect, seg_medium, next_medium)
             surface |= reflect
             here |= reflect
+        if dr.hint(geo.surface_index is not None, mode="scalar"):
+            # a dielectric boundary: every crossing is a surface event, the photon held on its side
+            at_surface = flying & ~reached & hit
+            normal = dr.select(at_surface, n_hit, normal)
+            towards = dr.select(at_surface, dr.select(dr.dot(d, n_hit) < 0, n_hit, -n_hit), d)
+            across = dr.select(at_surface, next_medium, across)
+            next_medium = dr.select(at_surface, seg_medium, next_medium)
+            surface |= at_surface
+            here |= at_surface
         inside = (here & ~surface) | null  # a collision in the medium, or a null one: the flight stops there
         p = dr.select(inside, geo.wrap(p + d * t_coll), geo.advance(p, d, t_end, hit, n_hit, towards))
         medium = dr.select(inside, seg_medium, next_medium)
         collide |= flying & here
         escaped |= flying & gone
         flying &= ~here & ~gone
-    return p, medium, collide, escaped, surface, normal, segs
+    across = dr.select(surface, across, medium)
+    return p, medium, collide, escaped, surface, normal, segs, across
 
 
 def _vertex_media(geo, medium, collide, surface):
-    """``(albedo, channel albedos, g)`` at the collisions: the medium's, and at a coating's surface
-    event albedo 1 in every channel (the film absorbs nothing)."""
+    """``(albedo, channel albedos, g)`` at the collisions: the medium's, and at a coating's or a
+    dielectric surface's surface event albedo 1 in every channel (neither absorbs)."""
     albedo = dr.gather(mi.Float, geo.albedo, medium, collide)
     channel_albedo = tuple(dr.gather(mi.Float, table, medium, collide) for table in geo.albedo_channels)
     g = dr.gather(mi.Float, geo.g, medium, collide)
-    if geo.coating_index is not None:
+    if geo.coating_index is not None or geo.surface_index is not None:
         albedo = dr.select(surface, 1.0, albedo)
         channel_albedo = tuple(dr.select(surface, 1.0, a) for a in channel_albedo)
     return albedo, channel_albedo, g
@@ -359,7 +388,8 @@ def _phase(geo, d, o, g, surface, normal, fibre=None):
     SGGX specular flakes' (:func:`sim.sggx.specular_eval`, wi = −d, wo = o) in a fibre medium
     (``fibre``: :func:`_vertex_fibres`), there with diffuse flakes (:func:`_diffuse_flakes`) the mixture
     (1 − q) specular + q ⟨o, m⟩⁺ / π (an unbiased estimate), the coating's gloss lobe
-    (:func:`sim.phase.gloss_lobe_eval`) at a surface event."""
+    (:func:`sim.phase.gloss_lobe_eval`) at a surface event, or a dielectric surface's f |o · n|
+    (:func:`sim.dielectric.evaluate`, wi = −d, n the outward normal)."""
     value = hg_eval(dr.dot(d, o), g)
     if fibre is not None:
         flakes = specular_eval(fibre[1], -d, o)
@@ -370,7 +400,35 @@ def _phase(geo, d, o, g, surface, normal, fibre=None):
     if geo.coating_index is not None:
         lobe = gloss_lobe_eval(dr.dot(o, d), dr.dot(o, normal), dr.dot(d, normal), geo.coating_gloss)
         value = dr.select(surface, lobe, value)
+    if geo.surface_index is not None:
+        bsdf = dielectric.evaluate(-d, o, normal, geo.surface_index, geo.surface_roughness)
+        value = dr.select(surface, bsdf, value)
     return value
+
+
+def _shadow_start(geo, p, o, d, medium, surface, normal, across):
+    """``(p, medium)`` a shadow ray towards ``o`` starts from: the collision's, and at a dielectric
+    surface event the point and medium on the side ``o`` leaves into (across the surface where o
+    refracts: :meth:`sim.periodic_geometry.PeriodicGeometry.cross`)."""
+    if geo.surface_index is None:
+        return p, medium
+    side = dr.select(dr.dot(d, normal) < 0, normal, -normal)  # the normal on the photon's side
+    through = surface & (dr.dot(o, side) < 0)
+    return dr.select(through, geo.cross(p, side), p), dr.select(through, across, medium)
+
+
+def _surface_scatter(geo, d, new, w, ratio, A, p, medium, across, normal, lanes, rng):
+    """A dielectric surface's scattering at ``lanes`` (:func:`sim.dielectric.sample`, wi = −d, by three
+    fresh uniforms): ``(new, w, A, p, medium)``, there the new direction (elsewhere ``new``), the weight
+    times the sample's weight G1 ≤ 1 (the rest, light the microfacets' masking turns away, booked as
+    absorbed in every channel), and where the photon refracted the point and medium across the surface."""
+    u1, u2, u3 = (rng.next_float32(lanes) for _ in range(3))
+    drawn, weight = dielectric.sample(-d, normal, geo.surface_index, geo.surface_roughness, u1, u2, u3)
+    A = tuple(dr.select(lanes, A[k] + (w * ratio[k]) * (1.0 - weight), A[k]) for k in range(len(A)))
+    side = dr.select(dr.dot(d, normal) < 0, normal, -normal)
+    through = lanes & (dr.dot(drawn, side) < 0)
+    return (dr.select(lanes, drawn, new), dr.select(lanes, w * weight, w), A, dr.select(through, geo.cross(p, side), p),
+            dr.select(through, across, medium))
 
 
 def _scattered(geo, d, g, surface, normal, u1, u2, fibre=None, diffuse=None):
@@ -427,7 +485,7 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
     while dr.hint(active, label="photon walk"):
         # Free flight to the next collision; an escape is reflection through the front,
         # transmission through the back (ballistic if never scattered)
-        p, medium, collide, esc, surface, normal, s = _flight(geo, p, d, medium, rng, active)
+        p, medium, collide, esc, surface, normal, s, across = _flight(geo, p, d, medium, rng, active)
         segs += s
         R = tuple(dr.select(esc & (d.z > 0), R[k] + w * ratio[k], R[k]) for k in range(K))
         T = tuple(dr.select(esc & (d.z < 0) & (depth > 0), T[k] + w * ratio[k], T[k]) for k in range(K))
@@ -456,7 +514,8 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                 c = dr.select(collide, 0, n_cams)
                 while dr.hint(c < n_cams, label="nee"):
                     o = dr.gather(mi.Vector3f, cams, c)
-                    tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
+                    start, start_medium = _shadow_start(geo, p, o, d, medium, surface, normal, across)
+                    tr, s = transmittance(geo, start, o, start_medium, True, rng, shadow_roulette)
                     segs += s
                     for k in range(K):
                         value = ((w * ratio[k]) * channel_albedo[k] * _phase(geo, d, o, g, surface, normal, fibre) * tr
@@ -497,7 +556,8 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
                         cam = dr.minimum(mi.UInt32((mi.Float(j) + u) * (n_cams_f * (1.0 / nee_cameras))), n_cams - 1)
                         cam = dr.select(full, j, cam)
                     o = dr.gather(mi.Vector3f, cams, cam)
-                    tr, s = transmittance(geo, p, o, medium, True, rng, shadow_roulette)
+                    start, start_medium = _shadow_start(geo, p, o, d, medium, surface, normal, across)
+                    tr, s = transmittance(geo, start, o, start_medium, True, rng, shadow_roulette)
                     segs += s
                     unoccluded = _phase(geo, d, o, g, surface, normal, fibre) / dr.abs(o.z)
                     if dr.hint(nee_sampling == "phase", mode="scalar"):
@@ -518,7 +578,12 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
         u1 = rng.next_float32(scatter)
         u2 = rng.next_float32(scatter)
         diffuse = _diffuse_uniforms(fibre, scatter, rng)
-        d = dr.select(scatter, _scattered(geo, d, g, surface, normal, u1, u2, fibre, diffuse), d)
+        new = _scattered(geo, d, g, surface, normal, u1, u2, fibre, diffuse)
+        if dr.hint(geo.surface_index is not None, mode="scalar"):
+            # at a dielectric surface: reflected or refracted (into the medium across), weighted by G1
+            new, w, A, p, medium = _surface_scatter(geo, d, new, w, ratio, A, p, medium, across, normal,
+                                                    scatter & surface, rng)
+        d = dr.select(scatter, new, d)
 
     return R, T, t_ballistic, A, trunc, segs
 
@@ -586,7 +651,7 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
     """
     lane = dr.arange(mi.UInt32, dr.width(p))
     d = -dr.gather(mi.Vector3f, lights, k)
-    p, medium, collide, _, surface, normal, segs = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
+    p, medium, collide, _, surface, normal, segs, _ = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
     j = dr.select(collide, 0, n_lights)
     while dr.hint(j < n_lights, label="light densities"):
         light = dr.gather(mi.Vector3f, lights, j)
@@ -702,6 +767,9 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         raise InputError(f"lights must be one of {LIGHT_MODES}, got {lights!r}", section="lights")
     if lights == "shared" and estimator != "nee":
         raise InputError("shared-light walks need the next-event estimator (estimator='nee')", section="lights")
+    if lights == "shared" and getattr(scene, "surface", None) is not None:
+        raise InputError("a scene with a dielectric surface is traced with lights='separate', not 'shared' (its "
+                         "first surface events' weights for other lights are not implemented)", section="lights")
     channels = getattr(scene, "channels", 1)
     if channels > 1 and absorption != "weight":
         raise InputError(f"colour channels ({channels}) ride on one walk as weights: they need absorption='weight', "

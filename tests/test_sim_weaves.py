@@ -183,12 +183,17 @@ RECIPROCITY = {
                   30_000, (31, 32, 33)),
     "lumpy_tile_fibres": (([35.0, 60.0, 75.0], [20.0, 135.0, 250.0]), ([45.0, 25.0, 70.0], [300.0, 80.0, 170.0]),
                           40_000, (14, 15, 16)),
+    "plain_surface": (([40.0, 55.0, 70.0], [20.0, 135.0, 250.0]), ([25.0, 50.0, 75.0], [300.0, 80.0, 170.0]),
+                      30_000, (41, 42, 43)),
 }
+#: The yarns' dielectric surface of the ``*_surface`` cases (sim.optics.Surface: index, GGX roughness).
+SURFACE = (1.5, 0.3)
 Z_RECIPROCITY = 3.0
 
 
 @pytest.mark.parametrize("name", ["lumpy_tile", "lumpy_tile_fibres",
-                                  pytest.param("twill_2x2", marks=pytest.mark.validate)])
+                                  pytest.param("twill_2x2", marks=pytest.mark.validate),
+                                  pytest.param("plain_surface", marks=pytest.mark.validate)])
 def test04_reciprocity_in_transmission_and_reflection(mi, name):
     """f(ω_i -> ω_o) = f(ω_o -> ω_i): in transmission the reverse run lights the upside-down tile
     (module docstring), in reflection one run's 3 × 3 matrix equals its transpose. On the real
@@ -205,12 +210,19 @@ def test04_reciprocity_in_transmission_and_reflection(mi, name):
     because σ(wi) f(wi → wo) is symmetric though f alone is not (tests/test_sggx.py). Power there:
     with σ_t the same in every direction (the σ(ω) factor dropped, a transport that is not
     reciprocal) its pairs differ by up to 16 standard errors (checked).
+    ``plain_surface``: plain.wif's yarns with a rough dielectric surface (:data:`SURFACE`), refracting
+    and reflecting at every crossing.
     """
-    from sim.scene import build_scene
+    import functools
+
+    from sim.optics import Surface
+    from sim.scene import build_scene as bare_scene
     from sim.tracer import trace
 
+    surface = name.endswith("_surface")
+    build_scene = functools.partial(bare_scene, surface=Surface(*SURFACE)) if surface else bare_scene
     tile, optics = ((lumpy_tile(), fibre_optics(lumpy_optics()) if name.endswith("fibres") else lumpy_optics())
-                    if name.startswith("lumpy_tile") else sample_tile(name))
+                    if name.startswith("lumpy_tile") else sample_tile(name.removesuffix("_surface")))
     (front_el, front_az), (back_el, back_az), photons, seeds = RECIPROCITY[name]
     front, back = direction(front_el, front_az), direction(back_el, back_az, back=True)
     flip = np.array([1.0, 1.0, -1.0])

@@ -104,10 +104,11 @@ def test_the_draft_and_the_tracer_refuse_the_same_values_with_one_message(q):
     """One table, one validation: a value outside a quantity's range stops the draft reader on its
     line and the tracer's media (:mod:`sim.optics`, where it has the quantity; NaN and infinity
     too) with the same words; a closed bound itself passes both."""
-    from sim.optics import Coating, Fuzz, YarnOptics
+    from sim.optics import Coating, Fuzz, Surface, YarnOptics
 
     medium = {"yarn": lambda v: YarnOptics(**{"sigma_t_per_mm": 1.0, "albedo": 0.5, "g": 0.0, q.field: v}),
-              "fuzz": lambda v: Fuzz(**{q.field: v}), "coating": lambda v: Coating(**{q.field: v})}[q.group]
+              "fuzz": lambda v: Fuzz(**{q.field: v}), "coating": lambda v: Coating(**{q.field: v}),
+              "surface": lambda v: Surface(**{q.field: v})}[q.group]
     traced = q.group != "yarn" or q.field in ("sigma_t_per_mm", "albedo", "g", "fibre_roughness", "twist_deg")
     for value in _outside(q):
         if math.isfinite(value):  # the reader takes "nan" and "inf" for no number at all

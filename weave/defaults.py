@@ -209,7 +209,9 @@ def info_document(draft: Draft) -> dict:
     """The ``info --json`` document: :func:`weave.analysis.describe` plus ``optics`` (the yarn optics
     used: ``{"warp": {"sigma_t_per_mm", "albedo", "g"}, ...}``), ``fuzz`` (the fibre fuzz's settings,
     only where it has any: :class:`weave.private_settings.FuzzSettings`), ``coating`` (``{"index", "gloss"}``,
-    only where the yarns are coated: :class:`weave.private_settings.CoatingSettings`), ``regions`` (the weave
+    only where the yarns are coated: :class:`weave.private_settings.CoatingSettings`), ``surface`` (``{"index",
+    "roughness"}``, only where the yarns have a refracting surface: :class:`weave.private_settings.SurfaceSettings`),
+    ``regions`` (the weave
     regions, :func:`weave.regions.weave_regions`: ``name``, ``weave``, ``repeat`` [ends, picks], ``fraction`` of the
     cloth and ``blocks`` [[end start, end stop, pick start, pick stop], ...], 0-based, stop exclusive) and
     ``defaults`` (:func:`weave.defaults.describe_defaults`; with ``settings_error`` when the draft's
@@ -228,6 +230,8 @@ def info_document(draft: Draft) -> dict:
         doc["fuzz"] = dataclasses.asdict(config.fuzz)
     if config.coating.index > 1:
         doc["coating"] = dataclasses.asdict(config.coating)
+    if config.surface.index > 1:
+        doc["surface"] = dataclasses.asdict(config.surface)
     doc["defaults"] = describe_defaults(draft, config)
     if problem:
         doc["defaults"]["settings_error"] = problem

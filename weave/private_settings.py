@@ -4,7 +4,8 @@ Other weaving programs ignore PRIVATE sections, so a draft stays a valid WIF fil
 Keys are case-insensitive, ``;`` starts a comment, every key is optional. The keys of the yarns
 (``Warp ...`` and ``Weft ...``: Sigma_t, Albedo, G, Thickness CV, Correlation Length, Fill, Flattening,
 Section Exponent), of the fibre fuzz (``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo``, ``Fuzz G``) and
-of the coating (``Coating Index``, ``Coating Gloss``), with their meaning, unit, range and default, are
+of the coating (``Coating Index``, ``Coating Gloss``) and of the yarns' dielectric surface (``Surface Index``,
+``Surface Roughness``; not with a coating), with their meaning, unit, range and default, are
 the table :data:`weave.yarn_schema.QUANTITIES` (and docs/formats.md); ``Seed``, the seed of the
 unevenness model, is an integer in [0, 2³²) (default 0).
 
@@ -31,7 +32,7 @@ from weave.errors import InputError
 from weave.wif_format import NUMBER, PRIVATE_SECTION
 from weave.yarn_schema import check_fields, quantities
 
-_YARN, _FUZZ, _COATING = (quantities(group) for group in ("yarn", "fuzz", "coating"))
+_YARN, _FUZZ, _COATING, _SURFACE = (quantities(group) for group in ("yarn", "fuzz", "coating", "surface"))
 
 
 @dataclass(frozen=True)
@@ -111,19 +112,37 @@ class CoatingSettings:
 
 
 @dataclass(frozen=True)
+class SurfaceSettings:
+    """The yarns' rough dielectric surface between the air and the yarn, which reflects and refracts the
+    light crossing it (:class:`sim.optics.Surface`); the ``surface`` quantities of
+    :data:`weave.yarn_schema.QUANTITIES`. Not with a coating (:func:`validated` refuses both).
+
+    Attributes
+    ----------
+    index, roughness : float
+        The yarns' refractive index (1, the default: no surface) and the GGX roughness α.
+    """
+
+    index: float = _SURFACE["index"].default
+    roughness: float = _SURFACE["roughness"].default
+
+
+@dataclass(frozen=True)
 class WeaveSimSettings:
-    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings`, the fuzz, the coating
-    and the seed."""
+    """Everything ``[PRIVATE WEAVE-SIM]`` holds: per-system :class:`YarnSettings`, the fuzz, the coating,
+    the surface and the seed."""
 
     warp: YarnSettings = YarnSettings()
     weft: YarnSettings = YarnSettings()
     seed: int = 0
     fuzz: FuzzSettings = FuzzSettings()
     coating: CoatingSettings = CoatingSettings()
+    surface: SurfaceSettings = SurfaceSettings()
 
 
 #: The settings' groups of fields: attribute of WeaveSimSettings -> (schema group, system or None).
-_GROUPS = {"warp": ("yarn", "warp"), "weft": ("yarn", "weft"), "fuzz": ("fuzz", None), "coating": ("coating", None)}
+_GROUPS = {"warp": ("yarn", "warp"), "weft": ("yarn", "weft"), "fuzz": ("fuzz", None), "coating": ("coating", None),
+           "surface": ("surface", None)}
 _SEED_MAX = 2 ** 32
 
 #: lower-cased key -> (attribute of WeaveSimSettings or None, field) for every key the section knows.
@@ -170,7 +189,8 @@ def settings(draft: Draft) -> WeaveSimSettings:
         else:
             values[group][name] = _number(text, display_key(key), where)
     result = WeaveSimSettings(warp=YarnSettings(**values["warp"]), weft=YarnSettings(**values["weft"]), seed=seed,
-                              fuzz=FuzzSettings(**values["fuzz"]), coating=CoatingSettings(**values["coating"]))
+                              fuzz=FuzzSettings(**values["fuzz"]), coating=CoatingSettings(**values["coating"]),
+                              surface=SurfaceSettings(**values["surface"]))
     return validated(result, file=draft.source, lines={k: v[1] for k, v in draft.private.items()})
 
 
@@ -182,6 +202,10 @@ def validated(value: WeaveSimSettings, file: str | None = None, lines: dict | No
     lines = lines or {}
     for part, (group, system) in _GROUPS.items():
         check_fields(getattr(value, part), group, system=system, file=file, section=PRIVATE_SECTION, lines=lines)
+    if value.coating.index > 1 and value.surface.index > 1:
+        raise InputError(f"Surface Index={value.surface.index!r} and Coating Index={value.coating.index!r}: a yarn "
+                         "has a thin coating or a refracting surface, not both (set one of them to 1)", file=file,
+                         section=PRIVATE_SECTION if "surface index" in lines else None, line=lines.get("surface index"))
     if not (isinstance(value.seed, int) and 0 <= value.seed < _SEED_MAX):
         raise InputError(f"Seed={value.seed!r} must be an integer in [0, {_SEED_MAX})", file=file,
                          section=PRIVATE_SECTION if "seed" in lines else None, line=lines.get("seed"))

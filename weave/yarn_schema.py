@@ -1,7 +1,7 @@
-"""The quantities a draft's ``[PRIVATE WEAVE-SIM]`` section gives its yarns, fibre fuzz and coating: one table.
+"""The quantities a draft's ``[PRIVATE WEAVE-SIM]`` section gives its yarns, fibre fuzz, coating and surface: one table.
 
 :data:`QUANTITIES` holds, for each, its group (``yarn``: each of warp and weft; ``fuzz``;
-``coating``), field name (the attribute of :class:`weave.private_settings.YarnSettings` and
+``coating``; ``surface``), field name (the attribute of :class:`weave.private_settings.YarnSettings` and
 :class:`sim.optics.YarnOptics` alike), WIF key, unit, range (lower and upper bound, each open or
 closed), default and meaning. The draft reader (:mod:`weave.private_settings`), the tracer's media
 (:mod:`sim.optics`) and the calibration's parameter boxes (:mod:`weave_sim.twin.parameters`) read
@@ -19,7 +19,7 @@ from weave.errors import InputError
 from weave.section import FILL, FLATTENING, MAX_SECTION_EXPONENT, SECTION_EXPONENT
 
 #: How a group's keys begin: the yarn system's name for the yarns ("Warp Sigma_t"), else the group's.
-PREFIX = {"fuzz": "Fuzz", "coating": "Coating"}
+PREFIX = {"fuzz": "Fuzz", "coating": "Coating", "surface": "Surface"}
 #: The yarns' prefix where no system is meant (the tracer's media, :class:`sim.optics.YarnOptics`).
 YARN_PREFIX = "Yarn"
 
@@ -30,7 +30,7 @@ class Quantity:
 
     Attributes
     ----------
-    group : {"yarn", "fuzz", "coating"}
+    group : {"yarn", "fuzz", "coating", "surface"}
     field : str
         Attribute name in the settings and optics classes.
     key : str
@@ -164,8 +164,15 @@ QUANTITIES = (
        "the yarn surfaces", "1 = no coating"),
     _q("coating", "gloss", "Gloss", "", 0, 0.999, "[]", 0.9,
        "asymmetry of the film's reflection lobe about the mirror direction", "towards 1 a mirror"),
+    _q("surface", "index", "Index", "", 1, 3, "[]", 1.0,
+       "refractive index of the yarns against the air: a rough dielectric boundary that reflects and refracts "
+       "(Fresnel) the light crossing a yarn surface", "1 = no surface"),
+    _q("surface", "roughness", "Roughness", "", 0.05, 1, "[]", 0.1,
+       "GGX roughness alpha of the yarn surface's microfacets; the rougher, the more light their masking "
+       "turns away (single scattering: about 13 % of a white plain weave's light at 0.1, 41 % at 0.3)",
+       "towards 0.05 nearly smooth"),
 )
-GROUPS = ("yarn", "fuzz", "coating")
+GROUPS = ("yarn", "fuzz", "coating", "surface")
 
 
 def quantities(group: str) -> dict:

@@ -80,6 +80,10 @@ def optics_lines(doc: dict) -> list:
     if coating:
         lines.append(f"  coating    a thin film of index {coating['index']:g} over the yarns (reflects light off "
                      f"their surfaces into a gloss lobe of g {coating['gloss']:g})")
+    surface = doc.get("surface")
+    if surface:
+        lines.append(f"  surface    yarns of index {surface['index']:g} behind a rough dielectric surface (GGX α "
+                     f"{surface['roughness']:g}: reflects and refracts the light crossing it)")
     if defaults["lengths"]:
         parts = [f"{key} {d['value']} ({d['threads']} of {d['of']} threads)" for key, d in defaults["lengths"].items()]
         lines.append(f"  defaults   {', '.join(parts)}: not in the file")
