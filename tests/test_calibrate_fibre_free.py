@@ -41,8 +41,8 @@ def test02_the_fibre_parameters_are_reported_only_on_sggx_drafts():
 
 def test03_the_command_on_an_sggx_draft_says_g_was_left_out(mi, tmp_path, capsys, monkeypatch):
     """``weave-sim calibrate --free albedo,g`` on the plain sample with SGGX yarns at a tiny budget: albedo alone
-    is fitted (g keeps the draft's value), the report's notes and the summary say why, and the report lists the
-    fibre parameters (not free)."""
+    is fitted (g keeps the draft's value), the report's notes and the summary say why (and name albedo alone as
+    shared by warp and weft), and the report lists the fibre parameters (not free)."""
     from helpers import MECHO, SHARED_DATA
     import weave_sim.twin.calibrate as calibration
     from weave.wif_writer import save_wif
@@ -59,5 +59,6 @@ def test03_the_command_on_an_sggx_draft_says_g_was_left_out(mi, tmp_path, capsys
     report = json.loads(out.with_suffix(".json").read_text())
     assert [n for n, p in report["parameters"].items() if p["free"]] == ["albedo"]
     assert G_UNUSED_NOTE in report["notes"] and f"  note: {G_UNUSED_NOTE}" in printed
+    assert "albedo is shared by warp and weft" in report["notes"]  # g, left out, is not said to be shared
     assert {"fibre_roughness", "twist"} <= set(report["parameters"])
     assert [line.split()[0] for line in printed if line.startswith("  ") and " ± " in line] == ["albedo"]

@@ -76,7 +76,7 @@ from fit.optimizer import OptimizerRun, minimize
 from weave_sim.twin.gap_valley import valley_stage
 from weave_sim.twin.measurement import BLOCKS, Measurement, load_measurement
 from weave_sim.twin.objective import Simulator, block_groups, peak_residuals, value_key
-from weave_sim.twin.parameters import (DEFAULT_FREE, FUZZ, GEOMETRY, PARAMETERS, SURFACE, Coordinates,
+from weave_sim.twin.parameters import (DEFAULT_FREE, FIBRES, FUZZ, GEOMETRY, PARAMETERS, SURFACE, Coordinates,
                                        calibrated_draft, draft_values, reported_parameters, unused_free)
 from weave_sim.twin.scores import (_hemispherical, _table, baseline_scores, block_scores, comparison, face_to_face,
                                    point_table, score_parts, score_sets, twin_stderrs, worst_ring)
@@ -843,7 +843,7 @@ def _baselines(ctx: CalibrationContext) -> tuple[list, list]:
 
 def _notes(ctx: CalibrationContext) -> list:
     """What the report says about the model and the search."""
-    return [SCALE_NOTE, "sigma_t, albedo and g are shared by warp and weft",
+    return [SCALE_NOTE, *_shared_note(ctx.free),
             *(["the fuzz's albedo is the yarns' (one fibre material); its depth and height are in mean yarn "
                "thicknesses"] if set(ctx.free) & set(FUZZ) else []),
             f"while searching, {len(ctx.lights)} of the {ctx.train.size} training lights are simulated "
@@ -853,6 +853,16 @@ def _notes(ctx: CalibrationContext) -> list:
             "T_b / projected solid angle" if ctx.measurement.kind == "klems"
             else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)",
             *_measurement_notes(ctx.measurement), *_block_notes(ctx), *ctx.free_notes]
+
+
+def _shared_note(free) -> list:
+    """The note naming the free optics that warp and weft share (``albedo`` not, where ``albedo_weft`` is free)."""
+    shared = [n for n in ("sigma_t", "albedo", "g", *FIBRES)
+              if n in free and not (n == "albedo" and "albedo_weft" in free)]
+    if not shared:
+        return []
+    names = shared[0] if len(shared) == 1 else f"{', '.join(shared[:-1])} and {shared[-1]}"
+    return [f"{names} {'is' if len(shared) == 1 else 'are'} shared by warp and weft"]
 
 
 def _block_notes(ctx: CalibrationContext) -> list:
