@@ -211,7 +211,9 @@ def test04_reciprocity_in_transmission_and_reflection(mi, name):
     with σ_t the same in every direction (the σ(ω) factor dropped, a transport that is not
     reciprocal) its pairs differ by up to 16 standard errors (checked).
     ``plain_surface``: plain.wif's yarns with a rough dielectric surface (:data:`SURFACE`), refracting
-    and reflecting at every crossing.
+    and reflecting at every crossing (max |z| 1.09 transmitted, 1.04 reflected). Power there: with the
+    outside's relative index used from inside too (1.5 for 1/1.5, a transport that is not reciprocal)
+    the transmitted pairs differ by up to 15 standard errors (checked).
     """
     import functools
 

@@ -127,9 +127,10 @@ def ours(scene, incidence_deg, photons, seed, absorption="weight"):
 
 def test03_with_albedo_one_the_weight_ends_in_r_t_and_the_masking_loss(mi):
     """Albedo 1, survival absorption: R + T + T_b + A = 1 per photon (the weight the sampler's G1 < 1
-    takes is booked in A), A is the microfacets' masking loss alone (0 at albedo 1 without the surface),
-    a few per cent at α = 0.3 and tenfold less at α = 0.05; T_b is 0 (no straight path crosses a
-    dielectric boundary)."""
+    takes is booked in A), A is the microfacets' masking loss alone (0 at albedo 1 without the surface):
+    28 % of this slab's light at α = 0.3 (light inside meets the surface again and again), 2.4 % at
+    α = 0.05; T_b is 0 (no straight path crosses a dielectric boundary). With the sampler's weight
+    forced to 1, A is 0 and this fails."""
     losses = {}
     for roughness in (0.3, 0.05):
         _, tally = ours(slab_scene(mi, ETA, roughness, albedo=1.0), 30.0, 4096, 5, absorption="survival")

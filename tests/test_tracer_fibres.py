@@ -222,7 +222,10 @@ def mitsuba_slab(mi, S, density, albedo, thickness_mm, light, rays, seed, unifor
         ray = mi.Ray3f(origin, mi.Vector3f(*(dr.full(mi.Float, float(x), rays) for x in d)))
         radiance, _, _ = integrator.sample(scene, sampler, ray, None, True)
         x = np.asarray(radiance, dtype=np.float64).reshape(-1)[:rays]
-        out.append((x.mean(), x.std(ddof=1) / np.sqrt(rays)))
+        finite = np.isfinite(x)  # Mitsuba's roughdielectric returns a NaN now and then (1 of 400 000 rays at 70°)
+        assert finite.mean() >= 1.0 - 1e-4, f"{np.sum(~finite)} of {rays} of Mitsuba's radiances are not finite"
+        x = x[finite]
+        out.append((x.mean(), x.std(ddof=1) / np.sqrt(x.size)))
     return out
 
 
