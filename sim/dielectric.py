@@ -72,26 +72,27 @@ def _side(wi, n, index):
     return dr.select(outside, n, -n), dr.select(outside, index, dr.rcp(index))
 
 
-def _half_vector(wi, wo, ns, eta):
-    """``(m, reflect, valid)``: the microfacet normal that takes wi to wo (on ns's side), whether wo is a
-    reflection, and whether both directions lie on the sides of m that they must (Walter's)."""
+def _pair(wi, wo, n, index):
+    """What :func:`evaluate` and :func:`pdf` share for the pair (wi, wo): ``(ns, eta, m, reflect, valid,
+    cos_i, wi_m, wo_m, F, denom)``: the normal on wi's side and the relative index across (:func:`_side`),
+    the microfacet normal that takes wi to wo (on ns's side), whether wo is a reflection, whether both
+    directions lie on the sides of m they must (Walter's), cos_i = wi · ns, wi · m, wo · m, the Fresnel
+    reflectance at m and refraction's wi · m + η wo · m."""
+    ns, eta = _side(wi, n, index)
     cos_o = dr.dot(wo, ns)
     reflect = cos_o > 0.0
     m = dr.normalize(wi + wo * dr.select(reflect, 1.0, eta))
     m = dr.select(dr.dot(m, ns) < 0.0, -m, m)
-    valid = (dr.dot(wi, m) > 0.0) & (dr.dot(wo, m) * cos_o > 0.0) & (dr.dot(wi, ns) > 0.0) & (cos_o != 0.0)
-    return m, reflect, valid
+    wi_m, wo_m = dr.dot(wi, m), dr.dot(wo, m)
+    cos_i = dr.dot(wi, ns)
+    valid = (wi_m > 0.0) & (wo_m * cos_o > 0.0) & (cos_i > 0.0) & (cos_o != 0.0)
+    return ns, eta, m, reflect, valid, cos_i, wi_m, wo_m, fresnel(wi_m, eta), wi_m + eta * wo_m
 
 
 def evaluate(wi, wo, n, index, alpha):
     """f(wi, wo) |wo · n| (sr⁻¹, importance transport; module docstring), 0 for grazing or invalid pairs."""
-    ns, eta = _side(wi, n, index)
-    m, reflect, valid = _half_vector(wi, wo, ns, eta)
-    cos_i = dr.dot(wi, ns)
-    wi_m, wo_m = dr.dot(wi, m), dr.dot(wo, m)
-    F = fresnel(wi_m, eta)
+    ns, eta, m, reflect, valid, cos_i, wi_m, wo_m, F, denom = _pair(wi, wo, n, index)
     DG = ggx(dr.dot(m, ns), alpha) * smith_g1(wi, m, ns, alpha) * smith_g1(wo, m, ns, alpha)
-    denom = wi_m + eta * wo_m
     refracted = (1.0 - F) * DG * eta * eta * dr.abs(wi_m * wo_m) * dr.rcp(cos_i * denom * denom)
     value = dr.select(reflect, F * DG * dr.rcp(4.0 * cos_i), refracted)
     return dr.select(valid, value, 0.0)
@@ -99,13 +100,8 @@ def evaluate(wi, wo, n, index, alpha):
 
 def pdf(wi, wo, n, index, alpha):
     """Density (sr⁻¹) of :func:`sample`'s direction wo given wi: D_wi(m) × (F or 1 − F) × |dm/dwo|."""
-    ns, eta = _side(wi, n, index)
-    m, reflect, valid = _half_vector(wi, wo, ns, eta)
-    cos_i = dr.dot(wi, ns)
-    wi_m, wo_m = dr.dot(wi, m), dr.dot(wo, m)
-    F = fresnel(wi_m, eta)
+    ns, eta, m, reflect, valid, cos_i, wi_m, wo_m, F, denom = _pair(wi, wo, n, index)
     visible = ggx(dr.dot(m, ns), alpha) * smith_g1(wi, m, ns, alpha) * wi_m * dr.rcp(cos_i)
-    denom = wi_m + eta * wo_m
     jacobian = dr.select(reflect, dr.rcp(4.0 * wo_m), eta * eta * wo_m * dr.rcp(denom * denom))
     return dr.select(valid, visible * dr.select(reflect, F, 1.0 - F) * dr.abs(jacobian), 0.0)
 
