@@ -278,7 +278,8 @@ class Surface:
     microfacet BSDF of :mod:`sim.dielectric` (Fresnel, total internal reflection from inside); the
     surface absorbs nothing. Unlike a :class:`Coating` the ray is bent where it crosses. A perfectly
     smooth surface is outside the range: next-event estimates need a lobe of finite density. The
-    tracer (:mod:`sim.tracer`) and what it feeds see it.
+    tracer (:mod:`sim.tracer`) and what it feeds see it, and the close-up renders of
+    :mod:`weave_sim.render.yarn_level` draw it (Mitsuba's ``roughdielectric``).
 
     Parameters
     ----------

@@ -251,3 +251,31 @@ def test08_the_sweep_traces_a_surface_with_separate_lights(mi, plain_tile):
             simulate_sweep(build_scene(plain_tile, optics, surface=surface), preset, SweepOptions(photons=128, seed=1),
                            trace=asked, ballistic=lambda scene, dirs, rays_per_light: np.zeros(len(dirs)))
         assert err.value.args == (lights,)
+
+
+@pytest.mark.validate
+def test09_the_close_up_with_a_surface_is_the_tracers_bsstdf(mi):
+    """plain.wif behind the surface (n 1.5, α 0.3): the yarn-level close-up (Mitsuba's volpath, the yarns'
+    boundary ``roughdielectric``: :func:`weave_sim.render.yarn_level.surface_bsdf`) has the mean pixel /
+    (E cos ϑ_i) of the tracer's scattered f at the same light and camera (tests/test_render_swatch.py
+    test03's check), within 4 combined standard errors, each below 5 % of f (z 0.76; the tracer without the
+    surface: −14.6; with index 1.4 for 1.5: 0.59, below this check's resolution)."""
+    from test_render_swatch import _render
+
+    from sim.pipeline import prepare_fabric
+    from sim.tracer import trace
+    from weave.frame import direction
+    from weave_sim.render.swatch import SWATCH_CAMERA, yarn_scene
+
+    fabric = prepare_fabric(with_private(read_wif(SAMPLES / "plain.wif"), Surface_Index=ETA, Surface_Roughness=ALPHA))
+    assert fabric.scene.surface is not None
+    light, camera = direction(60, 0), direction(*SWATCH_CAMERA, back=True)
+    width = 64
+    p = 4 * float(fabric.tile.period[0]) / width  # the film covers 4 × 4 tiles
+    scene, _ = yarn_scene(mi, fabric.tile, fabric.optics, light, camera, width, width, p, surface=fabric.scene.surface)
+    means = [float(_render(mi, scene, spp=8, seed=s).mean()) / light[2] for s in range(4)]
+    f_volpath, err_volpath = np.mean(means), np.std(means, ddof=1) / 2.0
+    tally = trace(fabric.scene, light[None], camera[None], 1 << 17, seed=3)
+    f_tracer, err_tracer = float(tally.f_scattered[0, 0]), float(tally.f_stderr[0, 0])
+    assert abs(f_volpath - f_tracer) < 4.0 * math.hypot(err_volpath, err_tracer), (f_volpath, f_tracer)
+    assert err_volpath < 0.05 * f_volpath and err_tracer < 0.05 * f_tracer

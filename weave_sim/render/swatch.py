@@ -137,9 +137,10 @@ def model_scene(mi, bsdf_spec: dict, light_dir, camera_dir, width: int, height: 
 
 
 def yarn_scene(mi, tile, optics: dict, light_dir, camera_dir, width: int, height: int, footprint: float,
-               spp: int = 1, channel_albedo: dict | None = None) -> tuple[dict, int]:
-    """The swatch as the yarn-level cloth under the film (:func:`weave_sim.render.yarn_level.instanced_patch`):
-    ``(scene dictionary, triangles)``; its centre is a tile's centre at the cloth's mid-plane."""
+               spp: int = 1, channel_albedo: dict | None = None, surface=None) -> tuple[dict, int]:
+    """The swatch as the yarn-level cloth under the film (:func:`weave_sim.render.yarn_level.instanced_patch`,
+    its yarns behind ``surface``, a :class:`sim.optics.Surface`, where given): ``(scene dictionary,
+    triangles)``; its centre is a tile's centre at the cloth's mid-plane."""
     from weave_sim.render.yarn_level import DEFAULT_MARGIN_MM, emitter_to_world, instanced_patch, patch_triangles
 
     lx, ly = (float(v) for v in tile.period)
@@ -155,7 +156,7 @@ def yarn_scene(mi, tile, optics: dict, light_dir, camera_dir, width: int, height
     scene = {"type": "scene", "integrator": {"type": "volpath", "max_depth": -1},
              "sensor": swatch_sensor(mi, camera_dir, width, height, footprint, centre, spp),
              "light": {"type": "directional", "irradiance": 1.0, "to_world": emitter_to_world(mi, light_dir)},
-             **instanced_patch(mi, tile, optics, half, channel_albedo)}
+             **instanced_patch(mi, tile, optics, half, channel_albedo, surface)}
     return scene, triangles
 
 
@@ -228,7 +229,8 @@ def render_swatch(output, transmission=None, reflection=None, *, fabric=None,
         # an rgb variant's prepared fabric carries the draft's per-thread colours
         albedo = prepared.channel_albedo if is_colour_fit(transmission) else None
         scene_dict, result.triangles = yarn_scene(mi, prepared.tile, prepared.optics, light, camera, width, height,
-                                                  result.footprint_mm, channel_albedo=albedo)
+                                                  result.footprint_mm, channel_albedo=albedo,
+                                                  surface=prepared.scene.surface)
         from weave_sim.render.fibre_media import fibre_notes
 
         result.notes = fibre_notes(prepared.optics)

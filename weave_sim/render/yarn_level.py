@@ -9,7 +9,9 @@ The cloth is a replicated patch of tiles. Every yarn row of the patch is one clo
 (:func:`row_meshes`): the open copies of the yarn along its own axis (caps dropped), closed by
 the two caps at the patch's ends, so that a ray running along a yarn never crosses a pair of
 coincident cap faces (on which Mitsuba's medium tracking would lose its place). Each mesh has a
-``null`` BSDF (index-matched boundary) and an ``interior`` ``homogeneous`` medium (:func:`yarn_medium`)
+``null`` BSDF (index-matched boundary; in the close-up's :func:`instanced_patch` ``roughdielectric``
+where the yarns have a dielectric surface, :func:`surface_bsdf`) and an ``interior`` ``homogeneous`` medium
+(:func:`yarn_medium`)
 with an ``hg`` phase function, or for a yarn of SGGX fibres (``Fibre Model = sggx``) the fibre phase
 plugin of :mod:`weave_sim.render.fibre_media` (direction-dependent σ_t, specular flakes: the
 tracer's medium, with one fibre axis per yarn); the gaps are vacuum. The rows across are either copies
@@ -180,17 +182,28 @@ def yarn_medium(optics, system: str, albedo=None) -> dict:
     return {"type": "homogeneous", "sigma_t": float(optics.sigma_t_per_mm), "albedo": value, "phase": phase}
 
 
-def instanced_patch(mi, tile, optics: dict, half, channel_albedo: dict | None = None) -> dict:
+def surface_bsdf(surface) -> dict:
+    """The yarns' boundary BSDF (a ``mi.load_dict`` dictionary): ``null`` (index-matched), or where they have a
+    dielectric surface (:class:`sim.optics.Surface`) Mitsuba's ``roughdielectric`` of the same index and GGX α
+    (the tracer's :mod:`sim.dielectric` has its conventions)."""
+    if surface is None:
+        return {"type": "null"}
+    return {"type": "roughdielectric", "int_ior": float(surface.index), "ext_ior": 1.0,
+            "alpha": float(surface.roughness), "distribution": "ggx"}
+
+
+def instanced_patch(mi, tile, optics: dict, half, channel_albedo: dict | None = None, surface=None) -> dict:
     """Scene entries of a patch of at least ``(2 hx + 1) × (2 hy + 1)`` tiles centred on the tile at the origin.
 
     Each yarn of the tile is a row :func:`row_meshes` ``2 h + 1`` tiles long; rows side by side are
     gathered into bands (:data:`MAX_INSTANCES_PER_SYSTEM`), each band one ``shapegroup`` instanced
     across. The media are ``optics[system]`` (:class:`sim.optics.YarnOptics`), or per thread
     ``channel_albedo[(system, thread)]`` (RGB albedos, rgb variants); one medium object per yarn system
-    (per thread with colours), shared by all its shapes.
+    (per thread with colours), shared by all its shapes. The rows' boundary is :func:`surface_bsdf`'s
+    (``surface``: a :class:`sim.optics.Surface` or None, index-matched).
     """
     T = mi.ScalarTransform4f
-    null = mi.load_dict({"type": "null"})
+    boundary = mi.load_dict(surface_bsdf(surface))
     entries = {}
     for system in ("weft", "warp"):
         across = 1 - along_axis(system)
@@ -209,7 +222,7 @@ def instanced_patch(mi, tile, optics: dict, half, channel_albedo: dict | None = 
                 shift[across] = k * period
                 band.append(trimesh.Trimesh(mesh.vertices + shift, mesh.faces, process=False, validate=False))
             group[f"row{thread if thread is not None else ''}"] = mesh_shape(mi, trimesh.util.concatenate(band),
-                                                                           null, medium)
+                                                                           boundary, medium)
         entries[f"group_{system}"] = group
         first = -half[across]
         for b in range(bands):
