@@ -134,9 +134,7 @@ class SweepOptions:
         One walk serves every light (default, :data:`DEFAULT_LIGHTS`; "photons per light" then
         counts walks, each a weighted sample of every light) or each light its own photons
         (:func:`sim.tracer.trace`); the same sweep in expectation, the shared walks 3-7x faster at
-        equal error (README, Benchmarks). A scene whose yarns have a dielectric surface
-        (:class:`sim.optics.Surface`) is swept with ``"separate"`` whatever this says: the tracer
-        has no shared walks for it (:func:`simulate_sweep`).
+        equal error (README, Benchmarks).
     ballistic_rays : int
         Rays per light direction of the exact ballistic transmittance.
     face : {"front", "back"}
@@ -690,8 +688,6 @@ def simulate_sweep(scene, preset: Preset, options: SweepOptions | None = None, *
         Ctrl-C after at least one batch: ``.result`` is the incomplete sweep so far.
     """
     options = options or SweepOptions()
-    if getattr(scene, "surface", None) is not None and options.lights == "shared":
-        options = replace(options, lights="separate")  # the tracer's shared walks refuse a surface
     photons, rel_error = options.budget
     side, seed, instrument, max_seconds = options.side, options.seed, options.instrument, options.max_seconds
     trace = trace or _default_trace()

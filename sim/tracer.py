@@ -96,9 +96,10 @@ the masking loss of the single-scattering microfacet model). Its next-event esti
 shadow ray on the side the camera direction leaves into (:func:`_shadow_start`), and a shadow ray
 that reaches a yarn surface carries 0 (:mod:`sim.shadow`: light crossing it is bent). So a
 collision inside a yarn sends nothing straight out: the light leaves through the estimates of the
-surface events at which it exits, and T_b is the light through the gaps. Shared lights are refused
-(their first surface events would need each light's refracted density): such scenes are traced with
-``lights="separate"`` (the sweep picks it, :func:`sim.sweep.simulate_sweep`).
+surface events at which it exits, and T_b is the light through the gaps. With shared lights a surface
+event at the first collision is weighted for every light by its density per unit area (|l_j · n| Tr /
+cos θ_j) and its BSDF value towards d₁, against the density d₁ was drawn with under each light's beam
+(:func:`_dielectric_first_vertex`).
 
 Walks are bounded: a photon still alive after ``max_collisions`` collisions is
 booked as absorbed and reported in :attr:`Tally.truncated` (the results that carry it judge
@@ -165,6 +166,10 @@ NEE_SAMPLINGS = ("phase", "uniform")
 #: Shared walks whose first collision is a coating's surface event, per block of the numpy sum
 #: over (walks, lights, cameras) that weights their first next-event estimate (:func:`_shared_f_moments`).
 SURFACE_BLOCK = 64
+#: Shared walks whose first collision is a dielectric surface event, per evaluation of their BSDF values
+#: towards the cameras (one kernel launch: :func:`_dielectric_first_vertex`; 1024 × 48 lights × 80 cameras
+#: is 31 MB in float64).
+DIELECTRIC_CHUNK = 16 * SURFACE_BLOCK
 #: Stream of the numpy generator (with the trace's seed) that draws the diffuse flakes' normals of the
 #: shared walks' first vertices (:func:`_diffuse_first_vertex`).
 DIFFUSE_STREAM = 0x5D1FF
@@ -417,17 +422,16 @@ def _shadow_start(geo, p, o, d, medium, surface, normal, across):
     return dr.select(through, geo.cross(p, side), p), dr.select(through, across, medium)
 
 
-def _surface_scatter(geo, d, new, w, ratio, A, p, medium, across, normal, lanes, rng):
+def _surface_scatter(geo, d, new, p, medium, across, normal, lanes, rng):
     """A dielectric surface's scattering at ``lanes`` (:func:`sim.dielectric.sample`, wi = −d, by three
-    fresh uniforms): ``(new, w, A, p, medium)``, there the new direction (elsewhere ``new``), the weight
-    times the sample's weight G1 ≤ 1 (the rest, light the microfacets' masking turns away, booked as
-    absorbed in every channel), and where the photon refracted the point and medium across the surface."""
+    fresh uniforms): ``(new, weight, p, medium)``, there the new direction (elsewhere ``new``), the
+    sample's weight G1 ≤ 1 (1 elsewhere; 1 − G1 is light the microfacets' masking turns away) and, where
+    the photon refracted, the point and medium across the surface."""
     u1, u2, u3 = (rng.next_float32(lanes) for _ in range(3))
     drawn, weight = dielectric.sample(-d, normal, geo.surface_index, geo.surface_roughness, u1, u2, u3)
-    A = tuple(dr.select(lanes, A[k] + (w * ratio[k]) * (1.0 - weight), A[k]) for k in range(len(A)))
     side = dr.select(dr.dot(d, normal) < 0, normal, -normal)
     through = lanes & (dr.dot(drawn, side) < 0)
-    return (dr.select(lanes, drawn, new), dr.select(lanes, w * weight, w), A, dr.select(through, geo.cross(p, side), p),
+    return (dr.select(lanes, drawn, new), dr.select(lanes, weight, 1.0), dr.select(through, geo.cross(p, side), p),
             dr.select(through, across, medium))
 
 
@@ -580,9 +584,11 @@ def _walk(geo, p, d, medium, w, ratio, depth, active, rng, cams, n_cams, tally, 
         diffuse = _diffuse_uniforms(fibre, scatter, rng)
         new = _scattered(geo, d, g, surface, normal, u1, u2, fibre, diffuse)
         if dr.hint(geo.surface_index is not None, mode="scalar"):
-            # at a dielectric surface: reflected or refracted (into the medium across), weighted by G1
-            new, w, A, p, medium = _surface_scatter(geo, d, new, w, ratio, A, p, medium, across, normal,
-                                                    scatter & surface, rng)
+            # at a dielectric surface: reflected or refracted (into the medium across), weighted by G1 (the
+            # masking loss booked as absorbed in every channel)
+            new, weight, p, medium = _surface_scatter(geo, d, new, p, medium, across, normal, scatter & surface, rng)
+            A = tuple(A[k] + (w * ratio[k]) * (1.0 - weight) for k in range(K))
+            w = w * weight
         d = dr.select(scatter, new, d)
 
     return R, T, t_ballistic, A, trunc, segs
@@ -644,14 +650,18 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
     light j is ``Tr(x₁ → front along l_j) |l_j · n| R(|l_j · n|) / cos θ_j`` (its beam crosses the
     surface with that projected density and is reflected with the film's reflectance R), and 0
     for a light on the surface's other side; the factor common to every light is again left out.
+    With a dielectric surface, where every beam reaching a yarn scatters, it is
+    ``Tr(x₁ → front along l_j) |l_j · n| / cos θ_j`` (0 for a light on the other side); Tr carries 0
+    where the ray to the light would cross a yarn (:mod:`sim.shadow`).
 
-    Returns ``(p, d, medium, collide, surface, normal, segments)``: x₁, the direction it was
+    Returns ``(p, d, medium, collide, surface, normal, segments, across)``: x₁, the direction it was
     reached along, its medium, whether the lane collided at all (else it left unscattered),
-    whether x₁ is a surface event and its surface normal there, and the segments.
+    whether x₁ is a surface event and its surface normal there, the segments and the medium across a
+    dielectric surface at x₁ (:func:`_flight`).
     """
     lane = dr.arange(mi.UInt32, dr.width(p))
     d = -dr.gather(mi.Vector3f, lights, k)
-    p, medium, collide, _, surface, normal, segs, _ = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
+    p, medium, collide, _, surface, normal, segs, across = _flight(geo, p, d, mi.UInt32(geo.empty), rng, True)
     j = dr.select(collide, 0, n_lights)
     while dr.hint(j < n_lights, label="light densities"):
         light = dr.gather(mi.Vector3f, lights, j)
@@ -666,6 +676,9 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
             cos_l = dr.dot(light, normal)
             reflected = value * cos_l * film_reflectance(cos_l, geo.coating_index, dr.sqrt)
             value = dr.select(surface, dr.select(cos_l > 0, reflected, 0.0), value)
+        if dr.hint(geo.surface_index is not None, mode="scalar"):
+            cos_l = dr.dot(light, normal)  # the outward normal: the beams arrive from outside
+            value = dr.select(surface, dr.select(cos_l > 0, value * cos_l, 0.0), value)
         dr.scatter(density, value, lane * n_lights + j)
         j += 1
     c = dr.select(collide, 0, n_cams)
@@ -675,7 +688,7 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
         segs += s
         dr.scatter(tr_first, tr, lane * n_cams + c)
         c += 1
-    return p, d, medium, collide, surface, normal, segs
+    return p, d, medium, collide, surface, normal, segs, across
 
 
 def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, estimator: str = "nee",
@@ -767,9 +780,6 @@ def trace(scene, light_dirs, camera_dirs, photons_per_light: int, seed: int, est
         raise InputError(f"lights must be one of {LIGHT_MODES}, got {lights!r}", section="lights")
     if lights == "shared" and estimator != "nee":
         raise InputError("shared-light walks need the next-event estimator (estimator='nee')", section="lights")
-    if lights == "shared" and getattr(scene, "surface", None) is not None:
-        raise InputError("a scene with a dielectric surface is traced with lights='separate', not 'shared' (its "
-                         "first surface events' weights for other lights are not implemented)", section="lights")
     channels = getattr(scene, "channels", 1)
     if channels > 1 and absorption != "weight":
         raise InputError(f"colour channels ({channels}) ride on one walk as weights: they need absorption='weight', "
@@ -893,9 +903,9 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     k = dr.arange(mi.UInt32, per) % n_lights
     density = dr.zeros(mi.Float, per * n_lights)
     tr_first = dr.zeros(mi.Float, per * n_cams_py)
-    p, d, medium, collide, surface, normal, segs = _first_vertex(geo, p, k, dirs_to_vector3f(light_dirs),
-                                                                 dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng,
-                                                                 walk_settings[4], density, tr_first)
+    p, d, medium, collide, surface, normal, segs, across = _first_vertex(
+        geo, p, k, dirs_to_vector3f(light_dirs), dr.opaque(mi.UInt32, n_lights), cams, n_cams, rng, walk_settings[4],
+        density, tr_first)
     albedo, channel_albedo, g = _vertex_media(geo, medium, collide, surface)
     fibre = _vertex_fibres(geo, medium, collide, p)
     zero = tuple(mi.Float(0.0) for _ in range(K))
@@ -910,9 +920,14 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
         mixed = scatter & fibre[0] & ~surface & (q_diffuse > 0)
         uniform = mixed & (rng.next_float32(mixed) < q_diffuse)
         new = dr.select(uniform, mi.warp.square_to_uniform_sphere(mi.Point2f(u1, u2)), new)
+    p_walk, medium_walk = p, medium
+    if geo.surface_index is not None:  # x₁ a dielectric surface event: d₁ from the walk's own beam's BSDF
+        new, weight, p_walk, medium_walk = _surface_scatter(geo, d, new, p, medium, across, normal, scatter & surface,
+                                                            rng)
+        scatter &= weight > 0  # a draw of weight 0 (masked) is no sample of any light's BSDF: W = 0
     d = dr.select(scatter, new, d)
     later = dr.zeros(mi.Float, per * n_cams_py * K)
-    outs = _walk(geo, p, d, medium, w, ratio, depth, scatter, rng, cams, n_cams, later, *walk_settings)
+    outs = _walk(geo, p_walk, d, medium_walk, w, ratio, depth, scatter, rng, cams, n_cams, later, *walk_settings)
     dr.eval(density, tr_first, later, d, surface, normal, channel_albedo, g, collide, scatter, absorbed, cut, segs,
             *outs)
     if geo.fibres is not None:
@@ -931,6 +946,8 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     h = hg_eval(-d1 @ light_dirs.T, g[:, None])  # (per, L): density of d₁ under light j's phase
     surface_terms = None
     at_surface = surface.numpy().astype(bool) if geo.coating_index is not None else np.zeros(per, dtype=bool)
+    dielectric_rows, dielectric_lobe, dielectric_density = _dielectric_first_vertex(
+        geo, surface, normal, light_dirs, camera_dirs, d1, h)
     if at_surface.any():  # x₁ a surface event: the gloss lobe about each light's mirror direction
         rows = np.flatnonzero(at_surface)
         normals = np.stack([f64(normal.x), f64(normal.y), f64(normal.z)], axis=1)[rows]
@@ -943,6 +960,11 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
         fibre_groups, at_medium, walk_lobes, proposal = _fibre_first_vertex(
             geo, medium.numpy(), at_medium, light_dirs, camera_dirs, d1, h, axis_at,
             np.random.default_rng((seed, DIFFUSE_STREAM)))
+    if dielectric_rows is not None and dielectric_rows.size:  # x₁ a dielectric surface event (_dielectric_first_vertex)
+        at_medium[dielectric_rows] = False
+        walk_lobes = [(dielectric_rows, dielectric_lobe)] + list(walk_lobes)
+        proposal = h.copy() if proposal is None else proposal
+        proposal[dielectric_rows] = dielectric_density
     U = _balance(q, collided)
     W = _balance(q * h, scattered, None if proposal is None else q * proposal)
     R, T, _, A, trunc = ([f64(o) for o in x] if isinstance(x, tuple) else f64(x) for x in outs[:5])
@@ -959,6 +981,10 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
     later = f64(later).reshape(per, n_cams_py, K)
     rest = [np.ascontiguousarray(later[..., i]) for i in range(K)]
     absorbed, cut = [f64(a) for a in absorbed], [f64(c) for c in cut]
+    if dielectric_rows is not None:  # the masking loss at x₁: U_j − W_j, as U_j · 1 + W_j (A later − 1)
+        for k in range(K):
+            absorbed[k][dielectric_rows] = 1.0
+            A[k][dielectric_rows] -= 1.0
 
     def f_moments(first_k, rest_k):
         return _shared_f_moments(U, W, first_k, rest_k, g, at_medium, mu, per, surface_terms, fibre_groups,
@@ -976,6 +1002,47 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
                 for i in range(K)] if K > 1 else []
     segments = int(f64(segs).sum() + outs[5].numpy().astype(np.int64).sum())
     return (overall, channels), segments
+
+
+def _dielectric_first_vertex(geo, surface, normal, light_dirs, camera_dirs, d1, h):
+    """Shared walks whose x₁ is a dielectric surface event: ``(rows, lobe, density)``, None for each where the
+    scene has no dielectric surface. Light j's beam arrives from outside along −l_j, so its BSDF value
+    towards d₁ is f(l_j, d₁) |d₁ · n| (:func:`sim.dielectric.evaluate`, wi = l_j), written into ``h``'s
+    rows; ``density`` (rows, L) is the density d₁ is drawn with under beam j (:func:`sim.dielectric.pdf`:
+    the draws of weight 0 are no samples, :func:`_trace_shared`), the proposal of the balance heuristic;
+    ``lobe(block)`` the (b, L, C) values f(l_j, c) |c · n| of the walks ``rows[block]`` towards the
+    cameras (:func:`_shared_f_moments`). A walk's weights W_j for the rest of its path then carry its
+    BSDF value and U_j − W_j is its estimate of the masking loss at x₁ (booked in A)."""
+    if geo.surface_index is None:
+        return None, None, None
+    rows = np.flatnonzero(surface.numpy().astype(bool))
+    n = np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in (normal.x, normal.y, normal.z)], axis=1)[rows]
+    index, alpha = geo.surface_index, geo.surface_roughness
+
+    def values(function, shape, *arguments):
+        """``function`` of sim.dielectric at every index of ``shape``, as a float64 array of that shape: each
+        argument (wi, wo, n) a (k, 3) numpy table and the axis of ``shape`` whose index picks its row (the
+        tables are gathered in the kernel: the broadcast arrays are never made)."""
+        flat = dr.arange(mi.UInt32, int(np.prod(shape)))
+        strides = np.cumprod((1,) + tuple(shape[:0:-1]))[::-1]
+        vectors = [dr.gather(mi.Vector3f, dirs_to_vector3f(table), (flat // int(strides[axis])) % int(shape[axis]))
+                   for table, axis in arguments]
+        return np.asarray(function(*vectors, index, alpha).numpy(), dtype=np.float64).reshape(shape)
+
+    L = len(light_dirs)
+    h[rows] = values(dielectric.evaluate, (rows.size, L), (light_dirs, 1), (d1[rows], 0), (n, 0))
+    density = values(dielectric.pdf, (rows.size, L), (light_dirs, 1), (d1[rows], 0), (n, 0))
+    chunk = {"lo": 0, "hi": 0, "values": None}  # the values of walks lo..hi, one kernel launch for many blocks
+
+    def lobe(block):
+        if not (chunk["lo"] <= block[0] and block[-1] < chunk["hi"]):
+            lo = int(block[0])
+            hi = max(min(lo + DIELECTRIC_CHUNK, rows.size), int(block[-1]) + 1)
+            chunk.update(lo=lo, hi=hi, values=values(dielectric.evaluate, (hi - lo, L, len(camera_dirs)),
+                                                     (light_dirs, 1), (camera_dirs, 2), (n[lo:hi], 0)))
+        return chunk["values"][block - chunk["lo"]]
+
+    return rows, lobe, density
 
 
 def _fibre_first_vertex(geo, medium, at_medium, light_dirs, camera_dirs, d1, h, axis_at=None, rng=None):

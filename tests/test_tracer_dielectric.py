@@ -172,12 +172,10 @@ def test05_slab_against_volpath(mi, incidence):
 
 def test06_the_keys_read_and_refuse(mi):
     """``Surface Index`` and ``Surface Roughness`` read into the settings and the scene; index 1 is none;
-    a smooth surface (α below 0.05) and a surface beside a coating are refused in one line; shared
-    lights are refused for a surface scene."""
+    a smooth surface (α below 0.05) and a surface beside a coating are refused in one line."""
     from sim.optics import Coating, Surface, YarnOptics, surface_from_settings
     from sim.scene import build_scene
     from sim.slab import slab_tile
-    from sim.tracer import trace
     from weave.private_settings import display_key, settings
 
     plain = read_wif(SAMPLES / "plain.wif")
@@ -195,8 +193,6 @@ def test06_the_keys_read_and_refuse(mi):
     with pytest.raises(InputError, match="not both"):
         build_scene(slab_tile(1.0), optics, coating=Coating(1.4), surface=Surface(1.5))
     assert build_scene(slab_tile(1.0), optics, surface=Surface(1.0)).surface is None
-    with pytest.raises(InputError, match="lights='separate'"):
-        trace(slab_scene(mi, ETA, ALPHA), light_at(0.0), np.array([[0.0, 0.0, -1.0]]), 16, seed=1, lights="shared")
 
 
 @pytest.fixture(scope="module")
@@ -231,26 +227,25 @@ def test07_the_cloth_keeps_its_energy_and_its_gaps_alone_pass_straight(mi, plain
     assert np.all(exact < ballistic_transmittance(bare, lights, rays_per_light=4096))
 
 
-def test08_the_sweep_traces_a_surface_with_separate_lights(mi, plain_tile):
-    """The sweep's default shared lights become separate ones for a scene with a surface (the tracer refuses
-    shared walks there), and stay shared without one."""
+@pytest.mark.validate
+def test08_shared_walks_agree_with_separate_beams(mi, plain_tile):
+    """plain.wif behind the surface (n 1.5, α 0.3), unlike warp and weft, lights at 0°, 40° and 65°, two cameras
+    on each side: the shared walks' f, R and T (their first surface events weighted for every light by
+    :func:`sim.tracer._dielectric_first_vertex`) agree with separate beams' within 3.5 standard errors
+    each (Šidák: 0.5 % over the 18 numbers; max |z| 1.94). Power: every light given the walk's own beam's
+    BSDF value towards d₁, max |z| 27; the first estimates with another light's lobe, 5.2."""
+    from tracer_checks import shared_against_separate_z
+
     from sim.optics import Surface, YarnOptics
-    from sim.presets import Preset
     from sim.scene import build_scene
-    from sim.sweep import SweepOptions, simulate_sweep
-    class Asked(Exception):
-        pass
+    from weave.frame import direction
 
-    def asked(*args, lights, **kwargs):  # the first batch's trace: what it was asked for, and stop
-        raise Asked(lights)
-
-    optics = {s: YarnOptics(5.0, 0.9, 0.3) for s in ("warp", "weft")}
-    preset = Preset("tiny", "two cameras", np.array([50.0]), np.array([0.0]), np.array([30.0, 60.0]), np.array([0.0]))
-    for surface, lights in ((Surface(ETA, ALPHA), "separate"), (None, "shared")):
-        with pytest.raises(Asked) as err:
-            simulate_sweep(build_scene(plain_tile, optics, surface=surface), preset, SweepOptions(photons=128, seed=1),
-                           trace=asked, ballistic=lambda scene, dirs, rays_per_light: np.zeros(len(dirs)))
-        assert err.value.args == (lights,)
+    optics = {"warp": YarnOptics(8.0, 0.9, 0.5), "weft": YarnOptics(5.0, 0.8, 0.2)}
+    scene = build_scene(plain_tile, optics, surface=Surface(ETA, ALPHA))
+    lights = direction([90.0, 50.0, 25.0], [0.0, 30.0, 200.0])
+    cams = np.vstack([direction([40.0, 70.0], [10.0, 180.0], back=True), direction([30.0, 60.0], [90.0, 0.0])])
+    z = shared_against_separate_z(scene, lights, cams, 20000, (1, 2))
+    assert np.all(np.abs(z) < 3.5), np.round(z, 2)
 
 
 @pytest.mark.validate
