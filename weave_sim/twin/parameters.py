@@ -6,7 +6,8 @@ with calibrated values, and the optimiser's unit box.
 groups of names the stages treat apart (:data:`FUZZ`, :data:`SURFACE`, :data:`GEOMETRY`; :data:`FIBRES`, the SGGX
 yarns' fibre roughness and twist, are optics, free only on SGGX drafts: :func:`check_fibres`, reported only there:
 :func:`reported_parameters`; ``g``, unused where every yarn is SGGX, is left out of the free set there:
-:func:`unused_free`), :func:`draft_values`
+:func:`unused_free`; :data:`DIELECTRIC`, the yarns' dielectric surface, never with a coating: :func:`check_surface`),
+:func:`draft_values`
 and :func:`calibrated_draft` (the values written into the draft and its ``[PRIVATE WEAVE-SIM]`` section),
 :func:`mean_thickness` and :class:`Coordinates` (σ_t through the optical depth, :data:`OPTICAL_DEPTH_BOX`).
 The calibration that fits them: :mod:`weave_sim.twin.calibrate`.
@@ -32,6 +33,7 @@ SCHEMA = {"sigma_t": ("yarn", "sigma_t_per_mm"), "albedo": ("yarn", "albedo"), "
           "fill": ("yarn", "fill"), "flattening": ("yarn", "flattening"),
           "section_exponent": ("yarn", "section_exponent"), "fuzz_g": ("fuzz", "g"),
           "coating_index": ("coating", "index"), "coating_gloss": ("coating", "gloss"),
+          "surface_index": ("surface", "index"), "surface_roughness": ("surface", "roughness"),
           "fibre_roughness": ("yarn", "fibre_roughness"), "twist": ("yarn", "twist_deg")}
 #: Where the search's box is narrower than the schema's range: parameter -> (lower, upper, why).
 NARROWED = {
@@ -44,6 +46,9 @@ NARROWED = {
     "fill": (0.6, 0.985, "a loose cloth's gaps are the covers' to open, not the fill's; above it the gaps close"),
     "coating_index": (1.0, 2.0, "clear polymer films (PVC about 1.54) lie well inside it"),
     "coating_gloss": (0.0, 0.99, "a sharper lobe is narrower than a measured patch: a mirror to the loss"),
+    "surface_index": (1.2, 2.0, "fibre polymers lie at 1.3-1.7; towards 1 the rough boundary's refracted lobe "
+                      "narrows to a spike (its width about alpha (n - 1)) that next-event estimates through a "
+                      "patch resolve only with many more walks"),
     "fibre_roughness": (0.02, 1.0, "a log box needs a lower bound above 0; at 0.02 the fibres' specular cone (about "
                         "2r rad wide) is already far narrower than a Klems patch (about 0.2 rad)"),
 }
@@ -98,6 +103,13 @@ PARAMETERS = {p.name: p for p in (
                "straight-through direction"),
     _parameter("coating_gloss", "linear", "asymmetry of the coating's reflection lobe about the mirror direction "
                "(towards 1 a mirror)"),
+    # the yarns' rough dielectric surface (sim.optics.Surface): free, the surface is on at every point of the
+    # box (index > 1), from the draft's own where it has one, else from the box's lower end (check_surface)
+    _parameter("surface_index", "linear", "refractive index of the yarns against the air (both systems): a rough "
+               "dielectric boundary that reflects (Fresnel, more at grazing angles) and refracts the light "
+               "crossing a yarn surface"),
+    _parameter("surface_roughness", "log", "GGX roughness alpha of the yarn surface (how wide its reflected and "
+               "refracted lobes are)"),
     # the fibres of SGGX yarns (Fibre Model = sggx, sim.sggx): free only where both systems have them
     # (check_fibres); log: r spans decades from a sharp fibre lobe (r -> 0) to the isotropic medium (1)
     _parameter("fibre_roughness", "log", "SGGX fibre roughness r (both systems): the fibres' projected area along "
@@ -137,9 +149,12 @@ PRIVATE_KEYS = {name: quantity(group, field).key.lower() for name, (group, field
                 if group == "yarn" and name != "albedo_weft" and name not in FIBRES}
 #: The fuzz parameters (written as ``Fuzz Sigma_t``, ``Fuzz Height``, ``Fuzz Albedo`` and ``Fuzz G``).
 FUZZ = ("fuzz_depth", "fuzz_height", "fuzz_g")
-#: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz and the coating
-#: (written as ``Coating Index`` and ``Coating Gloss``).
-SURFACE = FUZZ + ("coating_index", "coating_gloss")
+#: The yarns' dielectric surface (written as ``Surface Index`` and ``Surface Roughness``), never with a
+#: coating (:func:`check_surface`).
+DIELECTRIC = ("surface_index", "surface_roughness")
+#: What extends the bare-yarn model, fitted after it in the surface stage: the fuzz, the coating
+#: (written as ``Coating Index`` and ``Coating Gloss``) and the dielectric surface.
+SURFACE = FUZZ + ("coating_index", "coating_gloss") + DIELECTRIC
 #: The optimiser moves σ_t as the optical depth across a mean yarn, σ_t × (mean thickness), in this
 #: box (log): thinner yarns of a denser material transmit alike, so σ_t itself would trade with the
 #: covers along a long curved valley.
@@ -175,13 +190,14 @@ def draft_values(draft: Draft) -> dict:
             "section_exponent": float(np.mean([config.warp.section_exponent, config.weft.section_exponent])),
             "fuzz_depth": config.fuzz.sigma_t_per_mm * thickness, "fuzz_height": config.fuzz.height_mm / thickness,
             "fuzz_g": config.fuzz.g, "coating_index": config.coating.index, "coating_gloss": config.coating.gloss,
+            "surface_index": config.surface.index, "surface_roughness": config.surface.roughness,
             "fibre_roughness": float(np.mean([config.warp.fibre_roughness, config.weft.fibre_roughness])),
             "twist": float(np.mean([config.warp.twist_deg, config.weft.twist_deg]))}
 
 
 def calibrated_draft(draft: Draft, values: dict) -> Draft:
     """The draft with the values: thickness = cover × spacing per thread, the optics, the fill, the
-    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz and the coating where
+    flattening and the section exponent in ``[PRIVATE WEAVE-SIM]``, and the fuzz, the coating and the surface where
     it has them (the fuzz's albedo the warp's, ``albedo``; a parameter ``values`` leaves out keeps the draft's
     value), and :data:`FIBRES` for each system whose fibre model is ``sggx`` (none for an HG system, whose draft
     is written as before). The weft's albedo is ``values["albedo_weft"]`` where given (not None), else
@@ -200,7 +216,7 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
         for name in FIBRES:
             private[f"{system} {quantity(*SCHEMA[name]).key.lower()}"] = (f"{values[name]:.6g}", 0)
     thickness = mean_thickness(values, _mean_spacing(draft))
-    # the fuzz and the coating where there are any; none: no keys (such a draft is written as before)
+    # the fuzz, the coating and the surface where there are any; none: no keys (such a draft is written as before)
     _write_or_drop(private, values["fuzz_depth"] > 0,
                    {_key("fuzz", "sigma_t_per_mm"): values["fuzz_depth"] / thickness,
                     _key("fuzz", "height_mm"): values["fuzz_height"] * thickness,
@@ -208,6 +224,9 @@ def calibrated_draft(draft: Draft, values: dict) -> Draft:
     _write_or_drop(private, values["coating_index"] > 1,
                    {_key("coating", "index"): values["coating_index"],
                     _key("coating", "gloss"): values["coating_gloss"]})
+    _write_or_drop(private, values["surface_index"] > 1,
+                   {_key("surface", "index"): values["surface_index"],
+                    _key("surface", "roughness"): values["surface_roughness"]})
     defaults = {k: v for k, v in draft.meta.get("defaults", {}).items() if "thickness" not in k}
     return dataclasses.replace(draft, warp_thickness_mm=values["cover_warp"] * np.asarray(draft.warp_spacing_mm),
                                weft_thickness_mm=values["cover_weft"] * np.asarray(draft.weft_spacing_mm),
@@ -257,8 +276,26 @@ def check_fibres(free, draft: Draft) -> None:
                          file=draft.source or None, section="--free")
 
 
+def check_surface(free, draft: Draft) -> None:
+    """Refuse (:class:`weave.errors.InputError`, one line naming the draft's file) what cannot be calibrated of
+    the yarns' dielectric surface (:data:`DIELECTRIC`): ``surface_roughness`` free on a draft without a surface
+    with ``surface_index`` held (the roughness of no surface changes nothing), or the surface beside a coating
+    (a yarn has one or the other: a coating on the draft, or ``coating_index`` free)."""
+    config = draft_settings(draft)
+    where = dict(file=draft.source or None, section="--free")
+    surface = "surface_index" in free or config.surface.index > 1
+    if "surface_roughness" in free and not surface:
+        raise InputError("surface_roughness is free but the draft has no surface (Surface Index 1); free "
+                         "surface_index too, or give the draft a Surface Index above 1", **where)
+    coating = "coating_index" in free or config.coating.index > 1
+    if surface and coating and set(free) & set(DIELECTRIC + ("coating_index",)):
+        raise InputError("a surface and a coating would be calibrated together (a yarn has a thin coating or a "
+                         "refracting surface, not both); free the one or the other, and give the draft only its "
+                         "keys", **where)
+
+
 def _key(group: str, field: str) -> str:
-    """The lower-cased ``[PRIVATE WEAVE-SIM]`` key of a fuzz or coating quantity (``"fuzz sigma_t"``)."""
+    """The lower-cased ``[PRIVATE WEAVE-SIM]`` key of a fuzz, coating or surface quantity (``"fuzz sigma_t"``)."""
     return quantity(group, field).wif_key().lower()
 
 
@@ -275,10 +312,11 @@ def _write_or_drop(private: dict, present: bool, keys: dict) -> None:
 class Coordinates:
     """The optimiser's unit box [0, 1]^k <-> parameter values (σ_t through the optical depth; ``albedo_weft`` None
     unless free: the weft shares ``albedo``, :func:`calibrated_draft`). A fibre parameter free on a draft with HG
-    yarns is refused here (:func:`check_fibres`)."""
+    yarns is refused here (:func:`check_fibres`), and so is a surface that cannot be calibrated (:func:`check_surface`)."""
 
     def __init__(self, params: list, base: dict, draft: Draft):
         check_fibres([p.name for p in params], draft)
+        check_surface([p.name for p in params], draft)
         if "albedo_weft" not in {p.name for p in params}:
             base = {**base, "albedo_weft": None}
         self.params, self.base = params, base
