@@ -960,7 +960,7 @@ def _trace_shared(geo, light_dirs, camera_dirs, cams, n_cams, per, seed, walk_se
         fibre_groups, at_medium, walk_lobes, proposal = _fibre_first_vertex(
             geo, medium.numpy(), at_medium, light_dirs, camera_dirs, d1, h, axis_at,
             np.random.default_rng((seed, DIFFUSE_STREAM)))
-    if dielectric_rows is not None and dielectric_rows.size:  # x₁ a dielectric surface event (_dielectric_first_vertex)
+    if dielectric_rows is not None and dielectric_rows.size:  # x₁ a dielectric surface event
         at_medium[dielectric_rows] = False
         walk_lobes = [(dielectric_rows, dielectric_lobe)] + list(walk_lobes)
         proposal = h.copy() if proposal is None else proposal

@@ -21,10 +21,10 @@ cloth is again a draft:
 
 Not turned, because both faces are alike: the yarns' optics (σ_t, albedo, g, fibre model and
 roughness), the section, the fibre fuzz (a layer of the same height on both faces), the coating,
-the yarns' dielectric surface, the seed. Lengths stay in millimetres. Two things a draft cannot say are *not* mirrored: the
-along-yarn unevenness (``Thickness CV``) is drawn per thread index and along +x / +y
-(:mod:`weave.section`), so with a CV above 0 the turned cloth is another realisation with the same
-statistics, not the mirror image; the uncrimped limit (``crimp=False`` of
+the yarns' dielectric surface, the seed. Lengths stay in millimetres. Two things a draft cannot say
+are *not* mirrored: the along-yarn unevenness (``Thickness CV``) is drawn per thread index and along
++x / +y (:mod:`weave.section`), so with a CV above 0 the turned cloth is another realisation with the
+same statistics, not the mirror image; the uncrimped limit (``crimp=False`` of
 :class:`weave.geometry.TileOptions`) lays every end above every pick whatever the draft, so it does
 not turn over; and sections the reader keeps verbatim (``extra_sections``) are copied as they are.
 """
