@@ -109,6 +109,12 @@ class PeriodicGeometry:
         surface = getattr(scene, "surface", None)
         self.surface_index = None if surface is None else float(surface.index)
         self.surface_roughness = None if surface is None else float(surface.roughness)
+        # the same values as the kernels take them: opaque (kernel inputs, not literals compiled into the code),
+        # so that fabrics differing only in them (a calibration's evaluations) run one compiled kernel
+        self.coating_kernel = None if coating is None else tuple(
+            dr.opaque(mi.Float, v) for v in (self.coating_index, self.coating_gloss))
+        self.surface_kernel = None if surface is None else tuple(
+            dr.opaque(mi.Float, v) for v in (self.surface_index, self.surface_roughness))
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
         # per colour channel albedo tables (one channel: the albedo itself; sim.tracer's weights)
         self.albedo_channels = tuple(getattr(scene, "albedo_channels", None) or (scene.albedo,))

@@ -99,7 +99,8 @@ def transmittance(geo, p, d, medium, active, rng=None, roulette_below: float = 0
         tr *= dr.exp(-depth)
         if dr.hint(geo.coating_index is not None, mode="scalar"):
             # the straight path crosses the film where it is not reflected
-            tr *= dr.select(hit, 1.0 - film_reflectance(dr.abs(dr.dot(d, n_hit)), geo.coating_index, dr.sqrt), 1.0)
+            tr *= dr.select(hit, 1.0 - film_reflectance(dr.abs(dr.dot(d, n_hit)), geo.coating_kernel[0], dr.sqrt),
+                            1.0)
         if dr.hint(geo.surface_index is not None, mode="scalar"):
             # a dielectric surface bends the light crossing it: no straight path goes through (the walk
             # carries that light, and its surface events' estimates count it)

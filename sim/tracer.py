@@ -322,7 +322,7 @@ def _flight(geo, p, d, medium, rng, active):
             at_surface = flying & ~reached & hit
             cos_i = dr.dot(d, n_hit)
             reflect = at_surface & (rng.next_float32(at_surface)
-                                    < film_reflectance(dr.abs(cos_i), geo.coating_index, dr.sqrt))
+                                    < film_reflectance(dr.abs(cos_i), geo.coating_kernel[0], dr.sqrt))
             side = dr.select(cos_i < 0, n_hit, -n_hit)  # the normal on the side the photon came from
             normal = dr.select(reflect, side, normal)
             towards = dr.select(reflect, side, d)       # the end point stays on that side
@@ -403,10 +403,10 @@ def _phase(geo, d, o, g, surface, normal, fibre=None):
             flakes = dr.select(q > 0, (1.0 - q) * flakes + q * dr.maximum(dr.dot(o, m), 0.0) * INV_PI, flakes)
         value = dr.select(fibre[0], flakes, value)
     if geo.coating_index is not None:
-        lobe = gloss_lobe_eval(dr.dot(o, d), dr.dot(o, normal), dr.dot(d, normal), geo.coating_gloss)
+        lobe = gloss_lobe_eval(dr.dot(o, d), dr.dot(o, normal), dr.dot(d, normal), geo.coating_kernel[1])
         value = dr.select(surface, lobe, value)
     if geo.surface_index is not None:
-        bsdf = dielectric.evaluate(-d, o, normal, geo.surface_index, geo.surface_roughness)
+        bsdf = dielectric.evaluate(-d, o, normal, *geo.surface_kernel)
         value = dr.select(surface, bsdf, value)
     return value
 
@@ -428,7 +428,7 @@ def _surface_scatter(geo, d, new, p, medium, across, normal, lanes, rng):
     sample's weight G1 ≤ 1 (1 elsewhere; 1 − G1 is light the microfacets' masking turns away) and, where
     the photon refracted, the point and medium across the surface."""
     u1, u2, u3 = (rng.next_float32(lanes) for _ in range(3))
-    drawn, weight = dielectric.sample(-d, normal, geo.surface_index, geo.surface_roughness, u1, u2, u3)
+    drawn, weight = dielectric.sample(-d, normal, *geo.surface_kernel, u1, u2, u3)
     side = dr.select(dr.dot(d, normal) < 0, normal, -normal)
     through = lanes & (dr.dot(drawn, side) < 0)
     return (dr.select(lanes, drawn, new), dr.select(lanes, weight, 1.0), dr.select(through, geo.cross(p, side), p),
@@ -449,7 +449,7 @@ def _scattered(geo, d, g, surface, normal, u1, u2, fibre=None, diffuse=None):
             flakes = dr.select(pick < fibre[2], diffuse_sample(fibre[1], -d, u1, u2, u3, u4), flakes)
         new = dr.select(fibre[0], flakes, new)
     if geo.coating_index is not None:
-        new = dr.select(surface, gloss_lobe_sample(d, normal, geo.coating_gloss, u1, u2), new)
+        new = dr.select(surface, gloss_lobe_sample(d, normal, geo.coating_kernel[1], u1, u2), new)
     return new
 
 
@@ -674,7 +674,7 @@ def _first_vertex(geo, p, k, lights, n_lights, cams, n_cams, rng, shadow_roulett
             value = dr.select(fibre, value * projected_area(S, light), value)
         if dr.hint(geo.coating_index is not None, mode="scalar"):
             cos_l = dr.dot(light, normal)
-            reflected = value * cos_l * film_reflectance(cos_l, geo.coating_index, dr.sqrt)
+            reflected = value * cos_l * film_reflectance(cos_l, geo.coating_kernel[0], dr.sqrt)
             value = dr.select(surface, dr.select(cos_l > 0, reflected, 0.0), value)
         if dr.hint(geo.surface_index is not None, mode="scalar"):
             cos_l = dr.dot(light, normal)  # the outward normal: the beams arrive from outside
@@ -1017,7 +1017,7 @@ def _dielectric_first_vertex(geo, surface, normal, light_dirs, camera_dirs, d1, 
         return None, None, None
     rows = np.flatnonzero(surface.numpy().astype(bool))
     n = np.stack([np.asarray(c.numpy(), dtype=np.float64) for c in (normal.x, normal.y, normal.z)], axis=1)[rows]
-    index, alpha = geo.surface_index, geo.surface_roughness
+    index, alpha = geo.surface_kernel
 
     def values(function, shape, *arguments):
         """``function`` of sim.dielectric at every index of ``shape``, as a float64 array of that shape: each
