@@ -1,7 +1,6 @@
 """The yarns' dielectric surface as calibrated parameters (``surface_index``, ``surface_roughness``): written into the
 twin's draft and read back, their boxes and stage, the one-line refusals (a roughness without a surface, a surface
-beside a coating), and a calibration that frees the index end to end, its lights traced separately (the tracer has
-no shared walks for the surface)."""
+beside a coating), and a calibration that frees the index end to end."""
 
 from __future__ import annotations
 
@@ -79,10 +78,10 @@ def test03_what_cannot_be_calibrated_is_refused_in_one_line(keys, free, message)
     Coordinates([PARAMETERS["surface_roughness"]], draft_values(with_surface), with_surface)
 
 
-def test04_a_calibration_frees_the_index_with_separate_lights(mi, tmp_path, capsys, monkeypatch):
-    """``weave-sim calibrate --free albedo,surface_index`` on the plain sample at a tiny budget: the index is fitted
-    within its box, the twin's draft carries the surface, the report says its lights were traced separately. The
-    tracer refuses shared walks for such a scene, so the command fails if the calibration traced them shared."""
+def test04_a_calibration_frees_the_index(mi, tmp_path, capsys, monkeypatch):
+    """``weave-sim calibrate --free albedo,surface_index`` on the plain sample (no surface of its own) at a tiny
+    budget: the index is fitted within its box (the surface stage moved it from the box's lower end, 1.2), and the
+    twin's draft carries the surface with the reported index."""
     from helpers import MECHO, SHARED_DATA
     import weave_sim.twin.calibrate as calibration
     from weave.private_settings import settings
@@ -101,4 +100,5 @@ def test04_a_calibration_frees_the_index_with_separate_lights(mi, tmp_path, caps
     index = report["parameters"]["surface_index"]
     assert index["free"] and 1.2 <= index["value_written"] <= 2.0
     assert settings(read_wif(out)).surface.index == pytest.approx(index["value_written"], rel=1e-5)
-    assert calibration.SURFACE_WALKS_NOTE in report["notes"]
+    stages = {stage["name"]: stage for stage in report["search"]["stages"]}
+    assert stages["surface"]["evaluations"] > 0 and index["value_written"] > 1.2

@@ -76,7 +76,7 @@ from fit.optimizer import OptimizerRun, minimize
 from weave_sim.twin.gap_valley import valley_stage
 from weave_sim.twin.measurement import BLOCKS, Measurement, load_measurement
 from weave_sim.twin.objective import Simulator, block_groups, peak_residuals, value_key
-from weave_sim.twin.parameters import (DEFAULT_FREE, DIELECTRIC, FIBRES, FUZZ, GEOMETRY, PARAMETERS, SURFACE,
+from weave_sim.twin.parameters import (DEFAULT_FREE, FIBRES, FUZZ, GEOMETRY, PARAMETERS, SURFACE,
                                        Coordinates, calibrated_draft, draft_values, reported_parameters, unused_free)
 from weave_sim.twin.scores import (_hemispherical, _table, baseline_scores, block_scores, comparison, face_to_face,
                                    point_table, score_parts, score_sets, twin_stderrs, worst_ring)
@@ -852,13 +852,7 @@ def _notes(ctx: CalibrationContext) -> list:
             "(twin.measurement.CAMERA_QUADRATURE); the ballistic part is the patch-averaged delta "
             "T_b / projected solid angle" if ctx.measurement.kind == "klems"
             else "the ballistic peak is smeared by the default instrument (1 deg aperture and source)",
-            *_measurement_notes(ctx.measurement), *_block_notes(ctx), *ctx.free_notes,
-            *([SURFACE_WALKS_NOTE] if set(ctx.free) & set(DIELECTRIC) or ctx.coords.base["surface_index"] > 1 else [])]
-
-
-#: What the report says where the yarns have a dielectric surface (:func:`weave_sim.twin.objective.light_mode`).
-SURFACE_WALKS_NOTE = ("the yarns' dielectric surface has no shared-light walks: each simulated light is traced with "
-                      "its own photons, as many as a stage's walks (slower than the shared walks of bare yarns)")
+            *_measurement_notes(ctx.measurement), *_block_notes(ctx), *ctx.free_notes]
 
 
 def _shared_note(free) -> list:

@@ -75,8 +75,8 @@ class Simulator:
         fabric = self._fabric(values, face)
         samples = {name: side.samples() for name, side in sides.items()}
         cams = np.concatenate([directions for directions, _ in samples.values()])
-        tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed),
-                      lights=light_mode(fabric.scene), nee_cameras=min(self.settings.nee_cameras, len(cams)))
+        tally = trace(fabric.scene, m.lights[lights], cams, int(walks), seed=int(seed), lights="shared",
+                      nee_cameras=min(self.settings.nee_cameras, len(cams)))
         t_b = np.asarray(ballistic_transmittance(fabric.scene, m.lights[lights], self.settings.ballistic_rays))
         local = np.full(len(m.lights), -1)
         local[lights] = np.arange(len(lights))
@@ -118,14 +118,6 @@ class Simulator:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return prepare_fabric(draft, variant=self.variant)
-
-
-def light_mode(scene) -> str:
-    """How a calibration traces the lights of ``scene`` (:func:`sim.tracer.trace`): ``"shared"``, one walk serving
-    every light (the walks of :attr:`CalibrationSettings.walks`), except where the yarns have a dielectric surface
-    (:class:`sim.optics.Surface`), which the tracer has no shared walks for: ``"separate"``, each light as many
-    photons of its own, slower by about the number of lights over the shared walks' gain (3-7x, README)."""
-    return "separate" if scene.surface is not None else "shared"
 
 
 def peak_residuals(t_b: np.ndarray, measurement: Measurement, lights: np.ndarray,
