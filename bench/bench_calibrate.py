@@ -69,11 +69,13 @@ PAIRS = {"mecho": (MECHO, "plain.wif"), "satine": (SATINE, "plain.wif")}
 #: ``mecho_front``: the front blocks alone trained, the back predicted (the face-to-face test);
 #: ``mecho_faces``: a 3/1 twill, which shows mostly warp on the front and weft on the back, with the weft's own
 #: albedo, the one structure that can reflect differently from its two faces (Mecho: R 0.40 front, 0.22 back);
-#: ``mecho_surface``: the yarns' rough dielectric surface free (index and roughness), fitted in the surface stage.
+#: ``mecho_surface``: the yarns' rough dielectric surface free (index and roughness), fitted in the surface stage;
+#: ``mecho_untimed``: the default pair without the time limit, every stage to its evaluation budget.
 EXPERIMENTS = {"mecho_front": (MECHO, "plain.wif", {"train_blocks": ("front T", "front R")}, ()),
                "mecho_faces": (MECHO, "twill_3x1.wif", {}, ("albedo_weft",)),
                "mecho_fibres": (MECHO, "plain.wif", {}, ("fibre_roughness", "twist")),
-               "mecho_surface": (MECHO, "plain.wif", {}, ("surface_index", "surface_roughness"))}
+               "mecho_surface": (MECHO, "plain.wif", {}, ("surface_index", "surface_roughness")),
+               "mecho_untimed": (MECHO, "plain.wif", {"max_seconds": None}, ())}
 #: Experiment -> the ``[PRIVATE WEAVE-SIM]`` keys set on its draft before the calibration: ``mecho_fibres``'s
 #: yarns are SGGX fibres (their roughness and twist start at the schema's 1 and 0; g, in the default set, does
 #: nothing there and is reported undetermined).
