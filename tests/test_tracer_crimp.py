@@ -123,7 +123,7 @@ def _first_collisions(mi, scene, x0, d, n, seed):
     geo = PeriodicGeometry(scene)
     p = mi.Point3f(dr.full(mi.Float, x0[0], n), dr.full(mi.Float, x0[1], n), dr.full(mi.Float, x0[2], n))
     v = mi.Vector3f(*(dr.full(mi.Float, float(c), n) for c in d))
-    end, _, collide, _, _, _, _ = _flight(geo, p, v, mi.UInt32(geo.empty), _rng(n, seed), mi.Bool(True))
+    end, _, collide, *_ = _flight(geo, p, v, mi.UInt32(geo.empty), _rng(n, seed), mi.Bool(True))
     dr.eval(end, collide)
     t = (x0[2] - np.asarray(end.z.numpy(), dtype=float)) / -d[2]
     return np.where(collide.numpy(), t, np.inf)
