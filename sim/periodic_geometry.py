@@ -108,13 +108,12 @@ class PeriodicGeometry:
         # scatter at every yarn boundary and stop shadow rays there only where they are set
         surface = getattr(scene, "surface", None)
         self.surface_index = None if surface is None else float(surface.index)
-        self.surface_roughness = None if surface is None else float(surface.roughness)
-        # the same values as the kernels take them: opaque (kernel inputs, not literals compiled into the code),
-        # so that fabrics differing only in them (a calibration's evaluations) run one compiled kernel
+        # the values as the kernels take them: opaque (kernel inputs, not literals compiled into the code), so
+        # that fabrics differing only in them (a calibration's evaluations) run one compiled kernel
         self.coating_kernel = None if coating is None else tuple(
             dr.opaque(mi.Float, v) for v in (self.coating_index, self.coating_gloss))
         self.surface_kernel = None if surface is None else tuple(
-            dr.opaque(mi.Float, v) for v in (self.surface_index, self.surface_roughness))
+            dr.opaque(mi.Float, float(v)) for v in (surface.index, surface.roughness))
         self.sigma_t, self.albedo, self.g = scene.sigma_t, scene.albedo, scene.g
         # per colour channel albedo tables (one channel: the albedo itself; sim.tracer's weights)
         self.albedo_channels = tuple(getattr(scene, "albedo_channels", None) or (scene.albedo,))

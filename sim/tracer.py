@@ -333,7 +333,7 @@ def _flight(geo, p, d, medium, rng, active):
             # a dielectric boundary: every crossing is a surface event, the photon held on its side
             at_surface = flying & ~reached & hit
             normal = dr.select(at_surface, n_hit, normal)
-            towards = dr.select(at_surface, dr.select(dr.dot(d, n_hit) < 0, n_hit, -n_hit), d)
+            towards = dr.select(at_surface, _facing(d, n_hit), d)
             across = dr.select(at_surface, next_medium, across)
             next_medium = dr.select(at_surface, seg_medium, next_medium)
             surface |= at_surface
@@ -411,13 +411,18 @@ def _phase(geo, d, o, g, surface, normal, fibre=None):
     return value
 
 
+def _facing(d, normal):
+    """The surface normal on the side a photon travelling along ``d`` arrives from (``normal`` or −normal)."""
+    return dr.select(dr.dot(d, normal) < 0, normal, -normal)
+
+
 def _shadow_start(geo, p, o, d, medium, surface, normal, across):
     """``(p, medium)`` a shadow ray towards ``o`` starts from: the collision's, and at a dielectric
     surface event the point and medium on the side ``o`` leaves into (across the surface where o
     refracts: :meth:`sim.periodic_geometry.PeriodicGeometry.cross`)."""
     if geo.surface_index is None:
         return p, medium
-    side = dr.select(dr.dot(d, normal) < 0, normal, -normal)  # the normal on the photon's side
+    side = _facing(d, normal)
     through = surface & (dr.dot(o, side) < 0)
     return dr.select(through, geo.cross(p, side), p), dr.select(through, across, medium)
 
@@ -429,7 +434,7 @@ def _surface_scatter(geo, d, new, p, medium, across, normal, lanes, rng):
     the photon refracted, the point and medium across the surface."""
     u1, u2, u3 = (rng.next_float32(lanes) for _ in range(3))
     drawn, weight = dielectric.sample(-d, normal, *geo.surface_kernel, u1, u2, u3)
-    side = dr.select(dr.dot(d, normal) < 0, normal, -normal)
+    side = _facing(d, normal)
     through = lanes & (dr.dot(drawn, side) < 0)
     return (dr.select(lanes, drawn, new), dr.select(lanes, weight, 1.0), dr.select(through, geo.cross(p, side), p),
             dr.select(through, across, medium))

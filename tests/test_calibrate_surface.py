@@ -5,21 +5,19 @@ optics and index the calibration finds again, not its roughness (``validate``)."
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
 
-from helpers import SAMPLES
+from helpers import SAMPLES, with_private
 from test_calibrate import TINY
 
 
 def _draft(**keys):
-    """The plain sample with these ``[PRIVATE WEAVE-SIM]`` keys (lower-cased key -> value text)."""
+    """The plain sample with these ``[PRIVATE WEAVE-SIM]`` keys (:func:`helpers.with_private`'s spelling)."""
     from weave.wif import read_wif
 
-    plain = read_wif(SAMPLES / "plain.wif")
-    return dataclasses.replace(plain, private={**plain.private, **{k: (v, 0) for k, v in keys.items()}})
+    return with_private(read_wif(SAMPLES / "plain.wif"), **keys)
 
 
 def test01_the_surface_is_written_read_back_and_dropped_at_index_1(tmp_path):
@@ -61,8 +59,8 @@ def test02_the_boxes_and_the_stage():
 
 @pytest.mark.parametrize("keys, free, message", [
     ({}, ("albedo", "surface_roughness"), "surface_roughness is free but the draft has no surface"),
-    ({"coating index": "1.5"}, ("surface_index",), "a surface and a coating would be calibrated together"),
-    ({"surface index": "1.5"}, ("coating_index",), "a surface and a coating would be calibrated together"),
+    ({"Coating_Index": 1.5}, ("surface_index",), "a surface and a coating would be calibrated together"),
+    ({"Surface_Index": 1.5}, ("coating_index",), "a surface and a coating would be calibrated together"),
 ])
 def test03_what_cannot_be_calibrated_is_refused_in_one_line(keys, free, message):
     """A roughness free without a surface, a surface free beside the draft's coating, a coating free beside the
@@ -75,7 +73,7 @@ def test03_what_cannot_be_calibrated_is_refused_in_one_line(keys, free, message)
     with pytest.raises(InputError, match=message) as caught:
         Coordinates([PARAMETERS[k] for k in free], draft_values(draft), draft)
     assert "\n" not in str(caught.value) and "--free" in str(caught.value)
-    with_surface = _draft(**{"surface index": "1.5"})
+    with_surface = _draft(Surface_Index=1.5)
     Coordinates([PARAMETERS["surface_roughness"]], draft_values(with_surface), with_surface)
 
 

@@ -31,9 +31,14 @@ def vec(mi, a):
     return mi.Vector3f(*(mi.Float(np.ascontiguousarray(a[:, k])) for k in range(3)))
 
 
+def roughdielectric(eta=ETA, alpha=ALPHA) -> dict:
+    """Mitsuba's ``roughdielectric`` of index ``eta`` and GGX α ``alpha``, visible normals sampled (a dictionary)."""
+    return {"type": "roughdielectric", "int_ior": eta, "ext_ior": 1.0, "alpha": alpha, "distribution": "ggx",
+            "sample_visible": True}
+
+
 def mitsuba_bsdf(mi, eta=ETA, alpha=ALPHA):
-    return mi.load_dict({"type": "roughdielectric", "int_ior": eta, "ext_ior": 1.0, "alpha": alpha,
-                         "distribution": "ggx", "sample_visible": True})
+    return mi.load_dict(roughdielectric(eta, alpha))
 
 
 def interaction(mi, wi):
@@ -161,7 +166,7 @@ def test05_slab_against_volpath(mi, incidence):
     from test_tracer_fibres import mitsuba_slab
 
     light = light_at(incidence)[0]
-    bsdf = {"type": "roughdielectric", "int_ior": ETA, "ext_ior": 1.0, "alpha": ALPHA, "distribution": "ggx"}
+    bsdf = roughdielectric()
     seed = 10 + int(incidence)  # each incidence its own streams (one seed would make the three z alike)
     mts = mitsuba_slab(mi, None, 1.0, 0.9, 1.0, light, 400_000, seed, uniform=False, phase={"type": "hg", "g": 0.3},
                        bsdf=bsdf)

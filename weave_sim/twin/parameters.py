@@ -288,7 +288,7 @@ def check_surface(free, draft: Draft) -> None:
         raise InputError("surface_roughness is free but the draft has no surface (Surface Index 1); free "
                          "surface_index too, or give the draft a Surface Index above 1", **where)
     coating = "coating_index" in free or config.coating.index > 1
-    if surface and coating and set(free) & set(DIELECTRIC + ("coating_index",)):
+    if surface and coating:  # a draft with both is refused as it is read: one of them is free
         raise InputError("a surface and a coating would be calibrated together (a yarn has a thin coating or a "
                          "refracting surface, not both); free the one or the other, and give the draft only its "
                          "keys", **where)
